@@ -1,0 +1,206 @@
+"""Surface impedance of wall build-ups: porous layers, air gaps and panels on a backing.
+
+Layers are listed from the exposed face (the cavity side) to the backing.
+Internally the recursion carries the admittance of what lies behind each
+layer, so that a rigid backing is simply ``A = 0`` and no infinity appears.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..fluid import Fluid
+from ._checks import as_frequencies
+from .equivalent_fluid import EquivalentFluid
+from .media import equivalent_fluid
+from .panel import panel_impedance
+from .parameters import FORMULA_THICKNESS
+
+__all__ = [
+    "PorousLayer",
+    "AirGap",
+    "Panel",
+    "layer_admittance",
+    "layer_impedance",
+    "rigid_backed_impedance",
+    "surface_admittance",
+    "surface_impedance",
+]
+
+_DEFAULT_FLUID = Fluid()
+
+
+def layer_admittance(characteristic_impedance, propagation_constant, thickness, backing_admittance):
+    """Admittance at the face of a layer on a backing, given as an admittance.
+
+    ``A = (A_b + j t/Z_c) / (1 + j Z_c t A_b)`` with ``t = tan(Γ d)``; this is
+    paper (6) turned upside down. ``A_b = 0`` (rigid) gives paper (7). No
+    checks; accepts :class:`~._dual.Dual` values (used for gradients).
+    """
+    t = np.tan(propagation_constant * thickness)
+    zc = characteristic_impedance
+    return (backing_admittance + 1j * t / zc) / (1.0 + 1j * zc * t * backing_admittance)
+
+
+def _backing_admittance(backing, freqs: np.ndarray) -> np.ndarray:
+    if isinstance(backing, str):
+        if backing != "rigid":
+            raise ValueError(f"backing = {backing!r}: use 'rigid' or a complex impedance in Pa·s/m")
+        return np.zeros(freqs.shape, dtype=complex)
+    z = np.broadcast_to(np.asarray(backing, dtype=complex), freqs.shape)
+    bad = np.isnan(z) | (z.real < 0.0) | (z == 0)
+    if np.any(bad):
+        raise ValueError(
+            f"backing impedance = {z[bad].flat[0]!r} is not allowed: it must be non-zero, "
+            "not NaN, with Re Z ≥ 0 (passive), in Pa·s/m"
+        )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # An infinite impedance is a rigid wall.
+        return np.where(np.isinf(z), 0.0, 1.0 / z)
+
+
+def layer_impedance(medium: EquivalentFluid, thickness: float, backing_impedance) -> np.ndarray:
+    """Paper (6): surface impedance of a layer on a backing of impedance ``Z_n0``.
+
+    ``Z_n = Z_c (Z_c − j Z_n0 cot(Γd)) / (Z_n0 − j Z_c cot(Γd))``.
+
+    Parameters
+    ----------
+    medium : EquivalentFluid
+        The layer's material.
+    thickness : float
+        Layer thickness d, m (> 0).
+    backing_impedance : complex or array_like
+        ``Z_n0``, Pa·s/m; ``numpy.inf`` is a rigid wall.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex ``Z_n``, Pa·s/m.
+    """
+    d = FORMULA_THICKNESS.check(thickness)
+    a_back = _backing_admittance(backing_impedance, medium.freqs)
+    a = layer_admittance(medium.characteristic_impedance, medium.propagation_constant, d, a_back)
+    with np.errstate(divide="ignore"):
+        return 1.0 / a
+
+
+def rigid_backed_impedance(medium: EquivalentFluid, thickness: float) -> np.ndarray:
+    """Paper (7): ``Z_s = −j Z_c cot(Γ d)`` for a layer on a rigid wall.
+
+    Parameters
+    ----------
+    medium : EquivalentFluid
+        The layer's material.
+    thickness : float
+        Layer thickness d, m (> 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex ``Z_s``, Pa·s/m.
+    """
+    d = FORMULA_THICKNESS.check(thickness)
+    return -1j * medium.characteristic_impedance / np.tan(medium.propagation_constant * d)
+
+
+@dataclass(frozen=True)
+class PorousLayer:
+    """A layer of an equivalent-fluid material.
+
+    Parameters
+    ----------
+    thickness : float
+        m (> 0).
+    model : str
+        Equivalent-fluid model name (see ``FLUID_MODELS``).
+    params : mapping
+        Its intrinsic parameters, e.g. ``{"flow_resistivity": 2e4}``.
+    """
+
+    thickness: float
+    model: str
+    params: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class AirGap:
+    """A layer of the surrounding fluid (lossless), thickness in m (> 0)."""
+
+    thickness: float
+
+
+@dataclass(frozen=True)
+class Panel:
+    """An impervious panel in series: ``Z = jωm + r + k/(jω)`` (kg/m², Pa·s/m, Pa/m)."""
+
+    mass: float
+    resistance: float = 0.0
+    stiffness: float = 0.0
+
+
+Layer = PorousLayer | AirGap | Panel
+
+
+def surface_admittance(
+    freqs, layers: Sequence[Layer], backing="rigid", fluid: Fluid = _DEFAULT_FLUID
+) -> np.ndarray:
+    """Admittance ``A_n = 1/Z_s`` of a build-up, in m/(Pa·s).
+
+    Parameters
+    ----------
+    freqs : array_like
+        Frequencies, Hz (> 0).
+    layers : sequence of PorousLayer, AirGap, Panel
+        From the exposed face to the backing (at least one).
+    backing : "rigid" or complex array_like
+        The wall behind the last layer: rigid, or its impedance in Pa·s/m
+        (``numpy.inf`` is rigid).
+    fluid : Fluid
+        The fluid in the cavity, the air gaps and the pores.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex admittance, shape of ``freqs``.
+
+    Examples
+    --------
+    A car seat: 8.25 mm of foam and fabric over a thick foam, 60 mm in total.
+
+    >>> top = PorousLayer(0.00825, "wilson", dict(porosity=0.95, tortuosity=1.5,
+    ...                   flow_resistivity=6e4, shape_factor=1.0))
+    >>> foam = PorousLayer(0.05175, "wilson", dict(porosity=0.98, tortuosity=1.1,
+    ...                    flow_resistivity=1.5e4, shape_factor=1.0))
+    >>> a = surface_admittance([100.0, 200.0], [top, foam])
+    """
+    f = as_frequencies(freqs)
+    if not layers:
+        raise ValueError("layers is empty; give at least one layer")
+    a = _backing_admittance(backing, f)
+    for layer in reversed(list(layers)):
+        if isinstance(layer, PorousLayer):
+            d = FORMULA_THICKNESS.check(layer.thickness)
+            medium = equivalent_fluid(layer.model, f, fluid=fluid, **dict(layer.params))
+            a = layer_admittance(medium.characteristic_impedance, medium.propagation_constant, d, a)
+        elif isinstance(layer, AirGap):
+            d = FORMULA_THICKNESS.check(layer.thickness)
+            k = 2.0 * np.pi * f / fluid.sound_speed
+            a = layer_admittance(fluid.impedance, k, d, a)
+        elif isinstance(layer, Panel):
+            z = panel_impedance(f, layer.mass, layer.resistance, layer.stiffness)
+            a = a / (1.0 + z * a)
+        else:
+            raise ValueError(f"unknown layer {layer!r}: use PorousLayer, AirGap or Panel")
+    return np.asarray(a, dtype=complex)
+
+
+def surface_impedance(
+    freqs, layers: Sequence[Layer], backing="rigid", fluid: Fluid = _DEFAULT_FLUID
+) -> np.ndarray:
+    """Surface impedance ``Z_s`` of a build-up, Pa·s/m (see :func:`surface_admittance`)."""
+    with np.errstate(divide="ignore"):
+        return 1.0 / surface_admittance(freqs, layers, backing, fluid)
