@@ -236,7 +236,9 @@ def write_mesh(
     The volume cells form physical group 1 (named ``mesh.volume_name`` if set);
     each patch is a physical group of dimension ``dim - 1`` named after it, its
     facets written as straight (vertex-only) lines or triangles. Reading the
-    file back with :func:`read_mesh` gives the same mesh.
+    file back with :func:`read_mesh` gives the same mesh; in ASCII, gmsh
+    writes 16 significant digits, so coordinates may move by one unit in the
+    last place (binary files are exact).
 
     Parameters
     ----------
