@@ -83,7 +83,7 @@ class Fluid:
             if not math.isfinite(x) or below or above:
                 rng = _interval(lower, upper, lower_open, upper_open)
                 raise ValueError(
-                    f"Fluid.{name} = {value!r} is outside the allowed range {rng} {unit}".rstrip()
+                    f"Fluid.{name} = {x!r} is outside the allowed range {rng} {unit}".rstrip()
                 )
             # Store plain floats so that numpy scalars or ints behave the same downstream.
             object.__setattr__(self, name, x)

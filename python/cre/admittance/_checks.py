@@ -58,7 +58,7 @@ def check_range(
     above = x >= upper if upper_open else x > upper
     if math.isnan(x) or math.isinf(x) or below or above:
         rng = interval(lower, upper, lower_open, upper_open)
-        raise ValueError(f"{name} = {value!r} is outside the allowed range {rng} {unit}".rstrip())
+        raise ValueError(f"{name} = {x!r} is outside the allowed range {rng} {unit}".rstrip())
     return x
 
 
@@ -75,7 +75,7 @@ def as_frequencies(freqs: object) -> np.ndarray:
         raise ValueError("freqs is empty; give at least one frequency in (0, inf) Hz")
     bad = ~(np.isfinite(f) & (f > 0.0))
     if bad.any():
-        first = f[bad].flat[0]
+        first = float(f[bad].flat[0])
         raise ValueError(
             f"freqs = {first!r} (one of the frequencies) is outside the allowed range (0, inf) Hz"
         )

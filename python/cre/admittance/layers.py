@@ -54,7 +54,7 @@ def _backing_admittance(backing, freqs: np.ndarray) -> np.ndarray:
     bad = np.isnan(z) | (z.real < 0.0) | (z == 0)
     if np.any(bad):
         raise ValueError(
-            f"backing impedance = {z[bad].flat[0]!r} is not allowed: it must be non-zero, "
+            f"backing impedance = {complex(z[bad].flat[0])!r} is not allowed: it must be non-zero, "
             "not NaN, with Re Z ≥ 0 (passive), in Pa·s/m"
         )
     with np.errstate(divide="ignore", invalid="ignore"):
