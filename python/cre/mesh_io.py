@@ -220,9 +220,13 @@ def read_mesh(path: str | Path) -> MeshData:
     if not path.is_file():
         raise MeshError(f"{source}: not a file (a Gmsh .msh mesh file was expected)")
     try:
-        raw = meshio.read(path, file_format="gmsh")
-    except Exception as exc:  # meshio raises many kinds for a malformed file
-        raise MeshError(f"{source}: cannot read the file as a Gmsh .msh mesh: {exc}") from exc
+        # The gmsh reader itself: meshio.read would print and sys.exit on a bad file.
+        raw = meshio.gmsh.read(path)
+    except Exception as exc:  # a malformed file raises many kinds of error
+        detail = str(exc).strip() or type(exc).__name__
+        raise MeshError(
+            f"{source}: cannot read the file as a Gmsh .msh mesh (format 2.2 or 4.1): {detail}"
+        ) from exc
     mesh = mesh_from_meshio(raw, source)
     check_mesh(mesh)
     return mesh
