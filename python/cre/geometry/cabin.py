@@ -129,6 +129,19 @@ def cabin_3d(mesh_size: float = 0.1, order: int = 1) -> MeshData:
         ``rear_window``, ``roof``, ``windshield``, ``dashboard``, ``firewall``
         (the walls of the section), ``side_left`` (y = 0), ``side_right``
         (y = 1.4 m), ``seat_cushion`` and ``seat_backrest``.
+
+    Notes
+    -----
+    Measured sizes (linear mesh; P2 unknowns = vertices + edges = nodes of the
+    ``order=2`` mesh; wall time of one call with ``order=1``, one thread):
+
+    =========  ========  =======  ===========  ========
+    mesh_size  vertices  tetra    P2 unknowns  time (s)
+    =========  ========  =======  ===========  ========
+    0.105      3 081     13 243   21 213       0.3
+    0.072      8 173     39 131   59 157       1.0
+    0.052      19 525    100 257  146 117      2.6
+    =========  ========  =======  ===========  ========
     """
 
     def build(gmsh):
