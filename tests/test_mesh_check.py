@@ -2,6 +2,7 @@
 
 import re
 
+import gmsh
 import numpy as np
 import pytest
 from cre.mesh_check import MeshError, boundary_facets, check_mesh, check_patch_names
@@ -177,6 +178,33 @@ def test_patch_without_facets():
     mesh = two_tets(bottom=[[0, 1, 2]], roof=np.empty((0, 3), dtype=np.int64))
     with pytest.raises(MeshError, match="two-tets: patch 'roof' has no facets"):
         check_mesh(mesh)
+
+
+def test_named_group_without_elements_in_file(tmp_path):
+    elements = [(4, 1, [n + 1 for n in c]) for c in TET_CELLS] + [(2, 2, [1, 2, 3])]
+    names = [(2, 2, "floor"), (2, 3, "roof"), (3, 1, "air")]
+    path = msh22(tmp_path / "empty.msh", TET_POINTS, elements, names=names)
+    with pytest.raises(MeshError, match=re.escape(f"{path}: patch 'roof' has no facets")):
+        read_mesh(path)
+
+
+def test_partial_physical_groups_saved_with_save_all(tmp_path):
+    path = tmp_path / "partial.msh"
+    gmsh.initialize(readConfigFiles=False, interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("Mesh.SaveAll", 1)
+        gmsh.model.occ.addBox(0, 0, 0, 1, 1, 1)
+        gmsh.model.occ.synchronize()
+        gmsh.model.addPhysicalGroup(2, [1], name="floor")
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.6)
+        gmsh.model.mesh.generate(3)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    with pytest.raises(MeshError, match="Mesh.SaveAll") as err:
+        read_mesh(path)
+    assert str(path) in str(err.value)
 
 
 def test_facet_inside_the_volume():

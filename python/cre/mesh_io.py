@@ -167,6 +167,11 @@ def mesh_from_meshio(mesh: meshio.Mesh, source: str) -> MeshData:
         for tag in np.unique(tags):
             if tag > 0:  # tag 0 means "in no physical group" in format 2.2
                 facets_by_tag.setdefault(int(tag), []).append(block.data[tags == tag, :dim])
+    # A named boundary group without elements stays, empty, for check_mesh to report
+    # (Gmsh writes no physical tags at all when saving format 2.2 with Mesh.SaveAll).
+    for (group_dim, tag), _ in sorted(names.items()):
+        if group_dim == dim - 1:
+            facets_by_tag.setdefault(tag, [np.empty((0, dim), dtype=np.int64)])
     patches = {
         names.get((dim - 1, tag), str(tag)): np.concatenate(parts).astype(np.int64)
         for tag, parts in sorted(facets_by_tag.items())
@@ -224,6 +229,12 @@ def read_mesh(path: str | Path) -> MeshData:
         raw = meshio.gmsh.read(path)
     except Exception as exc:  # a malformed file raises many kinds of error
         detail = str(exc).strip() or type(exc).__name__
+        if "Incompatible cell data" in detail:
+            detail += (
+                " (physical groups cover only part of the mesh and the file was saved with"
+                " Mesh.SaveAll; put the volume and the boundary in physical groups and save"
+                " without SaveAll)"
+            )
         raise MeshError(
             f"{source}: cannot read the file as a Gmsh .msh mesh (format 2.2 or 4.1): {detail}"
         ) from exc
