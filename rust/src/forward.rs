@@ -1,0 +1,115 @@
+//! The forward Helmholtz problem `Z(ω, a) P = F` (design/cre-math.md §2):
+//! `Z = K − (ω/c)² M₀ + jωρ Σ_m a_m B_m`, assembled as values on the fixed
+//! pattern, factorized, solved and sampled at the sensors.
+
+use faer::{c64, Mat};
+
+use crate::assemble::Operators;
+use crate::error::{CreError, Result};
+use crate::solve::{LuSolver, Op};
+
+/// The fluid and frequency of one system matrix. A complex `sound_speed`
+/// models bulk damping.
+#[derive(Clone, Copy, Debug)]
+pub struct Medium {
+    pub density: f64,
+    pub sound_speed: c64,
+}
+
+/// Values of `Z(ω, a)` on the pattern; `admittances[m]` (m/(Pa·s)) applies to
+/// patch `m`.
+pub fn system_values(ops: &Operators, omega: f64, medium: Medium, admittances: &[c64]) -> Vec<c64> {
+    let k2 = (c64::new(omega, 0.0) / medium.sound_speed).powi(2);
+    let mut z: Vec<c64> = ops
+        .stiffness
+        .iter()
+        .zip(&ops.mass)
+        .map(|(&k, &m)| c64::new(k, 0.0) - k2 * m)
+        .collect();
+    let jwr = c64::new(0.0, omega * medium.density);
+    for (b, &a) in ops.boundary_mass.iter().zip(admittances) {
+        if a != c64::new(0.0, 0.0) {
+            b.add_scaled_to(jwr * a, &mut z);
+        }
+    }
+    z
+}
+
+/// Load vectors `F = jωρ ∫_{Γ_v} N u_s` for one column per load case:
+/// `velocities[l][m]` is the normal velocity (m/s, into the cavity) of patch
+/// `m` in load case `l`.
+pub fn load_vectors(
+    ops: &Operators,
+    omega: f64,
+    density: f64,
+    velocities: &[Vec<c64>],
+) -> Mat<c64> {
+    let n = ops.pattern.n;
+    let jwr = c64::new(0.0, omega * density);
+    Mat::from_fn(n, velocities.len(), |i, l| {
+        velocities[l]
+            .iter()
+            .zip(&ops.boundary_load)
+            .map(|(&u, f)| {
+                if f[i] != 0.0 {
+                    jwr * u * f[i]
+                } else {
+                    c64::new(0.0, 0.0)
+                }
+            })
+            .sum()
+    })
+}
+
+/// A sparse row-major operator (the sensor operator `Π`).
+#[derive(Debug, Clone)]
+pub struct RowOperator {
+    pub indptr: Vec<usize>,
+    pub indices: Vec<usize>,
+    pub data: Vec<f64>,
+}
+
+impl RowOperator {
+    pub fn n_rows(&self) -> usize {
+        self.indptr.len() - 1
+    }
+
+    /// `Π x` for one column of `x`.
+    pub fn apply(&self, x: faer::ColRef<'_, c64>) -> Vec<c64> {
+        (0..self.n_rows())
+            .map(|s| {
+                (self.indptr[s]..self.indptr[s + 1])
+                    .map(|k| x[self.indices[k]] * self.data[k])
+                    .sum()
+            })
+            .collect()
+    }
+}
+
+/// Pressures at the sensors, `out[f][l][s]`, for each frequency (Hz) with its
+/// row of admittances, and each load case.
+pub fn sweep(
+    ops: &Operators,
+    solver: &LuSolver,
+    sensors: &RowOperator,
+    medium: Medium,
+    frequencies: &[f64],
+    admittances: &[Vec<c64>],
+    velocities: &[Vec<c64>],
+) -> Result<Vec<Vec<Vec<c64>>>> {
+    if admittances.len() != frequencies.len() {
+        return Err(CreError::InvalidInput(
+            "one row of admittances per frequency is needed".into(),
+        ));
+    }
+    let mut out = Vec::with_capacity(frequencies.len());
+    for (&f, a) in frequencies.iter().zip(admittances) {
+        let omega = 2.0 * std::f64::consts::PI * f;
+        let z = system_values(ops, omega, medium, a);
+        let factor = solver.factor(&z, f)?;
+        let mut x = load_vectors(ops, omega, medium.density, velocities);
+        factor.solve_in_place(Op::Plain, x.as_mut(), f)?;
+        out.push((0..x.ncols()).map(|l| sensors.apply(x.col(l))).collect());
+    }
+    Ok(out)
+}

@@ -1,0 +1,13 @@
+//! Numerical core of `cre`: simplex finite elements for the Helmholtz
+//! equation, sparse LU with faer, and the constitutive relation error.
+//! Everything here is free of Python except `py`, the one glue module.
+
+pub mod assemble;
+pub mod element;
+pub mod error;
+pub mod forward;
+pub mod mesh;
+pub mod sensors;
+pub mod solve;
+
+mod py;

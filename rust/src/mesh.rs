@@ -1,0 +1,271 @@
+//! Simplex meshes with P1/P2 degrees of freedom and named boundary patches.
+//!
+//! The input is what the Python layer reads from Gmsh: node coordinates,
+//! cells in meshio (VTK) node order, and per patch the vertex nodes of its
+//! facets. From a linear mesh the P2 midside nodes are created at edge
+//! midpoints; from a quadratic (curved) mesh they are taken from the file.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use crate::element::{edges, n_nodes};
+use crate::error::{CreError, Result};
+
+/// One named boundary patch: its facets as global dof indices.
+#[derive(Debug, Clone)]
+pub struct Patch {
+    /// Flat `n_facets × n_facet_nodes` dof indices, facet-local node order.
+    pub facets: Vec<usize>,
+    /// Sorted, unique dofs of the patch (from its facets, never from `B_m`).
+    pub dofs: Vec<usize>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Mesh {
+    /// Spatial dimension (2 or 3).
+    pub dim: usize,
+    /// Polynomial order of the elements (1 or 2).
+    pub order: usize,
+    /// Coordinates of every dof (z = 0 in 2D).
+    pub coords: Vec<[f64; 3]>,
+    /// Number of vertex dofs; they come first, edge dofs after.
+    pub n_vertices: usize,
+    /// Flat `n_cells × n_cell_nodes` dof indices.
+    pub cells: Vec<usize>,
+    pub patches: Vec<Patch>,
+}
+
+impl Mesh {
+    /// Dofs per cell.
+    pub fn n_cell_nodes(&self) -> usize {
+        n_nodes(self.dim, self.order)
+    }
+
+    /// Dofs per boundary facet.
+    pub fn n_facet_nodes(&self) -> usize {
+        n_nodes(self.dim - 1, self.order)
+    }
+
+    pub fn n_dofs(&self) -> usize {
+        self.coords.len()
+    }
+
+    pub fn n_cells(&self) -> usize {
+        self.cells.len() / self.n_cell_nodes()
+    }
+
+    pub fn cell(&self, c: usize) -> &[usize] {
+        let k = self.n_cell_nodes();
+        &self.cells[c * k..(c + 1) * k]
+    }
+
+    pub fn cell_coords(&self, c: usize) -> Vec<[f64; 3]> {
+        self.cell(c).iter().map(|&i| self.coords[i]).collect()
+    }
+
+    /// Builds the dof numbering of P`order` elements on the given cells.
+    ///
+    /// `points` is `n_nodes × dim` (flat), `cells` is `n_cells × k` (flat)
+    /// with `k` vertices (+ midside nodes), `patches` holds per patch the
+    /// flat `n_facets × dim` vertex nodes of its facets.
+    pub fn new(
+        dim: usize,
+        points: &[f64],
+        cells: &[i64],
+        nodes_per_cell: usize,
+        patches: &[Vec<i64>],
+        order: usize,
+    ) -> Result<Self> {
+        if !(dim == 2 || dim == 3) {
+            return Err(CreError::InvalidInput(format!(
+                "the mesh must be 2D or 3D, got dimension {dim}"
+            )));
+        }
+        if !(order == 1 || order == 2) {
+            return Err(CreError::InvalidInput(format!(
+                "element order must be 1 or 2, got {order}"
+            )));
+        }
+        let nv_cell = dim + 1;
+        let n_edges = edges(dim).len();
+        let quadratic_input = nodes_per_cell == nv_cell + n_edges;
+        if nodes_per_cell != nv_cell && !quadratic_input {
+            return Err(CreError::InvalidInput(format!(
+                "{dim}D cells must have {nv_cell} or {} nodes, got {nodes_per_cell}",
+                nv_cell + n_edges
+            )));
+        }
+        let n_points = points.len() / dim;
+        if cells.iter().any(|&i| i < 0 || i as usize >= n_points) {
+            return Err(CreError::InvalidInput(format!(
+                "a cell refers to a node outside 0..{n_points}"
+            )));
+        }
+        let n_cells = cells.len() / nodes_per_cell;
+        let point = |i: usize| {
+            let mut x = [0.0; 3];
+            x[..dim].copy_from_slice(&points[i * dim..(i + 1) * dim]);
+            x
+        };
+
+        // Vertices, numbered in the order of their node index (keeps locality).
+        let mut vertex_of_node = vec![usize::MAX; n_points];
+        for c in 0..n_cells {
+            for &v in &cells[c * nodes_per_cell..c * nodes_per_cell + nv_cell] {
+                vertex_of_node[v as usize] = 0;
+            }
+        }
+        let mut coords = Vec::new();
+        for (node, slot) in vertex_of_node.iter_mut().enumerate() {
+            if *slot == 0 {
+                *slot = coords.len();
+                coords.push(point(node));
+            }
+        }
+        let n_vertices = coords.len();
+
+        let mut edge_dof: HashMap<(usize, usize), usize> = HashMap::new();
+        let n_cell_nodes = n_nodes(dim, order);
+        let mut cell_dofs = Vec::with_capacity(n_cells * n_cell_nodes);
+        for c in 0..n_cells {
+            let cell = &cells[c * nodes_per_cell..(c + 1) * nodes_per_cell];
+            let verts: Vec<usize> = cell[..nv_cell]
+                .iter()
+                .map(|&v| vertex_of_node[v as usize])
+                .collect();
+            cell_dofs.extend_from_slice(&verts);
+            if order == 2 {
+                for (e, &(a, b)) in edges(dim).iter().enumerate() {
+                    let key = (verts[a].min(verts[b]), verts[a].max(verts[b]));
+                    let next = coords.len();
+                    let dof = *edge_dof.entry(key).or_insert(next);
+                    if dof == next {
+                        coords.push(if quadratic_input {
+                            point(cell[nv_cell + e] as usize)
+                        } else {
+                            let (xa, xb) = (coords[verts[a]], coords[verts[b]]);
+                            [
+                                0.5 * (xa[0] + xb[0]),
+                                0.5 * (xa[1] + xb[1]),
+                                0.5 * (xa[2] + xb[2]),
+                            ]
+                        });
+                    }
+                    cell_dofs.push(dof);
+                }
+            }
+        }
+
+        let boundary = boundary_facets(dim, &cell_dofs, n_cell_nodes);
+        let mut out_patches = Vec::with_capacity(patches.len());
+        for (p, facets) in patches.iter().enumerate() {
+            let mut dofs = Vec::with_capacity(facets.len() / dim * n_nodes(dim - 1, order));
+            for (f, facet) in facets.chunks(dim).enumerate() {
+                let bad = CreError::FacetNotInMesh { patch: p, facet: f };
+                let mut verts = Vec::with_capacity(dim);
+                for &node in facet {
+                    if node < 0 || node as usize >= n_points {
+                        return Err(bad);
+                    }
+                    let v = vertex_of_node[node as usize];
+                    if v == usize::MAX {
+                        return Err(bad);
+                    }
+                    verts.push(v);
+                }
+                let mut key = verts.clone();
+                key.sort_unstable();
+                if !boundary.contains_key(&key) {
+                    return Err(bad);
+                }
+                dofs.extend_from_slice(&verts);
+                if order == 2 {
+                    for &(a, b) in edges(dim - 1) {
+                        let key = (verts[a].min(verts[b]), verts[a].max(verts[b]));
+                        dofs.push(*edge_dof.get(&key).ok_or(bad.clone())?);
+                    }
+                }
+            }
+            let mut unique = dofs.clone();
+            unique.sort_unstable();
+            unique.dedup();
+            out_patches.push(Patch {
+                facets: dofs,
+                dofs: unique,
+            });
+        }
+
+        Ok(Mesh {
+            dim,
+            order,
+            coords,
+            n_vertices,
+            cells: cell_dofs,
+            patches: out_patches,
+        })
+    }
+
+    /// Signed-free measure (area or volume) of every cell; `Err` names the
+    /// first degenerate cell.
+    pub fn cell_measures(&self) -> Result<Vec<f64>> {
+        let re = crate::element::Reference::new(self.dim, self.order);
+        let nn = self.n_cell_nodes();
+        (0..self.n_cells())
+            .into_par_iter()
+            .map(|c| {
+                let (mut k, mut m) = (vec![0.0; nn * nn], vec![0.0; nn * nn]);
+                crate::element::cell_matrices(&re, &self.cell_coords(c), &mut k, &mut m)
+                    .map_err(|measure| CreError::DegenerateCell { cell: c, measure })
+            })
+            .collect()
+    }
+}
+
+/// Facets that belong to exactly one cell, keyed by their sorted vertex dofs
+/// (value: the cell).
+fn boundary_facets(dim: usize, cells: &[usize], nn: usize) -> HashMap<Vec<usize>, usize> {
+    let mut count: HashMap<Vec<usize>, (usize, usize)> = HashMap::new();
+    for (c, cell) in cells.chunks(nn).enumerate() {
+        for omit in 0..=dim {
+            let mut key: Vec<usize> = (0..=dim).filter(|&i| i != omit).map(|i| cell[i]).collect();
+            key.sort_unstable();
+            count.entry(key).or_insert((0, c)).0 += 1;
+        }
+    }
+    count
+        .into_iter()
+        .filter(|(_, (n, _))| *n == 1)
+        .map(|(k, (_, c))| (k, c))
+        .collect()
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// Unit square split into two triangles; patch 0 is the bottom edge.
+    pub fn square() -> (Vec<f64>, Vec<i64>, Vec<Vec<i64>>) {
+        let pts = vec![0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0];
+        let cells = vec![0, 1, 2, 0, 2, 3];
+        (pts, cells, vec![vec![0, 1]])
+    }
+
+    #[test]
+    fn p2_dofs_are_vertices_plus_edges() {
+        let (p, c, f) = square();
+        let m = Mesh::new(2, &p, &c, 3, &f, 2).unwrap();
+        assert_eq!(m.n_vertices, 4);
+        assert_eq!(m.n_dofs(), 4 + 5);
+        assert_eq!(m.patches[0].dofs.len(), 3);
+        let mid = m.coords[m.patches[0].facets[2]];
+        assert_eq!(mid, [0.5, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn interior_facet_is_rejected() {
+        let (p, c, _) = square();
+        let err = Mesh::new(2, &p, &c, 3, &[vec![0, 2]], 1).unwrap_err();
+        assert_eq!(err, CreError::FacetNotInMesh { patch: 0, facet: 0 });
+    }
+}

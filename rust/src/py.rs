@@ -1,0 +1,377 @@
+//! The only module that knows Python: converts arrays, releases the GIL
+//! around every assembly and solve, and maps `CreError` to Python exceptions.
+
+use numpy::ndarray::{Array2, Array3};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use std::sync::OnceLock;
+
+use faer::{c64, Mat};
+
+use crate::assemble::Operators;
+use crate::error::CreError;
+use crate::forward::{self, Medium, RowOperator};
+use crate::mesh::Mesh;
+use crate::sensors;
+use crate::solve::{LuSolver, Op};
+
+create_exception!(
+    _core,
+    CoreError,
+    PyValueError,
+    "Invalid input to the numerical core."
+);
+create_exception!(
+    _core,
+    MeshError,
+    CoreError,
+    "A mesh the finite elements cannot use."
+);
+create_exception!(
+    _core,
+    SensorOutsideError,
+    CoreError,
+    "A sensor outside the mesh."
+);
+create_exception!(
+    _core,
+    SingularSystemError,
+    CoreError,
+    "A singular acoustic system."
+);
+
+impl From<CreError> for PyErr {
+    fn from(e: CreError) -> PyErr {
+        let msg = e.to_string();
+        match e {
+            CreError::DegenerateCell { cell, .. } => MeshError::new_err((msg, cell)),
+            CreError::FacetNotInMesh { patch, facet } => MeshError::new_err((msg, patch, facet)),
+            CreError::SensorOutside { sensor, .. } => SensorOutsideError::new_err((msg, sensor)),
+            CreError::Singular { frequency, .. } => SingularSystemError::new_err((msg, frequency)),
+            _ => CoreError::new_err(msg),
+        }
+    }
+}
+
+/// The mesh, its dofs and its operators, built once and shared by every
+/// solve. The symbolic LU is made on first use.
+#[pyclass(module = "cre._core", frozen)]
+pub struct Discretization {
+    mesh: Mesh,
+    ops: Operators,
+    solver: OnceLock<LuSolver>,
+}
+
+impl Discretization {
+    fn solver(&self) -> PyResult<&LuSolver> {
+        if let Some(s) = self.solver.get() {
+            return Ok(s);
+        }
+        let s = LuSolver::new(&self.ops.pattern)?;
+        Ok(self.solver.get_or_init(|| s))
+    }
+}
+
+fn complex_rows(a: &PyReadonlyArray2<'_, c64>) -> Vec<Vec<c64>> {
+    a.as_array()
+        .rows()
+        .into_iter()
+        .map(|r| r.to_vec())
+        .collect()
+}
+
+fn row_operator(
+    indptr: PyReadonlyArray1<'_, i64>,
+    indices: PyReadonlyArray1<'_, i64>,
+    data: PyReadonlyArray1<'_, f64>,
+) -> RowOperator {
+    RowOperator {
+        indptr: indptr.as_array().iter().map(|&i| i as usize).collect(),
+        indices: indices.as_array().iter().map(|&i| i as usize).collect(),
+        data: data.as_array().to_vec(),
+    }
+}
+
+fn usize_array(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<i64>> {
+    v.into_iter()
+        .map(|i| i as i64)
+        .collect::<Vec<_>>()
+        .into_pyarray(py)
+}
+
+#[pymethods]
+impl Discretization {
+    #[new]
+    #[pyo3(signature = (points, cells, patches, order))]
+    fn new(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        cells: PyReadonlyArray2<'_, i64>,
+        patches: Vec<PyReadonlyArray2<'_, i64>>,
+        order: usize,
+    ) -> PyResult<Self> {
+        let dim = points.shape()[1];
+        let npc = cells.shape()[1];
+        let pts = points.as_array().iter().copied().collect::<Vec<_>>();
+        let cl = cells.as_array().iter().copied().collect::<Vec<_>>();
+        let pf: Vec<Vec<i64>> = patches
+            .iter()
+            .map(|p| p.as_array().iter().copied().collect())
+            .collect();
+        let (mesh, ops) = py.detach(|| -> Result<_, CreError> {
+            let mesh = Mesh::new(dim, &pts, &cl, npc, &pf, order)?;
+            let ops = Operators::assemble(&mesh)?;
+            Ok((mesh, ops))
+        })?;
+        Ok(Discretization {
+            mesh,
+            ops,
+            solver: OnceLock::new(),
+        })
+    }
+
+    #[getter]
+    fn n_dofs(&self) -> usize {
+        self.mesh.n_dofs()
+    }
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.mesh.n_vertices
+    }
+    #[getter]
+    fn dim(&self) -> usize {
+        self.mesh.dim
+    }
+    #[getter]
+    fn order(&self) -> usize {
+        self.mesh.order
+    }
+    #[getter]
+    fn nnz(&self) -> usize {
+        self.ops.pattern.nnz()
+    }
+
+    /// Dof coordinates, shape (n_dofs, 3).
+    fn dof_coordinates<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let c = &self.mesh.coords;
+        Array2::from_shape_fn((c.len(), 3), |(i, j)| c[i][j]).into_pyarray(py)
+    }
+
+    /// Cells as dof indices, shape (n_cells, n_cell_nodes), VTK node order.
+    fn cells<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let k = self.mesh.n_cell_nodes();
+        let v: Vec<i64> = self.mesh.cells.iter().map(|&i| i as i64).collect();
+        Array2::from_shape_vec((v.len() / k, k), v)
+            .unwrap()
+            .into_pyarray(py)
+    }
+
+    /// CSC pattern `(indptr, indices)` shared by every volume operator.
+    fn pattern<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
+        let p = &self.ops.pattern;
+        (
+            usize_array(py, p.col_ptr.clone()),
+            usize_array(py, p.row_idx.clone()),
+        )
+    }
+
+    /// Values of `K` on the pattern.
+    fn stiffness<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.ops.stiffness.clone().into_pyarray(py)
+    }
+
+    /// Values of `M₀ = ∫NᵀN` on the pattern (the mass matrix is `M₀/c²`).
+    fn unit_mass<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.ops.mass.clone().into_pyarray(py)
+    }
+
+    /// Boundary mass of patch `m` as `(positions, values)` on the pattern.
+    fn boundary_mass<'py>(
+        &self,
+        py: Python<'py>,
+        m: usize,
+    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>)> {
+        let b = self.patch_item(&self.ops.boundary_mass, m)?;
+        Ok((
+            usize_array(py, b.positions.clone()),
+            b.values.clone().into_pyarray(py),
+        ))
+    }
+
+    /// `∫_{Γ_m} N dΓ` over all dofs.
+    fn boundary_load<'py>(&self, py: Python<'py>, m: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(self
+            .patch_item(&self.ops.boundary_load, m)?
+            .clone()
+            .into_pyarray(py))
+    }
+
+    /// Facets of patch `m` as dofs, shape (n_facets, n_facet_nodes).
+    fn patch_facets<'py>(&self, py: Python<'py>, m: usize) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        let p = self.patch_item(&self.mesh.patches, m)?;
+        let k = self.mesh.n_facet_nodes();
+        let v: Vec<i64> = p.facets.iter().map(|&i| i as i64).collect();
+        Ok(Array2::from_shape_vec((v.len() / k, k), v)
+            .unwrap()
+            .into_pyarray(py))
+    }
+
+    /// Length or area (m or m²) of every facet of patch `m`.
+    fn facet_measures<'py>(
+        &self,
+        py: Python<'py>,
+        m: usize,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(self
+            .patch_item(&self.ops.facet_measures, m)?
+            .clone()
+            .into_pyarray(py))
+    }
+
+    /// Sensor operator `Π` as CSR arrays `(indptr, indices, data)`.
+    fn sensor_operator<'py>(
+        &self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray1<f64>>,
+    )> {
+        let pts: Vec<f64> = points.as_array().iter().copied().collect();
+        if points.shape()[1] != self.mesh.dim {
+            return Err(CoreError::new_err(format!(
+                "sensor coordinates have {} columns, the mesh is {}D",
+                points.shape()[1],
+                self.mesh.dim
+            )));
+        }
+        let (ip, ix, d) = py.detach(|| sensors::sensor_operator(&self.mesh, &pts))?;
+        Ok((usize_array(py, ip), usize_array(py, ix), d.into_pyarray(py)))
+    }
+
+    /// Makes the symbolic LU analysis now (otherwise done on first solve).
+    fn analyze(&self, py: Python<'_>) -> PyResult<()> {
+        py.detach(|| self.solver().map(|_| ()))
+    }
+
+    /// Pressure at the sensors, shape (n_freqs, n_loads, n_sensors).
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (frequencies, density, sound_speed, admittances, velocities, indptr, indices, data))]
+    fn sensor_pressures<'py>(
+        &self,
+        py: Python<'py>,
+        frequencies: PyReadonlyArray1<'_, f64>,
+        density: f64,
+        sound_speed: c64,
+        admittances: PyReadonlyArray2<'_, c64>,
+        velocities: PyReadonlyArray2<'_, c64>,
+        indptr: PyReadonlyArray1<'_, i64>,
+        indices: PyReadonlyArray1<'_, i64>,
+        data: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray3<c64>>> {
+        let freqs = frequencies.as_array().to_vec();
+        let a = complex_rows(&admittances);
+        let u = complex_rows(&velocities);
+        let pi = row_operator(indptr, indices, data);
+        let medium = Medium {
+            density,
+            sound_speed,
+        };
+        let out = py.detach(|| {
+            let solver = self.solver()?;
+            forward::sweep(&self.ops, solver, &pi, medium, &freqs, &a, &u).map_err(PyErr::from)
+        })?;
+        let (nf, nl, ns) = (out.len(), u.len(), pi.n_rows());
+        Ok(Array3::from_shape_fn((nf, nl, ns), |(f, l, s)| out[f][l][s]).into_pyarray(py))
+    }
+
+    /// Solves `Z x = b` (op "N"), `Zᵀ x = b` ("T") or `Zᴴ x = b` ("H") for the
+    /// columns of `rhs` (n_dofs × k).
+    #[pyo3(signature = (frequency, density, sound_speed, admittances, rhs, op = "N"))]
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        frequency: f64,
+        density: f64,
+        sound_speed: c64,
+        admittances: PyReadonlyArray1<'_, c64>,
+        rhs: PyReadonlyArray2<'_, c64>,
+        op: &str,
+    ) -> PyResult<Bound<'py, PyArray2<c64>>> {
+        let op = match op {
+            "N" => Op::Plain,
+            "T" => Op::Transpose,
+            "H" => Op::Adjoint,
+            _ => {
+                return Err(CoreError::new_err(format!(
+                    "op must be 'N', 'T' or 'H', got {op:?}"
+                )))
+            }
+        };
+        let a = admittances.as_array().to_vec();
+        let b = rhs.as_array();
+        if b.shape()[0] != self.mesh.n_dofs() {
+            return Err(CoreError::new_err(format!(
+                "the right-hand side has {} rows, the model has {} dofs",
+                b.shape()[0],
+                self.mesh.n_dofs()
+            )));
+        }
+        let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
+        let medium = Medium {
+            density,
+            sound_speed,
+        };
+        py.detach(|| -> PyResult<()> {
+            let solver = self.solver()?;
+            let omega = 2.0 * std::f64::consts::PI * frequency;
+            let z = forward::system_values(&self.ops, omega, medium, &a);
+            let factor = solver.factor(&z, frequency)?;
+            factor.solve_in_place(op, x.as_mut(), frequency)?;
+            Ok(())
+        })?;
+        Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
+    }
+}
+
+impl Discretization {
+    fn patch_item<'a, T>(&self, items: &'a [T], m: usize) -> PyResult<&'a T> {
+        items.get(m).ok_or_else(|| {
+            CoreError::new_err(format!(
+                "patch index {m} is out of range 0..{}",
+                items.len()
+            ))
+        })
+    }
+}
+
+/// Sets the number of threads of faer's factorizations and of assembly.
+#[pyfunction]
+fn set_num_threads(n: usize) {
+    let n = n.max(1);
+    faer::set_global_parallelism(match std::num::NonZeroUsize::new(n) {
+        Some(k) if n > 1 => faer::Par::Rayon(k),
+        _ => faer::Par::Seq,
+    });
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Discretization>()?;
+    m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    let py = m.py();
+    m.add("CoreError", py.get_type::<CoreError>())?;
+    m.add("MeshError", py.get_type::<MeshError>())?;
+    m.add("SensorOutsideError", py.get_type::<SensorOutsideError>())?;
+    m.add("SingularSystemError", py.get_type::<SingularSystemError>())?;
+    Ok(())
+}
