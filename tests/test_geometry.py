@@ -191,7 +191,13 @@ def test_meshing_is_deterministic():
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"mesh_size": 0}, "mesh_size"), ({"mesh_size": -1.0}, "mesh_size"), ({"order": 3}, "order")],
+    [
+        ({"mesh_size": 0}, "mesh_size"),
+        ({"mesh_size": -1.0}, "mesh_size"),
+        ({"mesh_size": "fine"}, "mesh_size"),
+        ({"mesh_size": float("nan")}, "mesh_size"),
+        ({"order": 3}, "order"),
+    ],
 )
 def test_bad_parameters(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -19,7 +19,11 @@ GEOMETRY_TOL = 1e-4
 
 def check_size(mesh_size: float, order: int) -> None:
     """Reject a mesh size or geometric order the generators cannot use."""
-    if not (isinstance(mesh_size, (int, float)) and math.isfinite(mesh_size) and mesh_size > 0):
+    try:
+        size = float(mesh_size)
+    except (TypeError, ValueError):
+        size = math.nan
+    if not (math.isfinite(size) and size > 0):
         raise ValueError(f"mesh_size must be a positive length in metres, got {mesh_size!r}")
     if order not in (1, 2):
         raise ValueError(f"order must be 1 (straight cells) or 2 (midside nodes), got {order!r}")
@@ -53,7 +57,7 @@ def generate(
     check_size(mesh_size, order)
     options = {
         # A uniform size: only MeshSizeMax acts, nothing refines near points or curvature.
-        "Mesh.MeshSizeMax": mesh_size,
+        "Mesh.MeshSizeMax": float(mesh_size),
         "Mesh.MeshSizeMin": 0.0,
         "Mesh.MeshSizeFromPoints": 0,
         "Mesh.MeshSizeFromCurvature": 0,
