@@ -120,7 +120,17 @@ THERMAL_LENGTH = Parameter(
 THICKNESS = Parameter(
     "thickness", "m", 0.05, 0.0, 1.0, lower_open=True, symbol="d", description="layer thickness"
 )
-MASS = Parameter("mass", "kg/m²", 1.0, 0.0, 100.0, symbol="m", description="surface mass density")
+# m > 0 keeps Z = jωm + r + k/(jω) away from zero (a pressure-release wall).
+MASS = Parameter(
+    "mass",
+    "kg/m²",
+    1.0,
+    0.0,
+    100.0,
+    lower_open=True,
+    symbol="m",
+    description="surface mass density",
+)
 RESISTANCE = Parameter(
     "resistance", "Pa·s/m", 400.0, 0.0, 1.0e5, symbol="r", description="surface resistance"
 )
