@@ -125,6 +125,12 @@ def _exp(a):
     return Dual(e, e * dx)
 
 
+def _expm1(a):
+    x, dx = _parts(a)
+    m = np.expm1(x)
+    return Dual(m, (m + 1.0) * dx)
+
+
 def _log(a):
     x, dx = _parts(a)
     return Dual(np.log(x), dx / x)
@@ -148,6 +154,7 @@ _RULES = {
     np.sqrt: _sqrt,
     np.tan: _tan,
     np.exp: _exp,
+    np.expm1: _expm1,
     np.log: _log,
     np.negative: _negative,
     np.reciprocal: _reciprocal,

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .layers import layer_admittance
+from .layers import in_series, propagate
 from .media import FluidModel, get_fluid_model
 from .model import AdmittanceModel
 from .panel import panel_impedance_raw
@@ -96,14 +96,14 @@ def layered_model(
         parameters.append(_AIR_GAP)
 
     def kernel(freqs, values, fluid):
-        a = 0.0  # rigid wall
+        num, den = 0.0, 1.0  # rigid wall, A = num/den
         if air_gap:
             k0 = 2.0 * np.pi * freqs / fluid.sound_speed
-            a = layer_admittance(fluid.impedance, k0, values[_AIR_GAP.name], a)
+            num, den = propagate(fluid.impedance, k0, values[_AIR_GAP.name], num, den)
         for medium, intrinsic, thickness in reversed(layers):
             zc, gamma = medium.properties(freqs, *(values[n] for n in intrinsic), fluid)
-            a = layer_admittance(zc, gamma, values[thickness], a)
-        return a
+            num, den = propagate(zc, gamma, values[thickness], num, den)
+        return num / den
 
     def check(freqs, values, fluid):
         for medium, intrinsic, _ in layers:
@@ -192,9 +192,10 @@ def panel_cavity_model() -> AdmittanceModel:
 
     def kernel(freqs, values, fluid):
         k0 = 2.0 * np.pi * freqs / fluid.sound_speed
-        a = layer_admittance(fluid.impedance, k0, values["cavity_depth"], 0.0)
+        num, den = propagate(fluid.impedance, k0, values["cavity_depth"], 0.0, 1.0)
         z = panel_impedance_raw(freqs, values["mass"], values["resistance"], values["stiffness"])
-        return a / (1.0 + z * a)
+        num, den = in_series(z, num, den)
+        return num / den
 
     return AdmittanceModel(
         "panel-cavity",

@@ -1,8 +1,12 @@
 """Surface impedance of wall build-ups: porous layers, air gaps and panels on a backing.
 
 Layers are listed from the exposed face (the cavity side) to the backing.
-Internally the recursion carries the admittance of what lies behind each
-layer, so that a rigid backing is simply ``A = 0`` and no infinity appears.
+Internally the recursion carries the admittance behind each layer as a ratio
+``A = N/D`` and propagates it with ``E = exp(−2jΓd)`` (``|E| ≤ 1`` for a
+passive layer) instead of ``tan(Γd)``: a rigid wall is ``(N, D) = (0, 1)``,
+nothing overflows in thick lossy layers, and nothing blows up at the
+quarter-wave resonances of air gaps, so that the exact derivatives stay
+accurate there too.
 """
 
 from __future__ import annotations
@@ -22,7 +26,9 @@ from .parameters import FORMULA_THICKNESS
 __all__ = [
     "PorousLayer",
     "AirGap",
+    "propagate",
     "Panel",
+    "in_series",
     "layer_admittance",
     "layer_impedance",
     "rigid_backed_impedance",
@@ -33,23 +39,45 @@ __all__ = [
 _DEFAULT_FLUID = Fluid()
 
 
-def layer_admittance(characteristic_impedance, propagation_constant, thickness, backing_admittance):
-    """Admittance at the face of a layer on a backing, given as an admittance.
+def propagate(characteristic_impedance, propagation_constant, thickness, num, den):
+    """Carry ``A = num/den`` at the back of a layer to its front face.
 
-    ``A = (A_b + j t/Z_c) / (1 + j Z_c t A_b)`` with ``t = tan(Γ d)``; this is
-    paper (6) turned upside down. ``A_b = 0`` (rigid) gives paper (7). No
-    checks; accepts :class:`~._dual.Dual` values (used for gradients).
+    With ``E = exp(−2jΓd)``, ``j tan(Γd) = (1 − E)/(1 + E)``, so paper (6)
+    becomes ``A' = (A (1 + E) + (1 − E)/Z_c) / ((1 + E) + Z_c A (1 − E))``;
+    the numerator and denominator are returned separately. No checks;
+    accepts :class:`~._dual.Dual` values.
     """
-    t = np.tan(propagation_constant * thickness)
+    # expm1 keeps 1 − E accurate for thin layers (|Γd| ≪ 1), where 1 − exp(·) would cancel.
+    e_minus_one = np.expm1(-2j * propagation_constant * thickness)
+    plus, minus = 2.0 + e_minus_one, -e_minus_one
     zc = characteristic_impedance
-    return (backing_admittance + 1j * t / zc) / (1.0 + 1j * zc * t * backing_admittance)
+    return num * plus + den * minus / zc, den * plus + zc * num * minus
 
 
-def _backing_admittance(backing, freqs: np.ndarray) -> np.ndarray:
+def in_series(impedance, num, den):
+    """``A' = A/(1 + Z A)`` (an impervious panel in front of ``A = num/den``), as a ratio."""
+    return num, den + impedance * num
+
+
+def layer_admittance(characteristic_impedance, propagation_constant, thickness, backing_admittance):
+    """Admittance at the face of a layer on a backing of admittance ``A_b`` (m/(Pa·s)).
+
+    Paper (6) for admittances: ``A = (A_b + j t/Z_c) / (1 + j Z_c t A_b)``,
+    ``t = tan(Γd)``; ``A_b = 0`` (rigid) gives paper (7). No checks; accepts
+    :class:`~._dual.Dual` values (used for gradients).
+    """
+    num, den = propagate(
+        characteristic_impedance, propagation_constant, thickness, backing_admittance, 1.0
+    )
+    return num / den
+
+
+def _backing(backing, freqs: np.ndarray):
+    """``(num, den)`` of the backing admittance: rigid is (0, 1), an impedance Z is (1, Z)."""
     if isinstance(backing, str):
         if backing != "rigid":
             raise ValueError(f"backing = {backing!r}: use 'rigid' or a complex impedance in Pa·s/m")
-        return np.zeros(freqs.shape, dtype=complex)
+        return np.zeros(freqs.shape, dtype=complex), np.ones(freqs.shape, dtype=complex)
     z = np.broadcast_to(np.asarray(backing, dtype=complex), freqs.shape)
     bad = np.isnan(z) | (z.real < 0.0) | (z == 0)
     if np.any(bad):
@@ -57,9 +85,8 @@ def _backing_admittance(backing, freqs: np.ndarray) -> np.ndarray:
             f"backing impedance = {complex(z[bad].flat[0])!r} is not allowed: it must be non-zero, "
             "not NaN, with Re Z ≥ 0 (passive), in Pa·s/m"
         )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # An infinite impedance is a rigid wall.
-        return np.where(np.isinf(z), 0.0, 1.0 / z)
+    rigid = np.isinf(z)  # an infinite impedance is a rigid wall
+    return np.where(rigid, 0.0, 1.0).astype(complex), np.where(rigid, 1.0, z)
 
 
 def layer_impedance(medium: EquivalentFluid, thickness: float, backing_impedance) -> np.ndarray:
@@ -82,10 +109,10 @@ def layer_impedance(medium: EquivalentFluid, thickness: float, backing_impedance
         Complex ``Z_n``, Pa·s/m.
     """
     d = FORMULA_THICKNESS.check(thickness)
-    a_back = _backing_admittance(backing_impedance, medium.freqs)
-    a = layer_admittance(medium.characteristic_impedance, medium.propagation_constant, d, a_back)
-    with np.errstate(divide="ignore"):
-        return 1.0 / a
+    num, den = _backing(backing_impedance, medium.freqs)
+    num, den = propagate(medium.characteristic_impedance, medium.propagation_constant, d, num, den)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return den / num
 
 
 def rigid_backed_impedance(medium: EquivalentFluid, thickness: float) -> np.ndarray:
@@ -180,27 +207,29 @@ def surface_admittance(
     f = as_frequencies(freqs)
     if not layers:
         raise ValueError("layers is empty; give at least one layer")
-    a = _backing_admittance(backing, f)
+    num, den = _backing(backing, f)
     for layer in reversed(list(layers)):
         if isinstance(layer, PorousLayer):
             d = FORMULA_THICKNESS.check(layer.thickness)
             medium = equivalent_fluid(layer.model, f, fluid=fluid, **dict(layer.params))
-            a = layer_admittance(medium.characteristic_impedance, medium.propagation_constant, d, a)
+            zc, gamma = medium.characteristic_impedance, medium.propagation_constant
+            num, den = propagate(zc, gamma, d, num, den)
         elif isinstance(layer, AirGap):
             d = FORMULA_THICKNESS.check(layer.thickness)
             k = 2.0 * np.pi * f / fluid.sound_speed
-            a = layer_admittance(fluid.impedance, k, d, a)
+            num, den = propagate(fluid.impedance, k, d, num, den)
         elif isinstance(layer, Panel):
             z = panel_impedance(f, layer.mass, layer.resistance, layer.stiffness)
-            a = a / (1.0 + z * a)
+            num, den = in_series(z, num, den)
         else:
             raise ValueError(f"unknown layer {layer!r}: use PorousLayer, AirGap or Panel")
-    return np.asarray(a, dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray(num / den, dtype=complex)
 
 
 def surface_impedance(
     freqs, layers: Sequence[Layer], backing="rigid", fluid: Fluid = _DEFAULT_FLUID
 ) -> np.ndarray:
     """Surface impedance ``Z_s`` of a build-up, Pa·s/m (see :func:`surface_admittance`)."""
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         return 1.0 / surface_admittance(freqs, layers, backing, fluid)
