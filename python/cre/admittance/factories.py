@@ -116,14 +116,15 @@ def layered_model(
             name = f"two-layer-{names_in[0]}" + ("-tied" if tied else "")
         if air_gap:
             name += "-air-gap"
-    what = " + ".join(names_in)
+    what = " over ".join(names_in) + (" layers" if len(media) > 1 else " layer")
+    description = what + (", air gap, rigid wall" if air_gap else " on a rigid wall")
+    if tied and len(media) > 1:
+        description += " (shared intrinsic parameters)"
     return AdmittanceModel(
         name,
         parameters,
         kernel,
-        description=f"{what} on a rigid wall"
-        + (" behind an air gap" if air_gap else "")
-        + (", shared intrinsic parameters" if tied and len(media) > 1 else ""),
+        description=description,
         references=tuple(dict.fromkeys(m.reference for m in media)),
         check=check,
     )
