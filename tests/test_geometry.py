@@ -3,6 +3,7 @@
 import gmsh
 import numpy as np
 import pytest
+
 from cre import geometry
 from cre.mesh_check import boundary_facets
 

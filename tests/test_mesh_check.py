@@ -5,6 +5,7 @@ import re
 import gmsh
 import numpy as np
 import pytest
+
 from cre.mesh_check import MeshError, boundary_facets, check_mesh, check_patch_names
 from cre.mesh_data import MeshData
 from cre.mesh_io import read_mesh, write_mesh

@@ -3,6 +3,7 @@
 import gmsh
 import numpy as np
 import pytest
+
 from cre.mesh_data import MeshData
 from cre.mesh_io import read_mesh, write_mesh
 

@@ -93,9 +93,11 @@ pub struct SparseValues {
 }
 
 impl SparseValues {
-    /// Sums duplicated positions so each appears once, sorted.
+    /// Sums duplicated positions so each appears once, sorted. The sort is
+    /// stable so that (i, j) and (j, i) sum their terms in the same order and
+    /// the matrix stays exactly symmetric.
     fn compress(mut pairs: Vec<(usize, f64)>) -> Self {
-        pairs.sort_unstable_by_key(|p| p.0);
+        pairs.sort_by_key(|p| p.0);
         let mut out = SparseValues::default();
         for (pos, v) in pairs {
             if out.positions.last() == Some(&pos) {

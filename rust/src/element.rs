@@ -272,9 +272,16 @@ pub fn facet_matrices(
         let v = &re.values[q];
         for i in 0..n {
             f[i] += w * v[i];
-            for jn in 0..n {
+            for jn in i..n {
                 b[i * n + jn] += w * v[i] * v[jn];
             }
+        }
+    }
+    // Mirror the upper triangle: the products above are not symmetric in
+    // floating point, and Z must be exactly complex symmetric.
+    for i in 0..n {
+        for jn in 0..i {
+            b[i * n + jn] = b[jn * n + i];
         }
     }
     measure

@@ -40,9 +40,10 @@ impl fmt::Display for CreError {
             ),
             CreError::Singular { frequency, detail } => write!(
                 f,
-                "the acoustic system is singular at {frequency} Hz ({detail}); an undamped \
+                "the acoustic system is singular at {} Hz ({detail}); an undamped \
                  cavity driven exactly at one of its resonances is the usual cause: add \
-                 damping or move the frequency"
+                 damping or move the frequency",
+                format_g(*frequency)
             ),
             CreError::Factorization(msg) => write!(f, "sparse LU factorization failed: {msg}"),
         }
@@ -50,5 +51,15 @@ impl fmt::Display for CreError {
 }
 
 impl std::error::Error for CreError {}
+
+/// A number as a person writes it: `250`, `172.5`, `1e-15`.
+pub fn format_g(x: f64) -> String {
+    if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e7) {
+        format!("{x:e}")
+    } else {
+        let s = format!("{x:.6}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
 
 pub type Result<T> = std::result::Result<T, CreError>;

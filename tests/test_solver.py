@@ -1,0 +1,69 @@
+"""faer's sparse LU in the core against SuperLU, for Z, Zᵀ and Zᴴ."""
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as sla
+
+from cre.forward import frequency_response
+from cre.model import AcousticModel, SingularSystemError
+
+ADMITTANCE = {"x1": 1 / (413.0 * (2.0 - 1.0j)), "y0": 1 / (413.0 * (0.5 + 3.0j))}
+
+
+@pytest.fixture(scope="module", params=[1, 2], ids=["P1", "P2"])
+def model(request, box_coarse):
+    return AcousticModel(box_coarse, order=request.param)
+
+
+def _rhs(n, k, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.standard_normal((n, k)) + 1j * rng.standard_normal((n, k))
+
+
+def _rel(x, y):
+    return np.linalg.norm(x - y) / np.linalg.norm(y)
+
+
+@pytest.mark.parametrize("op", ["N", "T", "H"])
+def test_solves_match_superlu(model, op):
+    z = model.system_matrix(260.0, ADMITTANCE)
+    matrix = {"N": z, "T": z.T, "H": z.conj().T}[op].tocsc()
+    b = _rhs(model.n_dofs, 3)
+    x = model.solve(260.0, b, ADMITTANCE, op=op)
+    assert _rel(x, sla.spsolve(matrix, b)) < 1e-10
+
+
+def test_system_is_complex_symmetric(model):
+    z = model.system_matrix(180.0, ADMITTANCE)
+    assert abs(z - z.T).max() == 0.0
+
+
+def test_adjoint_solve_is_conjugate_of_plain_solve(model):
+    """Z is complex symmetric, so Zᴴ x = b  ⇔  Z conj(x) = conj(b)."""
+    b = _rhs(model.n_dofs, 2, seed=1)
+    xh = model.solve(310.0, b, ADMITTANCE, op="H")
+    xn = model.solve(310.0, b.conj(), ADMITTANCE, op="N")
+    assert _rel(xh, xn.conj()) < 1e-12
+
+
+def test_sweep_matches_direct_solves(model):
+    sensors = np.array([[0.3, 0.2, 0.1], [0.7, 0.5, 0.4]])
+    freqs = np.array([120.0, 250.0])
+    h = frequency_response(model, freqs, sensors, [{"x0": 1.0}, {"z1": 0.5j}], ADMITTANCE)
+    pi = model.sensor_operator(sensors)
+    for i, f in enumerate(freqs):
+        omega = 2 * np.pi * f
+        z = model.system_matrix(f, ADMITTANCE)
+        for case, (patch, u) in enumerate([("x0", 1.0), ("z1", 0.5j)]):
+            load = 1j * omega * model.fluid.density * u * model.boundary_load(patch)
+            assert _rel(h.values[i, case], pi @ sla.spsolve(z, load)) < 1e-10
+
+
+def test_singular_system_names_the_frequency(box_coarse):
+    """A rigid cavity at (numerically) zero frequency has the constant mode in
+    its null space: the solve must fail loudly, not return garbage."""
+    model = AcousticModel(box_coarse, order=1)
+    with pytest.raises(SingularSystemError, match="1e-15 Hz") as info:
+        model.solve(1e-15, np.ones(model.n_dofs), sound_speed=1e30)
+    assert info.value.frequency == 1e-15
+    assert "resonance" in str(info.value)
