@@ -6,8 +6,8 @@ Run from the repository root::
 
 Writes ``docs/img/admittance_<family>.png``: the real and imaginary parts of
 the normalized surface admittance ρc·A_n and the normal-incidence absorption
-coefficient α, 50 Hz–5 kHz. With ``--table`` it prints the Markdown table of
-registered models and their parameters instead.
+coefficient α, 50 Hz–5 kHz (``--out DIR`` writes elsewhere). With ``--table``
+it prints the Markdown table of registered models and their parameters instead.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def _curves(model_name, cases):
     return out
 
 
-def _figure(family, title, curves):
+def _figure(family, title, curves, out=OUT):
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
     for (label, a, valid), color in zip(
         curves, plt.cm.viridis(np.linspace(0, 0.85, len(curves))), strict=True
@@ -75,8 +75,8 @@ def _figure(family, title, curves):
     axes[2].set_ylim(0, 1)
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
-    OUT.mkdir(parents=True, exist_ok=True)
-    path = OUT / f"admittance_{family}.png"
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"admittance_{family}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -158,8 +158,9 @@ def main(argv: list[str]) -> None:
     if "--table" in argv:
         print(markdown_table())
         return
+    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else OUT
     for family, (title, model_name, cases) in FAMILIES.items():
-        print(_figure(family, title, _curves(model_name, cases)))
+        print(_figure(family, title, _curves(model_name, cases), out))
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
 """Wilson's relaxation model: convention, limits, match to JCA, and the one-parameter form."""
 
-import cre.admittance as ad
 import numpy as np
 import pytest
+
+import cre.admittance as ad
 from cre.fluid import Fluid
 
 # ρc² = γP₀ exactly, so that Wilson's (ρc² based) and JCA's (γP₀ based) bulk
@@ -46,6 +47,17 @@ def test_relaxation_times_are_paper_12_13():
     tau_v, tau_e = ad.wilson_relaxation_times(**FOAM, fluid=FLUID)
     assert tau_v == pytest.approx(2 * 1.2 * 1.6 / (0.9 * 3e4), rel=1e-15)
     assert tau_e == pytest.approx(FLUID.prandtl * 1.7**2 * tau_v, rel=1e-15)
+    # The general relaxation form with these times is the 4-parameter model.
+    f = np.geomspace(20.0, 5000.0, 10)
+    general = ad.wilson_relaxation(f, 0.9, 1.6, tau_v, tau_e, FLUID)
+    four = ad.wilson(f, **FOAM, fluid=FLUID)
+    np.testing.assert_allclose(
+        general.characteristic_impedance, four.characteristic_impedance, rtol=1e-15
+    )
+    with pytest.raises(
+        ValueError, match="tau_vor = 0.0 is outside the allowed range \\(0, inf\\) s"
+    ):
+        ad.wilson_relaxation(f, 0.9, 1.6, 0.0, tau_e, FLUID)
 
 
 @pytest.mark.parametrize("omega_tau", [1e-3, 1e-4, 1e-5])
