@@ -1,10 +1,11 @@
 """Delany–Bazley: published figures, validity range and where the model stops being passive."""
 
-import cre.admittance as ad
 import numpy as np
 import pytest
-from cre.fluid import Fluid
 from scipy.optimize import brentq
+
+import cre.admittance as ad
+from cre.fluid import Fluid
 
 # The figures quoted in issue 3 for a 5 cm rigid-backed layer, σ = 10 000 N·s/m⁴.
 FIGURE_FLUID = Fluid(density=1.213, sound_speed=342.2)

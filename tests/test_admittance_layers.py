@@ -1,8 +1,9 @@
 """Layer formulas: paper (6) and (7), their limits, stacking, air gaps and panels."""
 
-import cre.admittance as ad
 import numpy as np
 import pytest
+
+import cre.admittance as ad
 from cre.fluid import Fluid
 
 FLUID = Fluid()

@@ -11,11 +11,12 @@ are used.
 import itertools
 import warnings
 
-import cre.admittance as ad
 import numpy as np
 import pytest
-from cre.fluid import Fluid
 from scipy.optimize import brentq
+
+import cre.admittance as ad
+from cre.fluid import Fluid
 
 FLUID = Fluid()
 FREQS = np.geomspace(10.0, 10000.0, 80)

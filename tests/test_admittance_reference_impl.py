@@ -6,9 +6,10 @@ air data, are compared; agreement is then limited by rounding only, so 1e-6
 relative is a generous bound (observed: 1e-15).
 """
 
-import cre.admittance as ad
 import numpy as np
 import pytest
+
+import cre.admittance as ad
 from cre.fluid import Fluid
 
 FREQS = np.geomspace(50.0, 5000.0, 40)

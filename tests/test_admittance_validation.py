@@ -2,9 +2,10 @@
 
 import warnings
 
-import cre.admittance as ad
 import numpy as np
 import pytest
+
+import cre.admittance as ad
 from cre.admittance import ValidityRangeWarning
 
 FREQS = np.array([100.0, 1000.0])

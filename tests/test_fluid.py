@@ -3,6 +3,7 @@
 import math
 
 import pytest
+
 from cre.fluid import Fluid
 
 
