@@ -213,7 +213,7 @@ pub fn cell_matrices(
     let mut measure = 0.0;
     for q in 0..re.weights.len() {
         let (det, inv) = det_inv(&jacobian(re, q, x, d), d);
-        if !(det.abs() > 0.0) || !det.is_finite() {
+        if det == 0.0 || !det.is_finite() {
             return Err(det);
         }
         let w = re.weights[q] * det.abs();

@@ -2,6 +2,10 @@
 //! equation, sparse LU with faer, and the constitutive relation error.
 //! Everything here is free of Python except `py`, the one glue module.
 
+// Small dense kernels index several arrays with one loop variable; iterator
+// chains would hide the formula.
+#![allow(clippy::needless_range_loop)]
+
 pub mod assemble;
 pub mod element;
 pub mod error;

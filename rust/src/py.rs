@@ -1,6 +1,9 @@
 //! The only module that knows Python: converts arrays, releases the GIL
 //! around every assembly and solve, and maps `CreError` to Python exceptions.
 
+// pyo3 signatures mirror the Python API: tuples of arrays and many arguments.
+#![allow(clippy::type_complexity, clippy::too_many_arguments)]
+
 use numpy::ndarray::{Array2, Array3};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2,
@@ -264,7 +267,6 @@ impl Discretization {
     }
 
     /// Pressure at the sensors, shape (n_freqs, n_loads, n_sensors).
-    #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (frequencies, density, sound_speed, admittances, velocities, indptr, indices, data))]
     fn sensor_pressures<'py>(
         &self,

@@ -88,7 +88,7 @@ fn refine(mesh: &Mesh, c: usize, x: &[f64; 3], mut xi: [f64; 3]) -> [f64; 3] {
 /// CSR arrays `(indptr, indices, data)` of `Π` for `points` (`n × dim`, flat).
 pub fn sensor_operator(mesh: &Mesh, points: &[f64]) -> Result<(Vec<usize>, Vec<usize>, Vec<f64>)> {
     let d = mesh.dim;
-    if points.len() % d != 0 {
+    if !points.len().is_multiple_of(d) {
         return Err(CreError::InvalidInput(format!(
             "sensor coordinates must have {d} columns for a {d}D mesh"
         )));
@@ -109,7 +109,7 @@ pub fn sensor_operator(mesh: &Mesh, points: &[f64]) -> Result<(Vec<usize>, Vec<u
                     }
                 }
             }
-            if best == usize::MAX || !(best_min >= -INSIDE_TOL) {
+            if best == usize::MAX || best_min.is_nan() || best_min < -INSIDE_TOL {
                 return Err(CreError::SensorOutside {
                     sensor: s,
                     position: x,
