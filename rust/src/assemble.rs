@@ -69,6 +69,18 @@ impl Pattern {
         self.row_idx.len()
     }
 
+    /// `out += A x` for the matrix with `values` on this pattern.
+    pub fn mul_add<T>(&self, values: &[T], x: &[faer::c64], out: &mut [faer::c64])
+    where
+        T: Copy + Into<faer::c64>,
+    {
+        for j in 0..self.n {
+            for k in self.col_ptr[j]..self.col_ptr[j + 1] {
+                out[self.row_idx[k]] += values[k].into() * x[j];
+            }
+        }
+    }
+
     /// Position of entry (row `i`, column `j`) in the value array.
     pub fn position(&self, i: usize, j: usize) -> Option<usize> {
         let (a, b) = (self.col_ptr[j], self.col_ptr[j + 1]);
@@ -90,6 +102,9 @@ impl Pattern {
 pub struct SparseValues {
     pub positions: Vec<usize>,
     pub values: Vec<f64>,
+    /// Row and column of each position.
+    pub rows: Vec<usize>,
+    pub cols: Vec<usize>,
 }
 
 impl SparseValues {
@@ -110,7 +125,21 @@ impl SparseValues {
         out
     }
 
-    /// `self · x` for `x` indexed by pattern position, into `out` (same).
+    /// `out += self · x` for dense vectors over dofs.
+    pub fn mul_add(&self, x: &[faer::c64], out: &mut [faer::c64]) {
+        for k in 0..self.values.len() {
+            out[self.rows[k]] += x[self.cols[k]] * self.values[k];
+        }
+    }
+
+    /// The Hermitian form `yᴴ B x`.
+    pub fn form(&self, y: &[faer::c64], x: &[faer::c64]) -> faer::c64 {
+        (0..self.values.len())
+            .map(|k| y[self.rows[k]].conj() * x[self.cols[k]] * self.values[k])
+            .sum()
+    }
+
+    /// Adds `scale · self` to values indexed by pattern position.
     pub fn add_scaled_to<T>(&self, scale: T, out: &mut [T])
     where
         T: Copy + std::ops::AddAssign + std::ops::Mul<f64, Output = T>,
@@ -185,7 +214,14 @@ impl Operators {
                     load[d] += f[i];
                 }
             }
-            boundary_mass.push(SparseValues::compress(pairs));
+            let mut bm = SparseValues::compress(pairs);
+            bm.rows = bm.positions.iter().map(|&p| pattern.row_idx[p]).collect();
+            bm.cols = bm
+                .positions
+                .iter()
+                .map(|&p| pattern.col_ptr.partition_point(|&s| s <= p) - 1)
+                .collect();
+            boundary_mass.push(bm);
             boundary_load.push(load);
             facet_measures.push(measures);
         }

@@ -7,6 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod assemble;
+pub mod cre;
 pub mod element;
 pub mod error;
 pub mod forward;

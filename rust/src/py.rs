@@ -12,11 +12,13 @@ use numpy::{
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use std::sync::OnceLock;
 
 use faer::{c64, Mat};
 
 use crate::assemble::Operators;
+use crate::cre::{self, CreProblem};
 use crate::error::CreError;
 use crate::forward::{self, Medium, RowOperator};
 use crate::mesh::Mesh;
@@ -342,6 +344,115 @@ impl Discretization {
             Ok(())
         })?;
         Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
+    }
+
+    /// One CRE evaluation at one frequency by path "C" (sensor space), "B"
+    /// (eliminated 2N system) or "A" (the paper's enlarged system). Returns a
+    /// dict of arrays; fields and densities on request.
+    #[pyo3(signature = (frequency, density, sound_speed, admittances, less_reliable, velocities,
+                        measured, weights, beta, indptr, indices, data, path = "C",
+                        fields = false, densities = false))]
+    fn cre_evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        frequency: f64,
+        density: f64,
+        sound_speed: c64,
+        admittances: PyReadonlyArray1<'_, c64>,
+        less_reliable: Vec<bool>,
+        velocities: PyReadonlyArray2<'_, c64>,
+        measured: PyReadonlyArray2<'_, c64>,
+        weights: PyReadonlyArray1<'_, f64>,
+        beta: f64,
+        indptr: PyReadonlyArray1<'_, i64>,
+        indices: PyReadonlyArray1<'_, i64>,
+        data: PyReadonlyArray1<'_, f64>,
+        path: &str,
+        fields: bool,
+        densities: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let a = admittances.as_array().to_vec();
+        let u = complex_rows(&velocities);
+        let meas = complex_rows(&measured);
+        let w = weights.as_array().to_vec();
+        let pi = row_operator(indptr, indices, data);
+        let medium = Medium {
+            density,
+            sound_speed,
+        };
+        if !matches!(path, "A" | "B" | "C") {
+            return Err(CoreError::new_err(format!(
+                "path must be 'A', 'B' or 'C', got {path:?}"
+            )));
+        }
+        let (eval, dens) = py.detach(|| -> PyResult<_> {
+            let pb = CreProblem {
+                mesh: &self.mesh,
+                ops: &self.ops,
+                sensors: &pi,
+                medium,
+                frequency,
+                admittances: &a,
+                less_reliable: &less_reliable,
+                velocities: &u,
+                measured: &meas,
+                weights: &w,
+                beta,
+            };
+            let eval = match path {
+                "A" => cre::enlarged::evaluate(&pb)?,
+                "B" => cre::eliminated::evaluate(&pb)?,
+                _ => cre::sensor_space::evaluate(&pb, self.solver()?)?,
+            };
+            let dens: Vec<Vec<f64>> = if densities {
+                (0..a.len())
+                    .map(|m| {
+                        if less_reliable[m] {
+                            cre::facet_densities(&self.mesh, &eval.multiplier, m)
+                        } else {
+                            Vec::new()
+                        }
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            Ok((eval, dens))
+        })?;
+        let out = PyDict::new(py);
+        out.set_item("e2", eval.e2.clone().into_pyarray(py))?;
+        out.set_item(
+            "measurement_part",
+            eval.measurement_part.clone().into_pyarray(py),
+        )?;
+        out.set_item("wall_part", eval.wall_part.clone().into_pyarray(py))?;
+        out.set_item("noise_floor", eval.noise_floor)?;
+        let ga = &eval.grad_admittance;
+        out.set_item(
+            "grad_admittance",
+            Array2::from_shape_fn((ga.len(), 2), |(m, k)| ga[m][k]).into_pyarray(py),
+        )?;
+        out.set_item(
+            "grad_sound_speed",
+            eval.grad_sound_speed.to_vec().into_pyarray(py),
+        )?;
+        let gl = &eval.grad_load;
+        out.set_item(
+            "grad_load",
+            Array2::from_shape_fn((gl.len(), 2), |(l, k)| gl[l][k]).into_pyarray(py),
+        )?;
+        if fields {
+            let to_np =
+                |m: &Mat<c64>| Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]);
+            out.set_item("pressure", to_np(&eval.pressure).into_pyarray(py))?;
+            out.set_item("multiplier", to_np(&eval.multiplier).into_pyarray(py))?;
+        }
+        if densities {
+            let list: Vec<Bound<'py, PyArray1<f64>>> =
+                dens.into_iter().map(|d| d.into_pyarray(py)).collect();
+            out.set_item("facet_density", list)?;
+        }
+        Ok(out)
     }
 }
 

@@ -7,7 +7,7 @@
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMatRef, Triplet};
 use faer::{c64, MatMut, MatRef};
 
 use crate::assemble::Pattern;
@@ -92,35 +92,78 @@ impl Factor<'_> {
 
     fn check(&self, op: Op, x: MatRef<'_, c64>, b: MatRef<'_, c64>, frequency: f64) -> Result<()> {
         let p = &self.solver.pattern;
-        for col in 0..x.ncols() {
-            let xc = x.col(col);
-            if (0..p.n).any(|i| !(xc[i].re.is_finite() && xc[i].im.is_finite())) {
-                return Err(CreError::Singular {
-                    frequency,
-                    detail: "the solution is not finite (zero pivot)".into(),
-                });
-            }
-            let mut r: Vec<c64> = (0..p.n).map(|i| -b[(i, col)]).collect();
-            for j in 0..p.n {
-                for k in p.col_ptr[j]..p.col_ptr[j + 1] {
-                    let (i, z) = (p.row_idx[k], self.values[k]);
-                    match op {
-                        Op::Plain => r[i] += z * xc[j],
-                        Op::Transpose => r[j] += z * xc[i],
-                        Op::Adjoint => r[j] += z.conj() * xc[i],
-                    }
+        check_residual(&p.col_ptr, &p.row_idx, self.values, op, x, b, frequency)
+    }
+}
+
+/// Checks that every column of `x` is finite and solves the system with the
+/// CSC matrix `(col_ptr, row_idx, values)` for the matching column of `b`.
+pub fn check_residual(
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    values: &[c64],
+    op: Op,
+    x: MatRef<'_, c64>,
+    b: MatRef<'_, c64>,
+    frequency: f64,
+) -> Result<()> {
+    let n = col_ptr.len() - 1;
+    for col in 0..x.ncols() {
+        let xc = x.col(col);
+        if (0..n).any(|i| !(xc[i].re.is_finite() && xc[i].im.is_finite())) {
+            return Err(CreError::Singular {
+                frequency,
+                detail: "the solution is not finite (zero pivot)".into(),
+            });
+        }
+        let mut r: Vec<c64> = (0..n).map(|i| -b[(i, col)]).collect();
+        for j in 0..n {
+            for k in col_ptr[j]..col_ptr[j + 1] {
+                let (i, z) = (row_idx[k], values[k]);
+                match op {
+                    Op::Plain => r[i] += z * xc[j],
+                    Op::Transpose => r[j] += z * xc[i],
+                    Op::Adjoint => r[j] += z.conj() * xc[i],
                 }
             }
-            let norm = |v: &mut dyn Iterator<Item = f64>| v.sum::<f64>().sqrt();
-            let rn = norm(&mut r.iter().map(|z| z.norm_sqr()));
-            let bn = norm(&mut (0..p.n).map(|i| b[(i, col)].norm_sqr()));
-            if rn > RESIDUAL_TOL * bn.max(f64::MIN_POSITIVE) {
-                return Err(CreError::Singular {
-                    frequency,
-                    detail: format!("relative residual {:.1e} after the solve", rn / bn),
-                });
-            }
         }
-        Ok(())
+        let rn = r.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+        let bn = (0..n).map(|i| b[(i, col)].norm_sqr()).sum::<f64>().sqrt();
+        if rn > RESIDUAL_TOL * bn.max(f64::MIN_POSITIVE) {
+            return Err(CreError::Singular {
+                frequency,
+                detail: format!("relative residual {:.1e} after the solve", rn / bn),
+            });
+        }
     }
+    Ok(())
+}
+
+/// Factorizes the `n × n` matrix given by triplets (duplicates summed) and
+/// solves `A x = b` in place for every column of `rhs`: the one-off systems
+/// of the reference CRE paths.
+pub fn solve_triplets(
+    n: usize,
+    triplets: &[Triplet<usize, usize, c64>],
+    mut rhs: MatMut<'_, c64>,
+    frequency: f64,
+) -> Result<()> {
+    let a = SparseColMat::<usize, c64>::try_new_from_triplets(n, n, triplets)
+        .map_err(|e| CreError::Factorization(format!("{e:?}")))?;
+    let lu = a.sp_lu().map_err(|e| CreError::Singular {
+        frequency,
+        detail: format!("LU breakdown: {e:?}"),
+    })?;
+    let b = rhs.as_ref().to_owned();
+    lu.solve_in_place(rhs.as_mut());
+    let (sym, values) = a.as_ref().parts();
+    check_residual(
+        sym.col_ptr(),
+        sym.row_idx(),
+        values,
+        Op::Plain,
+        rhs.as_ref(),
+        b.as_ref(),
+        frequency,
+    )
 }

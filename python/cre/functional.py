@@ -1,0 +1,302 @@
+"""The constitutive relation error (CRE) of a model against measurements.
+
+One evaluation at one frequency gives ``e²`` (design/cre-math.md §3), its
+measurement and wall parts, the noise floor, and the gradient with respect to
+the admittance of every material and patch, the sound speed and each load
+case's gain — all from the Rust core in one call with the GIL released.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cre import _core
+from cre.model import AcousticModel, SingularSystemError
+
+PATHS = ("A", "B", "C")
+
+
+@dataclass
+class CreResult:
+    """The CRE at one frequency.
+
+    Attributes
+    ----------
+    frequency : float
+        Hz.
+    e2 : ndarray, shape (n_loads,)
+        ``e²`` per load case.
+    measurement_part, wall_part : ndarray, shape (n_loads,)
+        ``β (ΠP − P̃)ᴴ W (ΠP − P̃)`` and ``ω²ρ² Σ ‖U_m − a_m P_m‖²`` per load case.
+    noise_floor : float
+        Expected ``e²`` per load case of a correct model whose measurements
+        carry noise of covariance ``W⁻¹`` (NaN from paths A and B).
+    grad_material : dict of str to ndarray, shape (2,)
+        ``[∂e²/∂Re a, ∂e²/∂Im a]`` per material (a in m/(Pa·s)).
+    grad_patch : dict of str to ndarray, shape (2,)
+        The same per patch (every patch, including rigid ones).
+    grad_sound_speed : ndarray, shape (2,)
+        ``[∂e²/∂Re c, ∂e²/∂Im c]``.
+    grad_load : ndarray, shape (n_loads, 2)
+        Derivative with respect to ``Re ε, Im ε`` when load ``l`` is scaled by
+        ``1 + ε``.
+    pressure, multiplier : ndarray or None, shape (n_dofs, n_loads)
+        The fields ``P`` and ``Λ`` when requested.
+    facet_density : dict of str to ndarray
+        Constitutive error density per facet (per unit area, Pa²/m²-like
+        units of ``e²`` per m² in 3D), for less reliable patches, when requested.
+    """
+
+    frequency: float
+    e2: np.ndarray
+    measurement_part: np.ndarray
+    wall_part: np.ndarray
+    noise_floor: float
+    grad_material: dict[str, np.ndarray]
+    grad_patch: dict[str, np.ndarray]
+    grad_sound_speed: np.ndarray
+    grad_load: np.ndarray
+    pressure: np.ndarray | None = None
+    multiplier: np.ndarray | None = None
+    facet_density: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def total(self) -> float:
+        """``Σ_l e²_l``."""
+        return float(self.e2.sum())
+
+    @property
+    def normalized(self) -> float:
+        """``e²`` divided by its noise floor: near 1 means explained down to the noise."""
+        return self.total / (self.noise_floor * len(self.e2))
+
+
+class CreFunctional:
+    """The CRE of one model, sensor set, excitation and reliability split.
+
+    Everything that does not change between evaluations (the sensor operator,
+    the load cases, the weights) is prepared once here.
+
+    Parameters
+    ----------
+    model : AcousticModel
+        The discretized cavity.
+    sensors : array_like, shape (n_sensors, dim)
+        Microphone positions, m.
+    excitation : mapping or sequence of mappings
+        Per load case, the normal velocity (m/s, into the cavity) of the driven
+        patches, e.g. ``{"dashboard": 1.0}``.
+    materials : mapping of str to sequence of str
+        The patches that share one unknown admittance, by material name.
+    sigma : array_like or float, optional
+        Measurement noise standard deviation per sensor (Pa per unit velocity,
+        the unit of the measured FRFs); ``W = diag(1/σ²)``. Default: ``W = I``
+        (the paper).
+    r : float
+        Confidence in the measurements, ``0 ≤ r < 1``; ``β = r/(1 − r)``
+        (default 0.5, ``β = 1``).
+    less_reliable : sequence of str or "materials" or "all"
+        Patches whose wall law is less reliable: those of the materials (the
+        default), every patch (for error localization), or a list.
+    sensor_names : sequence of str, optional
+        Names used in error messages.
+    """
+
+    def __init__(
+        self,
+        model: AcousticModel,
+        sensors: np.ndarray,
+        excitation: Mapping[str, complex] | Sequence[Mapping[str, complex]],
+        materials: Mapping[str, Sequence[str]],
+        sigma: float | np.ndarray | None = None,
+        r: float = 0.5,
+        less_reliable: Sequence[str] | str = "materials",
+        sensor_names: Sequence[str] | None = None,
+    ):
+        if not (np.isfinite(r) and 0.0 <= r < 1.0):
+            raise ValueError(f"r (confidence in the measurements) must be in [0, 1), got {r!r}")
+        self.model = model
+        self.r = float(r)
+        self.beta = self.r / (1.0 - self.r)
+        self.sensors = np.atleast_2d(np.asarray(sensors, dtype=float))
+        ns = len(self.sensors)
+        self.sensor_names = (
+            list(sensor_names) if sensor_names is not None else [f"s{i}" for i in range(ns)]
+        )
+        self._pi = model.sensor_operator(self.sensors, self.sensor_names)
+        self._pi_arrays = (
+            self._pi.indptr.astype(np.int64),
+            self._pi.indices.astype(np.int64),
+            self._pi.data,
+        )
+        cases = [excitation] if isinstance(excitation, Mapping) else list(excitation)
+        if not cases:
+            raise ValueError("at least one load case (excitation) is needed")
+        self.velocities = np.zeros((len(cases), len(model.patch_names)), dtype=complex)
+        for row, case in enumerate(cases):
+            for name, u in case.items():
+                self.velocities[row, model.patch_index(name)] = u
+        self.materials = {name: list(patches) for name, patches in materials.items()}
+        for name, patches in self.materials.items():
+            if not patches:
+                raise ValueError(f"material {name!r} has no patches")
+            for p in patches:
+                model.patch_index(p)
+        self.weights = _weights(sigma, ns)
+        if isinstance(less_reliable, str):
+            if less_reliable == "materials":
+                names = [p for ps in self.materials.values() for p in ps]
+            elif less_reliable == "all":
+                names = list(model.patch_names)
+            else:
+                raise ValueError(
+                    f"less_reliable must be 'materials', 'all' or a list of patches, "
+                    f"got {less_reliable!r}"
+                )
+        else:
+            names = list(less_reliable)
+        self.less_reliable = [False] * len(model.patch_names)
+        for p in names:
+            self.less_reliable[model.patch_index(p)] = True
+
+    @property
+    def n_loads(self) -> int:
+        return len(self.velocities)
+
+    @property
+    def n_sensors(self) -> int:
+        return len(self.sensors)
+
+    def admittance_vector(
+        self,
+        admittance: Mapping[str, complex],
+        fixed: Mapping[str, complex] | None = None,
+    ) -> np.ndarray:
+        """Admittance of every patch from per-material values and fixed patch values."""
+        a = np.zeros(len(self.model.patch_names), dtype=complex)
+        for p, value in (fixed or {}).items():
+            a[self.model.patch_index(p)] = value
+        for name, value in admittance.items():
+            if name not in self.materials:
+                raise ValueError(
+                    f"unknown material {name!r}; the materials are {', '.join(self.materials)}"
+                )
+            for p in self.materials[name]:
+                a[self.model.patch_index(p)] = value
+        if not np.all(np.isfinite(a)):
+            raise ValueError("an admittance is not finite")
+        return a
+
+    def evaluate(
+        self,
+        frequency: float,
+        measured: np.ndarray,
+        admittance: Mapping[str, complex],
+        fixed: Mapping[str, complex] | None = None,
+        sound_speed: complex | None = None,
+        load_gain: np.ndarray | None = None,
+        path: str = "C",
+        fields: bool = False,
+        densities: bool = False,
+    ) -> CreResult:
+        """``e²`` and its gradients at one frequency.
+
+        Parameters
+        ----------
+        frequency : float
+            Hz, > 0.
+        measured : array_like, shape (n_loads, n_sensors) or (n_sensors,)
+            Measured FRFs ``P̃`` (Pa per m/s of the driving panel).
+        admittance : mapping of str to complex
+            Admittance (m/(Pa·s)) of each material.
+        fixed : mapping of str to complex, optional
+            Admittance of other patches (not updated).
+        sound_speed : complex, optional
+            Overrides the fluid's (complex: bulk damping).
+        load_gain : array_like, shape (n_loads,), optional
+            Complex gain on each load case's velocities (source calibration).
+        path : {"C", "B", "A"}
+            Solution path of cre-math §4: sensor space (fast), eliminated 2N
+            system, or the paper's enlarged system.
+        fields, densities : bool
+            Also return ``P``, ``Λ`` / the facet error densities.
+        """
+        if path not in PATHS:
+            raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+        if not (np.isfinite(frequency) and frequency > 0):
+            raise ValueError(f"the frequency must be finite and > 0 Hz, got {frequency!r}")
+        meas = np.asarray(measured, dtype=complex)
+        meas = meas.reshape(1, -1) if meas.ndim == 1 else meas
+        if meas.shape != (self.n_loads, self.n_sensors):
+            raise ValueError(
+                f"measurements at {frequency:g} Hz have shape {np.shape(measured)}; expected "
+                f"({self.n_loads} load cases, {self.n_sensors} sensors)"
+            )
+        bad = ~np.isfinite(meas)
+        if bad.any():
+            case, s = np.argwhere(bad)[0]
+            raise ValueError(
+                f"the measurement of sensor {self.sensor_names[s]!r} (load case {case}) at "
+                f"{frequency:g} Hz is not finite"
+            )
+        a = self.admittance_vector(admittance, fixed)
+        velocities = self.velocities
+        if load_gain is not None:
+            velocities = velocities * np.asarray(load_gain, dtype=complex).reshape(-1, 1)
+        c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
+        try:
+            out = self.model._core.cre_evaluate(
+                float(frequency),
+                self.model.fluid.density,
+                c,
+                a,
+                self.less_reliable,
+                np.ascontiguousarray(velocities),
+                np.ascontiguousarray(meas),
+                self.weights,
+                self.beta,
+                *self._pi_arrays,
+                path=path,
+                fields=fields,
+                densities=densities,
+            )
+        except _core.SingularSystemError as err:
+            raise SingularSystemError(err.args[0], err.args[1]) from None
+        names = self.model.patch_names
+        grad_patch = {p: out["grad_admittance"][m] for m, p in enumerate(names)}
+        grad_material = {
+            name: sum(grad_patch[p] for p in patches) for name, patches in self.materials.items()
+        }
+        dens = {}
+        if densities:
+            dens = {p: d for p, d in zip(names, out["facet_density"], strict=True) if len(d)}
+        return CreResult(
+            frequency=float(frequency),
+            e2=out["e2"],
+            measurement_part=out["measurement_part"],
+            wall_part=out["wall_part"],
+            noise_floor=out["noise_floor"],
+            grad_material=grad_material,
+            grad_patch=grad_patch,
+            grad_sound_speed=out["grad_sound_speed"],
+            grad_load=out["grad_load"],
+            pressure=out.get("pressure"),
+            multiplier=out.get("multiplier"),
+            facet_density=dens,
+        )
+
+
+def _weights(sigma: float | np.ndarray | None, n_sensors: int) -> np.ndarray:
+    if sigma is None:
+        return np.ones(n_sensors)
+    s = np.broadcast_to(np.asarray(sigma, dtype=float), (n_sensors,))
+    bad = ~(np.isfinite(s) & (s > 0))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"the noise level sigma of sensor {i} must be finite and > 0, got {s[i]!r}"
+        )
+    return np.ascontiguousarray(1.0 / s**2)

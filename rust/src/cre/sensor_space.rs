@@ -1,0 +1,87 @@
+//! Path (C) of design/cre-math.md §4: everything from one LU of the forward
+//! matrix `Z`. With `G = Z⁻ᴴ Πᵀ` (one adjoint field per sensor) and
+//! `S = Gᴴ B_L G`, the CRE is `e² = β dᴴ (W⁻¹ + βS)⁻¹ d` with `d = P̃ − Π Z⁻¹ F`:
+//! a generalized least-squares misfit of the plain forward model.
+
+use faer::{c64, Mat};
+use nalgebra::{DMatrix, DVector};
+
+use super::{column, finish, CreEvaluation, CreProblem};
+use crate::error::{CreError, Result};
+use crate::forward::{load_vectors, system_values};
+use crate::solve::{LuSolver, Op};
+
+pub fn evaluate(pb: &CreProblem, solver: &LuSolver) -> Result<CreEvaluation> {
+    pb.validate()?;
+    let (f, omega) = (pb.frequency, pb.omega());
+    let n = pb.ops.pattern.n;
+    let ns = pb.sensors.n_rows();
+    let z = system_values(pb.ops, omega, pb.medium, pb.admittances);
+    let factor = solver.factor(&z, f)?;
+    let loads = load_vectors(pb.ops, omega, pb.medium.density, pb.velocities);
+
+    // Forward fields and adjoint fields from the same factor.
+    let mut p0 = loads.clone();
+    factor.solve_in_place(Op::Plain, p0.as_mut(), f)?;
+    let mut g = Mat::<c64>::zeros(n, ns);
+    for s in 0..ns {
+        for k in pb.sensors.indptr[s]..pb.sensors.indptr[s + 1] {
+            g[(pb.sensors.indices[k], s)] += c64::new(pb.sensors.data[k], 0.0);
+        }
+    }
+    factor.solve_in_place(Op::Adjoint, g.as_mut(), f)?;
+
+    // S = Gᴴ B_L G, Hermitian positive semi-definite.
+    let mut bg = Mat::<c64>::zeros(n, ns);
+    for s in 0..ns {
+        let gs = column(&g, s);
+        let mut out = vec![c64::new(0.0, 0.0); n];
+        pb.apply_less_reliable(&gs, &mut out);
+        for i in 0..n {
+            bg[(i, s)] = out[i];
+        }
+    }
+    let s_mat = g.adjoint() * &bg;
+    let a = DMatrix::from_fn(ns, ns, |i, j| {
+        let w_inv = if i == j { 1.0 / pb.weights[i] } else { 0.0 };
+        // Symmetrize: rounding leaves S Hermitian only to ~1e-16.
+        c64::new(w_inv, 0.0) + (s_mat[(i, j)] + s_mat[(j, i)].conj()) * (0.5 * pb.beta)
+    });
+    let chol = a.clone().cholesky().ok_or_else(|| CreError::Singular {
+        frequency: f,
+        detail: "W⁻¹ + βS is not positive definite".into(),
+    })?;
+    let a_inv = chol.inverse();
+    let noise_floor = pb.beta
+        * (0..ns)
+            .map(|i| a_inv[(i, i)].re / pb.weights[i])
+            .sum::<f64>();
+
+    let nl = pb.n_loads();
+    let mut lam = Mat::<c64>::zeros(n, nl);
+    for l in 0..nl {
+        let pp = pb.sensors.apply(p0.col(l));
+        let d = DVector::from_fn(ns, |i, _| pb.measured[l][i] - pp[i]);
+        let y = chol.solve(&d);
+        for s in 0..ns {
+            let coef = y[s] * pb.beta;
+            for i in 0..n {
+                lam[(i, l)] += g[(i, s)] * coef;
+            }
+        }
+    }
+
+    // P = Z⁻¹ (F + B_L Λ): one more solve with the same factor.
+    let mut p = loads.clone();
+    for l in 0..nl {
+        let mut out = vec![c64::new(0.0, 0.0); n];
+        pb.apply_less_reliable(&column(&lam, l), &mut out);
+        for i in 0..n {
+            p[(i, l)] += out[i];
+        }
+    }
+    factor.solve_in_place(Op::Plain, p.as_mut(), f)?;
+    let mut eval = finish(pb, p, lam, &loads);
+    eval.noise_floor = noise_floor;
+    Ok(eval)
+}
