@@ -82,7 +82,7 @@ class AcousticModel:
         try:
             return self.patch_names.index(name)
         except ValueError:
-            close = difflib.get_close_matches(name, self.patch_names, n=1)
+            close = difflib.get_close_matches(name, self.patch_names, n=1, cutoff=0.5)
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ValueError(
                 f"mesh {self.mesh.source!r} has no patch {name!r}; its patches are "
