@@ -84,3 +84,17 @@ def test_stage_one_minimum_is_the_true_admittance():
     )
     found = (sol.x[0] + 1j * sol.x[1]) / RHO_C
     assert abs(found - a_true) / abs(a_true) < 1e-5
+
+
+def test_facet_densities_integrate_to_the_wall_part():
+    """Σ_f η_f |f| over the less reliable patches is Λᴴ B_L Λ, summed over loads."""
+    case = make_case(dim=3, order=2, n_materials=2, n_loads=2)
+    f = case.functional
+    res = f.evaluate(case.frequency, case.measured, case.start, densities=True)
+    assert set(res.facet_density) == {"x1", "y0"}
+    total = 0.0
+    for patch, eta in res.facet_density.items():
+        areas = f.model.facet_areas(patch)
+        assert np.all(eta >= 0)
+        total += float(np.sum(eta * areas))
+    assert abs(total - res.wall_part.sum()) < 1e-10 * res.wall_part.sum()

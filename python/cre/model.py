@@ -124,9 +124,13 @@ class AcousticModel:
         """The dofs of a patch, taken from its facets."""
         return np.unique(self._core.patch_facets(self.patch_index(patch)))
 
+    def facet_areas(self, patch: str) -> np.ndarray:
+        """Area (3D, m²) or length (2D, m) of every facet of a patch."""
+        return self._core.facet_measures(self.patch_index(patch))
+
     def patch_area(self, patch: str) -> float:
         """Area (3D, m²) or length (2D, m) of a patch."""
-        return float(self._core.facet_measures(self.patch_index(patch)).sum())
+        return float(self.facet_areas(patch).sum())
 
     def sensor_operator(
         self, points: np.ndarray, names: Sequence[str] | None = None
