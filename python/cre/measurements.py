@@ -1,0 +1,397 @@
+"""Measured frequency response functions: the data a model is updated against.
+
+A :class:`Measurements` holds the FRFs ``H = p/u`` (pressure per normal
+velocity of the excited panel, Pa·s/m) of every microphone for every reference
+(load case), on one frequency grid, with the microphone positions. It is read
+from a Universal File (datasets 58 and 15/2411, see :mod:`cre.uff`) or from a
+plain CSV pair:
+
+``sensors.csv``
+    ``sensor,x,y,z[,sigma]`` — positions in m, optional noise level ``sigma``
+    (standard deviation of the FRF, Pa·s/m) per sensor;
+``frf.csv``
+    ``frequency,sensor,reference,re,im`` — one row per frequency (Hz), sensor
+    and reference.
+
+Every reader raises :class:`MeasurementError` (a ``ValueError``) naming the
+file, the field and the offending value; no reader ever writes to its inputs.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+#: Relative tolerance under which two frequency grids are the same grid.
+SAME_GRID_RTOL = 1e-9
+
+SENSOR_COLUMNS = ("sensor", "x", "y", "z")
+FRF_COLUMNS = ("frequency", "sensor", "reference", "re", "im")
+
+
+class MeasurementError(ValueError):
+    """Measured data that cannot be used; the message names file, field and value."""
+
+
+class InterpolationWarning(UserWarning):
+    """Measured FRFs were interpolated to other frequencies than those measured."""
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """Measured FRFs at microphones for one or more references.
+
+    Parameters
+    ----------
+    freqs : ndarray, shape (n_freqs,)
+        Frequencies, Hz, strictly increasing.
+    frf : ndarray of complex, shape (n_freqs, n_refs, n_sensors)
+        Pressure per unit normal velocity of the reference, Pa·s/m.
+    sensors : tuple of str
+        Sensor (microphone) names.
+    positions : ndarray, shape (n_sensors, 3)
+        Sensor positions, m (z = 0 for a 2D model).
+    references : tuple of str
+        Reference (load case) names, e.g. UFF reference node numbers.
+    sigma : ndarray, shape (n_sensors,), optional
+        Noise level (standard deviation of the FRF) per sensor, Pa·s/m.
+    source : str
+        The file(s) the data came from, used in messages.
+    notes : tuple of str
+        What was done to the data after reading (interpolation, ...).
+    """
+
+    freqs: np.ndarray
+    frf: np.ndarray
+    sensors: tuple[str, ...]
+    positions: np.ndarray
+    references: tuple[str, ...]
+    sigma: np.ndarray | None = None
+    source: str = "<memory>"
+    notes: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        src = self.source
+        freqs = np.array(self.freqs, dtype=float).ravel()
+        frf = np.array(self.frf, dtype=complex)
+        pos = np.array(self.positions, dtype=float)
+        sensors = tuple(str(s) for s in self.sensors)
+        refs = tuple(str(r) for r in self.references)
+        if len(freqs) == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0):
+            raise MeasurementError(f"{src}: frequencies must be finite and > 0 Hz")
+        if np.any(np.diff(freqs) <= 0):
+            raise MeasurementError(f"{src}: frequencies must be strictly increasing")
+        if frf.shape != (len(freqs), len(refs), len(sensors)):
+            raise MeasurementError(
+                f"{src}: frf has shape {frf.shape}, expected (n_freqs, n_refs, n_sensors) = "
+                f"{(len(freqs), len(refs), len(sensors))}"
+            )
+        if pos.shape != (len(sensors), 3):
+            raise MeasurementError(f"{src}: positions must have shape ({len(sensors)}, 3)")
+        for what, names in (("sensor", sensors), ("reference", refs)):
+            if len(set(names)) != len(names):
+                dup = next(n for n in names if names.count(n) > 1)
+                raise MeasurementError(f"{src}: {what} {dup!r} appears twice")
+        _check_finite(src, "frf", frf, freqs, refs, sensors)
+        if not np.all(np.isfinite(pos)):
+            bad = sensors[int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0])]
+            raise MeasurementError(f"{src}: sensor {bad!r} has a non-finite position")
+        sigma = None
+        if self.sigma is not None:
+            sigma = np.array(self.sigma, dtype=float).ravel()
+            if sigma.shape != (len(sensors),) or not np.all(np.isfinite(sigma) & (sigma > 0)):
+                raise MeasurementError(f"{src}: sigma must be one finite value > 0 per sensor")
+        # Read-only copies: a Measurements is shared by stages and must not drift.
+        for name, value in (("freqs", freqs), ("frf", frf), ("positions", pos), ("sigma", sigma)):
+            if value is not None:
+                value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "sensors", sensors)
+        object.__setattr__(self, "references", refs)
+        object.__setattr__(self, "notes", tuple(self.notes))
+
+    @property
+    def n_sensors(self) -> int:
+        """Number of sensors."""
+        return len(self.sensors)
+
+    def positions_in(self, dim: int) -> np.ndarray:
+        """Sensor positions for a ``dim``-dimensional model, shape (n_sensors, dim), m.
+
+        Raises
+        ------
+        MeasurementError
+            For a 2D model, if a sensor has a z coordinate other than 0.
+        """
+        if dim == 3:
+            return np.array(self.positions)
+        off = np.abs(self.positions[:, dim:]).max(axis=1) > 1e-9
+        if off.any():
+            name = self.sensors[int(np.flatnonzero(off)[0])]
+            raise MeasurementError(
+                f"{self.source}: sensor {name!r} has z = {self.positions[off][0, 2]:g} m but the "
+                "mesh is 2D (sensors of a 2D model need z = 0)"
+            )
+        return np.array(self.positions[:, :dim])
+
+    def select(
+        self, sensors: Sequence[str] | None = None, references: Sequence[str] | None = None
+    ) -> Measurements:
+        """The measurements of some sensors and references only, in the given order."""
+        s_idx = _indices(self.source, "sensor", self.sensors, sensors)
+        r_idx = _indices(self.source, "reference", self.references, references)
+        return replace(
+            self,
+            frf=self.frf[:, r_idx][:, :, s_idx],
+            sensors=tuple(self.sensors[i] for i in s_idx),
+            positions=self.positions[s_idx],
+            references=tuple(self.references[i] for i in r_idx),
+            sigma=None if self.sigma is None else self.sigma[s_idx],
+        )
+
+    def at_frequencies(self, freqs: Sequence[float] | np.ndarray) -> Measurements:
+        """The FRFs at other frequencies, Hz.
+
+        On the measured grid (to a relative 1e-9) the values are taken as
+        they are. Otherwise real and imaginary parts are interpolated linearly
+        between neighbouring measured frequencies; this is said by an
+        :class:`InterpolationWarning` and recorded in ``notes``.
+
+        Raises
+        ------
+        MeasurementError
+            If a frequency lies outside the measured range (no extrapolation).
+        """
+        target = np.asarray(freqs, dtype=float).ravel()
+        if len(target) == 0 or not np.all(np.isfinite(target)):
+            raise MeasurementError("requested frequencies must be finite and non-empty")
+        lo, hi = self.freqs[0], self.freqs[-1]
+        tol = SAME_GRID_RTOL * hi
+        outside = (target < lo - tol) | (target > hi + tol)
+        if outside.any():
+            raise MeasurementError(
+                f"{self.source}: {target[outside][0]:g} Hz is outside the measured range "
+                f"{lo:g}-{hi:g} Hz; cre does not extrapolate measurements"
+            )
+        nearest = np.clip(np.searchsorted(self.freqs, target), 0, len(self.freqs) - 1)
+        below = np.clip(nearest - 1, 0, None)
+        pick = np.where(
+            np.abs(self.freqs[below] - target) < np.abs(self.freqs[nearest] - target),
+            below,
+            nearest,
+        )
+        on_grid = np.abs(self.freqs[pick] - target) <= SAME_GRID_RTOL * np.maximum(target, 1.0)
+        if on_grid.all():
+            return replace(self, freqs=self.freqs[pick], frf=self.frf[pick])
+        flat = self.frf.reshape(len(self.freqs), -1)
+        values = np.empty((len(target), flat.shape[1]), dtype=complex)
+        for j in range(flat.shape[1]):
+            values[:, j] = np.interp(target, self.freqs, flat[:, j].real) + 1j * np.interp(
+                target, self.freqs, flat[:, j].imag
+            )
+        values[on_grid] = flat[pick[on_grid]]
+        note = (
+            f"measured FRFs of {self.source} interpolated (linear in real and imaginary parts) "
+            f"to {int((~on_grid).sum())} of {len(target)} frequencies not on the measured grid"
+        )
+        warnings.warn(note, InterpolationWarning, stacklevel=2)
+        return replace(
+            self,
+            freqs=target,
+            frf=values.reshape(len(target), *self.frf.shape[1:]),
+            notes=(*self.notes, note),
+        )
+
+
+def _indices(source: str, what: str, known: tuple[str, ...], wanted) -> list[int]:
+    if wanted is None:
+        return list(range(len(known)))
+    missing = [str(w) for w in wanted if str(w) not in known]
+    if missing:
+        raise MeasurementError(
+            f"{source}: no {what} {missing[0]!r}; the {what}s are {', '.join(known)}"
+        )
+    return [known.index(str(w)) for w in wanted]
+
+
+def _check_finite(source, what, frf, freqs, refs, sensors) -> None:
+    bad = ~np.isfinite(frf)
+    if bad.any():
+        f, r, s = (int(i[0]) for i in np.nonzero(bad))
+        raise MeasurementError(
+            f"{source}: {what} of sensor {sensors[s]!r}, reference {refs[r]!r} at "
+            f"{freqs[f]:g} Hz is {frf[f, r, s]} (not a finite number)"
+        )
+
+
+# -- CSV pair --------------------------------------------------------------------------
+
+
+def _rows(path: Path, columns: Sequence[str], optional: Sequence[str] = ()):
+    """Rows of a CSV file with a header, as (line number, dict); checks the header."""
+    if not path.is_file():
+        raise MeasurementError(f"{path}: file not found")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MeasurementError(f"{path}: cannot read the file as text: {exc}") from None
+    reader = csv.reader(text.splitlines())
+    header = [h.strip().lower() for h in next(reader, [])]
+    missing = [c for c in columns if c not in header]
+    extra = [h for h in header if h not in (*columns, *optional)]
+    if missing or extra:
+        raise MeasurementError(
+            f"{path}, line 1: header {','.join(header) or '(empty)'!r} must be "
+            f"{','.join(columns)}" + (f"[,{','.join(optional)}]" if optional else "")
+        )
+    for line, values in enumerate(reader, start=2):
+        if not values or all(not v.strip() for v in values):
+            continue
+        if len(values) != len(header):
+            raise MeasurementError(
+                f"{path}, line {line}: {len(values)} fields, the header has {len(header)}"
+            )
+        yield line, {h: v.strip() for h, v in zip(header, values, strict=True)}
+
+
+def _number(path: Path, line: int, column: str, text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise MeasurementError(f"{path}, line {line}, column {column!r}: {text!r} is not a number")
+    return value
+
+
+def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
+    """Read measurements from ``sensors.csv`` and ``frf.csv`` (formats in the module doc).
+
+    Parameters
+    ----------
+    sensors : str or Path
+        ``sensor,x,y,z[,sigma]``: positions, m; ``sigma``, Pa·s/m.
+    frf : str or Path
+        ``frequency,sensor,reference,re,im``: frequency, Hz; FRF, Pa·s/m.
+        Every (frequency, sensor, reference) must appear exactly once.
+
+    Returns
+    -------
+    Measurements
+        Sensors in the order of ``sensors.csv``, references in order of first
+        appearance in ``frf.csv``.
+    """
+    sensors, frf = Path(sensors), Path(frf)
+    names, positions, sigmas = [], [], []
+    for line, row in _rows(sensors, SENSOR_COLUMNS, ("sigma",)):
+        if not row["sensor"]:
+            raise MeasurementError(f"{sensors}, line {line}, column 'sensor': empty name")
+        if row["sensor"] in names:
+            raise MeasurementError(f"{sensors}, line {line}: sensor {row['sensor']!r} repeated")
+        names.append(row["sensor"])
+        positions.append([_number(sensors, line, c, row[c]) for c in "xyz"])
+        if "sigma" in row:
+            sigmas.append(_number(sensors, line, "sigma", row["sigma"]))
+    if not names:
+        raise MeasurementError(f"{sensors}: no sensors")
+    values: dict[tuple[float, str, str], complex] = {}
+    refs: list[str] = []
+    for line, row in _rows(frf, FRF_COLUMNS):
+        f = _number(frf, line, "frequency", row["frequency"])
+        if f <= 0:
+            raise MeasurementError(f"{frf}, line {line}, column 'frequency': {f:g} Hz is not > 0")
+        if row["sensor"] not in names:
+            raise MeasurementError(
+                f"{frf}, line {line}, column 'sensor': {row['sensor']!r} has no coordinates "
+                f"in {sensors}"
+            )
+        key = (f, row["sensor"], row["reference"])
+        if key in values:
+            raise MeasurementError(f"{frf}, line {line}: a second row for {key}")
+        values[key] = complex(
+            _number(frf, line, "re", row["re"]), _number(frf, line, "im", row["im"])
+        )
+        if row["reference"] not in refs:
+            refs.append(row["reference"])
+    if not values:
+        raise MeasurementError(f"{frf}: no FRF rows")
+    freqs = sorted({k[0] for k in values})
+    table = np.empty((len(freqs), len(refs), len(names)), dtype=complex)
+    for i, f in enumerate(freqs):
+        for r, ref in enumerate(refs):
+            for s, name in enumerate(names):
+                try:
+                    table[i, r, s] = values[(f, name, ref)]
+                except KeyError:
+                    raise MeasurementError(
+                        f"{frf}: no row for frequency {f:g} Hz, sensor {name!r}, reference "
+                        f"{ref!r} (every sensor needs every frequency and reference)"
+                    ) from None
+    return Measurements(
+        np.array(freqs),
+        table,
+        tuple(names),
+        np.array(positions),
+        tuple(refs),
+        sigma=np.array(sigmas) if sigmas else None,
+        source=f"{sensors} + {frf}",
+    )
+
+
+def write_csv_pair(measurements: Measurements, sensors: str | Path, frf: str | Path) -> None:
+    """Write measurements (or model FRFs) as a CSV pair that :func:`read_csv_pair` reads.
+
+    Values are written with 17 significant digits, so the round trip is exact.
+    """
+    m = measurements
+    with open(sensors, "w", newline="", encoding="utf-8") as fh:
+        out = csv.writer(fh)
+        out.writerow([*SENSOR_COLUMNS, *(["sigma"] if m.sigma is not None else [])])
+        for s, name in enumerate(m.sensors):
+            extra = [repr(float(m.sigma[s]))] if m.sigma is not None else []
+            out.writerow([name, *(repr(float(x)) for x in m.positions[s]), *extra])
+    with open(frf, "w", newline="", encoding="utf-8") as fh:
+        out = csv.writer(fh)
+        out.writerow(FRF_COLUMNS)
+        for i, f in enumerate(m.freqs):
+            for r, ref in enumerate(m.references):
+                for s, name in enumerate(m.sensors):
+                    h = m.frf[i, r, s]
+                    out.writerow(
+                        [repr(float(f)), name, ref, repr(float(h.real)), repr(float(h.imag))]
+                    )
+
+
+def read_measurements(
+    file: str | Path | None = None,
+    *,
+    coordinates: str | Path | None = None,
+    sensors: str | Path | None = None,
+    frf: str | Path | None = None,
+) -> Measurements:
+    """Read measurements from a Universal File or from a CSV pair.
+
+    Parameters
+    ----------
+    file : str or Path, optional
+        Universal File with FRFs (dataset 58) and usually coordinates (15 or 2411).
+    coordinates : str or Path, optional
+        A second Universal File with the coordinates, if ``file`` lacks them.
+    sensors, frf : str or Path, optional
+        The CSV pair, instead of ``file``.
+    """
+    if file is not None and (sensors is not None or frf is not None):
+        raise MeasurementError("give either a Universal File or a sensors.csv + frf.csv pair")
+    if file is not None:
+        from cre.uff import read_uff
+
+        return read_uff(file, coordinates=coordinates)
+    if sensors is None or frf is None:
+        raise MeasurementError("a CSV pair needs both sensors.csv and frf.csv")
+    return read_csv_pair(sensors, frf)
