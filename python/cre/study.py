@@ -1,0 +1,386 @@
+"""Study files: the whole updating case in one TOML file.
+
+.. code-block:: toml
+
+    [mesh]
+    file = "cabin.msh"            # Gmsh mesh, relative to this file
+    order = 2                     # finite-element order, 1 or 2 (default 2)
+
+    [fluid]
+    temperature = 20.0            # °C; or density (kg/m³) and sound_speed (m/s)
+
+    [[excitation]]
+    patch = "dashboard"           # the vibrating patch
+    normal_velocity = 1.0         # m/s into the cavity; or [re, im]
+    reference = 1                 # UFF reference node / CSV reference of its FRFs
+
+    [[material]]
+    name = "seat"
+    patches = ["seat_cushion", "seat_backrest"]
+    models = ["delany-bazley", "two-layer-wilson"]       # candidates, first = nominal
+    thickness = { seat_cushion = 0.055, seat_backrest = 0.060 }   # m, or one number
+    top_thickness = 0.00825       # m, exposed layer of two-layer models
+    # air_gap = 0.01              # m, for "*-air-gap" models
+    # parameters = { flow_resistivity = 20000.0 }   # nominal values of the first model
+
+    [measurements]
+    file = "frf.uff"              # datasets 58 (+ 15/2411); coordinates = "nodes.uff"
+    # or: sensors = "sensors.csv" and frf = "frf.csv"
+
+    [update]
+    frequencies = { start = 50, stop = 350, step = 25 }   # Hz, or a list
+    r = 0.5
+
+    [forward]                     # optional: frequencies and sensors of `cre forward`
+    frequencies = { start = 20, stop = 400, step = 2 }
+    sensors = { ear = [1.4, 0.4, 1.0] }
+
+    [output]
+    folder = "results"
+
+:func:`load_study` validates everything it can without solving: every error
+names the file, the line and the key.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+from cre.admittance import available_models, get_model
+from cre.admittance.model import AdmittanceModel
+from cre.fluid import Fluid
+from cre.measurements import Measurements, read_measurements
+from cre.mesh_check import MeshError, check_patch_names
+from cre.mesh_data import MeshData
+from cre.study_schema import (
+    Document,
+    StudyError,
+    Table,
+    frequencies,
+    read_complex,
+    read_material,
+    read_reference,
+    read_sensors,
+)
+
+__all__ = [
+    "Excitation",
+    "ForwardSettings",
+    "Material",
+    "MeasurementFiles",
+    "Study",
+    "StudyError",
+    "UpdateSettings",
+    "load_study",
+]
+
+SECTIONS = ("mesh", "fluid", "excitation", "material", "measurements", "update", "forward",
+            "output")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """A vibrating patch: ``normal_velocity`` (m/s) in the load case ``reference``."""
+
+    patch: str
+    normal_velocity: complex
+    reference: str
+
+
+@dataclass(frozen=True)
+class Material:
+    """A material: its patches, candidate admittance models and fixed build-up.
+
+    Attributes
+    ----------
+    name : str
+    patches : tuple of str
+    models : tuple of str
+        Registry names (:func:`cre.admittance.available_models`), first = nominal.
+    thickness : mapping of str to float
+        Total thickness of the build-up per patch, m (empty if not given).
+    top_thickness, air_gap : float or None
+        Exposed layer of two-layer models, air gap of ``*-air-gap`` models, m.
+    parameters : mapping of str to float
+        Nominal values of the first model's free parameters (defaults filled in).
+    """
+
+    name: str
+    patches: tuple[str, ...]
+    models: tuple[str, ...]
+    thickness: Mapping[str, float] = field(default_factory=dict)
+    top_thickness: float | None = None
+    air_gap: float | None = None
+    parameters: Mapping[str, float] = field(default_factory=dict)
+
+    def fixed_parameters(self, model: str, patch: str) -> dict[str, float]:
+        """Thicknesses (m) that the study fixes for ``model`` on ``patch``."""
+        free = get_model(model).parameter_names
+        fixed = {}
+        if "thickness" in free:
+            fixed["thickness"] = self.thickness[patch]
+        if "top_thickness" in free:
+            fixed["top_thickness"] = self.top_thickness
+            fixed["bottom_thickness"] = self.thickness[patch] - self.top_thickness
+        if "air_gap_thickness" in free:
+            fixed["air_gap_thickness"] = self.air_gap
+        return fixed
+
+    def model(self, model: str, patch: str) -> AdmittanceModel:
+        """The admittance model ``model`` of ``patch`` with its thicknesses fixed."""
+        return get_model(model).fix(**self.fixed_parameters(model, patch))
+
+
+@dataclass(frozen=True)
+class MeasurementFiles:
+    """Where the measurements are: a Universal File or a CSV pair (absolute paths)."""
+
+    file: Path | None = None
+    coordinates: Path | None = None
+    sensors: Path | None = None
+    frf: Path | None = None
+
+    def read(self) -> Measurements:
+        """Read the measurements (see :func:`cre.measurements.read_measurements`)."""
+        return read_measurements(
+            self.file, coordinates=self.coordinates, sensors=self.sensors, frf=self.frf
+        )
+
+    @property
+    def paths(self) -> tuple[Path, ...]:
+        return tuple(p for p in (self.file, self.coordinates, self.sensors, self.frf) if p)
+
+
+@dataclass(frozen=True)
+class UpdateSettings:
+    """Updating frequencies (Hz) and the CRE weighting ``r`` (between 0 and 1)."""
+
+    frequencies: tuple[float, ...]
+    r: float = 0.5
+
+
+@dataclass(frozen=True)
+class ForwardSettings:
+    """Frequencies (Hz) and named sensor positions (m) of ``cre forward``, if given."""
+
+    frequencies: tuple[float, ...] | None = None
+    sensors: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study file (see the module documentation for the format).
+
+    Attributes
+    ----------
+    path : Path
+        The study file.
+    mesh_file : Path
+    order : int
+        Finite-element order, 1 or 2.
+    fluid : Fluid
+    excitation : tuple of Excitation
+    materials : tuple of Material
+    measurements : MeasurementFiles or None
+    update : UpdateSettings or None
+    forward : ForwardSettings
+    output : Path
+        Results folder (``[output] folder``, default ``<study name>-results``
+        next to the study file).
+    mesh : MeshData
+        The mesh, read and checked while validating.
+    """
+
+    path: Path
+    mesh_file: Path
+    order: int
+    fluid: Fluid
+    excitation: tuple[Excitation, ...]
+    materials: tuple[Material, ...]
+    measurements: MeasurementFiles | None
+    update: UpdateSettings | None
+    forward: ForwardSettings
+    output: Path
+    mesh: MeshData = field(compare=False, repr=False, default=None)
+
+    @property
+    def references(self) -> tuple[str, ...]:
+        """The load cases, in order of first appearance."""
+        return tuple(dict.fromkeys(e.reference for e in self.excitation))
+
+    def load_cases(self) -> list[dict[str, complex]]:
+        """Normal velocity (m/s) of each driven patch, one mapping per reference."""
+        cases = {ref: {} for ref in self.references}
+        for e in self.excitation:
+            cases[e.reference][e.patch] = e.normal_velocity
+        return list(cases.values())
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """Every input file (never to be overwritten)."""
+        extra = self.measurements.paths if self.measurements else ()
+        return (self.path, self.mesh_file, *extra)
+
+    def read_measurements(self) -> Measurements:
+        """The measurements of the study's references, in the study's order.
+
+        Raises
+        ------
+        MeasurementError
+            If the file is bad or lacks one of the study's references.
+        """
+        if self.measurements is None:
+            raise StudyError(f"{self.path}: no [measurements] section")
+        return self.measurements.read().select(references=self.references)
+
+    def nominal_admittance(self) -> dict:
+        """Patch -> admittance function of frequency, from each material's first model."""
+        out = {}
+        for material in self.materials:
+            for patch in material.patches:
+                model = material.model(material.models[0], patch)
+                params = dict(material.parameters)
+                out[patch] = lambda f, m=model, p=params: m.admittance(f, fluid=self.fluid, **p)
+        return out
+
+
+def _read_mesh(doc: Document, mesh_table: Table, path: Path) -> MeshData:
+    from cre.mesh_io import read_mesh
+
+    try:
+        return read_mesh(path)
+    except MeshError as exc:
+        raise mesh_table.error("file", str(exc)) from None
+
+
+def _check_patches(doc: Document, mesh: MeshData, key, names) -> None:
+    try:
+        check_patch_names(mesh, names)
+    except MeshError as exc:
+        raise doc.error(key, str(exc)) from None
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML study file; relative paths in it are relative to its folder.
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    StudyError
+        For a missing file, bad TOML, an unknown or misspelt key, a value of the
+        wrong type or range, a missing input file, a patch the mesh lacks, or an
+        unknown admittance model; the message gives the file, line and key.
+    """
+    doc = Document(Path(path).resolve())
+    top = doc.table((), doc.data, SECTIONS)
+    for name in ("mesh", "excitation"):
+        if name not in top:
+            raise StudyError(
+                f"{doc.path}: missing section [{name}]"
+                if name == "mesh"
+                else f"{doc.path}: missing section [[excitation]] (the vibrating patch)"
+            )
+
+    mesh_t = doc.table(("mesh",), top.raw("mesh"), ("file", "order"))
+    mesh_file = mesh_t.path("file", required=True, what="mesh file")
+    order = mesh_t.raw("order") if "order" in mesh_t else 2
+    if order not in (1, 2) or isinstance(order, bool):
+        raise mesh_t.error("order", f"must be 1 or 2, got {order!r}")
+    mesh = _read_mesh(doc, mesh_t, mesh_file)
+
+    fluid = _fluid(doc, top.raw("fluid"))
+
+    excitations = top.raw("excitation")
+    if not isinstance(excitations, list):
+        raise doc.error(("excitation",), "must be an array of tables: write [[excitation]]")
+    excitation = []
+    for i, item in enumerate(excitations):
+        t = doc.table(("excitation", i), item, ("patch", "normal_velocity", "reference"))
+        patch = t.string("patch", required=True)
+        _check_patches(doc, mesh, (*t.key, "patch"), [patch])
+        excitation.append(Excitation(patch, read_complex(t, "normal_velocity"), read_reference(t)))
+
+    materials = []
+    seen: dict[str, str] = {}
+    for i, item in enumerate(top.raw("material") or []):
+        fields = read_material(doc, ("material", i), item, available_models())
+        material = Material(**fields)
+        _check_patches(doc, mesh, ("material", i, "patches"), material.patches)
+        for patch in material.patches:
+            if patch in seen:
+                raise doc.error(
+                    ("material", i, "patches"),
+                    f"patch {patch!r} is already in material {seen[patch]!r}",
+                )
+            seen[patch] = material.name
+        if material.name in [m.name for m in materials]:
+            raise doc.error(("material", i, "name"), f"a second material {material.name!r}")
+        materials.append(material)
+
+    measurements = None
+    if "measurements" in top:
+        m = doc.table(("measurements",), top.raw("measurements"),
+                      ("file", "coordinates", "sensors", "frf"))  # fmt: skip
+        if "file" in m and ("sensors" in m or "frf" in m):
+            raise m.error(None, "give either file (UFF) or sensors + frf (CSV pair), not both")
+        if "file" not in m and not ("sensors" in m and "frf" in m):
+            raise m.error(None, 'needs file = "….uff" or both sensors and frf (CSV files)')
+        if "coordinates" in m and "file" not in m:
+            raise m.error("coordinates", "only goes with file (a Universal File)")
+        measurements = MeasurementFiles(
+            m.path("file", what="measurement file"),
+            m.path("coordinates", what="coordinates file"),
+            m.path("sensors", what="sensors file"),
+            m.path("frf", what="FRF file"),
+        )
+
+    update = None
+    if "update" in top:
+        u = doc.table(("update",), top.raw("update"), ("frequencies", "r"))
+        r = u.number("r", default=0.5, low=0.0, high=1.0)
+        if r in (0.0, 1.0):
+            raise u.error("r", f"must be strictly between 0 and 1, got {r!r}")
+        update = UpdateSettings(frequencies(u, "frequencies"), r)
+
+    forward = ForwardSettings()
+    if "forward" in top:
+        f = doc.table(("forward",), top.raw("forward"), ("frequencies", "sensors"))
+        forward = ForwardSettings(frequencies(f, "frequencies", required=False),
+                                  MappingProxyType(read_sensors(f, mesh.dim)))  # fmt: skip
+
+    output = doc.path.parent / f"{doc.path.stem}-results"
+    if "output" in top:
+        o = doc.table(("output",), top.raw("output"), ("folder",))
+        output = o.path("folder", must_exist=False) or output
+
+    return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
+                 measurements, update, forward, output, mesh)  # fmt: skip
+
+
+def _fluid(doc: Document, value) -> Fluid:
+    if value is None:
+        return Fluid.air(20.0)
+    t = doc.table(("fluid",), value, ("temperature", "density", "sound_speed"))
+    if "temperature" in t and ("density" in t or "sound_speed" in t):
+        raise t.error(None, "give either temperature or density and sound_speed, not both")
+    try:
+        if "density" in t or "sound_speed" in t:
+            density = t.positive("density", required=True, unit="kg/m³")
+            c = t.positive("sound_speed", required=True, unit="m/s")
+            return Fluid(density=density, sound_speed=c)
+        return Fluid.air(t.number("temperature", default=20.0, unit="°C"))
+    except ValueError as exc:
+        if isinstance(exc, StudyError):
+            raise
+        raise t.error(None, str(exc)) from None
