@@ -1,0 +1,32 @@
+"""Two-stage CRE updating of wall admittances, and the one-stage baseline.
+
+- :func:`stage1`: one complex admittance per material per frequency;
+- :func:`fit_stage2`: an admittance model's physical parameters fitted to them
+  (single materials or tied groups), with confidence intervals and AIC/BIC;
+- :func:`compare_models`: several models on the same stage-1 data, ranked;
+- :func:`one_stage`: the paper's former method, for comparison;
+- :func:`accumulated_error`: the frequency-accumulated FRF error.
+"""
+
+from cre.update.compare import compare_models, comparison_table, plot_comparison
+from cre.update.forward_check import accumulated_error
+from cre.update.layout import ParameterLayout
+from cre.update.one_stage import OneStageResult, one_stage
+from cre.update.stage1 import Stage1Options, Stage1Point, Stage1Result, stage1
+from cre.update.stage2 import ModelFit, fit_stage2
+
+__all__ = [
+    "ModelFit",
+    "OneStageResult",
+    "ParameterLayout",
+    "Stage1Options",
+    "Stage1Point",
+    "Stage1Result",
+    "accumulated_error",
+    "compare_models",
+    "comparison_table",
+    "fit_stage2",
+    "one_stage",
+    "plot_comparison",
+    "stage1",
+]

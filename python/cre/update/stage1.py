@@ -1,0 +1,286 @@
+"""Stage 1 of the two-stage CRE updating (paper section 2.1, cre-math §7).
+
+At each updating frequency, the complex admittance of every material that
+minimizes ``e²``, with no admittance model: two real unknowns per material,
+``Re a ≥ 0``, in normalized units ``ρc·a``. Frequencies are solved in order,
+each warm-started from its neighbour's solution.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize as so
+
+from cre.functional import CreFunctional
+
+
+@dataclass
+class Stage1Point:
+    """The stage-1 result at one frequency.
+
+    Attributes
+    ----------
+    frequency : float
+        Hz.
+    admittance : dict of str to complex
+        Identified admittance per material, m/(Pa·s).
+    uncertainty : dict of str to complex
+        Standard deviation of the real and imaginary parts (as ``σ_re + jσ_im``),
+        m/(Pa·s), from the local curvature of ``e²``; NaN when it could not be
+        estimated (singular curvature).
+    e2 : float
+        ``e²`` at the solution (summed over load cases).
+    e2_start : float
+        ``e²`` at the starting point.
+    noise_floor : float
+        Expected ``e²`` of a correct model (per load case × load cases).
+    iterations, evaluations : int
+        Optimizer iterations and CRE evaluations (each one factorization).
+    seconds : float
+        Wall-clock time.
+    converged : bool
+        Whether the optimizer met its convergence criterion.
+    message : str
+        The optimizer's own words.
+    """
+
+    frequency: float
+    admittance: dict[str, complex]
+    uncertainty: dict[str, complex]
+    e2: float
+    e2_start: float
+    noise_floor: float
+    iterations: int
+    evaluations: int
+    seconds: float
+    converged: bool
+    message: str
+
+    def to_dict(self) -> dict:
+        """JSON-ready record (complex numbers as [re, im])."""
+        c = lambda z: [float(np.real(z)), float(np.imag(z))]  # noqa: E731
+        return {
+            "frequency": self.frequency,
+            "admittance": {k: c(v) for k, v in self.admittance.items()},
+            "uncertainty": {k: c(v) for k, v in self.uncertainty.items()},
+            "e2": self.e2,
+            "e2_start": self.e2_start,
+            "noise_floor": self.noise_floor,
+            "iterations": self.iterations,
+            "evaluations": self.evaluations,
+            "seconds": self.seconds,
+            "converged": self.converged,
+            "message": self.message,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> Stage1Point:
+        z = lambda v: complex(v[0], v[1])  # noqa: E731
+        return cls(
+            frequency=float(d["frequency"]),
+            admittance={k: z(v) for k, v in d["admittance"].items()},
+            uncertainty={k: z(v) for k, v in d["uncertainty"].items()},
+            **{
+                k: d[k]
+                for k in (
+                    "e2",
+                    "e2_start",
+                    "noise_floor",
+                    "iterations",
+                    "evaluations",
+                    "seconds",
+                    "converged",
+                    "message",
+                )
+            },
+        )
+
+
+@dataclass
+class Stage1Result:
+    """Stage-1 admittances over the updating frequencies."""
+
+    points: list[Stage1Point]
+    materials: list[str] = field(default_factory=list)
+
+    @property
+    def freqs(self) -> np.ndarray:
+        return np.array([p.frequency for p in self.points])
+
+    def admittance(self, material: str) -> np.ndarray:
+        """Identified admittance of a material at every frequency, m/(Pa·s)."""
+        return np.array([p.admittance[material] for p in self.points])
+
+    def uncertainty(self, material: str) -> np.ndarray:
+        """``σ_re + jσ_im`` of a material's admittance at every frequency."""
+        return np.array([p.uncertainty[material] for p in self.points])
+
+    @property
+    def all_converged(self) -> bool:
+        return all(p.converged for p in self.points)
+
+
+@dataclass(frozen=True)
+class Stage1Options:
+    """Convergence criterion and limits of the stage-1 optimizer.
+
+    ``gtol`` applies to the projected gradient of ``e²/e²_start`` with respect
+    to ``ρc·a``; ``ftol`` to its relative decrease per iteration.
+    """
+
+    gtol: float = 1e-10
+    ftol: float = 1e-14
+    max_iterations: int = 200
+    uncertainty: bool = True
+
+
+def stage1(
+    functional: CreFunctional,
+    freqs: np.ndarray,
+    measured: np.ndarray,
+    start: Mapping[str, complex],
+    fixed: Mapping[str, complex] | None = None,
+    options: Stage1Options | None = None,
+    sound_speed: complex | None = None,
+    done: Mapping[float, Stage1Point] | None = None,
+    on_point: Callable[[Stage1Point], None] | None = None,
+) -> Stage1Result:
+    """Identify one complex admittance per material at every frequency.
+
+    Parameters
+    ----------
+    functional : CreFunctional
+        The CRE of the model (its materials are the unknowns).
+    freqs : array_like, shape (n_freqs,)
+        Updating frequencies, Hz, in the order they are solved.
+    measured : array_like, shape (n_freqs, n_loads, n_sensors)
+        Measured FRFs at those frequencies.
+    start : mapping of str to complex
+        Starting admittance of each material at the first frequency
+        (m/(Pa·s)); later frequencies start from the previous solution.
+    fixed : mapping of str to complex, optional
+        Admittances of patches that are not updated.
+    options : Stage1Options, optional
+        Convergence criterion.
+    sound_speed : complex, optional
+        Overrides the fluid's sound speed.
+    done : mapping of float to Stage1Point, optional
+        Points already computed (from checkpoints): reused, not recomputed.
+    on_point : callable, optional
+        Called with each new point (to checkpoint it, or to drive a progress bar).
+    """
+    options = options or Stage1Options()
+    freqs = np.asarray(freqs, dtype=float)
+    measured = np.asarray(measured, dtype=complex)
+    if measured.ndim != 3 or measured.shape[0] != len(freqs):
+        raise ValueError(
+            f"measurements have shape {measured.shape}; expected ({len(freqs)} frequencies, "
+            f"{functional.n_loads} load cases, {functional.n_sensors} sensors)"
+        )
+    materials = list(functional.materials)
+    missing = [m for m in materials if m not in start]
+    if missing:
+        raise ValueError(f"no starting admittance for material(s) {', '.join(missing)}")
+    current = {m: complex(start[m]) for m in materials}
+    points = []
+    for i, f in enumerate(freqs):
+        if done and float(f) in done:
+            point = done[float(f)]
+        else:
+            point = _solve_one(functional, f, measured[i], current, fixed, options, sound_speed)
+            if on_point is not None:
+                on_point(point)
+        points.append(point)
+        current = dict(point.admittance)
+    return Stage1Result(points, materials)
+
+
+def _solve_one(functional, frequency, measured, start, fixed, options, sound_speed):
+    rho_c = functional.model.fluid.density * functional.model.fluid.sound_speed
+    materials = list(start)
+    t0 = time.perf_counter()
+    count = {"n": 0}
+
+    def unpack(x):
+        return {m: (x[2 * k] + 1j * x[2 * k + 1]) / rho_c for k, m in enumerate(materials)}
+
+    def evaluate(x):
+        count["n"] += 1
+        return functional.evaluate(
+            frequency, measured, unpack(x), fixed=fixed, sound_speed=sound_speed
+        )
+
+    x0 = np.ravel([[start[m].real * rho_c, start[m].imag * rho_c] for m in materials])
+    x0[0::2] = np.maximum(x0[0::2], 0.0)
+    first = evaluate(x0)
+    scale = first.total if first.total > 0 else 1.0
+
+    def fun(x):
+        res = evaluate(x)
+        grad = np.ravel([res.grad_material[m] for m in materials]) / rho_c
+        return res.total / scale, grad / scale
+
+    bounds = [(0.0, None), (None, None)] * len(materials)
+    sol = so.minimize(
+        fun,
+        x0,
+        jac=True,
+        method="L-BFGS-B",
+        bounds=bounds,
+        options={"gtol": options.gtol, "ftol": options.ftol, "maxiter": options.max_iterations},
+    )
+    final = evaluate(sol.x)
+    sigma = (
+        _curvature_uncertainty(fun, sol.x, final, functional, scale)
+        if options.uncertainty
+        else np.full(sol.x.shape, np.nan)
+    )
+    return Stage1Point(
+        frequency=float(frequency),
+        admittance=unpack(sol.x),
+        uncertainty={
+            m: complex(sigma[2 * k], sigma[2 * k + 1]) / rho_c for k, m in enumerate(materials)
+        },
+        e2=final.total,
+        e2_start=first.total,
+        noise_floor=float(final.noise_floor * functional.n_loads),
+        iterations=int(sol.nit),
+        evaluations=count["n"],
+        seconds=time.perf_counter() - t0,
+        converged=bool(sol.success),
+        message=str(sol.message),
+    )
+
+
+def _curvature_uncertainty(fun, x, final, functional, scale):
+    """Standard deviations of ``x`` from the Hessian of ``e²`` at the minimum.
+
+    With ``W = 1/σ²`` (σ² the variance of the complex noise), ``e²/β`` is a
+    generalized least-squares misfit whose curvature gives the covariance
+    ``β H⁻¹``. Without known noise (``W = I``) the covariance is scaled by the
+    noise variance estimated from the residual, ``(e²/β) / (n_data − n_x/2)``.
+    """
+    n = len(x)
+    hess = np.zeros((n, n))
+    for k in range(n):
+        h = 1e-6 * max(1.0, abs(x[k]))
+        xp, xm = x.copy(), x.copy()
+        xp[k] += h
+        xm[k] -= h
+        hess[:, k] = (fun(xp)[1] - fun(xm)[1]) * scale / (2 * h)
+    hess = 0.5 * (hess + hess.T)
+    beta = functional.beta
+    try:
+        cov = beta * np.linalg.inv(hess)
+    except np.linalg.LinAlgError:
+        return np.full(n, np.nan)
+    if np.all(functional.weights == 1.0):
+        n_data = functional.n_loads * functional.n_sensors
+        dof = max(n_data - n / 2, 1.0)
+        cov *= (final.total / max(beta, 1e-300)) / dof
+    diag = np.diag(cov)
+    return np.where(diag > 0, np.sqrt(np.abs(diag)), np.nan)

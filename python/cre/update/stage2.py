@@ -1,0 +1,238 @@
+"""Stage 2 of the two-stage CRE updating (paper (14), cre-math §7).
+
+Fits the physical parameters of an admittance model to the stage-1
+admittances of one material, or of a group of materials that share intrinsic
+properties (the paper's backrest and cushion), by bounded nonlinear least
+squares on ``ρc·(A_stage1 − A_model)``, weighted by the stage-1 uncertainty
+when it is known, from several starting points. No finite-element solve.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize as so
+import scipy.stats as st
+
+from cre.admittance import AdmittanceModel
+from cre.fluid import Fluid
+from cre.update.layout import ParameterLayout
+from cre.update.stage1 import Stage1Result
+
+
+@dataclass
+class ModelFit:
+    """An admittance model fitted to stage-1 values.
+
+    Attributes
+    ----------
+    label : str
+        Name of the fit (model name, and the group for tied materials).
+    layout : ParameterLayout
+        The fitted parameters and the model of each material.
+    values : dict of str to float
+        Fitted value of each parameter (keys ``material.parameter``).
+    ci95 : dict of str to (float, float)
+        95 % confidence interval of each parameter.
+    stderr : dict of str to float
+        Standard error of each parameter.
+    rss : float
+        Weighted residual sum of squares.
+    n_data, n_params : int
+        Real residuals and free parameters.
+    aic, bic : float
+        Information criteria (lower is better).
+    converged : bool
+    message : str
+    fluid : Fluid
+    """
+
+    label: str
+    layout: ParameterLayout
+    values: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    stderr: dict[str, float]
+    rss: float
+    n_data: int
+    n_params: int
+    aic: float
+    bic: float
+    converged: bool
+    message: str
+    fluid: Fluid
+
+    def admittance(self, freqs: np.ndarray, material: str | None = None) -> np.ndarray:
+        """Smooth admittance of a material (m/(Pa·s)) at any frequency (Hz): the
+        paper's frequency interpolation."""
+        material = material or next(iter(self.layout.models))
+        x = self.layout.vector(self.values)
+        return self.layout.admittance(x, material, np.asarray(freqs, dtype=float), self.fluid)
+
+    def to_dict(self) -> dict:
+        """JSON-ready record."""
+        return {
+            "label": self.label,
+            "materials": list(self.layout.models),
+            "values": self.values,
+            "ci95": {k: list(v) for k, v in self.ci95.items()},
+            "stderr": self.stderr,
+            "rss": self.rss,
+            "n_data": self.n_data,
+            "n_params": self.n_params,
+            "aic": self.aic,
+            "bic": self.bic,
+            "converged": self.converged,
+            "message": self.message,
+        }
+
+
+def fit_stage2(
+    stage1: Stage1Result,
+    models: Mapping[str, AdmittanceModel],
+    tie: Sequence[Sequence[str]] = (),
+    fluid: Fluid | None = None,
+    start: Mapping[str, float] | None = None,
+    n_starts: int = 8,
+    seed: int = 0,
+    weighted: bool = True,
+    label: str | None = None,
+) -> ModelFit:
+    """Fit admittance models to the stage-1 values of one or several materials.
+
+    Parameters
+    ----------
+    stage1 : Stage1Result
+        Identified admittances (and uncertainties) per frequency.
+    models : mapping of str to AdmittanceModel
+        The model of each material to fit.
+    tie : sequence of sequences of str
+        Materials that share their parameters of the same name.
+    fluid : Fluid, optional
+        Fluid of the cavity and the pores (default air at 20 °C).
+    start : mapping, optional
+        First starting point (keys ``material.parameter``; defaults otherwise).
+    n_starts : int
+        Starting points in all: the given/default one, then random points
+        drawn uniformly in the internal (log for σ) variables within bounds.
+    seed : int
+        Seed of those random points.
+    weighted : bool
+        Weight residuals by the stage-1 uncertainties where they are finite.
+    label : str, optional
+        Name of the fit in tables.
+    """
+    fluid = fluid or Fluid()
+    layout = ParameterLayout(models, tie)
+    unknown = [m for m in models if m not in stage1.materials]
+    if unknown:
+        raise ValueError(
+            f"stage 1 has no values for material(s) {', '.join(unknown)}; "
+            f"it identified {', '.join(stage1.materials)}"
+        )
+    freqs = stage1.freqs
+    rho_c = fluid.density * fluid.sound_speed
+    targets, weights = {}, {}
+    for m in models:
+        targets[m] = stage1.admittance(m)
+        sig = stage1.uncertainty(m) * rho_c
+        ok = weighted and np.all(np.isfinite(sig)) and np.all(np.abs(sig) > 0)
+        weights[m] = (1 / sig.real, 1 / sig.imag) if ok else (np.ones(len(freqs)),) * 2
+
+    def residual_and_jac(u):
+        x = layout.to_physical(u)
+        res, jac = [], []
+        dx = layout.dphys_dinternal(x)
+        for m in models:
+            a, j = layout.admittance_and_jacobian(x, m, freqs, fluid)
+            wr, wi = weights[m]
+            d = (a - targets[m]) * rho_c
+            res += [wr * d.real, wi * d.imag]
+            jac += [wr[:, None] * j.real * rho_c * dx, wi[:, None] * j.imag * rho_c * dx]
+        return np.concatenate(res), np.vstack(jac)
+
+    lo, hi = layout.internal_bounds()
+    starts = [layout.to_internal(layout.vector(start or {}))]
+    rng = np.random.default_rng(seed)
+    finite_lo = np.where(np.isfinite(lo), lo, -10.0)
+    finite_hi = np.where(np.isfinite(hi), hi, 10.0)
+    for _ in range(max(n_starts - 1, 0)):
+        starts.append(rng.uniform(finite_lo, finite_hi))
+    best = None
+    for u0 in starts:
+        u0 = np.clip(u0, lo, hi)
+        sol = so.least_squares(
+            lambda u: residual_and_jac(u)[0],
+            u0,
+            jac=lambda u: residual_and_jac(u)[1],
+            bounds=(lo, hi),
+            method="trf",
+            x_scale="jac",
+            xtol=1e-14,
+            ftol=1e-14,
+            gtol=1e-14,
+            max_nfev=2000,
+        )
+        if best is None or sol.cost < best.cost:
+            best = sol
+    x = layout.to_physical(best.x)
+    r, jac = residual_and_jac(best.x)
+    n, p = len(r), layout.size
+    rss = float(r @ r)
+    return _summarize(
+        label or _label(models, tie),
+        layout,
+        x,
+        best,
+        jac,
+        rss,
+        n,
+        p,
+        weighted and all(np.any(w[0] != 1) for w in weights.values()),
+        fluid,
+    )
+
+
+def _summarize(label, layout, x, sol, jac, rss, n, p, known_noise, fluid):
+    """Confidence intervals from the Jacobian in internal variables."""
+    dof = max(n - p, 1)
+    # With stage-1 uncertainties as weights the residuals are in units of their
+    # standard deviation; otherwise the variance is estimated from the fit.
+    s2 = 1.0 if known_noise else rss / dof
+    try:
+        cov = s2 * np.linalg.pinv(jac.T @ jac)
+        se_u = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    except np.linalg.LinAlgError:
+        se_u = np.full(p, np.inf)
+    q = st.t.ppf(0.975, dof)
+    lo_u, hi_u = sol.x - q * se_u, sol.x + q * se_u
+    ci, se = {}, {}
+    for i, prm in enumerate(layout.parameters):
+        if prm.log_scale:
+            ci[prm.key] = (float(np.exp(lo_u[i])), float(np.exp(hi_u[i])))
+            se[prm.key] = float(x[i] * se_u[i])
+        else:
+            ci[prm.key] = (float(lo_u[i]), float(hi_u[i]))
+            se[prm.key] = float(se_u[i])
+    loglik_term = n * np.log(max(rss, 1e-300) / n)
+    return ModelFit(
+        label=label,
+        layout=layout,
+        values=layout.as_dict(x),
+        ci95=ci,
+        stderr=se,
+        rss=rss,
+        n_data=n,
+        n_params=p,
+        aic=float(loglik_term + 2 * p),
+        bic=float(loglik_term + p * np.log(n)),
+        converged=bool(sol.success),
+        message=str(sol.message),
+        fluid=fluid,
+    )
+
+
+def _label(models, tie):
+    names = sorted({m.name for m in models.values()})
+    return "/".join(names) + (" (tied: " + "; ".join("+".join(g) for g in tie) + ")" if tie else "")
