@@ -1,0 +1,157 @@
+"""``cre demo``: the built-in 3D cabin, from forward sweeps to (later) a full report.
+
+The demo is a list of steps, each a function of a :class:`DemoRun` that reads
+what earlier steps left in it and adds its own results and files. This
+version has the forward steps: the cabin with the driver's seat absorbing and
+with the seat rigid, at the driver's ear and eight microphones. The full demo
+(hidden effect, update, diagnosis, HTML report) appends its steps to
+:data:`DEMO_STEPS` or passes its own list to :func:`demo`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, seat_model
+from cre.fluid import Fluid
+from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.measurements import Measurements
+from cre.model import AcousticModel
+from cre.progress import progress_bar
+from cre.results import ResultsFolder
+from cre.sweep import as_measurements, forward_sweep, plot_levels, write_frfs
+
+#: (mesh size m, frequency step Hz) of the full and the quick demo, P2 elements.
+#: 0.2 m gives about 4 100 unknowns and five P2 elements per wavelength at 350 Hz
+#: (about 8 s per sweep on two cores); 0.25 m about 2 700 unknowns.
+DEMO_SETTINGS = {False: (0.2, 5.0), True: (0.25, 10.0)}
+DEMO_BAND = (50.0, 350.0)  # Hz
+
+
+@dataclass
+class DemoRun:
+    """The state of a demo run, passed from step to step.
+
+    Attributes
+    ----------
+    folder : ResultsFolder
+    quick : bool
+    echo : callable
+        Prints one line for the user.
+    progress : bool or None
+        Progress bars on (True), off (False), or when on a terminal (None).
+    mesh_size : float
+        Element size, m.
+    freqs : ndarray
+        Frequencies, Hz.
+    model, sensors, sensor_names
+        Set by :func:`build_cabin`: the model, positions (m), names.
+    responses : dict of str to Measurements
+        Model FRFs by configuration ("seat absorbing", "seat rigid").
+    files : dict of str to Path
+        What was written, by kind.
+    """
+
+    folder: ResultsFolder
+    quick: bool = False
+    echo: Callable[[str], None] = print
+    progress: bool | None = None
+    mesh_size: float = 0.2
+    freqs: np.ndarray = field(default_factory=lambda: np.array([]))
+    fluid: Fluid = field(default_factory=lambda: Fluid.air(20.0))
+    model: AcousticModel | None = None
+    sensors: np.ndarray | None = None
+    sensor_names: tuple[str, ...] = ()
+    responses: dict[str, Measurements] = field(default_factory=dict)
+    files: dict[str, Path] = field(default_factory=dict)
+
+
+def build_cabin(run: DemoRun) -> None:
+    """Mesh the 3D cabin and place the driver's ear and eight microphones."""
+    mesh = cabin_3d(mesh_size=run.mesh_size)
+    run.model = AcousticModel(mesh, order=2, fluid=run.fluid)
+    run.sensors = np.vstack([driver_ear(), cabin_3d_microphones(8, seed=0)])
+    run.sensor_names = ("driver_ear", *(f"mic{i + 1}" for i in range(8)))
+    run.echo(
+        f"3D cabin: mesh size {run.mesh_size} m, {run.model.n_dofs} unknowns (P2), "
+        f"{len(run.freqs)} frequencies {run.freqs[0]:g}-{run.freqs[-1]:g} Hz"
+    )
+
+
+def seat_admittance(fluid: Fluid) -> dict:
+    """The driver's seat with the default parameters of :func:`seat_model`."""
+    out = {}
+    for patch, thickness in (("seat_cushion", CUSHION_THICKNESS),
+                             ("seat_backrest", BACKREST_THICKNESS)):  # fmt: skip
+        model = seat_model(thickness)
+        out[patch] = lambda f, m=model: m.admittance(f, fluid=fluid, **m.defaults)
+    return out
+
+
+def forward_seat(run: DemoRun) -> None:
+    """Forward sweeps with the seat absorbing and with the seat rigid."""
+    configurations = {"seat absorbing": seat_admittance(run.fluid), "seat rigid": {}}
+    for label, admittance in configurations.items():
+        with progress_bar(f"forward, {label}", len(run.freqs), run.progress) as advance:
+            response = forward_sweep(run.model, run.freqs, run.sensors, {"dashboard": 1.0},
+                                     admittance, run.sensor_names, advance)  # fmt: skip
+        run.responses[label] = as_measurements(response, run.sensors, ("1",), f"cre demo, {label}")
+
+
+def write_forward(run: DemoRun) -> None:
+    """FRF tables (CSV, UFF 58) of each configuration and the level plot."""
+    for label, frfs in run.responses.items():
+        run.files.update(write_frfs(run.folder, frfs, "frf_" + label.replace(" ", "_")))
+    fig = plot_levels(run.responses, title="3D cabin, dashboard at 1 m/s")
+    run.files["plot"] = run.folder.save_figure("frf.png", fig, dpi=110)
+
+
+#: The steps of ``cre demo`` in order.
+DEMO_STEPS: list[Callable[[DemoRun], None]] = [build_cabin, forward_seat, write_forward]
+
+
+def demo(
+    folder: str | Path = "cre-demo",
+    quick: bool = False,
+    force: bool = False,
+    steps: Sequence[Callable[[DemoRun], None]] | None = None,
+    echo: Callable[[str], None] = print,
+    progress: bool | None = None,
+) -> DemoRun:
+    """Run the demo into ``folder``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Results folder (must be empty or new unless ``force``).
+    quick : bool
+        Coarser mesh and frequency grid (a few seconds).
+    force : bool
+        Write into a folder that is not empty.
+    steps : sequence of callables, optional
+        The steps to run (default :data:`DEMO_STEPS`); the extension point of
+        the full demo.
+    echo : callable
+        Receives one line per thing the user should know.
+    progress : bool, optional
+        Progress bars (default: when on a terminal).
+
+    Returns
+    -------
+    DemoRun
+        With the FRFs in ``responses`` and the files in ``files``.
+    """
+    results = ResultsFolder(folder, force=force)
+    mesh_size, step = DEMO_SETTINGS[bool(quick)]
+    lo, hi = DEMO_BAND
+    run = DemoRun(results, bool(quick), echo, progress, mesh_size,
+                  np.arange(lo, hi + step / 2, step))  # fmt: skip
+    for do in DEMO_STEPS if steps is None else steps:
+        do(run)
+    for kind, path in run.files.items():
+        echo(f"  {kind}: {path}")
+    return run
