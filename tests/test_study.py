@@ -1,0 +1,167 @@
+"""Study files: the example loads; every mistake names file, line and key; nothing changes."""
+
+import hashlib
+import shutil
+
+import numpy as np
+import pytest
+
+from cre._examples import write_example_study
+from cre.study import StudyError, load_study
+
+BASE = """\
+[mesh]
+file = "cabin.msh"
+order = 1
+
+[[excitation]]
+patch = "dashboard"
+reference = 3
+
+[[material]]
+name = "headliner"
+patches = ["roof"]
+models = ["wilson"]
+thickness = 0.02
+
+[[material]]
+name = "seat"
+patches = ["rear_shelf", "rear"]
+models = ["two-layer-wilson", "delany-bazley"]
+thickness = { rear_shelf = 0.055, rear = 0.06 }
+top_thickness = 0.00825
+parameters = { top_flow_resistivity = 20000.0 }
+
+[update]
+frequencies = [50, 75.5, 100]
+r = 0.4
+"""
+
+
+@pytest.fixture(scope="module")
+def example(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("example")
+    return write_example_study(folder, mesh_size=0.15, order=1, freqs=np.arange(40.0, 401, 10))
+
+
+@pytest.fixture
+def case(tmp_path, example):
+    """A folder with the example mesh and a function writing a study text into it."""
+    shutil.copy(example.parent / "cabin.msh", tmp_path / "cabin.msh")
+
+    def write(text):
+        path = tmp_path / "study.toml"
+        path.write_text(text)
+        return path
+
+    return write
+
+
+def digest(folder):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
+
+
+def fails(path, *patterns):
+    """load_study fails with a message matching every pattern; the folder is unchanged."""
+    before = digest(path.parent)
+    with pytest.raises(StudyError) as info:
+        load_study(path)
+    message = str(info.value)
+    for pattern in patterns:
+        assert pattern in message, message
+    assert digest(path.parent) == before
+    return message
+
+
+def test_example_study_loads(example):
+    study = load_study(example)
+    assert study.mesh_file == example.parent / "cabin.msh" and study.order == 1
+    assert study.update.frequencies == tuple(np.arange(50.0, 351, 25)) and study.update.r == 0.5
+    assert study.references == ("1",) and study.load_cases() == [{"dashboard": 1.0}]
+    assert [m.name for m in study.materials] == ["headliner", "carpet"]
+    assert dict(study.materials[1].thickness) == {"floor": 0.015}
+    assert study.output == example.parent / "study-results"
+    m = study.read_measurements()
+    assert m.frf.shape == (37, 1, 6) and m.references == ("1",)
+    csv = load_study(example.parent / "study_csv.toml").read_measurements()
+    np.testing.assert_allclose(csv.frf, m.frf, rtol=1e-10)
+
+
+def test_fields_paths_and_build_ups(case, tmp_path):
+    study = load_study(case(BASE.replace('"cabin.msh"', '"./cabin.msh"')))
+    assert study.mesh_file.resolve() == tmp_path / "cabin.msh"
+    assert study.excitation[0].reference == "3" and study.update.frequencies == (50, 75.5, 100)
+    seat = study.materials[1]
+    fixed = seat.fixed_parameters("two-layer-wilson", "rear")
+    assert fixed["top_thickness"] == 0.00825
+    assert fixed["bottom_thickness"] == pytest.approx(0.06 - 0.00825)
+    assert seat.parameters["top_flow_resistivity"] == 20000.0
+    assert seat.model("delany-bazley", "rear_shelf").fixed == {"thickness": 0.055}
+    assert study.fluid.sound_speed == pytest.approx(343.2, abs=0.1)
+    a = study.nominal_admittance()["rear"](np.array([100.0]))
+    assert a.shape == (1,) and a[0].real > 0
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ('file = "cabin.msh"', 'fiel = "cabin.msh"', ["line 2", "[mesh] fiel", "'file'"]),
+        ("[update]", "[updte]", ["line 23", "unknown key", "did you mean 'update'?"]),
+        ("top_thickness =", "top_thicknes =", ["line 20", "[material 2] top_thicknes",
+                                               "did you mean 'top_thickness'?"]),
+        ("{ top_flow_resistivity", "{ top_flow_resistivty", ["line 21",
+         "[material 2] parameters.top_flow_resistivty", "did you mean 'top_flow_resistivity'"]),
+        ("r = 0.4", "r = 1.4", ["line 25", "[update] r", "outside the allowed range"]),
+        ("order = 1", "order = 3", ["line 3", "[mesh] order: must be 1 or 2"]),
+        ("[50, 75.5, 100]", "[50, 40]", ["line 24", "strictly increasing"]),
+    ],
+)  # fmt: skip
+def test_mistakes_name_line_and_key(case, old, new, expected):
+    assert old in BASE
+    message = fails(case(BASE.replace(old, new, 1)), *expected)
+    assert "study.toml, line " in message
+
+
+def test_missing_mesh_file(case, tmp_path):
+    message = fails(case(BASE.replace("cabin.msh", "nope.msh")), "line 2", "[mesh] file")
+    assert f"mesh file '{tmp_path / 'nope.msh'}' not found" in message
+
+
+def test_unknown_patch_lists_the_known_ones(case):
+    message = fails(case(BASE.replace('"dashboard"', '"dashbord"')), "line 6",
+                    "[excitation 1] patch", "did you mean 'dashboard'?")  # fmt: skip
+    assert "known patches: floor, rear, rear_shelf" in message
+    fails(case(BASE.replace('["roof"]', '["roof", "seat"]')), "line 11", "unknown patch 'seat'")
+
+
+def test_unknown_model_lists_the_known_ones(case):
+    message = fails(case(BASE.replace('["wilson"]', '["wilsn"]')), "line 12",
+                    "unknown admittance model 'wilsn'", "did you mean 'wilson'?")  # fmt: skip
+    assert "known models: delany-bazley, delany-bazley-air-gap" in message
+
+
+def test_build_up_checks(case):
+    fails(case(BASE.replace("thickness = 0.02\n", "")), "line 9", "model 'wilson' needs thickness")
+    fails(case(BASE.replace("top_thickness = 0.00825", "top_thickness = 0.07")),
+          "line 20", "not less than the thickness 0.055 m of patch 'rear_shelf'")  # fmt: skip
+    fails(case(BASE.replace("rear = 0.06 }", "rearr = 0.06 }")), "line 19",
+          "thickness.rearr", "did you mean 'rear'?")  # fmt: skip
+    third = '[[material]]\nname = "x"\npatches = ["roof"]\nmodels = ["miki"]\nthickness = 0.01\n'
+    fails(case(BASE + third), "line 28", "[material 3] patches",
+          "patch 'roof' is already in material 'headliner'")  # fmt: skip
+
+
+def test_fluid_and_measurements_sections(case, example):
+    fails(case(BASE + "[fluid]\ntemperature = 20\ndensity = 1.2\n"), "line 26", "[fluid]",
+          "either temperature or density")  # fmt: skip
+    study = load_study(case(BASE + "[fluid]\ndensity = 1.2\nsound_speed = 340.0\n"))
+    assert (study.fluid.density, study.fluid.sound_speed) == (1.2, 340.0)
+    fails(case(BASE + '[measurements]\nfile = "frf.uff"\n'), "line 27",
+          "[measurements] file: measurement file", "not found")  # fmt: skip
+    fails(case(BASE + '[measurements]\nsensors = "s.csv"\n'), "line 26", "both sensors and frf")
+
+
+def test_syntax_error_and_missing_file(case, tmp_path):
+    fails(case(BASE.replace("order = 1", "order = = 1")), "not valid TOML", "line 3")
+    with pytest.raises(StudyError, match="study file not found"):
+        load_study(tmp_path / "missing.toml")
