@@ -1,0 +1,174 @@
+"""The cre command: help, forward end to end, demo, errors as one line with nothing written."""
+
+import hashlib
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cre._examples import write_example_study
+from cre.cli import main
+from cre.forward import frequency_response
+from cre.measurements import read_csv_pair
+from cre.model import AcousticModel
+from cre.study import load_study
+from cre.uff import read_uff
+
+
+@pytest.fixture(scope="module")
+def example(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("example")
+    return write_example_study(folder, mesh_size=0.15, order=2, freqs=np.arange(40.0, 401, 20))
+
+
+def digest(folder):
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(capsys, *argv):
+    code, out, err = run(capsys, *argv)
+    assert code == 1
+    assert err.count("\n") == 1 and err.startswith("cre: error: "), err
+    return err
+
+
+def test_help_everywhere(capsys):
+    for argv in ([], ["demo"], ["forward"], ["update"], ["diagnose"], ["report"]):
+        with pytest.raises(SystemExit) as exit_:
+            main([*argv, "--help"])
+        assert exit_.value.code == 0
+        out = capsys.readouterr().out
+        assert out.startswith("usage: cre")
+    result = subprocess.run([sys.executable, "-m", "cre.cli", "--help"], capture_output=True,
+                            text=True, check=True)  # fmt: skip
+    for command in ("demo", "forward", "update", "diagnose", "report"):
+        assert command in result.stdout
+
+
+def test_forward_end_to_end(capsys, example, tmp_path):
+    out_dir = tmp_path / "fw"
+    inputs = digest(example.parent)
+    code, out, err = run(capsys, "forward", example, "-o", out_dir)
+    assert code == 0, err
+    assert "model_frf.csv" in out and str(out_dir) in out
+    assert digest(example.parent) == inputs  # inputs never modified
+    names = {p.name for p in out_dir.iterdir()}
+    assert names == {"model_frf.csv", "model_frf.uff", "model_frf.png", "sensors.csv",
+                     "forward.json"}  # fmt: skip
+    # The numbers are those of the Python API with the study's nominal materials.
+    study = load_study(example)
+    measured = study.read_measurements()
+    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+    freqs = np.array(study.forward.frequencies)
+    api = frequency_response(model, freqs, measured.positions_in(2), study.load_cases(),
+                             study.nominal_admittance(), measured.sensors)  # fmt: skip
+    table = read_csv_pair(out_dir / "sensors.csv", out_dir / "model_frf.csv")
+    np.testing.assert_array_equal(table.freqs, freqs)
+    np.testing.assert_allclose(table.frf, api.values, rtol=1e-12)
+    assert table.sensors == measured.sensors and table.references == ("1",)
+    uff = read_uff(out_dir / "model_frf.uff")
+    np.testing.assert_allclose(uff.frf, api.values, rtol=1e-9)
+    np.testing.assert_allclose(uff.positions, measured.positions, atol=1e-6)
+    summary = json.loads((out_dir / "forward.json").read_text())
+    assert summary["files"]["plot"] == "model_frf.png" and len(summary["frequencies_hz"]) == 19
+    assert (out_dir / "model_frf.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_second_run_needs_force(capsys, example, tmp_path):
+    out_dir = tmp_path / "fw"
+    assert run(capsys, "forward", example, "-o", out_dir)[0] == 0
+    before = digest(out_dir)
+    err = one_line_error(capsys, "forward", example, "-o", out_dir)
+    assert "not empty" in err and "--force" in err
+    assert digest(out_dir) == before
+    assert run(capsys, "forward", example, "-o", out_dir, "--force")[0] == 0
+
+
+def test_default_folder_from_the_study(capsys, example, tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text(example.read_text().replace('"cabin.msh"', f'"{example.parent}/cabin.msh"')
+                     .replace('"frf.uff"', f'"{example.parent}/frf.uff"')
+                     + '\n[output]\nfolder = "out"\n')  # fmt: skip
+    assert run(capsys, "forward", study)[0] == 0
+    assert (tmp_path / "out" / "model_frf.uff").is_file()
+
+
+def bad_study(example, tmp_path, old, new):
+    text = example.read_text()
+    assert old in text
+    study = tmp_path / "study.toml"
+    study.write_text(text.replace(old, new, 1))
+    for name in ("cabin.msh", "frf.uff"):
+        (tmp_path / name).write_bytes((example.parent / name).read_bytes())
+    return study
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("order = 2", "ordre = 2", "did you mean 'order'?"),
+        ('file = "cabin.msh"', 'file = "none.msh"', "none.msh' not found"),
+        ('patch = "dashboard"', 'patch = "dash"', "known patches: floor"),
+    ],
+)
+def test_study_errors_write_nothing(capsys, example, tmp_path, old, new, expected):
+    study = bad_study(example, tmp_path, old, new)
+    before = digest(tmp_path)
+    err = one_line_error(capsys, "forward", study, "-o", tmp_path / "out")
+    assert expected in err and "study.toml, line" in err
+    assert digest(tmp_path) == before and not (tmp_path / "out").exists()
+
+
+def test_bad_measurement_file_writes_nothing(capsys, example, tmp_path):
+    study = bad_study(example, tmp_path, "[fluid]", "[fluid]")
+    (tmp_path / "frf.uff").write_bytes(np.random.default_rng(2).bytes(3000))
+    before = digest(tmp_path)
+    err = one_line_error(capsys, "forward", study, "-o", tmp_path / "out")
+    assert "frf.uff: not a Universal File" in err
+    assert digest(tmp_path) == before
+
+
+def test_results_folder_not_writable(capsys, example, tmp_path):
+    (tmp_path / "file.txt").write_text("x")
+    err = one_line_error(capsys, "forward", example, "-o", tmp_path / "file.txt" / "sub")
+    assert "cannot write to results folder" in err
+    assert [p.name for p in tmp_path.iterdir()] == ["file.txt"]
+
+
+def test_engine_commands_say_not_yet(capsys, example):
+    for command in ("update", "diagnose", "report"):
+        err = one_line_error(capsys, command, example)
+        assert err == f"cre: error: cre {command}: not available yet in this version\n"
+
+
+def test_debug_shows_the_traceback(example, tmp_path):
+    (tmp_path / "x").write_text("")
+    with pytest.raises(ValueError, match="not empty"):
+        main(["forward", str(example), "-o", str(tmp_path), "--debug"])
+
+
+def test_demo_quick(capsys, tmp_path):
+    code, out, err = run(capsys, "demo", "--quick", "-o", tmp_path / "demo")
+    assert code == 0, err
+    names = {p.name for p in (tmp_path / "demo").iterdir()}
+    assert {"frf.png", "sensors.csv", "frf_seat_absorbing.csv", "frf_seat_rigid.uff"} <= names
+    absorbing = read_csv_pair(
+        tmp_path / "demo/sensors.csv", tmp_path / "demo/frf_seat_absorbing.csv"
+    )
+    rigid = read_uff(tmp_path / "demo/frf_seat_rigid.uff")
+    assert absorbing.sensors[0] == "driver_ear" and absorbing.frf.shape == (31, 1, 9)
+    # The seat absorbs: its FRFs differ from the rigid seat's, most at the resonances.
+    assert np.max(np.abs(rigid.frf)) > np.max(np.abs(absorbing.frf))
+    assert "frf.png" in out
