@@ -135,9 +135,10 @@ class ParameterLayout:
         """Raise ValueError if a value lies outside its bounds."""
         for p, v in zip(self.parameters, x, strict=True):
             if not (np.isfinite(v) and p.lower <= v <= p.upper):
+                unit = f" {p.unit}" if p.unit else ""
                 raise ValueError(
-                    f"parameter {p.key} = {v!r} {p.unit} is outside its bounds "
-                    f"[{p.lower:g}, {p.upper:g}]"
+                    f"parameter {p.key} = {float(v):g}{unit} is outside its bounds "
+                    f"[{p.lower:g}, {p.upper:g}]{unit}"
                 )
 
     def as_dict(self, x: np.ndarray) -> dict[str, float]:

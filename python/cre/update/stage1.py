@@ -217,7 +217,12 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     x0 = np.ravel([[start[m].real * rho_c, start[m].imag * rho_c] for m in materials])
     x0[0::2] = np.maximum(x0[0::2], 0.0)
     first = evaluate(x0)
-    scale = first.total if first.total > 0 else 1.0
+    # Scale by the weighted energy of the data, not by e²(start): a warm start
+    # can already sit at the rounding floor of e², and dividing by it would
+    # turn rounding noise into an objective of order one.
+    meas = np.asarray(measured)
+    scale = functional.beta * float(np.sum(functional.weights * np.abs(meas) ** 2))
+    scale = scale if scale > 0 else max(first.total, 1.0)
 
     def fun(x):
         res = evaluate(x)

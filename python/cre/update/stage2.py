@@ -9,6 +9,7 @@ when it is known, from several starting points. No finite-element solve.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -16,7 +17,7 @@ import numpy as np
 import scipy.optimize as so
 import scipy.stats as st
 
-from cre.admittance import AdmittanceModel
+from cre.admittance import AdmittanceModel, ValidityRangeWarning
 from cre.fluid import Fluid
 from cre.update.layout import ParameterLayout
 from cre.update.stage1 import Stage1Result
@@ -134,11 +135,13 @@ def fit_stage2(
     freqs = stage1.freqs
     rho_c = fluid.density * fluid.sound_speed
     targets, weights = {}, {}
+    known_noise = weighted
     for m in models:
         targets[m] = stage1.admittance(m)
         sig = stage1.uncertainty(m) * rho_c
         ok = weighted and np.all(np.isfinite(sig)) and np.all(np.abs(sig) > 0)
         weights[m] = (1 / sig.real, 1 / sig.imag) if ok else (np.ones(len(freqs)),) * 2
+        known_noise = known_noise and ok
 
     def residual_and_jac(u):
         x = layout.to_physical(u)
@@ -159,6 +162,26 @@ def fit_stage2(
     finite_hi = np.where(np.isfinite(hi), hi, 10.0)
     for _ in range(max(n_starts - 1, 0)):
         starts.append(rng.uniform(finite_lo, finite_hi))
+    # Empirical models warn outside their validity range at every evaluation;
+    # record the warning once for the fit instead.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ValidityRangeWarning)
+        best = _best_start(starts, lo, hi, residual_and_jac)
+    x = layout.to_physical(best.x)
+    r, jac = residual_and_jac(best.x)
+    n, p = len(r), layout.size
+    rss = float(r @ r)
+    fit = _summarize(
+        label or _label(models, tie), layout, x, best, jac, rss, n, p, known_noise, fluid
+    )
+    validity = [w for w in caught if issubclass(w.category, ValidityRangeWarning)]
+    if validity:
+        fit.message += f"; note: {validity[-1].message}"
+    return fit
+
+
+def _best_start(starts, lo, hi, residual_and_jac):
+    """The least-squares solution with the lowest cost over the starting points."""
     best = None
     for u0 in starts:
         u0 = np.clip(u0, lo, hi)
@@ -176,22 +199,7 @@ def fit_stage2(
         )
         if best is None or sol.cost < best.cost:
             best = sol
-    x = layout.to_physical(best.x)
-    r, jac = residual_and_jac(best.x)
-    n, p = len(r), layout.size
-    rss = float(r @ r)
-    return _summarize(
-        label or _label(models, tie),
-        layout,
-        x,
-        best,
-        jac,
-        rss,
-        n,
-        p,
-        weighted and all(np.any(w[0] != 1) for w in weights.values()),
-        fluid,
-    )
+    return best
 
 
 def _summarize(label, layout, x, sol, jac, rss, n, p, known_noise, fluid):
@@ -210,11 +218,14 @@ def _summarize(label, layout, x, sol, jac, rss, n, p, known_noise, fluid):
     ci, se = {}, {}
     for i, prm in enumerate(layout.parameters):
         if prm.log_scale:
-            ci[prm.key] = (float(np.exp(lo_u[i])), float(np.exp(hi_u[i])))
+            lo_i, hi_i = np.exp(lo_u[i]), np.exp(hi_u[i])
             se[prm.key] = float(x[i] * se_u[i])
         else:
-            ci[prm.key] = (float(lo_u[i]), float(hi_u[i]))
+            lo_i, hi_i = lo_u[i], hi_u[i]
             se[prm.key] = float(se_u[i])
+        # An interval beyond a physical bound says the data do not constrain
+        # the parameter there; report it within the bounds.
+        ci[prm.key] = (float(max(lo_i, prm.lower)), float(min(hi_i, prm.upper)))
     loglik_term = n * np.log(max(rss, 1e-300) / n)
     return ModelFit(
         label=label,

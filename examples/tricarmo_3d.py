@@ -1,0 +1,257 @@
+"""A TRICARMO-like 3D study (the seed paper's section 3), on synthetic data.
+
+The built-in 3D cabin with a driver's seat, a loudspeaker on the dashboard,
+ten microphones and one at the driver's ear. The reference seat has the
+paper's Table 3 "measured" properties: thick foam (tortuosity 1.28,
+σ = 9053 N·s·m⁻⁴) under an 8.25 mm top layer (tortuosity 1.16, σ = 7282),
+porosity 0.98 and s_B = 1 for both; backrest 60 mm, cushion 55 mm. 1 % noise
+is added. The two-stage update runs 50–350 Hz every 25 Hz from the paper's
+initial guess (Ω = 1, q² = 1, σ = 10⁴, s_B = 1); stage 2 fits the backrest
+and cushion together (intrinsic properties tied) with a two-layer
+Delany–Bazley and a two-layer Wilson build-up, and compares them.
+
+Outputs the analogues of the paper's Fig. 7/9 (FRF at the driver's ear and
+accumulated error), Fig. 8 (admittances of both cushions), Table 2 (time
+share of the stages) and Table 3 (true vs updated parameters).
+
+Run ``python examples/tricarmo_3d.py [--quick] [--out FOLDER]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, seat_model
+from cre.forward import frequency_response
+from cre.functional import CreFunctional
+from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.model import AcousticModel
+from cre.update import accumulated_error, comparison_table, fit_stage2, stage1
+
+MATERIALS = {"cushion": ["seat_cushion"], "backrest": ["seat_backrest"]}
+TOTAL = {"cushion": CUSHION_THICKNESS, "backrest": BACKREST_THICKNESS}
+# Table 3, "measured" rows (tortuosity is Wilson's q²).
+TRUTH = {
+    "bottom_porosity": 0.98,
+    "bottom_tortuosity": 1.28,
+    "bottom_flow_resistivity": 9053.0,
+    "bottom_shape_factor": 1.0,
+    "top_porosity": 0.98,
+    "top_tortuosity": 1.16,
+    "top_flow_resistivity": 7282.0,
+    "top_shape_factor": 1.0,
+}
+# The paper's initial guess, for both layers.
+INITIAL = {
+    f"{layer}_{k}": v
+    for layer in ("top", "bottom")
+    for k, v in {
+        "porosity": 1.0,
+        "tortuosity": 1.0,
+        "flow_resistivity": 1e4,
+        "shape_factor": 1.0,
+    }.items()
+}
+GROUP = "cushion+backrest"
+
+
+def seat_models(fluid_model: str) -> dict:
+    """The two seat patches' build-ups for one equivalent-fluid model."""
+    return {m: seat_model(TOTAL[m], fluid_model=fluid_model) for m in MATERIALS}
+
+
+def run(
+    mesh_size: float = 0.105,
+    order: int = 2,
+    n_microphones: int = 10,
+    noise: float = 0.01,
+    freqs: np.ndarray | None = None,
+    seed: int = 0,
+    out: Path | None = None,
+) -> dict:
+    """Synthetic measurements, the two-stage update, the comparison and the figures."""
+    freqs = np.arange(50.0, 351.0, 25.0) if freqs is None else np.asarray(freqs, dtype=float)
+    model = AcousticModel(cabin_3d(mesh_size=mesh_size), order=order)
+    fluid = model.fluid
+    sensors = np.vstack([cabin_3d_microphones(n_microphones, seed=seed), driver_ear()])
+    names = [f"mic{i + 1}" for i in range(n_microphones)] + ["driver_ear"]
+    excitation = {"dashboard": 1.0}
+    wilson = seat_models("wilson")
+
+    def seat_admittance(values):
+        return {
+            MATERIALS[m][0]: (lambda f, m=m: wilson[m].admittance(f, fluid, **values))
+            for m in MATERIALS
+        }
+
+    clean = frequency_response(model, freqs, sensors, excitation, seat_admittance(TRUTH)).values
+    rng = np.random.default_rng(seed + 1)
+    sigma = noise * np.sqrt(np.mean(np.abs(clean) ** 2, axis=(0, 1)))  # per sensor
+    shape = clean.shape
+    measured = clean + sigma * (
+        rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+    ) / np.sqrt(2)
+
+    functional = CreFunctional(
+        model, sensors, excitation, MATERIALS, sigma=sigma, sensor_names=names
+    )
+    start = {m: wilson[m].admittance(np.array([freqs[0]]), fluid, **INITIAL)[0] for m in MATERIALS}
+    t0 = time.perf_counter()
+    s1 = stage1(functional, freqs, measured, start)
+    t1 = time.perf_counter()
+    fits, seconds = {}, {}
+    for name in ("delany-bazley", "wilson"):
+        ts = time.perf_counter()
+        models = seat_models(name)
+        key_start = {
+            f"{GROUP}.{k}": v
+            for k, v in INITIAL.items()
+            if f"{GROUP}.{k}" in [f"{GROUP}.{p}" for p in models["cushion"].parameter_names]
+        }
+        fits[name] = fit_stage2(
+            s1,
+            models,
+            tie=[list(MATERIALS)],
+            fluid=fluid,
+            start=key_start,
+            label=f"two-layer {name}",
+        )
+        seconds[name] = time.perf_counter() - ts
+    stage1_time = t1 - t0
+    total = stage1_time + sum(seconds.values())
+    best = min(fits.values(), key=lambda f: f.aic)
+    updated = {k.split(".", 1)[1]: v for k, v in fits["wilson"].values.items()}
+
+    result = {
+        "n_dofs": model.n_dofs,
+        "freqs": freqs.tolist(),
+        "stage1": [p.to_dict() for p in s1.points],
+        "fits": {k: f.to_dict() for k, f in fits.items()},
+        "best_model": best.label,
+        "table2_time_share_percent": {
+            "stage 1": 100 * stage1_time / total,
+            "stage 2 (Delany-Bazley)": 100 * seconds["delany-bazley"] / total,
+            "stage 2 (Wilson)": 100 * seconds["wilson"] / total,
+        },
+        "table3": {
+            k: {
+                "true": TRUTH[k],
+                "updated": updated[k],
+                "ci95": fits["wilson"].ci95[f"{GROUP}.{k}"],
+            }
+            for k in TRUTH
+        },
+        "comparison": comparison_table(list(fits.values())),
+        "seconds": {"stage1": stage1_time, **{f"stage2 {k}": v for k, v in seconds.items()}},
+    }
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        dense = np.linspace(freqs[0], freqs[-1], 4 * (len(freqs) - 1) + 1)
+        frf = {
+            "undamped": frequency_response(model, dense, sensors[-1:], excitation, {}).values,
+            "initial": frequency_response(
+                model, dense, sensors[-1:], excitation, seat_admittance(INITIAL)
+            ).values,
+            "updated": frequency_response(
+                model,
+                dense,
+                sensors[-1:],
+                excitation,
+                {MATERIALS[m][0]: (lambda f, m=m: best.admittance(f, m)) for m in MATERIALS},
+            ).values,
+            "measured (no noise)": frequency_response(
+                model, dense, sensors[-1:], excitation, seat_admittance(TRUTH)
+            ).values,
+        }
+        acc = {
+            k: accumulated_error(dense, frf["measured (no noise)"], v)[-1, 0, 0]
+            for k, v in frf.items()
+            if k != "measured (no noise)"
+        }
+        result["accumulated_error_at_350Hz"] = {k: float(v) for k, v in acc.items()}
+        plot_figures(dense, frf, s1, wilson, best, fluid, out)
+        (out / "tricarmo_3d.json").write_text(json.dumps(result, indent=2, default=float))
+    return result
+
+
+def plot_figures(dense, frf, s1, wilson, best, fluid, out: Path) -> None:
+    """Fig. 7/9 (FRF at the driver's ear, accumulated error) and Fig. 8 (admittances)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    reference = frf["measured (no noise)"][:, 0, 0]
+    for label, values in frf.items():
+        top.plot(dense, 20 * np.log10(np.abs(values[:, 0, 0])), label=label)
+        if label != "measured (no noise)":
+            bottom.plot(dense, accumulated_error(dense, reference, values[:, 0, 0]), label=label)
+    top.set_ylabel("|p/u| at the driver's ear (dB re 1 Pa·s/m)")
+    bottom.set_ylabel("accumulated L² error")
+    bottom.set_xlabel("frequency (Hz)")
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig7_9_driver_ear.png", dpi=120)
+    plt.close(fig)
+
+    rho_c = fluid.density * fluid.sound_speed
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for k, m in enumerate(MATERIALS):
+        true = wilson[m].admittance(dense, fluid, **TRUTH) * rho_c
+        upd = best.admittance(dense, m) * rho_c
+        pts = s1.admittance(m) * rho_c
+        err = s1.uncertainty(m) * rho_c
+        for ax, part, e in ((axes[0], np.real, err.real), (axes[1], np.imag, err.imag)):
+            ax.plot(dense, part(true), color=f"C{k}", ls="--", label=f"{m}: true")
+            ax.plot(dense, part(upd), color=f"C{k}", label=f"{m}: updated")
+            ax.errorbar(
+                s1.freqs,
+                part(pts),
+                yerr=np.nan_to_num(e),
+                fmt="o",
+                color=f"C{k}",
+                ms=3,
+                label=f"{m}: stage 1",
+            )
+    for ax, title in zip(axes, ("Re ρc·A", "Im ρc·A"), strict=True):
+        ax.set_title(title)
+        ax.set_xlabel("frequency (Hz)")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig8_seat_admittance.png", dpi=120)
+    plt.close(fig)
+
+
+#: Settings for tests and smoke runs.
+QUICK = dict(mesh_size=0.2, order=1, freqs=np.arange(50.0, 351.0, 50.0))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="coarse P1 mesh, 50 Hz steps")
+    parser.add_argument("--out", type=Path, default=Path("results/tricarmo_3d"))
+    args = parser.parse_args()
+    result = run(out=args.out, **(QUICK if args.quick else {}))
+    print(result["comparison"])
+    for k, v in result["table3"].items():
+        print(
+            f"{k:26s} true {v['true']:10.4g}  updated {v['updated']:10.4g}  "
+            f"95% CI [{v['ci95'][0]:.4g}, {v['ci95'][1]:.4g}]"
+        )
+    print(
+        "time share (%):", {k: round(v, 1) for k, v in result["table2_time_share_percent"].items()}
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,39 @@
+"""Every example script runs, at reduced size, and shows what it claims."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_paper_2d_validation_recovers_parameters_within_one_percent(tmp_path):
+    ex = load("paper_2d_validation")
+    res = ex.run(out=tmp_path, **ex.QUICK)
+    for method in ("two_stage", "one_stage"):
+        assert max(res[method]["errors"].values()) < 0.01, res[method]["errors"]
+    assert (tmp_path / "fig4_admittances.png").stat().st_size > 10_000
+    assert res["two_stage"]["evaluations"] < res["one_stage"]["evaluations"]
+
+
+def test_tricarmo_3d_runs_and_ranks_models(tmp_path):
+    ex = load("tricarmo_3d")
+    quick = dict(ex.QUICK, freqs=np.arange(50.0, 351.0, 100.0), n_microphones=6)
+    res = ex.run(out=tmp_path, **quick)
+    assert res["best_model"] == "two-layer wilson"
+    assert set(res["table3"]) == set(ex.TRUTH)
+    assert abs(sum(res["table2_time_share_percent"].values()) - 100) < 1e-9
+    for name in ("fig7_9_driver_ear.png", "fig8_seat_admittance.png", "tricarmo_3d.json"):
+        assert (tmp_path / name).exists()
+    err = res["accumulated_error_at_350Hz"]
+    assert err["updated"] < err["initial"] and err["updated"] < err["undamped"]

@@ -1,0 +1,106 @@
+"""Stage 2: fitting admittance models to stage-1 values (no FE solve)."""
+
+import numpy as np
+import pytest
+
+from cre.admittance import get_model, seat_model
+from cre.fluid import Fluid
+from cre.update import Stage1Point, Stage1Result, compare_models, fit_stage2
+from cre.update.layout import ParameterLayout
+
+FLUID = Fluid()
+RHO_C = FLUID.density * FLUID.sound_speed
+FREQS = np.arange(50.0, 501.0, 40.0)
+
+
+def synthetic_stage1(models, values, noise=0.0, seed=0):
+    """Stage-1 points from known models, with complex noise of relative std ``noise``."""
+    rng = np.random.default_rng(seed)
+    points = []
+    for f in FREQS:
+        adm, unc = {}, {}
+        for m, model in models.items():
+            a = model.admittance(np.array([f]), FLUID, **values[m])[0]
+            s = noise * abs(a)
+            adm[m] = a + s * (rng.standard_normal() + 1j * rng.standard_normal()) / np.sqrt(2)
+            unc[m] = complex(s, s) / np.sqrt(2) if noise else complex(np.nan, np.nan)
+        points.append(Stage1Point(f, adm, unc, 0.0, 1.0, 1.0, 1, 1, 0.0, True, ""))
+    return Stage1Result(points, list(models))
+
+
+WILSON = {"porosity": 0.95, "tortuosity": 1.0, "flow_resistivity": 1e4, "shape_factor": 1.0}
+
+
+def test_exact_values_give_back_the_parameters():
+    """Parameters inside their bounds (tortuosity 1 sits on one; the paper's
+    case is checked to 1 % in the examples) are recovered to the optimizer's
+    tolerance."""
+    truth = {"porosity": 0.9, "tortuosity": 1.25, "flow_resistivity": 1.5e4, "shape_factor": 1.4}
+    models = {"roof": get_model("wilson").fix(thickness=0.03)}
+    s1 = synthetic_stage1(models, {"roof": truth})
+    fit = fit_stage2(s1, models, start={"roof.flow_resistivity": 3e4, "roof.porosity": 0.7})
+    for k, v in truth.items():
+        assert abs(fit.values[f"roof.{k}"] - v) / v < 1e-6
+    assert fit.rss < 1e-16
+    assert fit.n_data == 2 * len(FREQS) and fit.n_params == 4
+
+
+def test_tied_seat_group_shares_parameters():
+    """Backrest and cushion: same foams, different thickness, one parameter set."""
+    models = {"backrest": seat_model(0.060), "cushion": seat_model(0.055)}
+    truth = {
+        "top_flow_resistivity": 7282.0,
+        "bottom_flow_resistivity": 9053.0,
+        "top_tortuosity": 1.16,
+        "bottom_tortuosity": 1.28,
+        "top_porosity": 0.98,
+        "bottom_porosity": 0.98,
+    }
+    s1 = synthetic_stage1(models, {"backrest": truth, "cushion": truth})
+    layout = ParameterLayout(models, tie=[["backrest", "cushion"]])
+    assert layout.size == 8 and all(k.startswith("backrest+cushion.") for k in layout.names)
+    fit = fit_stage2(s1, models, tie=[["backrest", "cushion"]], n_starts=4)
+    assert fit.rss < 1e-10
+    f = np.linspace(40, 600, 7)
+    for m in models:
+        exact = models[m].admittance(f, FLUID, **truth)
+        assert np.allclose(fit.admittance(f, m), exact, rtol=1e-5)
+
+
+def test_confidence_intervals_cover_the_truth_under_noise():
+    """With stage-1 uncertainties as weights, 95 % intervals cover the truth in
+    about 95 % of repetitions (checked over 40 seeds: at least 80 %)."""
+    models = {"wall": get_model("delany-bazley").fix(thickness=0.05)}
+    truth = {"flow_resistivity": 2e4}
+    hits = 0
+    for seed in range(40):
+        s1 = synthetic_stage1(models, {"wall": truth}, noise=0.02, seed=seed)
+        fit = fit_stage2(s1, models, n_starts=2)
+        lo, hi = fit.ci95["wall.flow_resistivity"]
+        hits += lo <= truth["flow_resistivity"] <= hi
+    assert hits >= 32
+
+
+def test_model_comparison_ranks_the_generating_model_first():
+    truth = {"wall": WILSON}
+    models = {"wall": get_model("wilson").fix(thickness=0.04)}
+    s1 = synthetic_stage1(models, truth, noise=0.005, seed=2)
+    fits = compare_models(
+        s1,
+        lambda name: {"wall": get_model(name).fix(thickness=0.04)},
+        ["delany-bazley", "miki", "wilson"],
+        n_starts=4,
+    )
+    assert fits[0].label == "wilson"
+    assert fits[0].aic < fits[1].aic - 10
+
+
+def test_unknown_material_and_bad_start():
+    models = {"roof": get_model("wilson").fix(thickness=0.03)}
+    s1 = synthetic_stage1(models, {"roof": WILSON})
+    with pytest.raises(ValueError, match="stage 1 has no values for material.*floor"):
+        fit_stage2(s1, {"floor": models["roof"]})
+    with pytest.raises(ValueError, match=r"roof.porosity = 1.5 .*outside its bounds"):
+        fit_stage2(s1, models, start={"roof.porosity": 1.5})
+    with pytest.raises(ValueError, match="unknown parameter 'roof.sigma'"):
+        fit_stage2(s1, models, start={"roof.sigma": 1e4})
