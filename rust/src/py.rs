@@ -481,10 +481,87 @@ fn set_num_threads(n: usize) {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Discretization>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    register_reduced(m)?;
     let py = m.py();
     m.add("CoreError", py.get_type::<CoreError>())?;
     m.add("MeshError", py.get_type::<MeshError>())?;
     m.add("SensorOutsideError", py.get_type::<SensorOutsideError>())?;
     m.add("SingularSystemError", py.get_type::<SingularSystemError>())?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Reduced-order CRE (issue 8): the shifted factor that builds and checks a
+// reduced basis, and the facet densities of a multiplier computed elsewhere.
+// ---------------------------------------------------------------------------
+
+/// A Cholesky factor of `K − σ M₀` (σ < 0), kept alive between solves so that
+/// shift-invert Lanczos and the static corrections share one factorization.
+#[pyclass(module = "cre._core", frozen)]
+pub struct ShiftedFactor {
+    inner: crate::reduced::ShiftedFactor,
+}
+
+#[pymethods]
+impl ShiftedFactor {
+    #[getter]
+    fn sigma(&self) -> f64 {
+        self.inner.sigma()
+    }
+
+    /// Solves `(K − σ M₀) x = b` for the columns of `rhs` (n_dofs × k, real).
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        rhs: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let b = rhs.as_array();
+        if b.shape()[0] != self.inner.n() {
+            return Err(CoreError::new_err(format!(
+                "the right-hand side has {} rows, the factor has {} dofs",
+                b.shape()[0],
+                self.inner.n()
+            )));
+        }
+        let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
+        py.detach(|| self.inner.solve_in_place(x.as_mut()))?;
+        Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
+    }
+}
+
+/// Factorizes `K − σ M₀` of a discretization (σ in 1/m², < 0).
+#[pyfunction]
+fn factor_shifted(py: Python<'_>, disc: &Discretization, sigma: f64) -> PyResult<ShiftedFactor> {
+    let inner = py.detach(|| crate::reduced::ShiftedFactor::try_new(&disc.ops, sigma))?;
+    Ok(ShiftedFactor { inner })
+}
+
+/// Constitutive error density per facet of patch `m` for a multiplier
+/// `Λ` (n_dofs × n_loads) obtained outside the core (a reduced solution).
+#[pyfunction]
+fn facet_densities<'py>(
+    py: Python<'py>,
+    disc: &Discretization,
+    multiplier: PyReadonlyArray2<'_, c64>,
+    m: usize,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    disc.patch_item(&disc.mesh.patches, m)?;
+    let lam = multiplier.as_array();
+    if lam.shape()[0] != disc.mesh.n_dofs() {
+        return Err(CoreError::new_err(format!(
+            "the multiplier has {} rows, the model has {} dofs",
+            lam.shape()[0],
+            disc.mesh.n_dofs()
+        )));
+    }
+    let lam = Mat::from_fn(lam.shape()[0], lam.shape()[1], |i, j| lam[(i, j)]);
+    let out = py.detach(|| cre::facet_densities(&disc.mesh, &lam, m));
+    Ok(out.into_pyarray(py))
+}
+
+fn register_reduced(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<ShiftedFactor>()?;
+    m.add_function(wrap_pyfunction!(factor_shifted, m)?)?;
+    m.add_function(wrap_pyfunction!(facet_densities, m)?)?;
     Ok(())
 }

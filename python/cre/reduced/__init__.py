@@ -1,0 +1,13 @@
+"""Reduced-order CRE: a modal-plus-static basis, path (C) on it, its certificate.
+
+Build a basis for a band with :func:`build_basis`, evaluate the CRE on it
+with :class:`ReducedCreFunctional` (the interface of
+:class:`cre.functional.CreFunctional`), check it with :func:`certify`, grow
+it with :func:`enrich` until the tolerance holds over the band, and compare
+with the full-order path where the certificate is weakest with :func:`verify`.
+"""
+
+from cre.reduced.basis import ReducedBasis, build_basis
+from cre.reduced.functional import ReducedCreFunctional
+
+__all__ = ["ReducedBasis", "ReducedCreFunctional", "build_basis"]

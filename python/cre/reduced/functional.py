@@ -1,0 +1,193 @@
+"""Path (C) of the CRE on a reduced basis, behind the interface of :class:`CreFunctional`.
+
+With ``P = V x`` and ``Λ = V λ`` and the equations tested with ``V``, the
+CRE becomes the same saddle-point problem on the reduced operators, so path
+(C) and the envelope-theorem gradients of cre-math §5 carry over exactly:
+``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}`` (complex symmetric, r × r),
+``G_r = Z_r⁻ᴴ Π_rᵀ = conj(Z_r⁻¹ Π_rᵀ)``, ``S = G_rᴴ B_{L,r} G_r`` and
+``e² = β dᴴ (W⁻¹ + βS)⁻¹ d``. One dense LU of ``Z_r`` per evaluation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from cre import _core
+from cre.functional import CreFunctional, CreResult
+from cre.model import AcousticModel
+from cre.reduced.basis import ReducedBasis
+from cre.reduced.pathc import ReducedOperators, solve_path_c
+
+
+class ReducedCreFunctional(CreFunctional):
+    """The CRE of :class:`cre.functional.CreFunctional`, evaluated on a reduced basis.
+
+    Same parameters as :class:`CreFunctional`, plus ``basis``. The basis is
+    completed here with the static corrections of these sensors and of every
+    patch that carries a material, a load or the less reliable wall law (it
+    is shared: other functionals on the same basis see the extra columns).
+
+    Parameters
+    ----------
+    basis : ReducedBasis
+        Built for ``model`` by :func:`cre.reduced.build_basis`.
+    """
+
+    def __init__(
+        self,
+        model: AcousticModel,
+        sensors: np.ndarray,
+        excitation: Mapping[str, complex] | Sequence[Mapping[str, complex]],
+        materials: Mapping[str, Sequence[str]],
+        sigma: float | np.ndarray | None = None,
+        r: float = 0.5,
+        less_reliable: Sequence[str] | str = "materials",
+        sensor_names: Sequence[str] | None = None,
+        *,
+        basis: ReducedBasis,
+    ):
+        super().__init__(model, sensors, excitation, materials, sigma, r, less_reliable,
+                         sensor_names)  # fmt: skip
+        if basis.model is not model:
+            raise ValueError("the reduced basis was built for another model")
+        self.basis = basis
+        names = model.patch_names
+        needed = [p for ps in self.materials.values() for p in ps]
+        needed += [names[m] for m in range(len(names)) if self.less_reliable[m]]
+        needed += [names[m] for m in np.flatnonzero(np.abs(self.velocities).sum(axis=0))]
+        basis.add_patches(needed)
+        basis.add_sensors(self.sensors)
+        self._cache_size = -1
+
+    @property
+    def operators(self) -> ReducedOperators:
+        """The reduced operators of this functional, rebuilt when the basis grows."""
+        b = self.basis
+        if self._cache_size != b.size:
+            names = self.model.patch_names
+            bl = np.zeros((b.size, b.size))
+            for m in range(len(names)):
+                if self.less_reliable[m]:
+                    bl += b.boundary_mass_r[names[m]]
+            loads = np.stack([b.boundary_load_r[p] for p in names], axis=1)
+            self._ops = ReducedOperators(
+                stiffness=b.stiffness_r,
+                mass=b.mass_r,
+                boundary_mass={m: b.boundary_mass_r[p] for m, p in enumerate(names)},
+                less_reliable=bl,
+                unit_loads=loads @ self.velocities.T,
+                sensors=b.sensor_operator_r(self.sensors),
+            )
+            self._cache_size = b.size
+        return self._ops
+
+    def evaluate(
+        self,
+        frequency: float,
+        measured: np.ndarray,
+        admittance: Mapping[str, complex],
+        fixed: Mapping[str, complex] | None = None,
+        sound_speed: complex | None = None,
+        load_gain: np.ndarray | None = None,
+        path: str = "C",
+        fields: bool = False,
+        densities: bool = False,
+    ) -> CreResult:
+        """``e²`` and its gradients at one frequency on the reduced basis.
+
+        Parameters are those of :meth:`CreFunctional.evaluate`; ``path`` must be
+        "C" (the reduced model has no enlarged system). ``grad_patch`` is NaN
+        for patches without static corrections in the basis (their first-order
+        effect would not be certified); add them with ``basis.add_patches``.
+        """
+        if path != "C":
+            raise ValueError(f"the reduced CRE solves path 'C' only, got {path!r}")
+        meas = self._check_measured(frequency, measured)
+        a = self.admittance_vector(admittance, fixed)
+        self._check_patches(a)
+        c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
+        gain = np.ones(self.n_loads) if load_gain is None else np.asarray(load_gain, complex)
+        out = solve_path_c(self.operators, float(frequency), a, c, self.model.fluid.density,
+                           gain, meas, self.beta, self.weights)  # fmt: skip
+        out["meas"] = meas
+        return self._result(out, fields, densities)
+
+    def _result(self, out: dict, fields: bool, densities: bool) -> CreResult:
+        b, names = self.basis, self.model.patch_names
+        x, lam, omega, c = out["x"], out["lam"], out["omega"], out["c"]
+        rho = self.model.fluid.density
+        ops = self.operators
+        wall = np.real(np.einsum("il,il->l", lam.conj(), ops.less_reliable @ lam))
+        resid = ops.sensors @ x - out["meas"].T
+        meas_part = self.beta * np.real(np.einsum("il,i,il->l", resid.conj(), self.weights, resid))
+        grad_patch = {}
+        for p in names:
+            if p in b.patches:
+                s = np.sum(lam.conj() * (b.boundary_mass_r[p] @ x))
+                grad_patch[p] = np.array([-2 * omega * rho * s.imag, -2 * omega * rho * s.real])
+            else:
+                grad_patch[p] = np.full(2, np.nan)
+        grad_material = {
+            name: sum(grad_patch[p] for p in patches) for name, patches in self.materials.items()
+        }
+        mass_form = np.sum(lam.conj() * (b.mass_r @ x))
+        dz = 2 * omega**2 / c**3 * mass_form
+        lf = np.sum(lam.conj() * out["f_r"], axis=0)
+        grad_load = np.stack([-2 * lf.real, -2 * (1j * lf).real], axis=1)
+        res = CreResult(
+            frequency=out["frequency"],
+            e2=wall + meas_part,
+            measurement_part=meas_part,
+            wall_part=wall,
+            noise_floor=out["noise_floor"],
+            grad_material=grad_material,
+            grad_patch=grad_patch,
+            grad_sound_speed=np.array([2 * dz.real, 2 * (1j * dz).real]),
+            grad_load=grad_load,
+        )
+        if fields or densities:
+            lam_full = b.vectors @ lam
+            if fields:
+                res.pressure = b.vectors @ x
+                res.multiplier = lam_full
+            if densities:
+                core = self.model._core
+                lam_c = np.ascontiguousarray(lam_full, dtype=complex)
+                res.facet_density = {
+                    names[m]: _core.facet_densities(core, lam_c, m)
+                    for m in range(len(names))
+                    if self.less_reliable[m]
+                }
+        return res
+
+    # -- input checks ----------------------------------------------------------
+    def _check_patches(self, a: np.ndarray) -> None:
+        names = self.model.patch_names
+        missing = [names[m] for m in np.flatnonzero(a) if names[m] not in self.basis.patches]
+        if missing:
+            raise ValueError(
+                f"patch(es) {', '.join(map(repr, missing))} carry an admittance but have no "
+                "static correction in the reduced basis, so the reduced CRE would not be "
+                "certified there; build the basis with patches=[...] including them or call "
+                "basis.add_patches([...])"
+            )
+
+    def _check_measured(self, frequency: float, measured: np.ndarray) -> np.ndarray:
+        if not (np.isfinite(frequency) and frequency > 0):
+            raise ValueError(f"the frequency must be finite and > 0 Hz, got {frequency!r}")
+        meas = np.asarray(measured, dtype=complex)
+        meas = meas.reshape(1, -1) if meas.ndim == 1 else meas
+        if meas.shape != (self.n_loads, self.n_sensors):
+            raise ValueError(
+                f"measurements at {frequency:g} Hz have shape {np.shape(measured)}; expected "
+                f"({self.n_loads} load cases, {self.n_sensors} sensors)"
+            )
+        if not np.all(np.isfinite(meas)):
+            case, s = np.argwhere(~np.isfinite(meas))[0]
+            raise ValueError(
+                f"the measurement of sensor {self.sensor_names[s]!r} (load case {case}) at "
+                f"{frequency:g} Hz is not finite"
+            )
+        return meas

@@ -1,0 +1,105 @@
+"""Path (C) of cre-math §4 on dense reduced operators.
+
+The algebra is the full-order one with ``Z`` replaced by the r × r matrix
+``Z_r`` and ``Π`` by ``Π_r``: one dense LU of ``Z_r`` gives the forward
+fields ``Z_r⁻¹ F_r`` and, because ``Z_r`` is complex symmetric and ``Π_r``
+real, the adjoint fields ``G_r = conj(Z_r⁻¹ Π_rᵀ)`` from the same solve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from cre.model import SingularSystemError
+
+
+@dataclass
+class ReducedOperators:
+    """The operators of one functional on one basis (all real).
+
+    Attributes
+    ----------
+    stiffness, mass : ndarray, shape (r, r)
+        ``VᵀKV`` and ``VᵀM₀V``.
+    boundary_mass : dict of int to ndarray, shape (r, r)
+        ``VᵀB_mV`` by patch index, for the patches that may carry an admittance.
+    less_reliable : ndarray, shape (r, r)
+        ``V ᵀB_L V``, ``B_L`` summed over the less reliable patches.
+    unit_loads : ndarray, shape (r, n_loads)
+        ``Vᵀ Σ_m u_{l,m} ∫_{Γ_m}N`` (the load vectors without ``jωρ``).
+    sensors : ndarray, shape (n_sensors, r)
+        ``Π V``.
+    """
+
+    stiffness: np.ndarray
+    mass: np.ndarray
+    boundary_mass: dict[int, np.ndarray]
+    less_reliable: np.ndarray
+    unit_loads: np.ndarray
+    sensors: np.ndarray
+
+    def system(self, omega: float, a: np.ndarray, c: complex, density: float) -> np.ndarray:
+        """``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}``."""
+        z = self.stiffness - (omega / c) ** 2 * self.mass
+        jwr = 1j * omega * density
+        for m in np.flatnonzero(a):
+            z = z + (jwr * a[m]) * self.boundary_mass[int(m)]
+        return z
+
+
+def solve_path_c(
+    ops: ReducedOperators,
+    frequency: float,
+    a: np.ndarray,
+    c: complex,
+    density: float,
+    gain: np.ndarray,
+    measured: np.ndarray,
+    beta: float,
+    weights: np.ndarray,
+) -> dict:
+    """Reduced path (C) at one frequency (Hz).
+
+    Returns a dict with the reduced pressure ``x`` and multiplier ``lam``
+    (r × n_loads), the plain forward field ``x0``, the non-conjugated adjoint
+    solve ``g_plain = Z_r⁻¹Π_rᵀ``, the reduced loads ``f_r``, the forward
+    sensor pressures ``p0`` (n_sensors × n_loads), ``e2`` per load, and the
+    noise floor.
+    """
+    omega = 2 * np.pi * frequency
+    nl, ns = ops.unit_loads.shape[1], ops.sensors.shape[0]
+    z = ops.system(omega, a, c, density)
+    f_r = (1j * omega * density) * ops.unit_loads * gain
+    try:
+        lu = sla.lu_factor(z, check_finite=False)
+        sol = sla.lu_solve(lu, np.hstack([f_r, ops.sensors.T]), check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        sol = np.full((len(z), nl + ns), np.nan)
+    if not np.all(np.isfinite(sol)):
+        raise SingularSystemError(f"the reduced system is singular at {frequency:g} Hz", frequency)
+    x0, g_plain = sol[:, :nl], sol[:, nl:]
+    g = np.conj(g_plain)
+    blg = ops.less_reliable @ g
+    s_mat = g.conj().T @ blg
+    amat = np.diag(1.0 / weights) + 0.5 * beta * (s_mat + s_mat.conj().T)
+    try:
+        chol = sla.cho_factor(amat, lower=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        raise SingularSystemError(
+            f"W⁻¹ + βS is not positive definite at {frequency:g} Hz", frequency
+        ) from None
+    p0 = ops.sensors @ x0
+    d = measured.T - p0
+    y = sla.cho_solve(chol, d, check_finite=False)
+    lam = beta * (g @ y)
+    x = sla.lu_solve(lu, f_r + beta * (blg @ y), check_finite=False)
+    a_inv_diag = np.real(np.diag(sla.cho_solve(chol, np.eye(ns), check_finite=False)))
+    return {
+        "frequency": frequency, "omega": omega, "c": c,
+        "x": x, "lam": lam, "x0": x0, "g_plain": g_plain, "f_r": f_r, "p0": p0,
+        "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
+        "noise_floor": beta * float(np.sum(a_inv_diag / weights)),
+    }  # fmt: skip

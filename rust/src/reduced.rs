@@ -1,0 +1,152 @@
+//! The shifted real factorization `K − σ M₀` (σ < 0) that drives the
+//! reduced-order basis: shift-invert Lanczos for the rigid-cavity modes, the
+//! static corrections of loads, patches and sensors, and the hierarchical
+//! error estimate all solve with this one factor.
+//!
+//! For σ < 0 the matrix is symmetric positive definite (K is positive
+//! semi-definite with the constant pressure as its null space, M₀ positive
+//! definite), so a sparse Cholesky applies: real, half the fill of an LU and
+//! no pivoting. It is factorized once per basis.
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{MatMut, MatRef, Side};
+
+use crate::assemble::Operators;
+use crate::error::{CreError, Result};
+
+/// Relative residual above which a solve is declared failed. An SPD solve
+/// gives about 1e-13; a larger residual means a broken factorization.
+const RESIDUAL_TOL: f64 = 1e-8;
+
+/// A Cholesky factorization of `K − σ M₀` with its values (for residual checks).
+pub struct ShiftedFactor {
+    sigma: f64,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+    llt: Llt<usize, f64>,
+}
+
+impl ShiftedFactor {
+    /// Factorizes `K − σ M₀`; `sigma` (1/m², a squared wavenumber) must be < 0.
+    pub fn try_new(ops: &Operators, sigma: f64) -> Result<Self> {
+        if !(sigma.is_finite() && sigma < 0.0) {
+            return Err(CreError::InvalidInput(format!(
+                "the shift of K - sigma M0 must be finite and < 0 (positive definite), got {sigma}"
+            )));
+        }
+        let p = &ops.pattern;
+        let values: Vec<f64> = ops
+            .stiffness
+            .iter()
+            .zip(&ops.mass)
+            .map(|(&k, &m)| k - sigma * m)
+            .collect();
+        let sym = SymbolicSparseColMatRef::new_checked(p.n, p.n, &p.col_ptr, None, &p.row_idx);
+        let symbolic = SymbolicLlt::try_new(sym, Side::Lower)
+            .map_err(|e| CreError::Factorization(format!("{e:?}")))?;
+        let mat = SparseColMatRef::new(sym, &values);
+        let llt = Llt::try_new_with_symbolic(symbolic, mat, Side::Lower).map_err(|e| {
+            CreError::Factorization(format!("K - sigma M0 is not positive definite: {e:?}"))
+        })?;
+        Ok(ShiftedFactor {
+            sigma,
+            col_ptr: p.col_ptr.clone(),
+            row_idx: p.row_idx.clone(),
+            values,
+            llt,
+        })
+    }
+
+    pub fn sigma(&self) -> f64 {
+        self.sigma
+    }
+
+    pub fn n(&self) -> usize {
+        self.col_ptr.len() - 1
+    }
+
+    /// Solves `(K − σ M₀) x = b` in place for every column, then checks each
+    /// column's residual against the right-hand side it replaced.
+    pub fn solve_in_place(&self, mut rhs: MatMut<'_, f64>) -> Result<()> {
+        let b = rhs.as_ref().to_owned();
+        self.llt.solve_in_place(rhs.as_mut());
+        self.check(rhs.as_ref(), b.as_ref())
+    }
+
+    fn check(&self, x: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<()> {
+        let n = self.n();
+        for col in 0..x.ncols() {
+            let xc = x.col(col);
+            if (0..n).any(|i| !xc[i].is_finite()) {
+                return Err(CreError::Factorization(
+                    "the shifted solve gave a non-finite solution".into(),
+                ));
+            }
+            let mut r: Vec<f64> = (0..n).map(|i| -b[(i, col)]).collect();
+            for j in 0..n {
+                for k in self.col_ptr[j]..self.col_ptr[j + 1] {
+                    r[self.row_idx[k]] += self.values[k] * xc[j];
+                }
+            }
+            let rn = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let bn = (0..n).map(|i| b[(i, col)].powi(2)).sum::<f64>().sqrt();
+            if rn > RESIDUAL_TOL * bn.max(f64::MIN_POSITIVE) {
+                return Err(CreError::Factorization(format!(
+                    "relative residual {:.1e} after the shifted solve",
+                    rn / bn
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Mesh;
+    use faer::Mat;
+
+    fn square() -> Operators {
+        // Unit square split into two triangles, P1, one boundary patch.
+        let points = [0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0];
+        let cells = [0, 1, 2, 0, 2, 3];
+        let mesh = Mesh::new(2, &points, &cells, 3, &[vec![0, 1]], 1).unwrap();
+        Operators::assemble(&mesh).unwrap()
+    }
+
+    #[test]
+    fn solves_shifted_system() {
+        let ops = square();
+        let sigma = -2.0;
+        let f = ShiftedFactor::try_new(&ops, sigma).unwrap();
+        let n = f.n();
+        let b = Mat::from_fn(n, 2, |i, j| (i + 3 * j) as f64 - 1.5);
+        let mut x = b.clone();
+        f.solve_in_place(x.as_mut()).unwrap();
+        // Independent check of (K − σM₀) x = b from the pattern.
+        let p = &ops.pattern;
+        for col in 0..2 {
+            let mut r = vec![0.0; n];
+            for j in 0..n {
+                for k in p.col_ptr[j]..p.col_ptr[j + 1] {
+                    r[p.row_idx[k]] += (ops.stiffness[k] - sigma * ops.mass[k]) * x[(j, col)];
+                }
+            }
+            for i in 0..n {
+                assert!((r[i] - b[(i, col)]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_a_non_negative_shift() {
+        let ops = square();
+        assert!(ShiftedFactor::try_new(&ops, 0.0).is_err());
+        assert!(ShiftedFactor::try_new(&ops, 1.0).is_err());
+        assert!(ShiftedFactor::try_new(&ops, f64::NAN).is_err());
+    }
+}
