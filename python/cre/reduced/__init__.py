@@ -8,6 +8,20 @@ with the full-order path where the certificate is weakest with :func:`verify`.
 """
 
 from cre.reduced.basis import ReducedBasis, build_basis
+from cre.reduced.certificate import Certificate, certify
+from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
 from cre.reduced.functional import ReducedCreFunctional
+from cre.reduced.verify import Verification, verify
 
-__all__ = ["ReducedBasis", "ReducedCreFunctional", "build_basis"]
+__all__ = [
+    "Certificate",
+    "Enrichment",
+    "EnrichmentError",
+    "ReducedBasis",
+    "ReducedCreFunctional",
+    "Verification",
+    "build_basis",
+    "certify",
+    "enrich",
+    "verify",
+]
