@@ -31,7 +31,13 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.model import AcousticModel
-from cre.update import accumulated_error, comparison_table, fit_stage2, stage1
+from cre.update import (
+    accumulated_error,
+    comparison_table,
+    fit_stage2,
+    plot_comparison,
+    stage1,
+)
 
 MATERIALS = {"cushion": ["seat_cushion"], "backrest": ["seat_backrest"]}
 TOTAL = {"cushion": CUSHION_THICKNESS, "backrest": BACKREST_THICKNESS}
@@ -176,6 +182,8 @@ def run(
         }
         result["accumulated_error_at_350Hz"] = {k: float(v) for k, v in acc.items()}
         plot_figures(dense, frf, s1, wilson, best, fluid, out)
+        for m in MATERIALS:
+            plot_comparison(s1, list(fits.values()), m, out / f"stage2_{m}.png")
         (out / "tricarmo_3d.json").write_text(json.dumps(result, indent=2, default=float))
     return result
 

@@ -37,3 +37,14 @@ def test_tricarmo_3d_runs_and_ranks_models(tmp_path):
         assert (tmp_path / name).exists()
     err = res["accumulated_error_at_350Hz"]
     assert err["updated"] < err["initial"] and err["updated"] < err["undamped"]
+
+
+def test_identifiability_reports_coverage_per_setting(tmp_path):
+    ex = load("identifiability")
+    res = ex.run(out=tmp_path, **ex.QUICK)
+    assert len(res["table"]) == len(ex.QUICK["mics"]) * len(ex.QUICK["noises"])
+    for row in res["table"]:
+        assert set(row["coverage"]) == set(ex.TRUTH)
+        assert all(0.0 <= c <= 1.0 for c in row["coverage"].values())
+        assert all(w > 0 for w in row["median_relative_width"].values())
+    assert "| mics | noise |" in (tmp_path / "identifiability.md").read_text()
