@@ -58,7 +58,7 @@ class ReducedBasis:
     def n_modes(self) -> int:
         return len(self.eigenvalues)
 
-    def add(self, directions: np.ndarray, label: str, tol: float = 1e-8) -> int:
+    def add(self, directions: np.ndarray, label: str, tol: float = 1e-6) -> int:
         """M₀-orthonormalize new real directions against ``V`` and append them.
 
         Returns the number of columns added (dependent directions are deflated).

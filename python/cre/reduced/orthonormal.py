@@ -18,7 +18,7 @@ def m_orthonormalize(
     basis: np.ndarray | None,
     vectors: np.ndarray,
     mass: sp.spmatrix,
-    tol: float = 1e-8,
+    tol: float = 1e-6,
 ) -> np.ndarray:
     """The part of ``vectors`` M-orthogonal to ``basis``, M-orthonormal, deflated.
 

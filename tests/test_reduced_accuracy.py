@@ -1,0 +1,88 @@
+"""Reduced and full-order CRE agree to the certified tolerance over a band."""
+
+import numpy as np
+import pytest
+from reduced_cases import band_case, true_errors
+from scipy.optimize import minimize
+
+from cre.reduced import certify, enrich, verify
+
+TOL_E2, TOL_P = 0.01, 1e-3
+
+
+@pytest.fixture(scope="module", params=["cabin_2d", "box"])
+def enriched(request):
+    band = (50.0, 400.0) if request.param == "cabin_2d" else (60.0, 300.0)
+    case = band_case(request.param, band=band, n_loads=2)
+    out = enrich(case.reduced, case.freqs, case.measured, case.start)
+    return case, out
+
+
+def test_enrichment_meets_the_tolerance(enriched):
+    case, out = enriched
+    assert out.converged and out.certificate.holds(TOL_E2, TOL_P)
+    e2_err, p_err = true_errors(case, case.start)
+    assert e2_err.max() < TOL_E2
+    assert p_err.max() < TOL_P  # the CRE field P = Z⁻¹(F + B_L Λ) at the sensors
+    # A case where the tolerance is not trivially met by the initial basis.
+    assert out.history[0][1] > TOL_E2 or out.history[0][2] > TOL_P
+
+
+def test_certificate_bounds_the_true_error_within_2x():
+    case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=9)
+    cert = certify(case.reduced, case.freqs, case.measured, case.start)
+    e2_err, _ = true_errors(case, case.start)
+    assert e2_err.max() > TOL_E2  # the initial basis is not yet good enough
+    assert np.all(cert.e2_error >= 0.5 * e2_err)
+    # and not uselessly pessimistic
+    assert np.all(cert.e2_error <= 2.0 * e2_err + 1e-8)
+    assert np.all(cert.forward_residual > 0) and np.all(cert.adjoint_residual > 0)
+
+
+def test_certificate_away_from_the_enrichment_state(enriched):
+    """At other parameters the estimate still tracks the true error."""
+    case, _ = enriched
+    other = {k: v * (0.6 + 0.3j) for k, v in case.truth.items()}
+    cert = certify(case.reduced, case.freqs, case.measured, other)
+    e2_err, _ = true_errors(case, other)
+    big = e2_err > 1e-9
+    assert np.all(cert.e2_error[big] >= 0.5 * e2_err[big])
+
+
+def test_verify_reports_the_weakest_frequencies(enriched):
+    case, out = enriched
+    v = verify(case.reduced, case.freqs, case.measured, case.start, n=1)
+    assert len(v.freqs) == 2  # at least two, whatever is asked
+    weakest = case.freqs[out.certificate.weakest(2)]
+    assert set(v.freqs) == set(weakest)
+    assert np.all(v.e2_error < TOL_E2)
+    assert np.allclose(v.e2_estimate, v.e2_error, rtol=1.0, atol=1e-9)
+    assert "| f (Hz) |" in v.table()
+
+
+def _stage1(functional, f, meas, x0):
+    """Stage 1 at one frequency in normalized units ρc·a, with the CRE gradient."""
+    scale = 1 / (1.204 * 343.2)
+
+    def fun(x):
+        adm = {"roof": scale * (x[0] + 1j * x[1]), "floor": scale * (x[2] + 1j * x[3])}
+        res = functional.evaluate(f, meas, adm)
+        g = np.concatenate([res.grad_material["roof"], res.grad_material["floor"]]) * scale
+        return res.total, g
+
+    bounds = [(0, None), (None, None)] * 2
+    out = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
+                   options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 500})  # fmt: skip
+    return out.x
+
+
+def test_stage1_parameters_match_the_full_model(enriched):
+    case, _ = enriched
+    rc = 1.204 * 343.2
+    x0 = np.array([rc * case.start["roof"].real, rc * case.start["roof"].imag,
+                   rc * case.start["floor"].real, rc * case.start["floor"].imag])  # fmt: skip
+    for i in (2, 9):
+        f, meas = case.freqs[i], case.measured[i]
+        xf = _stage1(case.full, f, meas, x0)
+        xr = _stage1(case.reduced, f, meas, x0)
+        assert np.linalg.norm(xr - xf) <= 1e-3 * np.linalg.norm(xf)

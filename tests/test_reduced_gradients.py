@@ -1,0 +1,80 @@
+"""Gradients of the reduced e²: exact for the reduced functional (central finite
+differences) and close to the full-order gradients once the basis is certified."""
+
+import numpy as np
+import pytest
+from reduced_cases import band_case
+
+from cre.reduced import enrich
+
+
+@pytest.fixture(scope="module")
+def case():
+    c = band_case("box", band=(60.0, 300.0), n_freqs=8, n_loads=2)
+    enrich(c.reduced, c.freqs, c.measured, c.start)
+    return c
+
+
+def _fd(fun, h):
+    return (fun(h) - fun(-h)) / (2 * h)
+
+
+@pytest.mark.parametrize("i", [1, 6])
+def test_gradients_match_finite_differences_of_the_reduced_e2(case, i):
+    f, meas, rf = case.freqs[i], case.measured[i], case.reduced
+    gain = np.array([1.0, 0.9 + 0.1j])
+    c0 = 343.2 * (1 + 0.004j)
+    base = rf.evaluate(f, meas, case.start, sound_speed=c0, load_gain=gain)
+
+    def e2(adm=case.start, c=c0, g=gain):
+        return rf.evaluate(f, meas, adm, sound_speed=c, load_gain=g).total
+
+    for name in ("roof", "floor"):
+        a = case.start[name]
+        for k, unit in enumerate((1.0, 1j)):
+            h = 1e-5 * abs(a)
+            fd = _fd(lambda t, u=unit, n=name, a=a: e2({**case.start, n: a + t * u}), h)
+            assert fd == pytest.approx(base.grad_material[name][k], rel=1e-6)
+    for k, unit in enumerate((1.0, 1j)):
+        fd = _fd(lambda t, u=unit: e2(c=c0 + t * u), 1e-4)
+        assert fd == pytest.approx(base.grad_sound_speed[k], rel=1e-6)
+    for load in range(2):
+        for k, unit in enumerate((1.0, 1j)):
+
+            def at(t, u=unit, ld=load):
+                g = gain.copy()
+                g[ld] *= 1 + t * u
+                return e2(g=g)
+
+            assert _fd(at, 1e-6) == pytest.approx(base.grad_load[load, k], rel=1e-6)
+    # The patch gradient at zero admittance (diagnosis) for a rigid wall in the basis.
+    x0 = rf.evaluate(f, meas, case.start, fixed={"x1": 0.0})
+    h = 1e-7
+    fd = _fd(lambda t: rf.evaluate(f, meas, case.start, fixed={"x1": t + 1e-3}).total
+             - rf.evaluate(f, meas, case.start, fixed={"x1": 1e-3}).total, h)  # fmt: skip
+    assert np.isfinite(x0.grad_patch["x1"]).all()
+    assert fd == pytest.approx(
+        rf.evaluate(f, meas, case.start, fixed={"x1": 1e-3}).grad_patch["x1"][0], rel=1e-5
+    )
+
+
+def test_gradients_agree_with_the_full_order_path(case):
+    """e² within 1% gives gradients close to the full-order ones (same tolerance scale)."""
+    for i in (0, 3, 7):
+        f, meas = case.freqs[i], case.measured[i]
+        full = case.full.evaluate(f, meas, case.start)
+        red = case.reduced.evaluate(f, meas, case.start)
+        gf = np.concatenate([full.grad_material[k] for k in ("roof", "floor")])
+        gr = np.concatenate([red.grad_material[k] for k in ("roof", "floor")])
+        assert np.linalg.norm(gr - gf) <= 0.01 * np.linalg.norm(gf)
+        gc = np.abs(full.grad_sound_speed).max()
+        assert red.grad_sound_speed == pytest.approx(full.grad_sound_speed, abs=0.01 * gc)
+        assert red.noise_floor == pytest.approx(full.noise_floor, rel=0.01)
+
+
+def test_fields_and_densities_integrate_to_the_wall_part(case):
+    f, meas = case.freqs[4], case.measured[4]
+    red = case.reduced.evaluate(f, meas, case.start, fields=True, densities=True)
+    assert red.pressure.shape == (case.model.n_dofs, 2)
+    total = sum((d * case.model.facet_areas(p)).sum() for p, d in red.facet_density.items())
+    assert total == pytest.approx(red.wall_part.sum(), rel=1e-10)
