@@ -104,9 +104,74 @@ def cmd_forward(args: argparse.Namespace) -> None:
         print(f"  {kind}: {path.name}")
 
 
-def cmd_not_yet(args: argparse.Namespace) -> None:
-    """Subcommands whose engine is not in this version."""
-    raise CommandError(f"cre {args.command}: {NOT_YET}")
+def cmd_update(args: argparse.Namespace) -> None:
+    """Two-stage CRE update of the study's materials: stage 1 (one admittance per
+    frequency), stage 2 (every listed model, ranked), the forward check, and the
+    files of a results folder (update.json, CSV, UFF 58, PNG)."""
+    from cre.commands.update import UpdateOptions, update
+
+    update(args.study, UpdateOptions(output=args.output, force=args.force, resume=args.resume,
+                                     workers=args.workers, scheduler=args.scheduler,
+                                     chain=args.chain))  # fmt: skip
+
+
+def cmd_diagnose(args: argparse.Namespace) -> None:
+    """Where the model fails and which missing effect explains the measurements best."""
+    from cre.commands.diagnose import diagnose
+
+    diagnose(args.study, output=args.output, force=args.force)
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    """One self-contained HTML file telling the story of a results folder."""
+    from cre.commands.report import report
+
+    path = report(args.folder, output=args.output)
+    print(f"cre report: wrote {path}")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _add_update(sub, common) -> None:
+    p = sub.add_parser("update", parents=[common], help="two-stage CRE updating of the study's "
+                       "materials", description=cmd_update.__doc__)  # fmt: skip
+    p.add_argument("study", metavar="STUDY.toml", help="the study file")
+    p.add_argument("-o", "--output", metavar="FOLDER",
+                   help="results folder (default: [output] folder of the study)")  # fmt: skip
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--force", action="store_true",
+                       help="write into a folder that is not empty (its checkpoints are "
+                       "removed)")  # fmt: skip
+    again.add_argument("--resume", action="store_true",
+                       help="continue an interrupted run from the folder's checkpoints (same "
+                       "result as an uninterrupted run)")  # fmt: skip
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="solve frequencies on N local processes (default: serial)",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="solve frequencies on a Dask distributed cluster, e.g. "
+        "tcp://host:8786 (the study's files must be readable there)",
+    )
+    p.add_argument("--chain", type=_positive_int, default=1, metavar="K",
+                   help="stage 1 in chains of K consecutive frequencies, each warm-started "
+                   "from the previous one, the first of each chain from the nominal model "
+                   "(default 1: every frequency from the nominal model). The result does "
+                   "not depend on --workers or --scheduler.")  # fmt: skip
+    p.set_defaults(run=cmd_update)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -139,22 +204,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
     p.set_defaults(run=cmd_forward)
 
-    for name, what in (("update", "two-stage CRE updating of the study's materials"),
-                       ("diagnose", "where the model fails and which effect is missing"),
-                       ("report", "HTML report of a results folder")):  # fmt: skip
-        p = sub.add_parser(
-            name,
-            parents=[common],
-            help=f"{what} ({NOT_YET})",
-            description=f"{what[0].upper()}{what[1:]}. {NOT_YET.capitalize()}.",
-        )
-        p.add_argument(
-            "study",
-            metavar="STUDY.toml" if name != "report" else "FOLDER",
-            nargs="?",
-            help="the study file" if name != "report" else "results folder",
-        )
-        p.set_defaults(run=cmd_not_yet)
+    _add_update(sub, common)
+
+    p = sub.add_parser("diagnose", parents=[common], help="where the model fails and which "
+                       "effect is missing", description=cmd_diagnose.__doc__)  # fmt: skip
+    p.add_argument("study", metavar="STUDY.toml", help="the study file")
+    p.add_argument("-o", "--output", metavar="FOLDER",
+                   help="results folder (default: [output] folder of the study; a folder "
+                   "holding the study's update.json is accepted)")  # fmt: skip
+    p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
+    p.set_defaults(run=cmd_diagnose)
+
+    p = sub.add_parser("report", parents=[common], help="HTML report of a results folder",
+                       description=cmd_report.__doc__)  # fmt: skip
+    p.add_argument("folder", metavar="FOLDER", help="results folder of cre update / diagnose")
+    p.add_argument("-o", "--output", metavar="FILE.html",
+                   help="the report (default: FOLDER/report.html)")  # fmt: skip
+    p.set_defaults(run=cmd_report)
     return parser
 
 

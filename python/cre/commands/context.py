@@ -1,0 +1,123 @@
+"""What an update needs from a study, built the same way in every process.
+
+The stage-1 unknowns are one complex admittance per *build-up*: a material
+whose patches all have the same fixed parameters (thicknesses) for every one
+of its models has one unknown; a material whose patches differ (the seat's
+55 mm cushion and 60 mm backrest) has one unknown per patch, named
+``material:patch``, and stage 2 ties them so that they share the material's
+intrinsic parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cre.functional import CreFunctional
+from cre.measurements import Measurements
+from cre.model import AcousticModel
+from cre.study import Material, Study, StudyError, load_study
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """One stage-1 unknown: a material's admittance on some of its patches."""
+
+    name: str
+    material: str
+    patches: tuple[str, ...]
+
+
+def unknowns_of(study: Study) -> dict[str, Unknown]:
+    """The stage-1 unknowns of a study, by name, in the order of its materials."""
+    out = {}
+    for material in study.materials:
+        if _same_build_up(material):
+            out[material.name] = Unknown(material.name, material.name, material.patches)
+        else:
+            for patch in material.patches:
+                name = f"{material.name}:{patch}"
+                out[name] = Unknown(name, material.name, (patch,))
+    return out
+
+
+def _same_build_up(material: Material) -> bool:
+    first = material.patches[0]
+    return all(
+        material.fixed_parameters(model, patch) == material.fixed_parameters(model, first)
+        for model in material.models
+        for patch in material.patches[1:]
+    )
+
+
+@dataclass
+class UpdateContext:
+    """A study prepared for updating: model, CRE functional and measured data.
+
+    Attributes
+    ----------
+    study : Study
+    model : AcousticModel
+    functional : CreFunctional
+        Its materials are the stage-1 unknowns.
+    freqs : ndarray
+        The study's updating frequencies, Hz.
+    measured : Measurements
+        The measured FRFs at those frequencies (interpolated if needed, with a note).
+    raw : Measurements
+        The measured FRFs on their own grid.
+    unknowns : dict of str to Unknown
+    """
+
+    study: Study
+    model: AcousticModel
+    functional: CreFunctional
+    freqs: np.ndarray
+    measured: Measurements
+    raw: Measurements
+    unknowns: dict[str, Unknown]
+
+    def nominal_start(self, frequency: float) -> dict[str, complex]:
+        """Admittance of each unknown (m/(Pa·s)) from each material's first model and
+        nominal parameters at ``frequency`` (Hz): the stage-1 starting point."""
+        nominal = self.study.nominal_admittance()
+        f = np.array([float(frequency)])
+        return {u.name: complex(nominal[u.patches[0]](f)[0]) for u in self.unknowns.values()}
+
+    def index(self, freqs) -> np.ndarray:
+        """Positions of ``freqs`` (exact values) in :attr:`freqs`."""
+        where = {float(f): i for i, f in enumerate(self.freqs)}
+        return np.array([where[float(f)] for f in freqs], dtype=int)
+
+
+def build_context(study: Study | str | Path) -> UpdateContext:
+    """Read the study's data and build the model and the CRE functional.
+
+    Raises
+    ------
+    StudyError, MeasurementError
+        If the study has no materials, no ``[update]`` section or no
+        measurements, or the data do not fit the model.
+    """
+    study = study if isinstance(study, Study) else load_study(study)
+    if study.update is None:
+        raise StudyError(f"{study.path}: no [update] section (updating frequencies and r)")
+    if not study.materials:
+        raise StudyError(f"{study.path}: no [[material]] to update")
+    freqs = np.array(study.update.frequencies, dtype=float)
+    raw = study.read_measurements()
+    measured = raw.at_frequencies(freqs)
+    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+    unknowns = unknowns_of(study)
+    functional = CreFunctional(
+        model,
+        measured.positions_in(study.mesh.dim),
+        study.load_cases(),
+        {u.name: list(u.patches) for u in unknowns.values()},
+        sigma=measured.sigma,
+        r=study.update.r,
+        sensor_names=measured.sensors,
+    )
+    return UpdateContext(study, model, functional, freqs, measured, raw, unknowns)

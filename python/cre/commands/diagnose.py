@@ -1,0 +1,80 @@
+"""``cre diagnose STUDY.toml``: hands the study to :mod:`cre.diagnosis` when it exists.
+
+The diagnosis engine lives in ``cre.diagnosis.command.run_diagnose(study,
+folder, progress=None) -> dict`` and returns the ``diagnosis.json`` contract
+(see :data:`CONTRACT`); this module only finds it, prepares the results
+folder, checks the answer's shape and writes it.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from cre.results import ResultsFolder
+
+NOT_YET = "not available yet in this version"
+
+#: Top-level keys of diagnosis.json and the keys of each candidate.
+CONTRACT = {
+    "misfit": ("normalized", "noise_floor"),
+    "localization": ("patch", "share"),
+    "candidates": ("effect", "target", "misfit_after", "drop", "n_params", "parameters",
+                   "how_to_add"),
+}  # fmt: skip
+
+
+class DiagnosisUnavailable(ValueError):
+    """The diagnosis engine is not part of this installation."""
+
+
+def engine():
+    """``run_diagnose`` of :mod:`cre.diagnosis.command`, imported on demand.
+
+    Raises
+    ------
+    DiagnosisUnavailable
+        If the module is not there (an import error *inside* it is not hidden).
+    """
+    try:
+        module = importlib.import_module("cre.diagnosis.command")
+    except ModuleNotFoundError as exc:
+        if exc.name in ("cre.diagnosis", "cre.diagnosis.command"):
+            raise DiagnosisUnavailable(f"cre diagnose: {NOT_YET}") from None
+        raise
+    return module.run_diagnose
+
+
+def check_contract(result) -> None:
+    """Raise ValueError if ``result`` lacks a key of the ``diagnosis.json`` contract."""
+    if not isinstance(result, dict):
+        raise ValueError(f"the diagnosis returned {type(result).__name__}, not a dict")
+    for key, fields in CONTRACT.items():
+        if key not in result:
+            raise ValueError(f"the diagnosis has no {key!r}")
+        items = [result[key]] if key == "misfit" else result[key]
+        for item in items:
+            missing = [f for f in fields if f not in item]
+            if missing:
+                raise ValueError(f"a {key} entry of the diagnosis lacks {', '.join(missing)}")
+
+
+def diagnose(study_path: str | Path, output=None, force: bool = False, progress=None) -> dict:
+    """Run the diagnosis of a study into its results folder; returns diagnosis.json.
+
+    The folder may already hold the ``cre update`` results of the study: the
+    diagnosis is written beside them.
+    """
+    run_diagnose = engine()
+    from cre.study import load_study
+
+    study = load_study(study_path)
+    path = Path(output or study.output)
+    beside_update = (path / "update.json").is_file()
+    folder = ResultsFolder(path, force=force, resume=beside_update and not force,
+                           protected=study.inputs)  # fmt: skip
+    result = run_diagnose(study, folder, progress=progress)
+    check_contract(result)
+    folder.write_json("diagnosis.json", result)
+    print(f"cre diagnose: wrote {folder.file('diagnosis.json')}")
+    return result

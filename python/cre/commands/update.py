@@ -1,0 +1,223 @@
+"""``cre update STUDY.toml``: the two-stage CRE update of a study's materials.
+
+1. Stage 1 at every updating frequency, in chains (see
+   :func:`cre.commands.executor.chains`), through the chosen executor, with a
+   checkpoint per point so that ``--resume`` after a crash continues where
+   the run stopped and ends with the same numbers as an uninterrupted run.
+2. Stage 2: every model listed for each material fitted to its stage-1
+   admittances (patches of one material with different thicknesses tied),
+   ranked by AIC, with a comparison table and plot per material.
+3. The forward check: model FRFs before (nominal) and after (best models) at
+   the sensors, their accumulated error, and the CRE misfit at the updating
+   frequencies.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cre.commands.context import UpdateContext, build_context
+from cre.commands.executor import chains, open_loops
+from cre.progress import progress_bar
+from cre.results import ResultsError, ResultsFolder
+from cre.update import ModelFit, Stage1Point, Stage1Result, fit_stage2
+
+#: Checkpoint holding what the run was started with; ``--resume`` checks it.
+RUN_KEY = "update-run"
+STAGE1_PREFIX = "stage1-"
+
+
+@dataclass
+class UpdateOptions:
+    """Options of ``cre update`` (see ``cre update --help``)."""
+
+    output: str | Path | None = None
+    force: bool = False
+    resume: bool = False
+    workers: int | None = None
+    scheduler: str | None = None
+    chain: int = 1
+    progress: bool | None = None
+
+
+def point_record(p: Stage1Point) -> dict:
+    """A stage-1 point as JSON (NaN uncertainties as null; floats exact)."""
+    d = p.to_dict()
+    d["uncertainty"] = {k: [None if np.isnan(x) else x for x in v]
+                        for k, v in d["uncertainty"].items()}  # fmt: skip
+    return d
+
+
+def point_from_record(d: dict) -> Stage1Point:
+    """Inverse of :func:`point_record`."""
+    d = dict(d)
+    d["uncertainty"] = {k: [np.nan if x is None else x for x in v]
+                        for k, v in d["uncertainty"].items()}  # fmt: skip
+    return Stage1Point.from_dict(d)
+
+
+def fingerprint(ctx: UpdateContext, chain: int) -> dict:
+    """What decides the numbers of a run: the inputs' contents and the start rule."""
+    digest = hashlib.sha256()
+    for path in ctx.study.inputs:
+        digest.update(Path(path).read_bytes())
+    return {"inputs_sha256": digest.hexdigest(), "chain": chain,
+            "frequencies_hz": [float(f) for f in ctx.freqs]}  # fmt: skip
+
+
+def _checkpoints(folder: ResultsFolder, ctx: UpdateContext, chain: int, resume: bool) -> dict:
+    """The stage-1 points saved by an earlier run (when resuming), after checking that
+    they belong to the same inputs and start rule; records the run otherwise."""
+    now = fingerprint(ctx, chain)
+    if resume and folder.has_checkpoint(RUN_KEY):
+        before = folder.load_checkpoints(RUN_KEY)[RUN_KEY]
+        if before != now:
+            what = [k for k in now if before.get(k) != now[k]]
+            raise ResultsError(
+                f"cannot resume in {folder.path}: the earlier run had other "
+                f"{' and '.join(w.replace('_', ' ') for w in what)}; use --force to start again"
+            )
+        wanted = {float(f) for f in ctx.freqs}
+        points = [point_from_record(d) for d in folder.load_checkpoints(STAGE1_PREFIX).values()]
+        return {p.frequency: p for p in points if p.frequency in wanted}
+    if resume and any(folder.path.iterdir()):
+        raise ResultsError(
+            f"cannot resume in {folder.path}: it holds no checkpoints of `cre update`; "
+            "use --force to overwrite it or choose another folder with -o"
+        )
+    folder.save_checkpoint(RUN_KEY, now)
+    return {}
+
+
+def run_stage1(ctx, folder, loops, chain, done, progress=None) -> Stage1Result:
+    """Stage 1 over the study's frequencies, one checkpoint per new point."""
+    index = {float(f): i for i, f in enumerate(ctx.freqs)}
+    with progress_bar(f"stage 1 ({loops.label})", len(ctx.freqs), progress) as advance:
+        advance(len(done))
+
+        def on_point(p: Stage1Point) -> None:
+            key = f"{STAGE1_PREFIX}{index[p.frequency]:04d}-{p.frequency:g}Hz"
+            folder.save_checkpoint(key, point_record(p))
+            advance(1)
+
+        points = loops.stage1(chains(ctx.freqs, chain), done, on_point)
+    return Stage1Result([points[float(f)] for f in ctx.freqs], list(ctx.unknowns))
+
+
+def run_stage2(ctx: UpdateContext, s1: Stage1Result) -> dict[str, list[ModelFit]]:
+    """Every listed model of every material fitted to stage 1, best (lowest AIC) first."""
+    out = {}
+    for material in ctx.study.materials:
+        names = [u.name for u in ctx.unknowns.values() if u.material == material.name]
+        tie = [names] if len(names) > 1 else []
+        fits = []
+        for i, model_name in enumerate(material.models):
+            models = {u: material.model(model_name, ctx.unknowns[u].patches[0]) for u in names}
+            # The study's nominal values belong to its first model only.
+            start = {u: dict(material.parameters) for u in names} if i == 0 else None
+            fits.append(fit_stage2(s1, models, tie=tie, fluid=ctx.study.fluid,
+                                   start=start or None, label=model_name))  # fmt: skip
+        out[material.name] = sorted(fits, key=lambda f: f.aic)
+    return out
+
+
+def updated_admittance(ctx: UpdateContext, fits: dict[str, list[ModelFit]], freqs) -> dict:
+    """Patch -> admittance (m/(Pa·s)) at ``freqs`` from each material's best model."""
+    out = {}
+    for u in ctx.unknowns.values():
+        values = fits[u.material][0].admittance(np.asarray(freqs, dtype=float), u.name)
+        for patch in u.patches:
+            out[patch] = values
+    return out
+
+
+def nominal_admittance(ctx: UpdateContext, freqs) -> dict:
+    """Patch -> nominal admittance at ``freqs`` (each material's first model)."""
+    f = np.asarray(freqs, dtype=float)
+    return {patch: np.asarray(fn(f), dtype=complex)
+            for patch, fn in ctx.study.nominal_admittance().items()}  # fmt: skip
+
+
+def cre_misfit(ctx: UpdateContext, admittance_at) -> list[dict]:
+    """CRE ``e²`` and its noise floor at every updating frequency for an admittance
+    (callable of frequency returning unknown -> value)."""
+    rows = []
+    for i, f in enumerate(ctx.freqs):
+        res = ctx.functional.evaluate(f, ctx.measured.frf[i], admittance_at(f))
+        rows.append({"frequency": float(f), "e2": res.total,
+                     "noise_floor": float(res.noise_floor * res.e2.size)})  # fmt: skip
+    return rows
+
+
+def forward_check(ctx: UpdateContext, loops, fits, progress=None) -> dict:
+    """Model FRFs before and after at the measured sensors over the updating band."""
+    raw = ctx.raw
+    band = (raw.freqs >= ctx.freqs.min() - 1e-9) & (raw.freqs <= ctx.freqs.max() + 1e-9)
+    freqs = raw.freqs[band] if band.sum() >= 2 else ctx.freqs
+    measured = raw.frf[band] if band.sum() >= 2 else ctx.measured.frf
+    out = {"freqs": np.asarray(freqs, dtype=float), "measured": measured}
+    for label, adm in (("before", nominal_admittance(ctx, freqs)),
+                       ("after", updated_admittance(ctx, fits, freqs))):  # fmt: skip
+        with progress_bar(f"forward check, {label}", len(freqs), progress) as advance:
+            out[label] = loops.forward(out["freqs"], adm, advance=advance)
+    return out
+
+
+def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
+    """Run ``cre update``; returns the content of ``update.json``.
+
+    Raises
+    ------
+    StudyError, MeasurementError, ResultsError, ValueError
+        For bad inputs, before anything is written.
+    """
+    from cre.commands.update_outputs import write_outputs
+
+    if options.chain < 1:
+        raise ValueError(f"--chain must be at least 1, got {options.chain}")
+    if options.workers is not None and options.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {options.workers}")
+    ctx = build_context(study_path)
+    study = ctx.study
+    # The nominal models must be usable at every frequency before the folder is made.
+    for table in (nominal_admittance(ctx, ctx.freqs),):
+        ctx.model.admittance_table(ctx.freqs, table)
+    folder = ResultsFolder(options.output or study.output, force=options.force,
+                           resume=options.resume, protected=study.inputs)  # fmt: skip
+    done = _checkpoints(folder, ctx, options.chain, options.resume)
+    echo(f"cre update: {study.path.name}: {ctx.model.n_dofs} unknowns (P{study.order}), "
+         f"{len(ctx.freqs)} frequencies {ctx.freqs[0]:g}-{ctx.freqs[-1]:g} Hz, "
+         f"{len(ctx.unknowns)} stage-1 unknown(s), {ctx.functional.n_sensors} sensors"
+         + (f"; resuming with {len(done)} point(s) done" if options.resume else ""))  # fmt: skip
+    t0 = time.perf_counter()
+    with open_loops(ctx, options.workers, options.scheduler) as loops:
+        s1 = run_stage1(ctx, folder, loops, options.chain, done, options.progress)
+        t1 = time.perf_counter()
+        fits = run_stage2(ctx, s1)
+        t2 = time.perf_counter()
+        check = forward_check(ctx, loops, fits, options.progress)
+        label = loops.label
+    misfit = {
+        "nominal": cre_misfit(ctx, ctx.nominal_start),
+        "updated": cre_misfit(ctx, lambda f: updated_at(ctx, fits, f)),
+    }
+    t3 = time.perf_counter()
+    timing = {"executor": label, "stage1_seconds": t1 - t0, "stage2_seconds": t2 - t1,
+              "forward_check_seconds": t3 - t2, "resumed_points": len(done)}  # fmt: skip
+    summary, files = write_outputs(folder, ctx, s1, fits, check, misfit, options.chain, timing)
+    echo(f"wrote into {folder.path}/:")
+    for kind, path in files.items():
+        echo(f"  {kind}: {path.name}")
+    return summary
+
+
+def updated_at(ctx: UpdateContext, fits, frequency: float) -> dict[str, complex]:
+    """Unknown -> its material's best model's admittance at one frequency, m/(Pa·s)."""
+    f = np.array([float(frequency)])
+    return {u.name: complex(fits[u.material][0].admittance(f, u.name)[0])
+            for u in ctx.unknowns.values()}  # fmt: skip
