@@ -1,0 +1,155 @@
+"""Performance and accuracy of the reduced-order CRE against full-order path (C) on cabin_3d.
+
+For each mesh size: the cost of the basis (factorization, modes, static
+corrections, enrichment to the default tolerance), one reduced ``e²`` +
+gradient, one full-order path (C) evaluation, a sweep of one evaluation per
+frequency over the band on each path, and the accuracy of the reduced
+``e²`` and sensor pressures against the full order over that sweep. Prints
+Markdown tables (the ones in docs/reduced.md).
+
+Run ``python benches/reduced_perf.py`` (about 21k and 59k P2 unknowns),
+``--sizes 0.105,0.072,0.052`` for chosen mesh sizes, ``--quick`` for a smoke
+test. Small dense algebra runs best on one BLAS thread on this 2-core
+machine, so the script pins OpenBLAS to one thread before numpy is imported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from cre.forward import frequency_response  # noqa: E402
+from cre.functional import CreFunctional  # noqa: E402
+from cre.geometry import cabin_3d, cabin_3d_microphones  # noqa: E402
+from cre.model import AcousticModel  # noqa: E402
+from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify  # noqa: E402
+
+DEFAULT_SIZES = (0.105, 0.072)
+QUICK_SIZES = (0.3,)
+RHO_C = 1.204 * 343.2
+MATERIALS = {"roof": ["roof"], "floor": ["floor"], "seat": ["seat_cushion", "seat_backrest"]}
+TRUTH = {
+    "roof": 1 / (RHO_C * (4 - 3j)),
+    "floor": 1 / (RHO_C * (3 + 1j)),
+    "seat": 1 / (RHO_C * (1.5 - 0.5j)),
+}
+EXCITATION = {"dashboard": 1.0}
+
+
+def _time(fun, repeat):
+    out, times = None, []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fun()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) -> dict:
+    model = AcousticModel(cabin_3d(mesh_size), order=2)
+    mics = cabin_3d_microphones(n_mics, seed=1)
+    freqs = np.linspace(band[0], band[1], n_freqs)
+    adm = {p: TRUTH[m] for m, ps in MATERIALS.items() for p in ps}
+    clean = frequency_response(model, freqs, mics, EXCITATION, adm).values
+    rng = np.random.default_rng(0)
+    meas = clean + 0.02 * np.sqrt(np.mean(np.abs(clean) ** 2)) * rng.standard_normal(clean.shape)
+    start = {k: v * (1.2 - 0.1j) for k, v in TRUTH.items()}
+
+    t0 = time.perf_counter()
+    basis = build_basis(model, band, sensors=mics)
+    reduced = ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis)
+    t1 = time.perf_counter()
+    size0 = basis.size
+    done = enrich(reduced, freqs, meas, start, strict=False)
+    t2 = time.perf_counter()
+    full = CreFunctional(model, mics, EXCITATION, MATERIALS)
+
+    mid = len(freqs) // 2
+    t_red, _ = _time(lambda: reduced.evaluate(freqs[mid], meas[mid], start), 50)
+    t_full, _ = _time(lambda: full.evaluate(freqs[mid], meas[mid], start), 3)
+
+    e2_err, p_err, g_err = [], [], []
+    t = time.perf_counter()
+    red_sweep = [reduced.evaluate(f, meas[i], start, fields=True) for i, f in enumerate(freqs)]
+    t_red_sweep = time.perf_counter() - t
+    t = time.perf_counter()
+    full_sweep = [full.evaluate(f, meas[i], start, fields=True) for i, f in enumerate(freqs)]
+    t_full_sweep = time.perf_counter() - t
+    pi = full._pi
+    for r, fo in zip(red_sweep, full_sweep, strict=True):
+        e2_err.append(abs(r.total - fo.total) / fo.total)
+        pr, pf = pi @ r.pressure, pi @ fo.pressure
+        p_err.append(np.max(np.linalg.norm(pr - pf, axis=0) / np.linalg.norm(pf, axis=0)))
+        gr = np.concatenate([r.grad_material[k] for k in MATERIALS])
+        gf = np.concatenate([fo.grad_material[k] for k in MATERIALS])
+        g_err.append(np.linalg.norm(gr - gf) / np.linalg.norm(gf))
+    check = verify(reduced, freqs, meas, start, certificate=done.certificate)
+    return {
+        "h": mesh_size, "n": model.n_dofs, "modes": basis.n_modes, "r0": size0,
+        "r": basis.size, "rounds": done.rounds, "converged": done.converged,
+        "timings": basis.timings, "t_build": t1 - t0, "t_enrich": t2 - t1,
+        "t_red": t_red, "t_full": t_full, "t_red_sweep": t_red_sweep,
+        "t_full_sweep": t_full_sweep, "e2_err": max(e2_err), "p_err": max(p_err),
+        "g_err": max(g_err), "verify": check, "n_freqs": n_freqs,
+        "cert_e2": float(done.certificate.e2_error.max()),
+        "cert_p": float(done.certificate.pressure_error.max()),
+    }  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default=None, help="comma-separated cabin_3d mesh sizes (m)")
+    parser.add_argument("--band", default="50,300", help="band in Hz, e.g. 50,300")
+    parser.add_argument("--freqs", type=int, default=26, help="frequencies in the sweep")
+    parser.add_argument("--mics", type=int, default=8, help="microphones")
+    parser.add_argument("--quick", action="store_true", help="one tiny mesh, a smoke test")
+    args = parser.parse_args()
+    sizes = QUICK_SIZES if args.quick else DEFAULT_SIZES
+    if args.sizes:
+        sizes = tuple(float(s) for s in args.sizes.split(","))
+    band = tuple(float(b) for b in args.band.split(","))
+    n_freqs = 6 if args.quick else args.freqs
+    rows = [run(h, band, n_freqs, args.mics) for h in sizes]
+
+    print(f"### Reduced CRE on cabin_3d, P2, band {band[0]:g}–{band[1]:g} Hz, "
+          f"{n_freqs} frequencies, {args.mics} microphones, 3 materials\n")  # fmt: skip
+    print("#### Basis\n")
+    print("| h (m) | N | modes | r built | r enriched | rounds | factor (s) | modes (s) "
+          "| static (s) | build total (s) | enrichment (s) |")  # fmt: skip
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        tm = r["timings"]
+        print(f"| {r['h']:g} | {r['n']} | {r['modes']} | {r['r0']} | {r['r']} | {r['rounds']} "
+              f"| {tm['factorization']:.2f} | {tm['modes']:.1f} "
+              f"| {tm['static_corrections'] + tm['mode_operators']:.1f} | {r['t_build']:.1f} "
+              f"| {r['t_enrich']:.1f} |")  # fmt: skip
+    print("\n#### Evaluation and sweep\n")
+    print("| h (m) | N | r | reduced e²+∇ (ms) | full path C (s) | speed-up per evaluation "
+          "| sweep reduced (s) | sweep full (s) | sweep speed-up incl. basis |")  # fmt: skip
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        incl = r["t_full_sweep"] / (r["t_red_sweep"] + r["t_build"] + r["t_enrich"])
+        print(f"| {r['h']:g} | {r['n']} | {r['r']} | {1e3 * r['t_red']:.2f} | {r['t_full']:.2f} "
+              f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
+              f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |")  # fmt: skip
+    print("\n#### Accuracy over the sweep (reduced vs full-order path C)\n")
+    print("| h (m) | N | converged | max e² error | certified e² | max ΠP error "
+          "| certified p₀ | max ∇ error |")  # fmt: skip
+    print("|---:|---:|:---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['h']:g} | {r['n']} | {r['converged']} | {r['e2_err']:.2e} "
+              f"| {r['cert_e2']:.2e} | {r['p_err']:.2e} | {r['cert_p']:.2e} "
+              f"| {r['g_err']:.2e} |")  # fmt: skip
+    for r in rows:
+        print(f"\n#### verify() at h = {r['h']:g} m\n")
+        print(r["verify"].table())
+
+
+if __name__ == "__main__":
+    main()
