@@ -90,6 +90,7 @@ def summary_of(ctx, s1: Stage1Result, fits: dict[str, list[ModelFit]], check, mi
         "study": str(ctx.study.path),
         "frequencies_hz": ctx.freqs,
         "r": ctx.study.update.r,
+        "fluid": {"density": ctx.study.fluid.density, "sound_speed": ctx.study.fluid.sound_speed},
         "start_rule": {"chain": chain, "description": START_RULE.format(chain=chain)},
         "unknowns": {
             u.name: {"material": u.material, "patches": list(u.patches)}

@@ -1,0 +1,252 @@
+"""``cre report FOLDER``: one self-contained HTML file telling the story of a results folder.
+
+It reads ``update.json`` (from ``cre update``) and ``diagnosis.json`` (from
+``cre diagnose``) if present, inlines the PNG plots the update wrote, and
+draws the rest (error localization, the error across revisions) itself.
+
+Revisions: every sub-folder of FOLDER that holds an ``update.json`` is one
+revision of the model (e.g. ``rev1-nominal``, ``rev2-with-leak``), taken in
+the order of the folder names, then FOLDER itself if it holds one; with two
+or more, the report shows the misfit falling from one to the next. This is
+the hook for a demo that updates, diagnoses, adds the suggested effect and
+updates again.
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime, timezone
+from pathlib import Path
+
+from cre import __version__
+from cre.commands.diagnose import check_contract
+from cre.commands.report_html import esc, figure_png, image, num, page, table
+from cre.results import ResultsFolder
+
+REPORT = "report.html"
+
+
+def _read(path: Path, what: str) -> dict:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read the {what}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: the {what} is not a JSON object")
+    return data
+
+
+def read_update(path: Path) -> dict:
+    """``update.json`` checked for the keys the report uses."""
+    data = _read(path, "update results")
+    missing = [k for k in ("stage1", "stage2", "misfit", "frequencies_hz") if k not in data]
+    if missing:
+        raise ValueError(f"{path}: not an update.json of cre update (no {', '.join(missing)})")
+    return data
+
+
+def read_diagnosis(path: Path) -> dict:
+    """``diagnosis.json`` checked against its contract."""
+    data = _read(path, "diagnosis")
+    try:
+        check_contract(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return data
+
+
+def revisions(folder: Path) -> list[tuple[str, dict]]:
+    """(name, update.json) of every revision in ``folder`` (see the module notes)."""
+    found = [(sub.name, read_update(sub / "update.json"))
+             for sub in sorted(p for p in folder.iterdir() if p.is_dir())
+             if (sub / "update.json").is_file()]  # fmt: skip
+    if (folder / "update.json").is_file():
+        found.append((folder.name, read_update(folder / "update.json")))
+    return found
+
+
+def _png(folder: Path, name: str | None, alt: str) -> str:
+    if not name or not (folder / name).is_file():
+        return ""
+    return image((folder / name).read_bytes(), alt)
+
+
+def section_summary(update: dict, diagnosis: dict | None) -> str:
+    m = update["misfit"]
+    before, after = m["nominal"]["normalized"], m["updated"]["normalized"]
+    fwd = update.get("forward_check", {}).get("relative_error", {})
+    best = "; ".join(f"{esc(k)}: {esc(v['best'])}" for k, v in update["stage2"].items())
+    lines = [
+        f"CRE misfit (e² over its noise floor) went from <b>{num(before, 3)}</b> with the "
+        f"nominal materials to <b>{num(after, 3)}</b> after updating "
+        f"(stage 1, free admittances: {num(m['stage1']['normalized'], 3)}).",
+        f"FRF error relative to the measurements: {num(fwd.get('before'), 3)} → "
+        f"{num(fwd.get('after'), 3)}.",
+        f"Best model per material: {best}.",
+    ]
+    warn = after is not None and after > 2.0
+    if warn and diagnosis is None:
+        lines.append("The updated model is still well above the noise floor: something the "
+                     "model lacks; run <code>cre diagnose</code> to find what.")  # fmt: skip
+    cls = "key warn" if warn else "key"
+    return f'<h2>Summary</h2><div class="{cls}">' + "<br>".join(lines) + "</div>"
+
+
+def section_fit(folder: Path, update: dict) -> str:
+    files = update.get("files", {})
+    return (
+        "<h2>Model vs measurement</h2><p>FRF levels at the sensors: measured (dots), the "
+        "nominal model and the updated model.</p>"
+        + _png(folder, files.get("FRF plot"), "FRF levels before and after updating")
+        + "<p>Accumulated FRF error over frequency and the CRE misfit per frequency.</p>"
+        + _png(folder, files.get("error plot"), "accumulated error and CRE misfit")
+    )
+
+
+def section_stage1(update: dict) -> str:
+    fluid = update.get("fluid")
+    # Without the fluid (an older update.json) the admittance is shown as it is.
+    rho_c, unit = (fluid["density"] * fluid["sound_speed"], "ρc·a") if fluid else (1.0, "a")
+    unknowns = list(update.get("unknowns", {})) or list(update["stage1"][0]["admittance"])
+    header = ["frequency (Hz)"]
+    for u in unknowns:
+        header += [f"{u}: Re {unit}", f"{u}: Im {unit}"]
+    header += ["e² / noise floor", "converged"]
+    rows = []
+    for p in update["stage1"]:
+        row = [f"{p['frequency']:g}"]
+        for u in unknowns:
+            re_, im = p["admittance"][u]
+            row += [re_ * rho_c, im * rho_c]
+        floor = p.get("noise_floor")
+        row += [p["e2"] / floor if floor else None, bool(p["converged"])]
+        rows.append(row)
+    rule = update.get("start_rule", {}).get("description", "")
+    return (
+        "<h2>Stage 1: one admittance per frequency</h2><p>The admittance of each material "
+        "that minimizes the CRE at each frequency, without an admittance model. "
+        f"Start rule: {esc(rule)}.</p>" + table(header, rows)
+    )
+
+
+def section_stage2(folder: Path, update: dict) -> str:
+    out = ["<h2>Stage 2: admittance models</h2><p>Each model listed for a material, fitted "
+           "to its stage-1 values, best (lowest AIC) first.</p>"]  # fmt: skip
+    files = update.get("files", {})
+    for material, info in update["stage2"].items():
+        fits = info["fits"]
+        tied = " (patches tied: same intrinsic parameters)" if info.get("tied") else ""
+        out.append(f"<h3>{esc(material)}{esc(tied)}</h3>")
+        out.append(table(["model", "parameters", "RSS", "AIC", "BIC", "ΔAIC", "converged"],
+                         [[f["label"], f["n_params"], f["rss"], f["aic"], f["bic"],
+                           f["delta_aic"], bool(f["converged"])] for f in fits]))  # fmt: skip
+        best = fits[0]
+        rows = [[k, v, *(best["ci95"].get(k) or (None, None))] for k, v in best["values"].items()]
+        out.append(f"<p>Parameters of {esc(best['label'])}:</p>")
+        out.append(table(["parameter", "value", "95 % CI low", "95 % CI high"], rows))
+        for u in info.get("unknowns", [material]):
+            out.append(_png(folder, files.get(f"stage 2 plot {u}"), f"stage 2 of {u}"))
+    return "".join(out)
+
+
+def _localization_figure(localization) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    items = sorted(localization, key=lambda d: -d["share"])[:12]
+    fig, ax = plt.subplots(figsize=(7, 0.4 * len(items) + 1.2))
+    ax.barh([d["patch"] for d in items][::-1], [100 * d["share"] for d in items][::-1])
+    ax.set_xlabel("share of the constitutive error (%)")
+    ax.grid(True, axis="x", alpha=0.3)
+    fig.tight_layout()
+    return figure_png(fig)
+
+
+def section_diagnosis(diagnosis: dict | None) -> str:
+    if diagnosis is None:
+        return ("<h2>Where it fails, what is missing</h2><p>No diagnosis in this folder: "
+                "<code>cre diagnose STUDY.toml</code> writes <code>diagnosis.json</code> "
+                "beside the update.</p>")  # fmt: skip
+    m = diagnosis["misfit"]
+    out = [
+        "<h2>Where it fails, what is missing</h2>",
+        f'<div class="key">Misfit of the model: <b>{num(m["normalized"], 3)}</b> '
+        f"(noise floor: {num(m['noise_floor'], 3)}).</div>",
+    ]
+    if diagnosis["localization"]:
+        out.append("<h3>Where the constitutive error sits</h3>")
+        out.append(image(_localization_figure(diagnosis["localization"]), "error by patch"))
+        out.append(
+            table(["patch", "share"], [[d["patch"], d["share"]] for d in diagnosis["localization"]])
+        )
+    if diagnosis["candidates"]:
+        out.append("<h3>Missing effects that would explain the data, best first</h3>")
+        rows = [[c["effect"], c["target"] or "—", c["misfit_after"], c["drop"], c["n_params"],
+                 ", ".join(f"{k} = {num(v)}" for k, v in (c["parameters"] or {}).items()),
+                 c["how_to_add"]] for c in diagnosis["candidates"]]  # fmt: skip
+        out.append(table(["effect", "target", "misfit after", "drop", "parameters",
+                          "fitted values", "how to add it"], rows, text_columns=2))  # fmt: skip
+    return "".join(out)
+
+
+def section_revisions(found: list[tuple[str, dict]]) -> str:
+    if len(found) < 2:
+        return ""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n, _ in found]
+    values = [u["misfit"]["updated"]["normalized"] for _, u in found]
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.semilogy(range(len(names)), values, "o-")
+    ax.axhline(1.0, color="k", ls=":", lw=0.8)
+    ax.set_xticks(range(len(names)), names, rotation=20)
+    ax.set_ylabel("updated e² / noise floor")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    rows = [[n, u["misfit"]["nominal"]["normalized"], u["misfit"]["updated"]["normalized"],
+             u.get("forward_check", {}).get("relative_error", {}).get("after")]
+            for n, u in found]  # fmt: skip
+    return (
+        "<h2>The error across revisions</h2>"
+        + image(figure_png(fig), "misfit across revisions")
+        + table(["revision", "misfit, nominal", "misfit, updated", "FRF error, updated"], rows)
+    )
+
+
+def report(folder: str | Path, output: str | Path | None = None) -> Path:
+    """Write the HTML report of a results folder; returns its path.
+
+    Raises
+    ------
+    ValueError
+        If the folder is missing, holds neither ``update.json`` nor a
+        revision, or a JSON file in it is malformed (nothing is written).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ValueError(f"{folder}: no such results folder")
+    found = revisions(folder)
+    diag_path = folder / "diagnosis.json"
+    diagnosis = read_diagnosis(diag_path) if diag_path.is_file() else None
+    if not found:
+        raise ValueError(f"{folder}: no update.json (run cre update first)")
+    name, update = found[-1]
+    where = folder if (folder / "update.json").is_file() else folder / name
+    title = f"cre report: {Path(update.get('study', name)).name}"
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    head = (f"<h1>{esc(title)}</h1><p class='small'>{esc(update.get('study', ''))} · "
+            f"{len(update['frequencies_hz'])} updating frequencies · cre {esc(__version__)} · "
+            f"{stamp}</p>")  # fmt: skip
+    notes = "".join(f"<p class='small'>Note: {esc(n)}</p>" for n in update.get("notes", []))
+    sections = [head + notes, section_summary(update, diagnosis), section_fit(where, update),
+                section_diagnosis(diagnosis), section_stage1(update),
+                section_stage2(where, update), section_revisions(found)]  # fmt: skip
+    text = page(title, sections)
+    target = Path(output) if output else folder / REPORT
+    results = ResultsFolder(target.parent, resume=True)
+    return results.write_text(target.name, text)
