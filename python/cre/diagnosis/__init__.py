@@ -1,0 +1,58 @@
+"""Diagnosis: compare the model with measurements, see where it fails, learn which
+physical effect is missing, add it and watch the error fall (issue 6).
+
+The workflow: build a :class:`Problem` (a CRE functional, the diagnosis
+frequencies, the measurements) and the user's :class:`ModelState`; look at
+:func:`compare` and :func:`localize`; call :func:`suggest`, which screens every
+effect on every plausible target cheaply, fits the best and ranks them by
+what remains of ``e²`` relative to the noise floor; add the winner to a
+:class:`RevisionHistory` and plot the error falling.
+"""
+
+from cre.diagnosis.effects import (
+    EFFECT_KINDS,
+    BulkDamping,
+    Effect,
+    EffectParameter,
+    SoundSpeed,
+    SourceGain,
+    StateDerivative,
+)
+from cre.diagnosis.fitting import Fit, fit_effect, objective
+from cre.diagnosis.free_wall import FreeWall, free_admittance
+from cre.diagnosis.leak import hole_impedance, leak_admittance
+from cre.diagnosis.problem import Evaluation, ModelState, Problem
+from cre.diagnosis.screening import Screen, screen_effect, screen_walls
+from cre.diagnosis.suggest import Candidate, Suggestion, suggest
+from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Leak, Panel, wall_candidates
+
+__all__ = [
+    "EFFECT_KINDS",
+    "Absorber",
+    "AdmittanceModelFor",
+    "BulkDamping",
+    "Candidate",
+    "Effect",
+    "EffectParameter",
+    "Evaluation",
+    "Fit",
+    "FreeWall",
+    "Leak",
+    "ModelState",
+    "Panel",
+    "Problem",
+    "Screen",
+    "SoundSpeed",
+    "SourceGain",
+    "StateDerivative",
+    "Suggestion",
+    "fit_effect",
+    "free_admittance",
+    "hole_impedance",
+    "leak_admittance",
+    "objective",
+    "screen_effect",
+    "screen_walls",
+    "suggest",
+    "wall_candidates",
+]

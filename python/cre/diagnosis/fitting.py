@@ -1,0 +1,186 @@
+"""Fitting an effect's parameters to the CRE over all diagnosis frequencies.
+
+``Σ_f e²(f; θ)`` is minimized over the effect's parameters (the one-stage
+method of cre-math §7 applied to one effect), with the gradient from the
+chain rule: for a patch admittance ``a_p``, the sound speed ``c`` and a load
+gain ``g_l``,
+
+    ∂e²/∂θ = Σ_p ∇_a e² · ∂a_p/∂θ + ∇_c e² · ∂c/∂θ + Σ_l ∇_ε e² · (∂g_l/∂θ)/g_l
+
+(each ``∇`` as [∂/∂Re, ∂/∂Im] of the CRE gradients, the load one taken for a
+relative scaling ``1 + ε``). The covariance of the parameters is ``β H⁻¹``
+with ``H`` the Hessian of ``Σe²`` at the minimum (with ``W = 1/σ²``,
+``Σe²/β`` is a generalized least-squares misfit of complex data; cf. stage 1).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize as so
+
+from cre.diagnosis.effects import Effect
+from cre.diagnosis.problem import Evaluation, ModelState, Problem
+
+
+def _pair(z: np.ndarray) -> np.ndarray:
+    return np.stack([np.real(z), np.imag(z)], axis=-1)
+
+
+def objective(problem: Problem, state: ModelState, effect: Effect, x: np.ndarray):
+    """``Σ_f e²`` of the state with the effect at ``x``, its gradient, and the evaluation.
+
+    Returns
+    -------
+    total : float
+    grad : ndarray, shape (k,)
+        ``∂Σe²/∂θ`` in the physical units of each parameter.
+    evaluation : Evaluation
+    new_state : ModelState
+    """
+    new, d = effect.apply(problem, state, np.asarray(x, dtype=float))
+    ev = problem.evaluate(new)
+    grad = np.zeros(effect.n_params)
+    names = problem.patch_names
+    for i, r in enumerate(ev.results):
+        if d.admittance is not None:
+            gp = np.array([r.grad_patch[p] for p in names])  # (n_p, 2)
+            grad += np.einsum("pc,pck->k", gp, _pair(d.admittance[i]).transpose(0, 2, 1))
+        if d.sound_speed is not None:
+            grad += r.grad_sound_speed @ _pair(d.sound_speed[i]).T
+        if d.load_gain is not None:
+            rel = d.load_gain[i] / new.load_gain[i][:, None]  # (n_l, k)
+            grad += np.einsum("lc,lck->k", r.grad_load, _pair(rel).transpose(0, 2, 1))
+    return ev.total, grad, ev, new
+
+
+@dataclass
+class Fit:
+    """An effect fitted to the data.
+
+    Attributes
+    ----------
+    effect : Effect
+    values : dict of str to float
+        Fitted parameters (physical units).
+    ci95 : dict of str to tuple of float
+        95 % confidence interval of each parameter (NaN when the curvature is
+        singular).
+    state : ModelState
+        The model with the effect.
+    evaluation : Evaluation
+        ``e²`` and the noise floor per frequency with the effect.
+    evaluations : int
+        CRE evaluations spent (each one factorization per frequency).
+    seconds : float
+    converged : bool
+    """
+
+    effect: Effect
+    values: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    state: ModelState
+    evaluation: Evaluation
+    evaluations: int
+    seconds: float
+    converged: bool
+
+    @property
+    def total(self) -> float:
+        return self.evaluation.total
+
+    @property
+    def n_params(self) -> int:
+        return self.effect.n_params
+
+
+def fit_effect(
+    problem: Problem,
+    state: ModelState,
+    effect: Effect,
+    starts: list[np.ndarray] | None = None,
+    max_iterations: int = 80,
+    uncertainty: bool = True,
+) -> Fit:
+    """Fit ``effect`` on top of ``state`` to all diagnosis frequencies.
+
+    Parameters
+    ----------
+    problem : Problem
+    state : ModelState
+    effect : Effect
+    starts : list of ndarray, optional
+        Starting points (physical); default ``effect.starts(...)``. Each is
+        evaluated once and the best is refined.
+    max_iterations : int
+        L-BFGS-B iterations of the refinement.
+    uncertainty : bool
+        Compute the confidence intervals (2k more passes over the frequencies).
+    """
+    t0 = time.perf_counter()
+    count = {"n": 0}
+    params = effect.parameters
+    starts = starts if starts is not None else effect.starts(problem, state)
+    to_u = lambda x: np.array([p.to_internal(v) for p, v in zip(params, x, strict=True)])  # noqa: E731
+    to_x = lambda u: np.array([p.to_physical(v) for p, v in zip(params, u, strict=True)])  # noqa: E731
+
+    def total(u):
+        count["n"] += 1
+        x = to_x(u)
+        value, grad, _, _ = objective(problem, state, effect, x)
+        return value, grad * np.array([p.dphys(v) for p, v in zip(params, x, strict=True)])
+
+    scored = []
+    for x0 in starts:
+        u0 = to_u(np.clip(x0, [p.lower for p in params], [p.upper for p in params]))
+        scored.append((total(u0)[0], u0))
+    scored.sort(key=lambda t: t[0])
+    e_start, u0 = scored[0]
+    scale = max(e_start, 1e-300)
+    bounds = [p.internal_bounds() for p in params]
+    sol = so.minimize(
+        lambda u: tuple(v / scale for v in total(u)),
+        u0,
+        jac=True,
+        method="L-BFGS-B",
+        bounds=bounds,
+        options={"maxiter": max_iterations, "gtol": 1e-9, "ftol": 1e-13},
+    )
+    x = to_x(sol.x)
+    value, _, ev, new = objective(problem, state, effect, x)
+    ci = {p.name: (np.nan, np.nan) for p in params}
+    if uncertainty:
+        ci = _confidence(problem, total, sol.x, params, value)
+    new.effects = (*state.effects, effect.describe(effect.values(x)))
+    return Fit(effect, effect.values(x), ci, new, ev, count["n"] + 1,
+               time.perf_counter() - t0, bool(sol.success))  # fmt: skip
+
+
+def _confidence(problem, total, u, params, value):
+    """95 % intervals from ``cov = β H⁻¹`` in internal variables (Hessian by
+    central differences of the exact gradient)."""
+    k = len(u)
+    hess = np.zeros((k, k))
+    for j in range(k):
+        h = 1e-4 * max(1.0, abs(u[j]))
+        up, um = u.copy(), u.copy()
+        up[j] += h
+        um[j] -= h
+        hess[:, j] = (total(up)[1] - total(um)[1]) / (2 * h)
+    hess = 0.5 * (hess + hess.T)
+    beta = problem.functional.beta
+    out = {}
+    try:
+        cov = beta * np.linalg.inv(hess)
+    except np.linalg.LinAlgError:
+        return {p.name: (np.nan, np.nan) for p in params}
+    if not problem.noise_known:
+        cov *= (value / beta) / max(problem.n_data - k / 2, 1.0)
+    for j, p in enumerate(params):
+        s = np.sqrt(cov[j, j]) if cov[j, j] > 0 else np.nan
+        lo, hi = u[j] - 1.96 * s, u[j] + 1.96 * s
+        conv = (lambda v: float(np.exp(v))) if p.log else (lambda v: float(v * p.scale))  # noqa: B023
+        out[p.name] = (conv(lo), conv(hi)) if np.isfinite(s) else (np.nan, np.nan)
+    return out

@@ -1,0 +1,200 @@
+"""The diagnosis problem: one model state against measurements at a set of frequencies.
+
+A :class:`ModelState` is the user's model as the CRE sees it at each diagnosis
+frequency: the admittance of every patch, the sound speed and the gain of
+every load case. Effects (:mod:`cre.diagnosis.effects`) map a state and their
+parameters onto a new state, so revisions compose by applying effects in turn.
+Every evaluation goes through ``functional.evaluate`` with all admittances
+passed as ``fixed`` patch values, so any object with the interface of
+:class:`cre.functional.CreFunctional` (the reduced one included) can be used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from cre.functional import CreFunctional, CreResult
+
+
+@dataclass
+class ModelState:
+    """The model at the diagnosis frequencies.
+
+    Attributes
+    ----------
+    admittance : ndarray of complex, shape (n_freqs, n_patches)
+        Wall admittance of every patch, m/(Pa·s) (0: rigid).
+    sound_speed : ndarray of complex, shape (n_freqs,)
+        Sound speed, m/s (complex: bulk damping).
+    load_gain : ndarray of complex, shape (n_freqs, n_loads)
+        Gain on each load case's velocities (1: as nominal).
+    density_ratio : ndarray, shape (n_freqs,)
+        ``ρ'/ρ`` of an air-temperature change, which the functional (fixed
+        ``ρ``) sees as a gain on loads and admittances.
+    effects : tuple of str
+        Descriptions of the effects applied so far.
+    """
+
+    admittance: np.ndarray
+    sound_speed: np.ndarray
+    load_gain: np.ndarray
+    density_ratio: np.ndarray | None = None
+    effects: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.density_ratio is None:
+            self.density_ratio = np.ones(len(self.sound_speed))
+
+    def copy(self, **changes) -> ModelState:
+        """A copy with some fields replaced (arrays are copied)."""
+        base = replace(
+            self,
+            admittance=self.admittance.copy(),
+            sound_speed=self.sound_speed.copy(),
+            load_gain=self.load_gain.copy(),
+            density_ratio=self.density_ratio.copy(),
+        )
+        return replace(base, **changes)
+
+
+@dataclass
+class Evaluation:
+    """``e²`` of a state at every frequency, with the per-frequency results."""
+
+    results: list[CreResult]
+
+    @property
+    def e2(self) -> np.ndarray:
+        """``Σ_l e²_l`` per frequency."""
+        return np.array([r.total for r in self.results])
+
+    @property
+    def floor(self) -> np.ndarray:
+        """Noise floor of ``Σ_l e²_l`` per frequency."""
+        return np.array([r.noise_floor * len(r.e2) for r in self.results])
+
+    @property
+    def total(self) -> float:
+        return float(self.e2.sum())
+
+    @property
+    def total_floor(self) -> float:
+        return float(self.floor.sum())
+
+
+@dataclass
+class Problem:
+    """The functional, the diagnosis frequencies and the measurements.
+
+    Parameters
+    ----------
+    functional : CreFunctional or compatible
+        The CRE of the user's model (its materials are the less reliable walls).
+    freqs : array_like, shape (n_freqs,)
+        Diagnosis frequencies, Hz.
+    measured : array_like, shape (n_freqs, n_loads, n_sensors)
+        Measured FRFs, Pa·s/m.
+    noise_known : bool
+        Whether the functional's weights are ``1/σ²`` of the real noise; if
+        not, the noise level is estimated from the best fit.
+    """
+
+    functional: CreFunctional
+    freqs: np.ndarray
+    measured: np.ndarray
+    noise_known: bool = True
+    cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        self.freqs = np.asarray(self.freqs, dtype=float).ravel()
+        self.measured = np.asarray(self.measured, dtype=complex)
+        f = self.functional
+        if self.measured.shape != (len(self.freqs), f.n_loads, f.n_sensors):
+            raise ValueError(
+                f"measurements have shape {self.measured.shape}; expected ({len(self.freqs)} "
+                f"frequencies, {f.n_loads} load cases, {f.n_sensors} sensors)"
+            )
+
+    @property
+    def model(self):
+        return self.functional.model
+
+    @property
+    def patch_names(self) -> list[str]:
+        return list(self.functional.model.patch_names)
+
+    @property
+    def rho_c(self) -> float:
+        """Characteristic impedance of the nominal fluid, Pa·s/m (normalizes admittances)."""
+        return self.model.fluid.impedance
+
+    @property
+    def n_data(self) -> int:
+        """Number of complex measured values."""
+        return int(self.measured.size)
+
+    def driven_patches(self) -> list[str]:
+        """Patches that carry a load in some load case."""
+        v = np.abs(self.functional.velocities).sum(axis=0)
+        return [p for p, s in zip(self.patch_names, v, strict=True) if s > 0]
+
+    def material_patches(self) -> list[str]:
+        return [p for ps in self.functional.materials.values() for p in ps]
+
+    def nominal_state(
+        self,
+        admittance: Mapping[str, complex | Callable] | None = None,
+        sound_speed: complex | None = None,
+    ) -> ModelState:
+        """The state of given patch admittances (constants or functions of Hz).
+
+        Parameters
+        ----------
+        admittance : mapping of str to complex or callable, optional
+            Admittance per patch, m/(Pa·s); patches not named are rigid.
+        sound_speed : complex, optional
+            Default: the model fluid's.
+        """
+        table = self.model.admittance_table(self.freqs, admittance or {})
+        c = self.model.fluid.sound_speed if sound_speed is None else sound_speed
+        return ModelState(
+            admittance=table,
+            sound_speed=np.full(len(self.freqs), complex(c)),
+            load_gain=np.ones((len(self.freqs), self.functional.n_loads), dtype=complex),
+        )
+
+    def evaluate_at(
+        self, i: int, state: ModelState, fields: bool = False, densities: bool = False,
+        functional: CreFunctional | None = None,
+    ) -> CreResult:  # fmt: skip
+        """The CRE of ``state`` at the ``i``-th frequency."""
+        fx = functional or self.functional
+        fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
+        return fx.evaluate(
+            self.freqs[i],
+            self.measured[i],
+            {},
+            fixed=fixed,
+            sound_speed=state.sound_speed[i],
+            load_gain=state.load_gain[i],
+            fields=fields,
+            densities=densities,
+        )
+
+    def evaluate(self, state: ModelState, **kw) -> Evaluation:
+        """The CRE of ``state`` at every frequency."""
+        return Evaluation([self.evaluate_at(i, state, **kw) for i in range(len(self.freqs))])
+
+
+def chi2_scale(problem: Problem, floor: float, best_total: float | None = None) -> float:
+    """Factor that turns ``Σe²`` into a complex χ²-like misfit (expectation ``n_data``).
+
+    With known noise, ``E[Σe²] = floor`` for a correct model, so ``n_data/floor``
+    makes the misfit count data points; with unknown noise, the best fit's
+    ``Σe²`` stands for the floor.
+    """
+    ref = floor if problem.noise_known or best_total is None else best_total
+    return problem.n_data / max(ref, 1e-300)

@@ -1,0 +1,215 @@
+"""Which effect is missing: screen every effect on every plausible target, fit the
+best, rank by what remains relative to the noise floor, and say it in words.
+
+Ranking follows the cautions of cre-math §6: error maps are smeared with few
+sensors and a wrong effect can remove most of a large error, so candidates are
+*fitted* and ranked by an information criterion on the misfit that remains,
+counted in noise-floor units: with ``χ² = n_data · Σe² / floor`` (expectation
+``n_data`` for a correct model) the score is ``χ² + (k/2) ln(2 n_data)`` (BIC in
+units of −log-likelihood for complex data, ``k`` real parameters). An effect is
+suggested only if it beats the unchanged model by ``min_evidence``; the
+probabilities quoted are the normalized ``exp(−score)`` of the fitted candidates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cre.admittance import AdmittanceModel
+from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
+from cre.diagnosis.fitting import Fit, fit_effect
+from cre.diagnosis.problem import Evaluation, ModelState, Problem, chi2_scale
+from cre.diagnosis.screening import Screen, screen_effect
+from cre.diagnosis.walls import AdmittanceModelFor, SmoothWall, wall_candidates
+
+
+@dataclass
+class Candidate:
+    """A fitted candidate effect and its standing.
+
+    Attributes
+    ----------
+    fit : Fit
+    normalized : float
+        ``Σe²/floor`` after adding the effect (1: down to the noise).
+    drop : float
+        Fraction of ``Σe²`` removed, ``1 − Σe²_after/Σe²_before``.
+    explained : float
+        Fraction of the error above the noise floor that it removes (0 to 1).
+    score : float
+        ``χ² + (k/2) ln(2 n_data)``; lower is better.
+    probability : float
+        Share of ``exp(−score)`` among the fitted candidates.
+    """
+
+    fit: Fit
+    normalized: float
+    drop: float
+    explained: float
+    score: float
+    probability: float = 0.0
+
+    @property
+    def effect(self) -> Effect:
+        return self.fit.effect
+
+
+@dataclass
+class Suggestion:
+    """The answer of :func:`suggest`.
+
+    Attributes
+    ----------
+    baseline : Evaluation
+        ``e²`` of the model as it is.
+    normalized : float
+        ``Σe²/floor`` of the model as it is.
+    candidates : list of Candidate
+        Fitted candidates, best first.
+    screens : list of Screen
+        Cheap scores of every target, largest predicted drop first.
+    best : Candidate or None
+        The suggested effect, None when nothing is worth adding.
+    text : str
+        What was found, how sure, and how to add it.
+    """
+
+    baseline: Evaluation
+    normalized: float
+    candidates: list[Candidate]
+    screens: list[Screen]
+    best: Candidate | None
+    text: str
+    baseline_score: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+def suggest(
+    problem: Problem,
+    state: ModelState,
+    material_models: Mapping[str, Sequence[Mapping[str, AdmittanceModel]]] | None = None,
+    n_targets: int = 2,
+    min_evidence: float = 10.0,
+    effects: Sequence[Effect] | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> Suggestion:
+    """Rank candidate effects and suggest the one that is missing, if any.
+
+    Parameters
+    ----------
+    problem : Problem
+        Functional, diagnosis frequencies, measurements.
+    state : ModelState
+        The model as it is (see :meth:`Problem.nominal_state`).
+    material_models : mapping, optional
+        For each material, alternative admittance models to try, each as
+        ``{patch: AdmittanceModel}`` with its thicknesses fixed.
+    n_targets : int
+        How many patches (best cheap score first) get absorber, panel and leak fits.
+    min_evidence : float
+        How much the best candidate's score must beat the unchanged model's
+        (−log-likelihood units; 10 is "very strong" evidence).
+    effects : sequence of Effect, optional
+        Fit exactly these instead of screening.
+    progress : callable, optional
+        ``progress(step, done, total)``.
+    """
+    say = progress or (lambda *a: None)
+    base = problem.evaluate(state)
+    floor = base.total_floor
+    screens: list[Screen] = []
+    if effects is None:
+        effects = _screened(problem, state, base, material_models or {}, n_targets, screens)
+    effects = [e for e in effects if e.applicable(problem, state)]
+    fits = []
+    for n, effect in enumerate(effects):
+        say(f"fitting {effect.label}", n, len(effects))
+        fits.append(fit_effect(problem, state, effect))
+    say("ranking", len(effects), len(effects))
+    best_total = min([f.total for f in fits] + [base.total])
+    scale = chi2_scale(problem, floor, best_total)
+    penalty = 0.5 * np.log(2 * problem.n_data)
+    candidates = []
+    for f in fits:
+        excess = max(base.total - floor, 1e-300)
+        candidates.append(Candidate(
+            fit=f,
+            normalized=f.total / (floor if problem.noise_known else best_total),
+            drop=1.0 - f.total / base.total,
+            explained=float(np.clip((base.total - f.total) / excess, 0.0, 1.0)),
+            score=scale * f.total + penalty * f.n_params,
+        ))  # fmt: skip
+    candidates.sort(key=lambda c: c.score)
+    if candidates:
+        s = np.array([c.score for c in candidates])
+        w = np.exp(-(s - s.min()))
+        for c, p in zip(candidates, w / w.sum(), strict=True):
+            c.probability = float(p)
+    base_score = scale * base.total
+    best = candidates[0] if candidates and base_score - candidates[0].score > min_evidence else None
+    normalized = base.total / (floor if problem.noise_known else best_total)
+    text = _words(normalized, candidates, best, base_score, problem.noise_known)
+    return Suggestion(base, normalized, candidates, screens, best, text, base_score)
+
+
+def _screened(problem, state, base, material_models, n_targets, screens) -> list[Effect]:
+    driven = problem.driven_patches()
+    rigid = [p for m, p in enumerate(problem.patch_names)
+             if np.all(state.admittance[:, m] == 0) and p not in driven]  # fmt: skip
+    walls = screen_smooth(problem, state, base, rigid)
+    cavity = [SoundSpeed(), BulkDamping(), SourceGain(problem.functional.n_loads)]
+    glob = [screen_effect(problem, state, e) for e in cavity]
+    screens.extend(sorted(walls + glob, key=lambda s: -s.predicted_drop))
+    chosen = sorted(walls, key=lambda s: -s.predicted_drop)[:n_targets]
+    effects: list[Effect] = wall_candidates(problem, [s.name for s in chosen])
+    for material, options in material_models.items():
+        effects += [AdmittanceModelFor(material, models) for models in options]
+    return effects + cavity
+
+
+def screen_smooth(problem: Problem, state: ModelState, base: Evaluation,
+                  patches: Sequence[str], max_iterations: int = 25) -> list[Screen]:  # fmt: skip
+    """Fit the generic :class:`~cre.diagnosis.walls.SmoothWall` to each patch; the
+    drop of ``Σe²`` it achieves is the patch's screening score."""
+    f_c = float(np.sqrt(problem.freqs.min() * problem.freqs.max()))
+    out = []
+    for p in patches:
+        wall = SmoothWall([p], f_c)
+        fit = fit_effect(problem, state, wall, starts=[wall.default()],
+                         max_iterations=max_iterations, uncertainty=False)  # fmt: skip
+        a = wall.admittance(problem, wall.vector(fit.values))[0][:, 0]
+        problem.cache[("smooth", (p,), id(state))] = a
+        sens = sum(float(np.hypot(*r.grad_patch[p])) for r in base.results) / problem.rho_c
+        out.append(Screen(p, (p,), sens, base.total - fit.total))
+    return out
+
+
+def _words(normalized, candidates, best, base_score, noise_known) -> str:
+    unit = "the noise floor" if noise_known else "the best fit's misfit (noise unknown)"
+    head = f"The model's misfit is {normalized:.3g} × {unit}."
+    if best is None:
+        if normalized < 2.0 or not candidates:
+            return head + " It explains the data down to the noise: nothing to add."
+        c = candidates[0]
+        return head + (f" No candidate explains it convincingly (best: {c.effect.label}, "
+                       f"{c.normalized:.3g} × floor after); the missing effect may not be "
+                       "among the candidates.")  # fmt: skip
+    parts = [f"{c.effect.label} explains {100 * c.explained:.0f}% of the excess error "
+             f"(→ {c.normalized:.3g} × floor)" for c in candidates[:3]]  # fmt: skip
+    sure = best.probability
+    confidence = "almost certain" if sure > 0.99 else "likely" if sure > 0.8 else "uncertain"
+    fitted = best.effect.describe(best.fit.values)
+    within = (
+        " That is down to the noise."
+        if best.normalized < 2.0
+        else (" Something remains above the noise: diagnose again after adding it.")
+    )
+    return (
+        f"{head} Found: {fitted}. "
+        + "; ".join(parts)
+        + f". Confidence: {confidence} (probability {sure:.2f} among the fitted "
+        f"candidates).{within} To add it: {best.effect.how_to_add(best.fit.values)}"
+    )
