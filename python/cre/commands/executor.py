@@ -36,6 +36,9 @@ from cre.commands.context import UpdateContext, build_context
 from cre.forward import frequency_response
 from cre.update import Stage1Point, stage1
 
+#: Seconds to wait for a Dask scheduler before giving up.
+DASK_CONNECT_TIMEOUT = 10
+
 #: Contexts built in this process, by study path: each worker builds its own once.
 _CONTEXTS: dict[str, UpdateContext] = {}
 
@@ -209,7 +212,7 @@ def _dask_executor(study: str, address: str):
     from cre.commands.dask_plugin import CreWorkerSetup, threads_per_worker
 
     try:
-        client = Client(address, timeout=10)
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
     except OSError as exc:
         raise ValueError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     with client:

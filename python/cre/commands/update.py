@@ -187,15 +187,17 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
     # The nominal models must be usable at every frequency before the folder is made.
     for table in (nominal_admittance(ctx, ctx.freqs),):
         ctx.model.admittance_table(ctx.freqs, table)
-    folder = ResultsFolder(options.output or study.output, force=options.force,
-                           resume=options.resume, protected=study.inputs)  # fmt: skip
-    done = _checkpoints(folder, ctx, options.chain, options.resume)
-    echo(f"cre update: {study.path.name}: {ctx.model.n_dofs} unknowns (P{study.order}), "
-         f"{len(ctx.freqs)} frequencies {ctx.freqs[0]:g}-{ctx.freqs[-1]:g} Hz, "
-         f"{len(ctx.unknowns)} stage-1 unknown(s), {ctx.functional.n_sensors} sensors"
-         + (f"; resuming with {len(done)} point(s) done" if options.resume else ""))  # fmt: skip
     t0 = time.perf_counter()
+    # The executor first: a scheduler that cannot be reached must leave nothing behind.
     with open_loops(ctx, options.workers, options.scheduler) as loops:
+        folder = ResultsFolder(options.output or study.output, force=options.force,
+                               resume=options.resume, protected=study.inputs)  # fmt: skip
+        done = _checkpoints(folder, ctx, options.chain, options.resume)
+        resuming = f"; resuming with {len(done)} point(s) done" if options.resume else ""
+        echo(f"cre update: {study.path.name}: {ctx.model.n_dofs} unknowns (P{study.order}), "
+             f"{len(ctx.freqs)} frequencies {ctx.freqs[0]:g}-{ctx.freqs[-1]:g} Hz, "
+             f"{len(ctx.unknowns)} stage-1 unknown(s), {ctx.functional.n_sensors} "
+             f"sensors{resuming}")  # fmt: skip
         s1 = run_stage1(ctx, folder, loops, options.chain, done, options.progress)
         t1 = time.perf_counter()
         fits = run_stage2(ctx, s1)
