@@ -1,0 +1,30 @@
+"""The Python benchmark runs end to end and prints its tables (no timings are checked)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benches" / "forward_perf.py"
+
+pytest.importorskip("skfem", reason="the benchmark compares against scikit-fem")
+
+
+def test_forward_perf_quick_prints_tables():
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--quick"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    out = done.stdout
+    for title in ("### Assembly", "### LU of Z", "### Peak resident memory", "### Growth"):
+        assert title in out
+    # Two quick sizes: one Markdown row per size under each size-indexed table.
+    assembly = out.split("### Assembly")[1].split("###")[0]
+    rows = [line for line in assembly.splitlines() if line.startswith("| 0.")]
+    assert len(rows) == 2
+    assert "nan" not in out.split("### Growth")[1]
