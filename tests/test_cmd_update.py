@@ -1,6 +1,7 @@
 """cre update: same numbers as the Python API from UFF and CSV data, resumable after
 SIGKILL with identical results, identical serial / --workers 2 / Dask runs, bad input."""
 
+import importlib.util
 import json
 import os
 import signal
@@ -158,7 +159,12 @@ def test_bad_inputs_one_line_nothing_written(example, tmp_path, capsys, monkeypa
     no_update.write_text(text)
     cases = [
         ([no_update], "no [update] section"),
-        ([example, "--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
+        (
+            [example, "--scheduler", "tcp://127.0.0.1:9"],
+            "cannot reach the Dask scheduler"
+            if importlib.util.find_spec("distributed")
+            else "needs Dask distributed",
+        ),  # fmt: skip
     ]
     for argv, expected in cases:
         out = tmp_path / "out"

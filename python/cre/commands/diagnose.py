@@ -53,7 +53,11 @@ def check_contract(result) -> None:
         if key not in result:
             raise ValueError(f"the diagnosis has no {key!r}")
         items = [result[key]] if key == "misfit" else result[key]
+        if not isinstance(items, list):
+            raise ValueError(f"the diagnosis's {key!r} is not a list")
         for item in items:
+            if not isinstance(item, dict):
+                raise ValueError(f"a {key!r} entry of the diagnosis is not an object")
             missing = [f for f in fields if f not in item]
             if missing:
                 raise ValueError(f"a {key} entry of the diagnosis lacks {', '.join(missing)}")
