@@ -5,7 +5,12 @@ what earlier steps left in it and adds its own results and files. This
 version has the forward steps: the cabin with the driver's seat absorbing and
 with the seat rigid, at the driver's ear and eight microphones. The full demo
 (hidden effect, update, diagnosis, HTML report) appends its steps to
-:data:`DEMO_STEPS` or passes its own list to :func:`demo`.
+:data:`DEMO_STEPS` or passes its own list to :func:`demo`. The pieces it needs:
+write a study (mesh, measurements with the hidden effect, ``study.toml``) into
+``run.folder``, run :func:`cre.commands.update.update` with ``output`` set to
+a sub-folder per revision (``rev1-nominal``, ``rev2-<effect>``, ...), then
+:func:`cre.commands.diagnose.diagnose`, and last :func:`cre.commands.report.report`
+on ``run.folder``: it shows every revision sub-folder's misfit in order.
 """
 
 from __future__ import annotations
