@@ -9,6 +9,7 @@ what remains of ``e²`` relative to the noise floor; add the winner to a
 :class:`RevisionHistory` and plot the error falling.
 """
 
+from cre.diagnosis.compare import Comparison, compare, model_frf
 from cre.diagnosis.effects import (
     EFFECT_KINDS,
     BulkDamping,
@@ -21,12 +22,25 @@ from cre.diagnosis.effects import (
 from cre.diagnosis.fitting import Fit, fit_effect, objective
 from cre.diagnosis.free_wall import FreeWall, free_admittance
 from cre.diagnosis.leak import hole_impedance, leak_admittance
+from cre.diagnosis.localize import Localization, all_walls_functional, localize
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
+from cre.diagnosis.render import export_vtu, wall_figure
+from cre.diagnosis.revisions import Revision, RevisionHistory
 from cre.diagnosis.screening import Screen, screen_effect, screen_walls
 from cre.diagnosis.suggest import Candidate, Suggestion, suggest
 from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Leak, Panel, wall_candidates
 
 __all__ = [
+    "Comparison",
+    "Localization",
+    "Revision",
+    "RevisionHistory",
+    "all_walls_functional",
+    "compare",
+    "export_vtu",
+    "localize",
+    "model_frf",
+    "wall_figure",
     "EFFECT_KINDS",
     "Absorber",
     "AdmittanceModelFor",

@@ -86,6 +86,20 @@ class Fit:
     evaluations: int
     seconds: float
     converged: bool
+    std_internal: np.ndarray | None = None
+
+    def interval(self, level: float = 0.95) -> dict[str, tuple[float, float]]:
+        """Two-sided confidence interval of each parameter at ``level`` (normal quantile)."""
+        from scipy.stats import norm
+
+        z = float(norm.ppf(0.5 + level / 2))
+        out = {}
+        for j, p in enumerate(self.effect.parameters):
+            s = np.nan if self.std_internal is None else self.std_internal[j]
+            u = p.to_internal(self.values[p.name])
+            conv = (lambda v: float(np.exp(v))) if p.log else (lambda v: float(v * p.scale))  # noqa: B023
+            out[p.name] = (conv(u - z * s), conv(u + z * s)) if np.isfinite(s) else (np.nan, np.nan)
+        return out
 
     @property
     def total(self) -> float:
@@ -150,17 +164,33 @@ def fit_effect(
     )
     x = to_x(sol.x)
     value, _, ev, new = objective(problem, state, effect, x)
-    ci = {p.name: (np.nan, np.nan) for p in params}
-    if uncertainty:
-        ci = _confidence(problem, total, sol.x, params, value)
+    std = _std_internal(problem, total, sol.x, value) if uncertainty else None
     new.effects = (*state.effects, effect.describe(effect.values(x)))
-    return Fit(effect, effect.values(x), ci, new, ev, count["n"] + 1,
-               time.perf_counter() - t0, bool(sol.success))  # fmt: skip
+    fit = Fit(effect, effect.values(x), {}, new, ev, count["n"] + 1,
+              time.perf_counter() - t0, bool(sol.success), std)  # fmt: skip
+    fit.ci95 = fit.interval(0.95)
+    return fit
 
 
-def _confidence(problem, total, u, params, value):
-    """95 % intervals from ``cov = β H⁻¹`` in internal variables (Hessian by
-    central differences of the exact gradient)."""
+def add_uncertainty(problem: Problem, state: ModelState, fit: Fit) -> Fit:
+    """Fill in the confidence intervals of a fit made with ``uncertainty=False``."""
+    params = fit.effect.parameters
+
+    def total(u):
+        x = np.array([p.to_physical(v) for p, v in zip(params, u, strict=True)])
+        _, grad, _, _ = objective(problem, state, fit.effect, x)
+        return 0.0, grad * np.array([p.dphys(v) for p, v in zip(params, x, strict=True)])
+
+    u = np.array([p.to_internal(fit.values[p.name]) for p in params])
+    fit.std_internal = _std_internal(problem, total, u, fit.total)
+    fit.evaluations += 2 * len(u)
+    fit.ci95 = fit.interval(0.95)
+    return fit
+
+
+def _std_internal(problem, total, u, value):
+    """Standard deviations in internal variables from ``cov = β H⁻¹`` (Hessian by
+    central differences of the exact gradient); NaN where it is singular."""
     k = len(u)
     hess = np.zeros((k, k))
     for j in range(k):
@@ -171,16 +201,11 @@ def _confidence(problem, total, u, params, value):
         hess[:, j] = (total(up)[1] - total(um)[1]) / (2 * h)
     hess = 0.5 * (hess + hess.T)
     beta = problem.functional.beta
-    out = {}
     try:
         cov = beta * np.linalg.inv(hess)
     except np.linalg.LinAlgError:
-        return {p.name: (np.nan, np.nan) for p in params}
+        return np.full(k, np.nan)
     if not problem.noise_known:
         cov *= (value / beta) / max(problem.n_data - k / 2, 1.0)
-    for j, p in enumerate(params):
-        s = np.sqrt(cov[j, j]) if cov[j, j] > 0 else np.nan
-        lo, hi = u[j] - 1.96 * s, u[j] + 1.96 * s
-        conv = (lambda v: float(np.exp(v))) if p.log else (lambda v: float(v * p.scale))  # noqa: B023
-        out[p.name] = (conv(lo), conv(hi)) if np.isfinite(s) else (np.nan, np.nan)
-    return out
+    d = np.diag(cov)
+    return np.where(d > 0, np.sqrt(np.abs(d)), np.nan)

@@ -20,7 +20,7 @@ import numpy as np
 
 from cre.admittance import AdmittanceModel
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
-from cre.diagnosis.fitting import Fit, fit_effect
+from cre.diagnosis.fitting import Fit, add_uncertainty, fit_effect
 from cre.diagnosis.problem import Evaluation, ModelState, Problem, chi2_scale
 from cre.diagnosis.screening import Screen, screen_effect
 from cre.diagnosis.walls import AdmittanceModelFor, SmoothWall, wall_candidates
@@ -94,6 +94,7 @@ def suggest(
     n_targets: int = 2,
     min_evidence: float = 10.0,
     effects: Sequence[Effect] | None = None,
+    n_uncertain: int = 3,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> Suggestion:
     """Rank candidate effects and suggest the one that is missing, if any.
@@ -114,6 +115,8 @@ def suggest(
         (−log-likelihood units; 10 is "very strong" evidence).
     effects : sequence of Effect, optional
         Fit exactly these instead of screening.
+    n_uncertain : int
+        How many of the best candidates get confidence intervals.
     progress : callable, optional
         ``progress(step, done, total)``.
     """
@@ -127,7 +130,7 @@ def suggest(
     fits = []
     for n, effect in enumerate(effects):
         say(f"fitting {effect.label}", n, len(effects))
-        fits.append(fit_effect(problem, state, effect))
+        fits.append(fit_effect(problem, state, effect, uncertainty=False))
     say("ranking", len(effects), len(effects))
     best_total = min([f.total for f in fits] + [base.total])
     scale = chi2_scale(problem, floor, best_total)
@@ -148,6 +151,8 @@ def suggest(
         w = np.exp(-(s - s.min()))
         for c, p in zip(candidates, w / w.sum(), strict=True):
             c.probability = float(p)
+    for c in candidates[:n_uncertain]:
+        add_uncertainty(problem, state, c.fit)
     base_score = scale * base.total
     best = candidates[0] if candidates and base_score - candidates[0].score > min_evidence else None
     normalized = base.total / (floor if problem.noise_known else best_total)

@@ -1,0 +1,154 @@
+"""Hidden effects: synthetic measurements from a reference model with one effect the
+user's model lacks (2 % noise, 10 microphones, random target and values under
+fixed seeds); ``suggest`` must rank it first, on the right target, recover its
+parameters within their 99 % intervals (about a dozen parameters are checked,
+so 95 % ones would miss one by chance), and leave a misfit within 2× the noise
+floor once it is added (issue 6)."""
+
+import warnings
+
+import numpy as np
+import pytest
+from diagnosis_cases import FLUID, measure, problem, setup
+
+from cre.admittance import ValidityRangeWarning, get_model, panel_model
+from cre.diagnosis import leak_admittance, suggest
+from cre.fluid import Fluid
+
+NOISE = 0.02
+
+
+@pytest.fixture(autouse=True)
+def _quiet():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ValidityRangeWarning)
+        yield
+
+
+def _hidden(kind, s, rng):
+    """Reference admittances and settings with a hidden effect of ``kind``, and the truth."""
+    adm = s.nominal()
+    extra, truth, target = {}, {}, None
+    if kind in ("absorber", "panel", "leak"):
+        target = str(rng.choice(s.rigid))
+    if kind == "absorber":
+        truth = {"flow_resistivity": float(np.exp(rng.uniform(np.log(5e3), np.log(3e4)))),
+                 "thickness": float(rng.uniform(0.02, 0.08))}  # fmt: skip
+        m = get_model("miki")
+        adm[target] = lambda f: m.admittance(f, FLUID, **truth)
+    elif kind == "panel":
+        mass, f0 = float(rng.uniform(2.0, 8.0)), float(rng.uniform(110.0, 240.0))
+        truth = {"mass": mass, "resistance": float(np.exp(rng.uniform(np.log(80), np.log(400)))),
+                 "stiffness": mass * (2 * np.pi * f0) ** 2}  # fmt: skip
+        adm[target] = lambda f: panel_model().admittance(f, FLUID, **truth)
+    elif kind == "leak":
+        truth = {"area": float(np.exp(rng.uniform(np.log(2e-3), np.log(6e-3))))}
+        area = s.model.patch_area(target)
+        adm[target] = lambda f: leak_admittance(f, truth["area"], 1e-3, area, FLUID)
+    elif kind == "admittance_model":
+        target = s.material
+        truth = {"flow_resistivity": float(np.exp(rng.uniform(np.log(8e3), np.log(3e4)))),
+                 "air_gap_thickness": float(rng.uniform(0.02, 0.06))}  # fmt: skip
+        m = get_model("miki-air-gap").fix(thickness=0.05)
+        for p in s.material_patches:
+            adm[p] = lambda f, m=m: m.admittance(f, FLUID, **truth)
+    elif kind == "sound_speed":
+        dt = float(rng.choice([-1, 1]) * rng.uniform(5.0, 12.0))
+        truth = {"temperature_change": dt}
+        extra["fluid"] = Fluid.air(20.0 + dt)
+    elif kind == "bulk_damping":
+        truth = {"loss_factor": float(rng.uniform(0.02, 0.06))}
+        extra["sound_speed"] = FLUID.sound_speed * np.sqrt(1 + 1j * truth["loss_factor"])
+    elif kind == "source_gain":
+        truth = {"magnitude": float(rng.choice([0.8, 1.2]) * rng.uniform(0.95, 1.05)),
+                 "phase": float(rng.uniform(-20.0, 20.0))}  # fmt: skip
+        extra["gain"] = truth["magnitude"] * np.exp(1j * np.deg2rad(truth["phase"]))
+    return adm, extra, truth, target
+
+
+def _alternatives(s):
+    return {s.material: [
+        {p: get_model("miki-air-gap").fix(thickness=0.05) for p in s.material_patches},
+        {p: get_model("wilson-1").fix(thickness=0.05) for p in s.material_patches},
+    ]}  # fmt: skip
+
+
+def run_case(kind, seed, geometry="box"):
+    s = setup(geometry, seed, n_sensors=10, n_freqs=7 if geometry == "box" else 6)
+    rng = np.random.default_rng(seed)
+    adm, extra, truth, target = _hidden(kind, s, rng)
+    measured, sigma = measure(s, adm, NOISE, seed, **extra)
+    pb = problem(s, measured, sigma)
+    state = pb.nominal_state(s.nominal())
+    res = suggest(pb, state, material_models=_alternatives(s))
+    return res, truth, target
+
+
+KINDS = ["absorber", "panel", "leak", "admittance_model", "sound_speed", "bulk_damping",
+         "source_gain"]  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_hidden_effect_is_found_on_the_box(kind):
+    seed = 11 + KINDS.index(kind)
+    res, truth, target = run_case(kind, seed)
+    ranked = [(c.effect.label, round(c.normalized, 2)) for c in res.candidates[:4]]
+    print(kind, truth, res.normalized, ranked, res.best and res.best.fit.ci95)
+    # The hidden effect must matter, or the test would test nothing.
+    assert res.normalized > 5.0
+    best = res.best
+    assert best is not None, res.text
+    assert best.effect.kind == kind, ranked
+    assert best.effect.target == target
+    for name, value in truth.items():
+        lo, hi = best.fit.interval(0.99)[name]
+        assert lo <= value <= hi, (name, value, (lo, hi), best.fit.values[name])
+    assert best.normalized < 2.0
+
+
+def test_no_hidden_effect_gets_no_suggestion():
+    s = setup("box", 5, n_sensors=10, n_freqs=7)
+    measured, sigma = measure(s, s.nominal(), NOISE, 5)
+    pb = problem(s, measured, sigma)
+    res = suggest(pb, pb.nominal_state(s.nominal()), material_models=_alternatives(s))
+    print(res.text)
+    assert res.normalized < 2.0
+    assert res.best is None
+    assert "nothing to add" in res.text
+
+
+def test_hidden_effect_is_found_in_the_cabin():
+    res, truth, target = run_case("absorber", 3, geometry="cabin")
+    print(truth, target, res.normalized, [(c.effect.label, c.normalized) for c in res.candidates])
+    assert res.normalized > 5.0
+    assert res.best is not None and res.best.effect.kind == "absorber"
+    assert res.best.effect.target == target
+    for name, value in truth.items():
+        lo, hi = res.best.fit.interval(0.99)[name]
+        assert lo <= value <= hi, (name, value, (lo, hi))
+    assert res.best.normalized < 2.0
+
+
+def test_two_hidden_effects_are_found_in_two_rounds():
+    from cre.diagnosis import RevisionHistory
+
+    s = setup("box", 21, n_sensors=12, n_freqs=7)
+    rng = np.random.default_rng(21)
+    adm, _, truth_a, target = _hidden("absorber", s, rng)
+    measured, sigma = measure(s, adm, NOISE, 21, gain=1.15 * np.exp(0.25j))
+    pb = problem(s, measured, sigma)
+    history = RevisionHistory(pb, pb.nominal_state(s.nominal()))
+    found = []
+    for _ in range(2):
+        res = suggest(pb, history.current.state)
+        assert res.best is not None, res.text
+        found.append((res.best.effect.kind, res.best.effect.target))
+        history.add(res.best)
+    print(found, target, [r.normalized for r in history.revisions])
+    assert set(found) == {("absorber", target), ("source_gain", None)}
+    history.refit()
+    print([r.normalized for r in history.revisions])
+    assert history.current.normalized < 2.0
+    assert history.revisions[1].normalized < history.revisions[0].normalized
+    final = suggest(pb, history.current.state)
+    assert final.best is None
