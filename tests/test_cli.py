@@ -147,12 +147,6 @@ def test_results_folder_not_writable(capsys, example, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["file.txt"]
 
 
-def test_engine_commands_say_not_yet(capsys, example):
-    for command in ("update", "diagnose", "report"):
-        err = one_line_error(capsys, command, example)
-        assert err == f"cre: error: cre {command}: not available yet in this version\n"
-
-
 def test_debug_shows_the_traceback(example, tmp_path):
     (tmp_path / "x").write_text("")
     with pytest.raises(ValueError, match="not empty"):

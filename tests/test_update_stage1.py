@@ -46,7 +46,8 @@ def test_stage1_reuses_done_points_and_reports_each_new_one(sweep):
     )
     assert [p.frequency for p in seen] == [160.0, 200.0]
     assert again.points[0] is full.points[0]
-    assert Stage1Point.from_dict(full.points[1].to_dict()) == full.points[1]
+    record = full.points[1].to_dict()
+    assert Stage1Point.from_dict(record).to_dict() == record  # NaN travels as null
 
 
 def test_non_convergence_is_reported_not_hidden(sweep):

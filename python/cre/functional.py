@@ -33,7 +33,8 @@ class CreResult:
         ``β (ΠP − P̃)ᴴ W (ΠP − P̃)`` and ``ω²ρ² Σ ‖U_m − a_m P_m‖²`` per load case.
     noise_floor : float
         Expected ``e²`` per load case of a correct model whose measurements
-        carry noise of covariance ``W⁻¹`` (NaN from paths A and B).
+        carry noise of covariance ``W⁻¹`` (NaN from paths A and B, and when
+        the noise levels ``sigma`` were not given).
     grad_material : dict of str to ndarray, shape (2,)
         ``[∂e²/∂Re a, ∂e²/∂Im a]`` per material (a in m/(Pa·s)).
     grad_patch : dict of str to ndarray, shape (2,)
@@ -146,6 +147,9 @@ class CreFunctional:
             for p in patches:
                 model.patch_index(p)
         self.weights = _weights(sigma, ns)
+        #: Whether W holds real noise levels; without them the noise floor
+        #: (and e² normalized by it) has no meaning.
+        self.noise_known = sigma is not None
         if isinstance(less_reliable, str):
             if less_reliable == "materials":
                 names = [p for ps in self.materials.values() for p in ps]
@@ -278,7 +282,7 @@ class CreFunctional:
             e2=out["e2"],
             measurement_part=out["measurement_part"],
             wall_part=out["wall_part"],
-            noise_floor=out["noise_floor"],
+            noise_floor=out["noise_floor"] if self.noise_known else float("nan"),
             grad_material=grad_material,
             grad_patch=grad_patch,
             grad_sound_speed=out["grad_sound_speed"],

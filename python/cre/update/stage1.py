@@ -62,14 +62,17 @@ class Stage1Point:
 
     def to_dict(self) -> dict:
         """JSON-ready record (complex numbers as [re, im])."""
-        c = lambda z: [float(np.real(z)), float(np.imag(z))]  # noqa: E731
+
+        def c(z):
+            return [_finite_or_none(np.real(z)), _finite_or_none(np.imag(z))]
+
         return {
             "frequency": self.frequency,
             "admittance": {k: c(v) for k, v in self.admittance.items()},
             "uncertainty": {k: c(v) for k, v in self.uncertainty.items()},
             "e2": self.e2,
             "e2_start": self.e2_start,
-            "noise_floor": self.noise_floor,
+            "noise_floor": _finite_or_none(self.noise_floor),
             "iterations": self.iterations,
             "evaluations": self.evaluations,
             "seconds": self.seconds,
@@ -79,17 +82,19 @@ class Stage1Point:
 
     @classmethod
     def from_dict(cls, d: Mapping) -> Stage1Point:
-        z = lambda v: complex(v[0], v[1])  # noqa: E731
+        def z(v):
+            return complex(*(np.nan if x is None else x for x in v))
+
         return cls(
             frequency=float(d["frequency"]),
             admittance={k: z(v) for k, v in d["admittance"].items()},
             uncertainty={k: z(v) for k, v in d["uncertainty"].items()},
+            noise_floor=np.nan if d["noise_floor"] is None else float(d["noise_floor"]),
             **{
                 k: d[k]
                 for k in (
                     "e2",
                     "e2_start",
-                    "noise_floor",
                     "iterations",
                     "evaluations",
                     "seconds",
@@ -98,6 +103,12 @@ class Stage1Point:
                 )
             },
         )
+
+
+def _finite_or_none(x) -> float | None:
+    """JSON has no NaN: an unknown value is written as null."""
+    x = float(x)
+    return x if np.isfinite(x) else None
 
 
 @dataclass

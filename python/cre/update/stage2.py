@@ -218,7 +218,8 @@ def _summarize(label, layout, x, sol, jac, rss, n, p, known_noise, fluid):
     ci, se = {}, {}
     for i, prm in enumerate(layout.parameters):
         if prm.log_scale:
-            lo_i, hi_i = np.exp(lo_u[i]), np.exp(hi_u[i])
+            # An unconstrained parameter can have a log-interval too wide for exp.
+            lo_i, hi_i = np.exp(np.clip([lo_u[i], hi_u[i]], -700.0, 700.0))
             se[prm.key] = float(x[i] * se_u[i])
         else:
             lo_i, hi_i = lo_u[i], hi_u[i]
