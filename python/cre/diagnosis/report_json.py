@@ -1,0 +1,50 @@
+"""``diagnosis.json`` in the contract of issue 7::
+
+    {"misfit": {"normalized": float, "noise_floor": float|null},
+     "localization": [{"patch": str, "share": float}, …],
+     "candidates": [{"effect": str, "target": str|null, "misfit_after": float,
+                     "drop": float, "n_params": int, "parameters": {…},
+                     "how_to_add": str}, …]}
+
+with candidates best first. ``misfit_after`` is ``Σe²/floor`` with the
+effect, ``drop`` the fraction of ``Σe²`` it removes.
+"""
+
+from __future__ import annotations
+
+import math
+
+from cre.diagnosis.localize import Localization
+from cre.diagnosis.suggest import Suggestion
+
+
+def _num(x: float) -> float:
+    return float(x) if math.isfinite(float(x)) else 0.0
+
+
+def diagnosis_dict(suggestion: Suggestion, localization: Localization | None,
+                   noise_known: bool = True) -> dict:  # fmt: skip
+    """The contract dictionary of a suggestion and a localization."""
+    floor = suggestion.baseline.total_floor
+    return {
+        "misfit": {
+            "normalized": _num(suggestion.normalized),
+            "noise_floor": _num(floor) if noise_known else None,
+        },
+        "localization": [
+            {"patch": row["patch"], "share": _num(row["share"])}
+            for row in (localization.table() if localization else [])
+        ],
+        "candidates": [
+            {
+                "effect": c.effect.kind,
+                "target": c.effect.target,
+                "misfit_after": _num(c.normalized),
+                "drop": _num(c.drop),
+                "n_params": int(c.fit.n_params),
+                "parameters": {k: _num(v) for k, v in c.fit.values.items()},
+                "how_to_add": c.effect.how_to_add(c.fit.values),
+            }
+            for c in suggestion.candidates
+        ],
+    }

@@ -1,0 +1,168 @@
+"""The pieces of the diagnosis: the leak impedance against exact limits, effect
+gradients against finite differences, and the compare / localize / render /
+revision / diagnosis.json / command outputs."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+import scipy.special as sps
+from diagnosis_cases import FLUID, measure, problem, setup
+
+from cre.admittance import ValidityRangeWarning, get_model
+from cre.diagnosis import (
+    Absorber,
+    AdmittanceModelFor,
+    BulkDamping,
+    Leak,
+    Panel,
+    RevisionHistory,
+    SoundSpeed,
+    SourceGain,
+    compare,
+    export_vtu,
+    hole_impedance,
+    leak_admittance,
+    localize,
+    objective,
+    suggest,
+    wall_figure,  # fmt: skip
+)
+from cre.diagnosis.leak import END_CORRECTION, leak_admittance_and_derivative
+from cre.diagnosis.report_json import diagnosis_dict
+
+
+def test_leak_end_correction_and_radiation_match_the_flanged_piston():
+    # Exact flanged piston: Z/ρc = 1 − J1(2ka)/(ka) + j H1(2ka)/(ka); at ka ≪ 1
+    # the hole's outer-end radiation resistance and mass correction follow.
+    a, f = 0.005, 100.0
+    k = 2 * np.pi * f / FLUID.sound_speed
+    exact = 1 - sps.j1(2 * k * a) / (k * a) + 1j * sps.struve(1, 2 * k * a) / (k * a)
+    assert np.isclose(exact.real, (k * a) ** 2 / 2, rtol=1e-3)
+    assert np.isclose(exact.imag, k * END_CORRECTION * a, rtol=1e-3)
+
+
+def test_leak_neck_matches_the_exact_tube_for_wide_holes():
+    # Kirchhoff/Crandall: Z = jωρℓ / (1 − 2 J1(κa)/(κa J0(κa))), κ² = −jωρ/η.
+    a, ell, f = 0.01, 0.02, 200.0
+    w, rho, eta = 2 * np.pi * f, FLUID.density, FLUID.viscosity
+    kap = np.sqrt(-1j * w * rho / eta)
+    exact = 1j * w * rho * ell / (1 - 2 * sps.jv(1, kap * a) / (kap * a * sps.jv(0, kap * a)))
+    z = hole_impedance(f, a, ell, FLUID)
+    rs = np.sqrt(2 * w * rho * eta)
+    ends = rs + rho * FLUID.sound_speed * (w / FLUID.sound_speed * a) ** 2 / 2
+    neck = z - ends - 2j * w * rho * END_CORRECTION * a
+    delta = np.sqrt(2 * eta / (rho * w))  # boundary layer, a/δ ≈ 60
+    assert abs(neck.real - exact.real) < 3 * delta / a * exact.real
+    assert np.isclose(neck.imag, exact.imag, rtol=3 * delta / a)
+
+
+def test_leak_admittance_is_passive_vanishes_with_the_hole_and_has_its_derivative():
+    f = np.linspace(20, 500, 30)
+    assert np.all(leak_admittance(f, 1e-3, 1e-3, 0.5, FLUID).real > 0)
+    assert np.max(np.abs(leak_admittance(f, 1e-9, 1e-3, 0.5, FLUID))) < 1e-7
+    a, d = leak_admittance_and_derivative(f, 2e-3, 1e-3, 0.5, FLUID)
+    h = 1e-9
+    fd = (leak_admittance(f, 2e-3 + h, 1e-3, 0.5, FLUID)
+          - leak_admittance(f, 2e-3 - h, 1e-3, 0.5, FLUID)) / (2 * h)  # fmt: skip
+    assert np.allclose(d, fd, rtol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def box_case():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ValidityRangeWarning)
+        s = setup("box", 2, n_sensors=8, n_freqs=4)
+        adm = s.nominal()
+        m = get_model("miki")
+        adm["z1"] = lambda f: m.admittance(f, FLUID, flow_resistivity=9e3, thickness=0.04)
+        measured, sigma = measure(s, adm, 0.02, 2)
+        pb = problem(s, measured, sigma)
+        yield s, pb, pb.nominal_state(s.nominal())
+
+
+EFFECTS = [
+    (lambda s: Absorber("z1"), [9000.0, 0.03]),
+    (lambda s: Panel("y1"), [3.0, 300.0, 2e5]),
+    (lambda s: Leak("y0"), [2e-3]),
+    (lambda s: AdmittanceModelFor(s.material, {p: get_model("miki-air-gap").fix(thickness=0.05)
+                                               for p in s.material_patches}), [1.2e4, 0.02]),
+    (lambda s: SoundSpeed(), [3.0]),
+    (lambda s: BulkDamping(), [0.02]),
+    (lambda s: SourceGain(1), [1.1, 5.0]),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("k", range(len(EFFECTS)))
+def test_effect_gradient_matches_finite_differences(box_case, k):
+    s, pb, state = box_case
+    make, x = EFFECTS[k]
+    effect, x = make(s), np.array(x)
+    _, grad, _, _ = objective(pb, state, effect, x)
+    for j in range(len(x)):
+        h = 1e-6 * abs(x[j])
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        fd = (objective(pb, state, effect, xp)[0] - objective(pb, state, effect, xm)[0]) / (2 * h)
+        assert np.isclose(grad[j], fd, rtol=1e-5, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
+
+
+def test_compare_localize_render_and_revisions(box_case, tmp_path):
+    s, pb, state = box_case
+    cmp = compare(pb, state)
+    assert cmp.misfit.shape == (4, 8) and np.all(cmp.e2_normalized > 0)
+    # The measurements carry noise of σ: a forward model off by only the hidden
+    # absorber must be far above 1 in noise units somewhere.
+    assert cmp.misfit.max() > 10
+    loc = localize(pb, state)
+    assert np.isclose(sum(loc.share.values()), 1.0)
+    assert set(loc.share) == set(pb.patch_names)
+    fig = wall_figure(pb.model, loc.facet_density, title="t")
+    fig.savefig(tmp_path / "map.png")
+    assert (tmp_path / "map.png").stat().st_size > 1000
+    import meshio
+
+    path = export_vtu(pb.model, loc.facet_density, tmp_path / "map.vtu")
+    back = meshio.read(path)
+    assert len(back.cell_data["error_density"][0]) == sum(
+        len(v) for v in loc.facet_density.values()
+    )
+    history = RevisionHistory(pb, state)
+    rev = history.add(Absorber("z1"), {"flow_resistivity": 9e3, "thickness": 0.04})
+    assert rev.normalized < 0.1 * history.revisions[0].normalized
+    history.figure().savefig(tmp_path / "rev.png")
+    after = compare(pb, rev.state)
+    assert after.misfit.mean() < 3.0  # at the truth: noise only, mean 1
+
+
+def test_diagnosis_json_contract(box_case):
+    s, pb, state = box_case
+    res = suggest(pb, state, effects=[Absorber("z1"), SoundSpeed()])
+    data = json.loads(json.dumps(diagnosis_dict(res, localize(pb, state))))
+    assert set(data) == {"misfit", "localization", "candidates"}
+    assert set(data["misfit"]) == {"normalized", "noise_floor"}
+    for c in data["candidates"]:
+        assert set(c) == {"effect", "target", "misfit_after", "drop", "n_params", "parameters",
+                          "how_to_add"}  # fmt: skip
+    assert data["candidates"][0]["effect"] == "absorber"
+    assert data["candidates"][0]["target"] == "z1"
+    assert "[[material]]" in data["candidates"][0]["how_to_add"]
+
+
+def test_run_diagnose_on_the_example_study(tmp_path):
+    from cre._examples import write_example_study
+    from cre.diagnosis.command import run_diagnose
+
+    study = write_example_study(tmp_path / "in", mesh_size=0.25, order=1,
+                                freqs=np.arange(50.0, 351.0, 25.0))  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        data = run_diagnose(study, tmp_path / "out")
+    on_disk = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
+    assert on_disk["misfit"] == data["misfit"]
+    assert (tmp_path / "out" / "diagnosis-error-map.png").exists()
+    assert (tmp_path / "out" / "diagnosis-error-map.vtu").exists()
+    # The example's data come from its own nominal materials: nothing is missing.
+    assert data["misfit"]["normalized"] < 2.0
