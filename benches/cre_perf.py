@@ -13,9 +13,9 @@ Every measurement runs in a fresh subprocess, so that its peak resident memory
 (``VmHWM``, which includes Rust's allocations) above the process after building
 the model and its symbolic analysis is its own. The tasks are interleaved
 inside each round and the medians over the rounds are reported. A path whose
-run at a size is predicted (from the smaller sizes) or measured to exceed
-``--max-seconds`` or ``--max-gib`` is run once or skipped there, and the table
-says so.
+run at a size is measured to exceed ``--max-seconds`` or ``--max-gib`` is run
+only once there; at the largest size it is skipped if predicted (from the
+smaller sizes) to exceed them. The table says so.
 
 Run ``python benches/cre_perf.py`` (about 20k, 60k and 150k P2 unknowns, 12
 microphones, 2 materials), ``--sizes 0.105,0.072`` for chosen cabin mesh
@@ -39,7 +39,7 @@ import numpy as np
 
 #: cabin_3d mesh sizes (m) giving about 21k, 59k and 146k P2 unknowns.
 DEFAULT_SIZES = (0.105, 0.072, 0.052)
-QUICK_SIZES = (0.4, 0.3)
+QUICK_SIZES = (0.5, 0.4)
 FREQUENCY = 150.0  # Hz
 N_SENSORS = 12
 RHO_C = 1.204 * 343.0
@@ -188,7 +188,8 @@ def bench(sizes: list[float], repeats: int, max_seconds: float, max_gib: float) 
             n = save_size(h, folder)
             runs: dict[str, list[dict]] = {t: [] for t in TASKS}
             notes: dict[str, str] = {}
-            for task in SKIPPABLE:
+            # Only the largest size may skip a path outright; smaller ones run it at least once.
+            for task in SKIPPABLE if h == sizes[-1] else ():
                 t_pred = predict(history[task], n, 1.0)
                 m_pred = predict(memory[task], n, 1.0) / 1024
                 if t_pred > max_seconds or m_pred > max_gib:
@@ -211,7 +212,8 @@ def bench(sizes: list[float], repeats: int, max_seconds: float, max_gib: float) 
                 history[task].append((n, m["time"]))
                 memory[task].append((n, max(m["peak_mib"], 1e-3)))
             results.append({"h": h, "n": n, "medians": medians, "notes": notes})
-            print(f"mesh size {h:g} ({n} dofs): done", file=sys.stderr, flush=True)
+            # One JSON line per size as soon as it is done, so that a long run can be followed.
+            print(json.dumps(results[-1]), file=sys.stderr, flush=True)
     return results
 
 
