@@ -193,21 +193,29 @@ def measure(task: str, mesh_path: Path, threads: int | None, timeout: float) -> 
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def bench_size(mesh_path: Path, repeats: int, threads: int | None, timeout: float) -> dict:
+def bench_size(
+    mesh_path: Path, repeats: int, threads: int | None, timeout: float, tasks=TASKS
+) -> dict:
     """Median of every field of every task over ``repeats`` interleaved rounds."""
-    runs: dict[str, list[dict]] = {t: [] for t in TASKS}
+    runs: dict[str, list[dict]] = {t: [] for t in tasks}
     for _ in range(repeats):
-        for task in TASKS:
+        for task in tasks:
             runs[task].append(measure(task, mesh_path, threads, timeout))
             # Progress on stderr: a long run shows its numbers as they come.
             print(f"{mesh_path.stem} {task}: {runs[task][-1]}", file=sys.stderr, flush=True)
-    return {task: _medians(rs) for task, rs in runs.items()}
+    return {task: _medians(runs.get(task, [])) for task in TASKS}
 
 
-def _medians(runs: list[dict]) -> dict:
-    # A timed-out run has only an infinite time; its other fields are unknown.
+class _Fields(dict):
+    """Medians of one task; a field never measured (task skipped or timed out) is nan."""
+
+    def __missing__(self, key):
+        return math.nan
+
+
+def _medians(runs: list[dict]) -> _Fields:
     keys = {k for r in runs for k in r}
-    return {k: statistics.median(r.get(k, math.nan) for r in runs) for k in keys}
+    return _Fields({k: statistics.median(r.get(k, math.nan) for r in runs) for k in keys})
 
 
 def growth_exponent(ns: list[float], ts: list[float]) -> float:
@@ -323,6 +331,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="two tiny meshes, one round")
     parser.add_argument("--last-repeats", type=int, help="rounds at the last size (slow)")
     parser.add_argument("--timeout", type=float, default=900, help="seconds per measurement")
+    parser.add_argument("--tasks", help=f"comma-separated subset of {','.join(TASKS)}")
     parser.add_argument("--threads", type=int, help="threads of cre's Rust core (default: all)")
     parser.add_argument("--worker", nargs=2, metavar=("TASK", "MESH"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -346,7 +355,10 @@ def main(argv: list[str] | None = None) -> None:
             path = save_mesh(h, Path(tmp))
             last = i == len(sizes) - 1 and args.last_repeats and not args.quick
             rounds = max(1, args.last_repeats) if last else repeats
-            results.append((h, bench_size(path, rounds, args.threads, args.timeout)))
+            # The dof count comes from cre's assembly, so it always runs (it is cheap).
+            chosen = args.tasks.split(",") if args.tasks else TASKS
+            tasks = ["cre_assembly"] + [t for t in chosen if t != "cre_assembly"]
+            results.append((h, bench_size(path, rounds, args.threads, args.timeout, tasks)))
             print(f"mesh size {h:g}: done", file=sys.stderr, flush=True)
     threads = args.threads or os.cpu_count()
     print(
