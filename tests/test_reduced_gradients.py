@@ -7,6 +7,9 @@ from reduced_cases import band_case
 
 from cre.reduced import enrich
 
+LOADS = [{"x0": 1.0}, {"y1": 0.5j}]
+MATS = {"roof": ["z1"], "floor": ["z0"]}
+
 
 @pytest.fixture(scope="module")
 def case():
@@ -69,7 +72,14 @@ def test_gradients_agree_with_the_full_order_path(case):
         assert np.linalg.norm(gr - gf) <= 0.01 * np.linalg.norm(gf)
         gc = np.abs(full.grad_sound_speed).max()
         assert red.grad_sound_speed == pytest.approx(full.grad_sound_speed, abs=0.01 * gc)
-        assert red.noise_floor == pytest.approx(full.noise_floor, rel=0.01)
+        assert np.isnan(red.noise_floor) == np.isnan(full.noise_floor)
+        # With noise levels given, the floors agree.
+        kw = dict(sigma=0.3, basis=case.reduced.basis)
+        noisy = type(case.reduced)(case.model, case.full.sensors, LOADS, MATS, **kw)
+        noisy_full = type(case.full)(case.model, case.full.sensors, LOADS, MATS, sigma=0.3)
+        floor = noisy.evaluate(f, meas, case.start).noise_floor
+        floor_full = noisy_full.evaluate(f, meas, case.start).noise_floor
+        assert floor == pytest.approx(floor_full, rel=0.01)
 
 
 def test_fields_and_densities_integrate_to_the_wall_part(case):

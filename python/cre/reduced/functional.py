@@ -141,7 +141,8 @@ class ReducedCreFunctional(CreFunctional):
             e2=wall + meas_part,
             measurement_part=meas_part,
             wall_part=wall,
-            noise_floor=out["noise_floor"],
+            # As the full path: no floor without real noise levels (W = I).
+            noise_floor=out["noise_floor"] if getattr(self, "noise_known", True) else np.nan,
             grad_material=grad_material,
             grad_patch=grad_patch,
             grad_sound_speed=np.array([2 * dz.real, 2 * (1j * dz).real]),
