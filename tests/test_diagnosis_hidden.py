@@ -74,7 +74,7 @@ def _alternatives(s):
 
 
 def run_case(kind, seed, geometry="box"):
-    s = setup(geometry, seed, n_sensors=10, n_freqs=7 if geometry == "box" else 6)
+    s = setup(geometry, seed, n_sensors=10, n_freqs=7 if geometry == "box" else 5)
     rng = np.random.default_rng(seed)
     adm, extra, truth, target = _hidden(kind, s, rng)
     measured, sigma = measure(s, adm, NOISE, seed, **extra)

@@ -1,0 +1,67 @@
+"""Time the full ``suggest`` on the 3D cabin with a hidden absorber.
+
+    python benches/diagnosis_perf.py [--mesh-size 0.12] [--order 1] [--freqs 13]
+
+Prints the size, the time of each step and the answer. The target of issue 6
+is about 60k unknowns and 13 frequencies in under 2 minutes.
+"""
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+
+from cre.admittance import get_model
+from cre.diagnosis import Problem, suggest
+from cre.fluid import Fluid
+from cre.forward import frequency_response
+from cre.functional import CreFunctional
+from cre.geometry import cabin_3d, cabin_3d_microphones
+from cre.model import AcousticModel
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--mesh-size", type=float, default=0.12)
+    ap.add_argument("--order", type=int, default=1)
+    ap.add_argument("--freqs", type=int, default=13)
+    ap.add_argument("--sensors", type=int, default=12)
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    fluid = Fluid.air(20.0)
+    t0 = time.perf_counter()
+    model = AcousticModel(cabin_3d(mesh_size=args.mesh_size), order=args.order, fluid=fluid)
+    print(f"cabin: {model.n_dofs} dofs (P{args.order}, h = {args.mesh_size} m), "
+          f"built in {time.perf_counter() - t0:.1f} s")  # fmt: skip
+    sensors = cabin_3d_microphones(args.sensors, seed=1)
+    freqs = np.linspace(50.0, 250.0, args.freqs)
+    seat = get_model("miki").fix(thickness=0.05)
+    nominal = {p: (lambda f: seat.admittance(f, fluid, flow_resistivity=15e3))
+               for p in ("seat_cushion", "seat_backrest")}  # fmt: skip
+    miki = get_model("miki")
+    truth = dict(nominal, roof=lambda f: miki.admittance(f, fluid, flow_resistivity=9e3,
+                                                         thickness=0.04))  # fmt: skip
+    h = frequency_response(model, freqs, sensors, {"dashboard": 1.0}, truth).values
+    sigma = 0.02 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
+    rng = np.random.default_rng(0)
+    h = h + sigma * (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)) / 2**0.5
+    fx = CreFunctional(model, sensors, {"dashboard": 1.0},
+                       {"seat": ["seat_cushion", "seat_backrest"]}, sigma=sigma)  # fmt: skip
+    pb = Problem(fx, freqs, h)
+    state = pb.nominal_state(nominal)
+    t = time.perf_counter()
+    r = pb.evaluate_at(0, state)
+    print(f"one CRE evaluation: {time.perf_counter() - t:.3f} s (e2/floor {r.normalized:.3g})")
+    t = time.perf_counter()
+    steps = []
+    res = suggest(pb, state, progress=lambda s, d, n: steps.append((s, time.perf_counter() - t)))
+    total = time.perf_counter() - t
+    for (s, at), (_, nxt) in zip(steps, steps[1:] + [("end", total)], strict=True):
+        print(f"  {s:<32} {nxt - at:6.1f} s")
+    print(f"suggest: {total:.1f} s for {len(freqs)} frequencies")
+    print(res.text.split("To add it")[0])
+
+
+if __name__ == "__main__":
+    main()
