@@ -31,6 +31,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.model import AcousticModel
+from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify
 from cre.update import (
     accumulated_error,
     comparison_table,
@@ -78,9 +79,16 @@ def run(
     noise: float = 0.01,
     freqs: np.ndarray | None = None,
     seed: int = 0,
+    reduced: bool = False,
     out: Path | None = None,
 ) -> dict:
-    """Synthetic measurements, the two-stage update, the comparison and the figures."""
+    """Synthetic measurements, the two-stage update, the comparison and the figures.
+
+    With ``reduced=True`` stage 1 runs on a certified reduced basis (built
+    and enriched for the band at the starting point), and the result is
+    checked against the full-order CRE at the frequencies where the
+    certificate is weakest.
+    """
     freqs = np.arange(50.0, 351.0, 25.0) if freqs is None else np.asarray(freqs, dtype=float)
     model = AcousticModel(cabin_3d(mesh_size=mesh_size), order=order)
     fluid = model.fluid
@@ -103,13 +111,37 @@ def run(
         rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
     ) / np.sqrt(2)
 
-    functional = CreFunctional(
-        model, sensors, excitation, MATERIALS, sigma=sigma, sensor_names=names
-    )
+    args = (model, sensors, excitation, MATERIALS)
     start = {m: wilson[m].admittance(np.array([freqs[0]]), fluid, **INITIAL)[0] for m in MATERIALS}
     t0 = time.perf_counter()
+    basis_info = None
+    if reduced:
+        basis = build_basis(
+            model,
+            (freqs[0], freqs[-1]),
+            sensors=sensors,
+            patches=[p for ps in MATERIALS.values() for p in ps],
+        )
+        functional = ReducedCreFunctional(*args, sigma=sigma, sensor_names=names, basis=basis)
+        initial = {
+            m: (lambda f, m=m: wilson[m].admittance(np.array([f]), fluid, **INITIAL)[0])
+            for m in MATERIALS
+        }
+        enrich(functional, freqs, measured, initial)
+        basis_info = {
+            "size": basis.size,
+            "modes": basis.n_modes,
+            "seconds": time.perf_counter() - t0,
+        }
+    else:
+        functional = CreFunctional(*args, sigma=sigma, sensor_names=names)
     s1 = stage1(functional, freqs, measured, start)
     t1 = time.perf_counter()
+    check = None
+    if reduced:
+        found = {p.frequency: p.admittance for p in s1.points}
+        final = {m: (lambda f, m=m: found[float(f)][m]) for m in MATERIALS}
+        check = verify(functional, freqs, measured, final)
     fits, seconds = {}, {}
     for name in ("delany-bazley", "wilson"):
         ts = time.perf_counter()
@@ -154,6 +186,14 @@ def run(
         },
         "comparison": comparison_table(list(fits.values())),
         "seconds": {"stage1": stage1_time, **{f"stage2 {k}": v for k, v in seconds.items()}},
+        "reduced_basis": basis_info,
+        "full_order_check": None
+        if check is None
+        else {
+            "freqs": check.freqs.tolist(),
+            "e2_error": check.e2_error.tolist(),
+            "e2_estimate": check.e2_estimate.tolist(),
+        },
     }
     if out is not None:
         out = Path(out)
@@ -248,8 +288,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="coarse P1 mesh, 50 Hz steps")
     parser.add_argument("--out", type=Path, default=Path("results/tricarmo_3d"))
+    parser.add_argument("--mesh-size", type=float, default=None, help="element size, m")
+    parser.add_argument("--full-order", action="store_true", help="no reduced basis")
     args = parser.parse_args()
-    result = run(out=args.out, **(QUICK if args.quick else {}))
+    kwargs = dict(QUICK) if args.quick else {}
+    if args.mesh_size:
+        kwargs["mesh_size"] = args.mesh_size
+    result = run(out=args.out, reduced=not args.full_order, **kwargs)
     print(result["comparison"])
     for k, v in result["table3"].items():
         print(
@@ -259,6 +304,10 @@ def main() -> None:
     print(
         "time share (%):", {k: round(v, 1) for k, v in result["table2_time_share_percent"].items()}
     )
+    print("seconds:", {k: round(v, 1) for k, v in result["seconds"].items()})
+    if result["full_order_check"]:
+        print("reduced basis:", result["reduced_basis"])
+        print("full-order check (relative e2 error):", result["full_order_check"]["e2_error"])
 
 
 if __name__ == "__main__":

@@ -29,7 +29,10 @@ def test_paper_2d_validation_recovers_parameters_within_one_percent(tmp_path):
 def test_tricarmo_3d_runs_and_ranks_models(tmp_path):
     ex = load("tricarmo_3d")
     quick = dict(ex.QUICK, freqs=np.arange(50.0, 351.0, 100.0), n_microphones=6)
-    res = ex.run(out=tmp_path, **quick)
+    res = ex.run(out=tmp_path, reduced=True, **quick)
+    # The reduced stage 1 is checked against the full-order CRE (issue 8).
+    check = res["full_order_check"]
+    assert len(check["freqs"]) >= 2 and max(check["e2_error"]) < 0.01
     assert res["best_model"] == "two-layer wilson"
     assert set(res["table3"]) == set(ex.TRUTH)
     assert abs(sum(res["table2_time_share_percent"].values()) - 100) < 1e-9
