@@ -1,6 +1,6 @@
 """Pictures of docs/diagnosis.md: a box with a hidden absorber on its ceiling.
 
-    python docs/make_diagnosis_plots.py
+python docs/make_diagnosis_plots.py
 """
 
 import sys
