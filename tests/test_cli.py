@@ -153,9 +153,28 @@ def test_debug_shows_the_traceback(example, tmp_path):
         main(["forward", str(example), "-o", str(tmp_path), "--debug"])
 
 
-def test_demo_quick(capsys, tmp_path):
+def test_demo_quick_tells_the_whole_story(capsys, tmp_path):
+    """Hidden headliner: update, diagnosis finds it, revision 2, report."""
     code, out, err = run(capsys, "demo", "--quick", "-o", tmp_path / "demo")
     assert code == 0, err
+    folder = tmp_path / "demo"
+    diagnosis = json.loads((folder / "rev1-nominal/diagnosis.json").read_text())
+    best = diagnosis["candidates"][0]
+    assert (best["effect"], best["target"]) == ("absorber", "roof")
+    assert best["misfit_after"] < 0.01 * diagnosis["misfit"]["normalized"]
+    rev1 = json.loads((folder / "rev1-nominal/update.json").read_text())
+    rev2 = json.loads((folder / "rev2-absorber-roof/update.json").read_text())
+    assert rev2["misfit"]["updated"]["normalized"] < 0.01 * rev1["misfit"]["updated"]["normalized"]
+    html = (folder / "report.html").read_text()
+    assert "rev2-absorber-roof" in html and "data:image/png;base64," in html
+    assert "report:" in out
+
+
+def test_demo_forward_steps(tmp_path):
+    """The forward part alone: seat absorbing and rigid, FRF files and plot."""
+    from cre.demo import FORWARD_STEPS, demo
+
+    demo(tmp_path / "demo", quick=True, steps=FORWARD_STEPS, echo=lambda s: None, progress=False)
     names = {p.name for p in (tmp_path / "demo").iterdir()}
     assert {"frf.png", "sensors.csv", "frf_seat_absorbing.csv", "frf_seat_rigid.uff"} <= names
     absorbing = read_csv_pair(
@@ -165,4 +184,3 @@ def test_demo_quick(capsys, tmp_path):
     assert absorbing.sensors[0] == "driver_ear" and absorbing.frf.shape == (31, 1, 9)
     # The seat absorbs: its FRFs differ from the rigid seat's, most at the resonances.
     assert np.max(np.abs(rigid.frf)) > np.max(np.abs(absorbing.frf))
-    assert "frf.png" in out

@@ -1,16 +1,12 @@
-"""``cre demo``: the built-in 3D cabin, from forward sweeps to (later) a full report.
+"""``cre demo``: the built-in 3D cabin, from a hidden effect to the HTML report.
 
 The demo is a list of steps, each a function of a :class:`DemoRun` that reads
-what earlier steps left in it and adds its own results and files. This
-version has the forward steps: the cabin with the driver's seat absorbing and
-with the seat rigid, at the driver's ear and eight microphones. The full demo
-(hidden effect, update, diagnosis, HTML report) appends its steps to
-:data:`DEMO_STEPS` or passes its own list to :func:`demo`. The pieces it needs:
-write a study (mesh, measurements with the hidden effect, ``study.toml``) into
-``run.folder``, run :func:`cre.commands.update.update` with ``output`` set to
-a sub-folder per revision (``rev1-nominal``, ``rev2-<effect>``, ...), then
-:func:`cre.commands.diagnose.diagnose`, and last :func:`cre.commands.report.report`
-on ``run.folder``: it shows every revision sub-folder's misfit in order.
+what earlier steps left in it and adds its own results and files. By default
+it runs the story of :mod:`cre.demo_story`: a study whose measurements hide a
+headliner, ``cre update``, ``cre diagnose``, the suggested effect added as a
+second revision, and ``cre report``. :data:`FORWARD_STEPS` are the forward
+sweeps alone (the cabin with the driver's seat absorbing and rigid, at the
+driver's ear and eight microphones).
 """
 
 from __future__ import annotations
@@ -116,7 +112,8 @@ def write_forward(run: DemoRun) -> None:
 
 
 #: The steps of ``cre demo`` in order.
-DEMO_STEPS: list[Callable[[DemoRun], None]] = [build_cabin, forward_seat, write_forward]
+#: The forward sweeps alone (seat absorbing and rigid, FRF plots and files).
+FORWARD_STEPS: list[Callable[[DemoRun], None]] = [build_cabin, forward_seat, write_forward]
 
 
 def demo(
@@ -138,8 +135,9 @@ def demo(
     force : bool
         Write into a folder that is not empty.
     steps : sequence of callables, optional
-        The steps to run (default :data:`DEMO_STEPS`); the extension point of
-        the full demo.
+        The steps to run: by default the full story of
+        :data:`cre.demo_story.STORY_STEPS` (hidden effect, update, diagnosis,
+        revision, report); :data:`FORWARD_STEPS` for the forward sweeps alone.
     echo : callable
         Receives one line per thing the user should know.
     progress : bool, optional
@@ -155,7 +153,11 @@ def demo(
     lo, hi = DEMO_BAND
     run = DemoRun(results, bool(quick), echo, progress, mesh_size,
                   np.arange(lo, hi + step / 2, step))  # fmt: skip
-    for do in DEMO_STEPS if steps is None else steps:
+    if steps is None:
+        from cre.demo_story import STORY_STEPS  # imports this module: import late
+
+        steps = STORY_STEPS
+    for do in steps:
         do(run)
     for kind, path in run.files.items():
         echo(f"  {kind}: {path}")

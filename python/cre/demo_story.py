@@ -1,0 +1,185 @@
+"""The full ``cre demo``: a cabin whose measurements hide an effect the model
+lacks, found and added, with the error falling across revisions.
+
+Steps (each a function of :class:`cre.demo.DemoRun`):
+
+1. :func:`write_study` — the built-in 3D cabin with its driver's seat as the
+   user's model (``study.toml``: the seat as a two-layer Wilson build-up at the
+   paper's initial guess), and synthetic measurements (CSV pair with noise
+   levels) from a reference cabin whose seat has the paper's Table 3
+   properties *and* whose roof carries a headliner the model does not know;
+2. :func:`update_revision` — ``cre update`` of the study (revision 1);
+3. :func:`diagnose_revision` — ``cre diagnose``: where it fails, what is missing;
+4. :func:`add_suggestion` — the suggested effect's study-file lines appended to
+   a copy of the study, and ``cre update`` again (revision 2);
+5. :func:`write_report` — the HTML report of the whole folder.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+
+from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, SEAT_TOP_THICKNESS, get_model
+from cre.demo import DemoRun
+from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.measurements import Measurements, write_csv_pair
+from cre.mesh_io import write_mesh
+from cre.model import AcousticModel
+
+#: The reference seat (paper Table 3, "measured") and the hidden headliner.
+SEAT_TRUTH = {
+    "top_porosity": 0.98, "top_tortuosity": 1.16, "top_flow_resistivity": 7282.0,
+    "top_shape_factor": 1.0, "bottom_porosity": 0.98, "bottom_tortuosity": 1.28,
+    "bottom_flow_resistivity": 9053.0, "bottom_shape_factor": 1.0,
+}  # fmt: skip
+HIDDEN = {"patch": "roof", "model": "miki", "thickness": 0.025,
+          "parameters": {"flow_resistivity": 12000.0}}  # fmt: skip
+NOISE = 0.01
+#: (mesh size m, element order, updating step Hz) of the full and quick demo.
+STORY_SETTINGS = {False: (0.22, 1, 50.0), True: (0.3, 1, 100.0)}
+
+_STUDY = """\
+# The user's model of the demo cabin: the driver's seat as a two-layer foam
+# build-up at the paper's initial guess; everything else rigid.
+
+[mesh]
+file = "cabin.msh"
+order = {order}
+
+[fluid]
+temperature = 20.0
+
+[[excitation]]
+patch = "dashboard"
+normal_velocity = 1.0
+reference = "1"
+
+[[material]]
+name = "seat"
+patches = ["seat_cushion", "seat_backrest"]
+models = ["two-layer-wilson"]
+thickness = {{ seat_cushion = {cushion}, seat_backrest = {backrest} }}
+top_thickness = {top}
+parameters = {{ top_porosity = 1.0, top_tortuosity = 1.0, top_flow_resistivity = 10000.0, \
+top_shape_factor = 1.0, bottom_porosity = 1.0, bottom_tortuosity = 1.0, \
+bottom_flow_resistivity = 10000.0, bottom_shape_factor = 1.0 }}
+
+[measurements]
+sensors = "sensors.csv"
+frf = "frf.csv"
+
+[update]
+frequencies = {{ start = 50, stop = 350, step = {step:g} }}
+r = 0.5
+"""
+
+
+def write_study(run: DemoRun) -> None:
+    """Mesh, synthetic measurements and ``study.toml`` in ``<folder>/study``."""
+    from cre.admittance import seat_model
+    from cre.forward import frequency_response
+
+    mesh_size, order, step = STORY_SETTINGS[run.quick]
+    folder = run.folder.path / "study"
+    folder.mkdir(parents=True, exist_ok=True)
+    mesh = cabin_3d(mesh_size=mesh_size)
+    write_mesh(mesh, folder / "cabin.msh")
+    model = AcousticModel(mesh, order=order)
+    fluid = model.fluid
+    seats = {
+        "seat_cushion": seat_model(CUSHION_THICKNESS),
+        "seat_backrest": seat_model(BACKREST_THICKNESS),
+    }
+    truth = {p: (lambda f, m=m: m.admittance(f, fluid, **SEAT_TRUTH)) for p, m in seats.items()}
+    hidden = get_model(HIDDEN["model"]).fix(thickness=HIDDEN["thickness"])
+    truth[HIDDEN["patch"]] = lambda f: hidden.admittance(f, fluid, **HIDDEN["parameters"])
+    sensors = np.vstack([cabin_3d_microphones(11, seed=3), driver_ear()])
+    names = [str(i + 1) for i in range(len(sensors))]
+    freqs = np.arange(50.0, 350.0 + step / 2, step)
+    h = frequency_response(model, freqs, sensors, {"dashboard": 1.0}, truth, names).values
+    rng = np.random.default_rng(7)
+    sigma = NOISE * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
+    noisy = h + sigma * (
+        rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)
+    ) / np.sqrt(2)
+    data = Measurements(freqs, noisy, tuple(names), sensors, ("1",), sigma=sigma,
+                        source="cre demo (synthetic, hidden headliner)")  # fmt: skip
+    write_csv_pair(data, folder / "sensors.csv", folder / "frf.csv")
+    text = _STUDY.format(order=order, cushion=CUSHION_THICKNESS, backrest=BACKREST_THICKNESS,
+                         top=SEAT_TOP_THICKNESS, step=step)  # fmt: skip
+    (folder / "study.toml").write_text(text, encoding="utf-8")
+    (folder / "truth.json").write_text(
+        json.dumps({"seat": SEAT_TRUTH, "hidden": HIDDEN, "noise": NOISE}, indent=2)
+    )
+    run.files["study"] = folder / "study.toml"
+    run.echo(f"wrote the demo study ({model.n_dofs} unknowns, {len(freqs)} updating frequencies, "
+             f"{len(names)} microphones): {folder / 'study.toml'}")  # fmt: skip
+
+
+def _update(run: DemoRun, study, name: str) -> dict:
+    from cre.commands.update import UpdateOptions, update
+
+    out = run.folder.path / name
+    data = update(study, UpdateOptions(output=out, progress=run.progress), echo=lambda s: None)
+    run.files[f"update ({name})"] = out / "update.json"
+    return data
+
+
+def update_revision(run: DemoRun) -> None:
+    """``cre update`` of the user's model: revision 1."""
+    _update(run, run.files["study"], "rev1-nominal")
+    run.echo("revision 1 (the user's model) updated")
+
+
+def diagnose_revision(run: DemoRun) -> None:
+    """``cre diagnose`` beside revision 1."""
+    from cre.commands.diagnose import diagnose
+
+    out = run.folder.path / "rev1-nominal"
+    data = diagnose(run.files["study"], output=out, progress=None)
+    run.files["diagnosis"] = out / "diagnosis.json"
+    best = data["candidates"][0] if data["candidates"] else None
+    if best is None:
+        run.echo("diagnosis: the model explains the data to the noise; nothing to add")
+    else:
+        run.echo(f"diagnosis: missing {best['effect']} on {best['target']} "
+                 f"(misfit {data['misfit']['normalized']:.3g} -> {best['misfit_after']:.3g} "
+                 "x the noise floor)")  # fmt: skip
+
+
+def add_suggestion(run: DemoRun) -> None:
+    """Append the best candidate's study-file lines and update again: revision 2."""
+    data = json.loads(run.files["diagnosis"].read_text())
+    if not data["candidates"]:
+        return
+    best = data["candidates"][0]
+    lines = [ln for ln in best["how_to_add"].splitlines() if not ln.lstrip().startswith("# or:")]
+    block = "\n".join(lines).strip()
+    if "[[material]]" not in block:
+        run.echo(f"the suggested {best['effect']} has no study-file form; add it with: "
+                 f"{best['how_to_add']}")  # fmt: skip
+        return
+    study = run.files["study"]
+    text = study.read_text(encoding="utf-8")
+    # A [[material]] table must come before the [measurements] table it would swallow.
+    revised = re.sub(r"(?m)^\[measurements\]", block + "\n\n[measurements]", text, count=1)
+    path = study.with_name("study-rev2.toml")
+    path.write_text(revised, encoding="utf-8")
+    run.files["revised study"] = path
+    name = f"rev2-{best['effect']}-{best['target']}"
+    _update(run, path, name)
+    run.echo(f"revision 2 ({best['effect']} on {best['target']}) updated")
+
+
+def write_report(run: DemoRun) -> None:
+    """The HTML report of every revision."""
+    from cre.commands.report import report
+
+    run.files["report"] = report(run.folder.path)
+    run.echo(f"report: {run.files['report']}")
+
+
+STORY_STEPS = [write_study, update_revision, diagnose_revision, add_suggestion, write_report]
