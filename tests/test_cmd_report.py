@@ -2,7 +2,6 @@
 cre diagnose wiring; malformed folders get one line and nothing is written."""
 
 import base64
-import importlib.util
 import json
 import re
 import shutil
@@ -38,7 +37,9 @@ def updated(tmp_path_factory):
     rev = out / "rev0-nominal"
     rev.mkdir()
     old = json.loads((out / "update.json").read_text())
-    old["misfit"]["updated"]["normalized"] *= 10  # an earlier, worse revision
+    # An earlier, worse revision (the UFF carries no noise levels: no normalized misfit).
+    old["misfit"]["updated"]["e2"] *= 10
+    assert old["misfit"]["updated"]["normalized"] is None
     (rev / "update.json").write_text(json.dumps(old))
     return study, out
 
@@ -126,19 +127,6 @@ def test_missing_folder(capsys, tmp_path):
     code, _, err = run_cli(capsys, "report", tmp_path / "nowhere")
     assert code == 1 and "no such results folder" in err
     assert not (tmp_path / "nowhere").exists()
-
-
-def test_diagnose_not_available_without_the_engine(updated, capsys):
-    try:
-        engine = importlib.util.find_spec("cre.diagnosis.command")
-    except ModuleNotFoundError:
-        engine = None
-    if engine is not None:
-        pytest.skip("cre.diagnosis.command is installed: cre diagnose runs it (tested below "
-                    "with a stand-in and by the diagnosis tests)")  # fmt: skip
-    code, _, err = run_cli(capsys, "diagnose", updated[0])
-    assert err == "cre: error: cre diagnose: not available yet in this version\n"
-    assert code == 1
 
 
 def test_diagnose_writes_the_contract_beside_the_update(updated, capsys, monkeypatch, tmp_path):

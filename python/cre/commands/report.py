@@ -200,12 +200,16 @@ def section_revisions(found: list[tuple[str, dict]]) -> str:
     import matplotlib.pyplot as plt
 
     names = [n for n, _ in found]
-    values = [u["misfit"]["updated"]["normalized"] for _, u in found]
+    # Without noise levels there is no floor: plot e² itself.
+    normalized = all(u["misfit"]["updated"]["normalized"] is not None for _, u in found)
+    key = "normalized" if normalized else "e2"
+    values = [u["misfit"]["updated"][key] for _, u in found]
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.semilogy(range(len(names)), values, "o-")
-    ax.axhline(1.0, color="k", ls=":", lw=0.8)
+    if normalized:
+        ax.axhline(1.0, color="k", ls=":", lw=0.8)
     ax.set_xticks(range(len(names)), names, rotation=20)
-    ax.set_ylabel("updated e² / noise floor")
+    ax.set_ylabel("updated e² / noise floor" if normalized else "updated e²")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     rows = [[n, u["misfit"]["nominal"]["normalized"], u["misfit"]["updated"]["normalized"],
