@@ -194,6 +194,26 @@ class CreFunctional:
             raise ValueError("an admittance is not finite")
         return a
 
+    def _check_measured(self, frequency: float, measured: np.ndarray) -> np.ndarray:
+        """The measurements as (n_loads, n_sensors), or a ValueError naming what is wrong."""
+        if not (np.isfinite(frequency) and frequency > 0):
+            raise ValueError(f"the frequency must be finite and > 0 Hz, got {frequency!r}")
+        meas = np.asarray(measured, dtype=complex)
+        meas = meas.reshape(1, -1) if meas.ndim == 1 else meas
+        if meas.shape != (self.n_loads, self.n_sensors):
+            raise ValueError(
+                f"measurements at {frequency:g} Hz have shape {np.shape(measured)}; expected "
+                f"({self.n_loads} load cases, {self.n_sensors} sensors)"
+            )
+        bad = ~np.isfinite(meas)
+        if bad.any():
+            case, s = np.argwhere(bad)[0]
+            raise ValueError(
+                f"the measurement of sensor {self.sensor_names[s]!r} (load case {case}) at "
+                f"{frequency:g} Hz is not finite"
+            )
+        return meas
+
     def evaluate(
         self,
         frequency: float,
@@ -230,22 +250,7 @@ class CreFunctional:
         """
         if path not in PATHS:
             raise ValueError(f"path must be one of {PATHS}, got {path!r}")
-        if not (np.isfinite(frequency) and frequency > 0):
-            raise ValueError(f"the frequency must be finite and > 0 Hz, got {frequency!r}")
-        meas = np.asarray(measured, dtype=complex)
-        meas = meas.reshape(1, -1) if meas.ndim == 1 else meas
-        if meas.shape != (self.n_loads, self.n_sensors):
-            raise ValueError(
-                f"measurements at {frequency:g} Hz have shape {np.shape(measured)}; expected "
-                f"({self.n_loads} load cases, {self.n_sensors} sensors)"
-            )
-        bad = ~np.isfinite(meas)
-        if bad.any():
-            case, s = np.argwhere(bad)[0]
-            raise ValueError(
-                f"the measurement of sensor {self.sensor_names[s]!r} (load case {case}) at "
-                f"{frequency:g} Hz is not finite"
-            )
+        meas = self._check_measured(frequency, measured)
         a = self.admittance_vector(admittance, fixed)
         velocities = self.velocities
         if load_gain is not None:

@@ -102,6 +102,16 @@ fn row_operator(
     }
 }
 
+/// An array with one row per dof must have as many rows as there are dofs.
+fn check_rows(what: &str, rows: usize, owner: &str, dofs: usize) -> PyResult<()> {
+    if rows == dofs {
+        return Ok(());
+    }
+    Err(CoreError::new_err(format!(
+        "{what} has {rows} rows, {owner} has {dofs} dofs"
+    )))
+}
+
 fn usize_array(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<i64>> {
     v.into_iter()
         .map(|i| i as i64)
@@ -323,13 +333,12 @@ impl Discretization {
         };
         let a = admittances.as_array().to_vec();
         let b = rhs.as_array();
-        if b.shape()[0] != self.mesh.n_dofs() {
-            return Err(CoreError::new_err(format!(
-                "the right-hand side has {} rows, the model has {} dofs",
-                b.shape()[0],
-                self.mesh.n_dofs()
-            )));
-        }
+        check_rows(
+            "the right-hand side",
+            b.shape()[0],
+            "the model",
+            self.mesh.n_dofs(),
+        )?;
         let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
         let medium = Medium {
             density,
@@ -516,13 +525,12 @@ impl ShiftedFactor {
         rhs: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let b = rhs.as_array();
-        if b.shape()[0] != self.inner.n() {
-            return Err(CoreError::new_err(format!(
-                "the right-hand side has {} rows, the factor has {} dofs",
-                b.shape()[0],
-                self.inner.n()
-            )));
-        }
+        check_rows(
+            "the right-hand side",
+            b.shape()[0],
+            "the factor",
+            self.inner.n(),
+        )?;
         let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
         py.detach(|| self.inner.solve_in_place(x.as_mut()))?;
         Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
@@ -547,13 +555,12 @@ fn facet_densities<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     disc.patch_item(&disc.mesh.patches, m)?;
     let lam = multiplier.as_array();
-    if lam.shape()[0] != disc.mesh.n_dofs() {
-        return Err(CoreError::new_err(format!(
-            "the multiplier has {} rows, the model has {} dofs",
-            lam.shape()[0],
-            disc.mesh.n_dofs()
-        )));
-    }
+    check_rows(
+        "the multiplier",
+        lam.shape()[0],
+        "the model",
+        disc.mesh.n_dofs(),
+    )?;
     let lam = Mat::from_fn(lam.shape()[0], lam.shape()[1], |i, j| lam[(i, j)]);
     let out = py.detach(|| cre::facet_densities(&disc.mesh, &lam, m));
     Ok(out.into_pyarray(py))

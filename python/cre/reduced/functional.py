@@ -174,21 +174,3 @@ class ReducedCreFunctional(CreFunctional):
                 "certified there; build the basis with patches=[...] including them or call "
                 "basis.add_patches([...])"
             )
-
-    def _check_measured(self, frequency: float, measured: np.ndarray) -> np.ndarray:
-        if not (np.isfinite(frequency) and frequency > 0):
-            raise ValueError(f"the frequency must be finite and > 0 Hz, got {frequency!r}")
-        meas = np.asarray(measured, dtype=complex)
-        meas = meas.reshape(1, -1) if meas.ndim == 1 else meas
-        if meas.shape != (self.n_loads, self.n_sensors):
-            raise ValueError(
-                f"measurements at {frequency:g} Hz have shape {np.shape(measured)}; expected "
-                f"({self.n_loads} load cases, {self.n_sensors} sensors)"
-            )
-        if not np.all(np.isfinite(meas)):
-            case, s = np.argwhere(~np.isfinite(meas))[0]
-            raise ValueError(
-                f"the measurement of sensor {self.sensor_names[s]!r} (load case {case}) at "
-                f"{frequency:g} Hz is not finite"
-            )
-        return meas
