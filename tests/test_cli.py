@@ -184,3 +184,33 @@ def test_demo_forward_steps(tmp_path):
     assert absorbing.sensors[0] == "driver_ear" and absorbing.frf.shape == (31, 1, 9)
     # The seat absorbs: its FRFs differ from the rigid seat's, most at the resonances.
     assert np.max(np.abs(rigid.frf)) > np.max(np.abs(absorbing.frf))
+
+
+def test_forward_writes_pressure_fields_for_paraview(capsys, example, tmp_path):
+    """--fields: the P2 field on the FE mesh, equal to a direct solve at the dofs."""
+    import meshio
+
+    from cre.fields_vtu import pressure_field
+    from cre.model import AcousticModel
+    from cre.study import load_study
+
+    code, out, err = run(capsys, "forward", example, "-o", tmp_path / "f", "--fields", "120")
+    assert code == 0, err
+    vtu = meshio.read(tmp_path / "f" / "pressure_120Hz.vtu")
+    assert vtu.cells[0].type == "triangle6"
+    study = load_study(example)
+    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+    p = pressure_field(model, 120.0, study.load_cases()[0], study.nominal_admittance())
+    assert np.allclose(vtu.point_data["load1_re"] + 1j * vtu.point_data["load1_im"], p)
+    # Sampling the field at the sensors gives the FRFs written beside it.
+    frfs = read_csv_pair(tmp_path / "f" / "sensors.csv", tmp_path / "f" / "model_frf.csv")
+    pi = model.sensor_operator(frfs.positions_in(2))
+    k = int(np.flatnonzero(np.isclose(frfs.freqs, 120.0))[0])
+    assert np.allclose(pi @ p, frfs.frf[k, 0], rtol=1e-9)
+
+
+def test_forward_rejects_bad_field_frequencies(capsys, example, tmp_path):
+    with pytest.raises(SystemExit):
+        main(["forward", str(example), "-o", str(tmp_path / "g"), "--fields", "-5"])
+    assert "frequencies must be > 0 Hz" in capsys.readouterr().err
+    assert not (tmp_path / "g").exists()

@@ -8,6 +8,7 @@ Progress bars appear only when standard output is a terminal.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import warnings
 from collections.abc import Sequence
@@ -62,6 +63,19 @@ def _forward_inputs(study):
     return freqs, names, positions, measured
 
 
+def _frequency_list(text: str) -> list[float]:
+    """``"100,250"`` -> [100.0, 250.0]; every value > 0 Hz."""
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected frequencies in Hz like 100,250, got {text!r}"
+        ) from None
+    if not values or any(not (math.isfinite(v) and v > 0) for v in values):
+        raise argparse.ArgumentTypeError(f"frequencies must be > 0 Hz, got {text!r}")
+    return values
+
+
 def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
     from cre.model import AcousticModel
@@ -89,6 +103,15 @@ def cmd_forward(args: argparse.Namespace) -> None:
     files = write_frfs(folder, frfs, "model_frf")
     fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
     files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)
+    if args.fields:
+        from cre.fields_vtu import pressure_field, write_pressure_vtu
+
+        for f in args.fields:
+            fields = {f"load{k + 1}": pressure_field(model, f, case, admittance)
+                      for k, case in enumerate(study.load_cases())}  # fmt: skip
+            with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
+                write_pressure_vtu(model, tmp, fields)
+            files[f"pressure field {f:g} Hz"] = folder.path / f"pressure_{f:g}Hz.vtu"
     summary = {
         "study": study.path,
         "frequencies_hz": freqs,
@@ -202,6 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="FOLDER",
                    help="results folder (default: [output] folder of the study)")  # fmt: skip
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
+    p.add_argument("--fields", metavar="HZ", type=_frequency_list, default=None,
+                   help="also write the pressure field at these frequencies as VTU for "
+                        "ParaView, e.g. --fields 100,250")  # fmt: skip
     p.set_defaults(run=cmd_forward)
 
     _add_update(sub, common)
