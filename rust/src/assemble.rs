@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 
-use crate::element::{cell_matrices, facet_matrices, Reference};
+use crate::element::{cell_matrices, facet_matrices, is_straight, AffineReference, Reference};
 use crate::error::{CreError, Result};
 use crate::mesh::Mesh;
 
@@ -171,27 +171,47 @@ impl Operators {
         let pattern = Pattern::from_mesh(mesh);
         let nn = mesh.n_cell_nodes();
         let re = Reference::new(mesh.dim, mesh.order);
-        // Element matrices in parallel; one sequential scatter (memory bound).
-        let local: Vec<(Vec<f64>, Vec<f64>, Vec<usize>)> = (0..mesh.n_cells())
-            .into_par_iter()
-            .map(|c| {
-                let (mut k, mut m) = (vec![0.0; nn * nn], vec![0.0; nn * nn]);
-                cell_matrices(&re, &mesh.cell_coords(c), &mut k, &mut m)
-                    .map_err(|measure| CreError::DegenerateCell { cell: c, measure })?;
-                let mut pos = Vec::with_capacity(nn * nn);
-                pattern.block_positions(mesh.cell(c), &mut pos);
-                Ok((k, m, pos))
-            })
-            .collect::<Result<_>>()?;
-        let mut stiffness = vec![0.0; pattern.nnz()];
-        let mut mass = vec![0.0; pattern.nnz()];
-        for (k, m, pos) in &local {
-            for (e, &p) in pos.iter().enumerate() {
-                stiffness[p] += k[e];
-                mass[p] += m[e];
+        let affine = AffineReference::new(mesh.dim, mesh.order);
+        let nc = mesh.n_cells();
+        // Element matrices and their positions in parallel, into buffers made
+        // once; straight cells take the affine formulas, curved P2 cells the
+        // quadrature of the isoparametric map.
+        let mut k_local = vec![0.0; nc * nn * nn];
+        let mut m_local = vec![0.0; nc * nn * nn];
+        let mut positions = vec![0usize; nc * nn * nn];
+        k_local
+            .par_chunks_mut(nn * nn)
+            .zip(m_local.par_chunks_mut(nn * nn))
+            .zip(positions.par_chunks_mut(nn * nn))
+            .enumerate()
+            .try_for_each(|(c, ((k, m), pos))| {
+                let x = mesh.cell_coords(c);
+                let straight = mesh.order == 1 || is_straight(&x, mesh.dim);
+                let res = if straight {
+                    affine.cell_matrices(&x, k, m)
+                } else {
+                    cell_matrices(&re, &x, k, m)
+                };
+                res.map_err(|measure| CreError::DegenerateCell { cell: c, measure })?;
+                let dofs = mesh.cell(c);
+                for (i, &di) in dofs.iter().enumerate() {
+                    for (j, &dj) in dofs.iter().enumerate() {
+                        pos[i * nn + j] =
+                            pattern.position(di, dj).expect("entry lies in the pattern");
+                    }
+                }
+                Ok::<(), CreError>(())
+            })?;
+        // The scatter is memory bound: K and M on the two sides of a join.
+        let scatter = |local: &[f64]| {
+            let mut values = vec![0.0; pattern.nnz()];
+            for (&p, &v) in positions.iter().zip(local) {
+                values[p] += v;
             }
-        }
-        drop(local);
+            values
+        };
+        let (stiffness, mass) = rayon::join(|| scatter(&k_local), || scatter(&m_local));
+        drop((k_local, m_local, positions));
 
         let fre = Reference::new(mesh.dim - 1, mesh.order);
         let nf = mesh.n_facet_nodes();

@@ -161,6 +161,103 @@ impl Reference {
     }
 }
 
+/// Reference matrices of an element on straight-sided (affine) cells:
+/// `∫ ∂_a N_i ∂_b N_j dξ` for every pair of reference directions and
+/// `∫ N_i N_j dξ`. On an affine cell the Jacobian is constant, so the cell's
+/// stiffness is `|det J| Σ_ab C_ab K_ab` with `C = J⁻¹ J⁻ᵀ`: a few hundred
+/// flops instead of a loop over quadrature points.
+pub struct AffineReference {
+    pub d: usize,
+    pub n_nodes: usize,
+    /// `stiffness[a * 3 + b]`, row-major `n × n` each.
+    stiffness: Vec<Vec<f64>>,
+    mass: Vec<f64>,
+}
+
+impl AffineReference {
+    pub fn new(d: usize, order: usize) -> Self {
+        let re = Reference::new(d, order);
+        let n = re.n_nodes;
+        let mut stiffness = vec![vec![0.0; n * n]; 9];
+        let mut mass = vec![0.0; n * n];
+        for q in 0..re.weights.len() {
+            let (w, g, v) = (re.weights[q], &re.grads[q], &re.values[q]);
+            for i in 0..n {
+                for j in 0..n {
+                    mass[i * n + j] += w * v[i] * v[j];
+                    for a in 0..d {
+                        for b in 0..d {
+                            stiffness[a * 3 + b][i * n + j] += w * g[i][a] * g[j][b];
+                        }
+                    }
+                }
+            }
+        }
+        AffineReference {
+            d,
+            n_nodes: n,
+            stiffness,
+            mass,
+        }
+    }
+
+    /// Stiffness and mass of a straight-sided cell from its vertices (the
+    /// first `d + 1` rows of `x`); `Err(det)` when it is degenerate.
+    pub fn cell_matrices(
+        &self,
+        x: &[[f64; 3]],
+        k: &mut [f64],
+        m: &mut [f64],
+    ) -> std::result::Result<f64, f64> {
+        let (n, d) = (self.n_nodes, self.d);
+        let mut j = [[0.0; 3]; 3];
+        for b in 0..d {
+            for a in 0..d {
+                j[a][b] = x[b + 1][a] - x[0][a];
+            }
+        }
+        let (det, inv) = det_inv(&j, d);
+        if det == 0.0 || !det.is_finite() {
+            return Err(det);
+        }
+        let vol = det.abs() * self.mass_total();
+        let mut c = [[0.0; 3]; 3];
+        for a in 0..d {
+            for b in 0..d {
+                c[a][b] = det.abs() * (0..d).map(|e| inv[a][e] * inv[b][e]).sum::<f64>();
+            }
+        }
+        for e in 0..n * n {
+            let mut s = 0.0;
+            for a in 0..d {
+                for b in 0..d {
+                    s += c[a][b] * self.stiffness[a * 3 + b][e];
+                }
+            }
+            k[e] = s;
+            m[e] = det.abs() * self.mass[e];
+        }
+        Ok(vol)
+    }
+
+    fn mass_total(&self) -> f64 {
+        self.mass.iter().sum()
+    }
+}
+
+/// Whether the midside nodes of a P2 cell sit at the midpoints of its edges
+/// (to rounding), so that the affine formulas are exact.
+pub fn is_straight(x: &[[f64; 3]], d: usize) -> bool {
+    edges(d).iter().enumerate().all(|(e, &(a, b))| {
+        let (xa, xb, xm) = (x[a], x[b], x[d + 1 + e]);
+        let len2: f64 = (0..3).map(|i| (xb[i] - xa[i]).powi(2)).sum();
+        let off2: f64 = (0..3)
+            .map(|i| (xm[i] - 0.5 * (xa[i] + xb[i])).powi(2))
+            .sum();
+        off2 <= 1e-24 * len2
+    })
+}
+
 /// Jacobian `J[a][b] = ∂x_a/∂ξ_b` of the geometry map at one quadrature point.
 fn jacobian(re: &Reference, q: usize, x: &[[f64; 3]], dim: usize) -> [[f64; 3]; 3] {
     let mut j = [[0.0; 3]; 3];
@@ -348,6 +445,50 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn affine_path_equals_quadrature_path() {
+        // A straight P2 tetrahedron and triangle: both formulas must agree.
+        for d in [2usize, 3] {
+            let mut x = vec![[0.0; 3]; n_nodes(d, 2)];
+            let verts = [
+                [0.1, 0.2, 0.0],
+                [1.3, 0.1, 0.2],
+                [0.4, 1.1, 0.1],
+                [0.2, 0.3, 0.9],
+            ];
+            for v in 0..=d {
+                x[v] = verts[v];
+                if d == 2 {
+                    x[v][2] = 0.0;
+                }
+            }
+            for (e, &(a, b)) in edges(d).iter().enumerate() {
+                for i in 0..3 {
+                    x[d + 1 + e][i] = 0.5 * (x[a][i] + x[b][i]);
+                }
+            }
+            assert!(is_straight(&x, d));
+            let nn = n_nodes(d, 2);
+            let (mut k1, mut m1, mut k2, mut m2) = (
+                vec![0.0; nn * nn],
+                vec![0.0; nn * nn],
+                vec![0.0; nn * nn],
+                vec![0.0; nn * nn],
+            );
+            let v1 = cell_matrices(&Reference::new(d, 2), &x, &mut k1, &mut m1).unwrap();
+            let v2 = AffineReference::new(d, 2)
+                .cell_matrices(&x, &mut k2, &mut m2)
+                .unwrap();
+            assert!((v1 - v2).abs() < 1e-14);
+            for e in 0..nn * nn {
+                assert!((k1[e] - k2[e]).abs() < 1e-12 * (1.0 + k1[e].abs()));
+                assert!((m1[e] - m2[e]).abs() < 1e-15);
+            }
+            x[d + 1][0] += 0.05;
+            assert!(!is_straight(&x, d));
         }
     }
 
