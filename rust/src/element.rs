@@ -227,15 +227,21 @@ impl AffineReference {
                 c[a][b] = det.abs() * (0..d).map(|e| inv[a][e] * inv[b][e]).sum::<f64>();
             }
         }
-        for e in 0..n * n {
-            let mut s = 0.0;
-            for a in 0..d {
-                for b in 0..d {
-                    s += c[a][b] * self.stiffness[a * 3 + b][e];
+        // Upper triangle, then mirrored: Z must be exactly complex symmetric.
+        for i in 0..n {
+            for jn in i..n {
+                let e = i * n + jn;
+                let mut s = 0.0;
+                for a in 0..d {
+                    for b in 0..d {
+                        s += c[a][b] * self.stiffness[a * 3 + b][e];
+                    }
                 }
+                k[e] = s;
+                m[e] = det.abs() * self.mass[e];
+                k[jn * n + i] = s;
+                m[jn * n + i] = m[e];
             }
-            k[e] = s;
-            m[e] = det.abs() * self.mass[e];
         }
         Ok(vol)
     }
