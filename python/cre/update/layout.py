@@ -148,7 +148,12 @@ class ParameterLayout:
         return np.where(self.log_scale, np.log(np.maximum(x, 1e-300)), x)
 
     def to_physical(self, u: np.ndarray) -> np.ndarray:
-        return np.clip(np.where(self.log_scale, np.exp(u), u), self.lower, self.upper)
+        # exp only where the variable is a logarithm: the linear ones (a panel
+        # stiffness of 1e9, say) would overflow it.
+        x = np.array(u, dtype=float)
+        log = self.log_scale
+        x[log] = np.exp(x[log])
+        return np.clip(x, self.lower, self.upper)
 
     def internal_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = np.where(self.log_scale, np.log(np.maximum(self.lower, 1e-300)), self.lower)
