@@ -167,6 +167,8 @@ def test_demo_quick_tells_the_whole_story(capsys, tmp_path):
     assert rev2["misfit"]["updated"]["normalized"] < 0.01 * rev1["misfit"]["updated"]["normalized"]
     html = (folder / "report.html").read_text()
     assert "rev2-absorber-roof" in html and "data:image/png;base64," in html
+    # The story's middle: the diagnosis of revision 1, shown in the report of the folder.
+    assert "Missing effects that would explain the data" in html and "rev1-nominal" in html
     assert "report:" in out
 
 

@@ -164,7 +164,18 @@ def _localization_figure(localization) -> bytes:
     return figure_png(fig)
 
 
-def section_diagnosis(diagnosis: dict | None) -> str:
+def find_diagnosis(folder: Path, found: list[tuple[str, dict]]) -> Path | None:
+    """The folder of the diagnosis to show: the report folder's own, else that of
+    the latest revision that has one (the diagnosis that led to the next revision)."""
+    if (folder / "diagnosis.json").is_file():
+        return folder
+    for name, _ in reversed(found):
+        if (folder / name / "diagnosis.json").is_file():
+            return folder / name
+    return None
+
+
+def section_diagnosis(diagnosis: dict | None, where: Path | None = None, root=None) -> str:
     if diagnosis is None:
         return ("<h2>Where it fails, what is missing</h2><p>No diagnosis in this folder: "
                 "<code>cre diagnose STUDY.toml</code> writes <code>diagnosis.json</code> "
@@ -175,6 +186,11 @@ def section_diagnosis(diagnosis: dict | None) -> str:
         f'<div class="key">Misfit of the model: <b>{num(m["normalized"], 3)}</b> '
         f"(noise floor: {num(m['noise_floor'], 3)}).</div>",
     ]
+    if where is not None and root is not None and where != root:
+        out.append(f"<p class='small'>The diagnosis of revision <code>{esc(where.name)}</code>; "
+                   "the revisions below show what adding its suggestion did.</p>")  # fmt: skip
+    if where is not None:
+        out.append(_png(where, "diagnosis-error-map.png", "constitutive error on the walls"))
     if diagnosis["localization"]:
         out.append("<h3>Where the constitutive error sits</h3>")
         out.append(image(_localization_figure(diagnosis["localization"]), "error by patch"))
@@ -235,8 +251,8 @@ def report(folder: str | Path, output: str | Path | None = None) -> Path:
     if not folder.is_dir():
         raise ValueError(f"{folder}: no such results folder")
     found = revisions(folder)
-    diag_path = folder / "diagnosis.json"
-    diagnosis = read_diagnosis(diag_path) if diag_path.is_file() else None
+    diag_folder = find_diagnosis(folder, found)
+    diagnosis = read_diagnosis(diag_folder / "diagnosis.json") if diag_folder else None
     if not found:
         raise ValueError(f"{folder}: no update.json (run cre update first)")
     name, update = found[-1]
@@ -248,7 +264,7 @@ def report(folder: str | Path, output: str | Path | None = None) -> Path:
             f"{stamp}</p>")  # fmt: skip
     notes = "".join(f"<p class='small'>Note: {esc(n)}</p>" for n in update.get("notes", []))
     sections = [head + notes, section_summary(update, diagnosis), section_fit(where, update),
-                section_diagnosis(diagnosis), section_stage1(update),
+                section_diagnosis(diagnosis, diag_folder, folder), section_stage1(update),
                 section_stage2(where, update), section_revisions(found)]  # fmt: skip
     text = page(title, sections)
     target = Path(output) if output else folder / REPORT
