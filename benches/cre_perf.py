@@ -37,6 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
+# Run as a script from any folder: the sibling module is found beside it.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from peak_memory import reset_peak, status_kib  # noqa: E402
+
 #: cabin_3d mesh sizes (m) giving about 21k, 59k and 146k P2 unknowns.
 DEFAULT_SIZES = (0.105, 0.072, 0.052)
 QUICK_SIZES = (0.5, 0.4)
@@ -63,23 +67,6 @@ LABELS = {
 
 
 # -- worker side: one task, one process ------------------------------------------------------
-def _status_kib(key: str) -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith(key + ":"):
-                return int(line.split()[1])
-    raise KeyError(key)
-
-
-def _reset_peak() -> None:
-    """Reset the kernel's high-water mark of resident memory (Linux ≥ 4.0), if allowed."""
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-    except OSError:
-        pass
-
-
 def _load(folder: str):
     """Mesh, model (with its symbolic LU), sensors and the functional of a prepared size."""
     from cre.functional import CreFunctional
@@ -126,8 +113,8 @@ def run_task(task: str, folder: str) -> dict:
         rhs = np.tile(load[:, None], (1, N_SENSORS + 2))
     elif task not in ("A", "B", "C"):
         raise ValueError(f"unknown task {task!r}; the tasks are {', '.join(TASKS)}")
-    _reset_peak()
-    base = _status_kib("VmRSS")
+    reset_peak()
+    base = status_kib("VmRSS")
     t0 = time.perf_counter()
     if task in ("forward", "lu_rhs"):
         model.solve(FREQUENCY, rhs, trial)
@@ -135,7 +122,7 @@ def run_task(task: str, folder: str) -> dict:
     else:
         e2 = functional.evaluate(FREQUENCY, measured, TRIAL_ADMITTANCE, path=task).total
     elapsed = time.perf_counter() - t0
-    return {"time": elapsed, "peak_mib": (_status_kib("VmHWM") - base) / 1024, "e2": e2}
+    return {"time": elapsed, "peak_mib": (status_kib("VmHWM") - base) / 1024, "e2": e2}
 
 
 # -- driver side: sizes, rounds, skips, statistics, table ------------------------------------

@@ -30,6 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
+# Run as a script from any folder: the sibling module is found beside it.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from peak_memory import reset_peak, status_kib  # noqa: E402
+
 #: cabin_3d mesh sizes (m) giving about 21k, 59k and 146k P2 unknowns.
 DEFAULT_SIZES = (0.105, 0.072, 0.052)
 QUICK_SIZES = (0.4, 0.3)
@@ -41,24 +45,6 @@ TASKS = ("cre_assembly", "skfem_assembly", "symbolic", "faer_lu", "superlu", "su
 
 
 # -- worker side: one task, one process ------------------------------------------------------
-def _status_kib(key: str) -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith(key + ":"):
-                return int(line.split()[1])
-    raise KeyError(key)
-
-
-def _reset_peak() -> bool:
-    """Reset the kernel's high-water mark of resident memory (Linux ≥ 4.0)."""
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-        return True
-    except OSError:
-        return False
-
-
 def _load_mesh(path: str):
     from cre.mesh_data import MeshData
 
@@ -112,8 +98,8 @@ def _superlu(model, symmetric: bool) -> dict:
 
     z = model.system_matrix(FREQUENCY, ADMITTANCE)
     b = _rhs(model)
-    _reset_peak()
-    base = _status_kib("VmRSS")
+    reset_peak()
+    base = status_kib("VmRSS")
     t0 = time.perf_counter()
     lu = splu(z, **kwargs)
     x = lu.solve(b)
@@ -128,12 +114,12 @@ def run_task(task: str, mesh_path: str) -> dict:
 
     mesh = _load_mesh(mesh_path)
     if task == "skfem_assembly":
-        _reset_peak()
-        base = _status_kib("VmRSS")
+        reset_peak()
+        base = status_kib("VmRSS")
         out = _skfem_assembly(mesh)
     elif task == "cre_assembly":
-        _reset_peak()
-        base = _status_kib("VmRSS")
+        reset_peak()
+        base = status_kib("VmRSS")
         t0 = time.perf_counter()
         model = _model(mesh)
         out = {"time": time.perf_counter() - t0, "n": model.n_dofs, "nnz": model._core.nnz}
@@ -143,22 +129,22 @@ def run_task(task: str, mesh_path: str) -> dict:
             out = _superlu(model, symmetric=task == "superlu_mmd")
             base = out.pop("base")
         elif task == "symbolic":
-            _reset_peak()
-            base = _status_kib("VmRSS")
+            reset_peak()
+            base = status_kib("VmRSS")
             t0 = time.perf_counter()
             model._core.analyze()
             out = {"time": time.perf_counter() - t0}
         elif task == "faer_lu":
             model._core.analyze()
             b = _rhs(model)
-            _reset_peak()
-            base = _status_kib("VmRSS")
+            reset_peak()
+            base = status_kib("VmRSS")
             t0 = time.perf_counter()
             model.solve(FREQUENCY, b, ADMITTANCE)
             out = {"time": time.perf_counter() - t0}
         else:
             raise ValueError(f"unknown task {task!r}; the tasks are {', '.join(TASKS)}")
-    out["peak_mib"] = (_status_kib("VmHWM") - base) / 1024
+    out["peak_mib"] = (status_kib("VmHWM") - base) / 1024
     return out
 
 

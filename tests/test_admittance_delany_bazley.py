@@ -53,7 +53,8 @@ def test_published_imaginary_part_of_impedance_at_250_hz():
 
 
 def test_formulas_as_published():
-    # The 1970 power laws, written out here independently of the package.
+    # The 1970 power laws, written out here independently of the package; the same
+    # arithmetic, so the two agree to rounding (a few ulps).
     f = np.array([250.0, 800.0, 2500.0])
     fluid = Fluid()
     x = fluid.density * f / 2.5e4
