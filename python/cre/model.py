@@ -17,6 +17,7 @@ import scipy.sparse as sp
 from cre import _core
 from cre.fluid import Fluid
 from cre.mesh_data import MeshData
+from cre.pattern_operator import PatternOperator
 
 #: A patch admittance: a constant (m/(Pa·s)) or a function of frequency (Hz).
 AdmittanceSpec = complex | Callable[[np.ndarray], np.ndarray]
@@ -101,6 +102,14 @@ class AcousticModel:
     def unit_mass(self) -> sp.csc_matrix:
         """``M₀ = ∫NᵀN``; the mass matrix of cre-math §2 is ``M₀/c²``."""
         return self._on_pattern(self._core.unit_mass())
+
+    def stiffness_operator(self) -> PatternOperator:
+        """``K`` applied to blocks of vectors by the core (in parallel)."""
+        return PatternOperator(self._core, self._core.stiffness())
+
+    def unit_mass_operator(self) -> PatternOperator:
+        """``M₀`` applied to blocks of vectors by the core (in parallel)."""
+        return PatternOperator(self._core, self._core.unit_mass())
 
     def mass(self, sound_speed: complex | None = None) -> sp.csc_matrix:
         """Mass matrix ``M = M₀/c²`` for the fluid's (or the given) sound speed."""

@@ -12,6 +12,7 @@ pub mod element;
 pub mod error;
 pub mod forward;
 pub mod mesh;
+pub mod product;
 pub mod reduced;
 pub mod sensors;
 pub mod solve;

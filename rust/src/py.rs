@@ -198,6 +198,36 @@ impl Discretization {
         )
     }
 
+    /// `A x` for real values of `A` on the pattern and a real block `x` (n × k).
+    fn product_real<'py>(
+        &self,
+        py: Python<'py>,
+        values: PyReadonlyArray1<'_, f64>,
+        x: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (v, xs) = (values.as_slice()?, x.as_slice()?);
+        let k = x.shape()[1];
+        let y = py.detach(|| crate::product::symmetric_product(&self.ops.pattern, v, xs, k))?;
+        Ok(Array2::from_shape_vec((x.shape()[0], k), y)
+            .unwrap()
+            .into_pyarray(py))
+    }
+
+    /// `A x` for complex values of `A` on the pattern and a complex block `x` (n × k).
+    fn product_complex<'py>(
+        &self,
+        py: Python<'py>,
+        values: PyReadonlyArray1<'_, c64>,
+        x: PyReadonlyArray2<'_, c64>,
+    ) -> PyResult<Bound<'py, PyArray2<c64>>> {
+        let (v, xs) = (values.as_slice()?, x.as_slice()?);
+        let k = x.shape()[1];
+        let y = py.detach(|| crate::product::symmetric_product(&self.ops.pattern, v, xs, k))?;
+        Ok(Array2::from_shape_vec((x.shape()[0], k), y)
+            .unwrap()
+            .into_pyarray(py))
+    }
+
     /// Values of `K` on the pattern.
     fn stiffness<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.ops.stiffness.clone().into_pyarray(py)

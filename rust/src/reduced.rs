@@ -76,31 +76,53 @@ impl ShiftedFactor {
         self.check(rhs.as_ref(), b.as_ref())
     }
 
+    /// Checks every column's residual, columns in parallel (a block solve of
+    /// shift-invert Lanczos has tens of columns; a serial check costs a fifth
+    /// of the solve).
     fn check(&self, x: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<()> {
-        let n = self.n();
-        for col in 0..x.ncols() {
-            let xc = x.col(col);
-            if (0..n).any(|i| !xc[i].is_finite()) {
-                return Err(CreError::Factorization(
-                    "the shifted solve gave a non-finite solution".into(),
-                ));
-            }
-            let mut r: Vec<f64> = (0..n).map(|i| -b[(i, col)]).collect();
-            for j in 0..n {
-                for k in self.col_ptr[j]..self.col_ptr[j + 1] {
-                    r[self.row_idx[k]] += self.values[k] * xc[j];
-                }
-            }
-            let rn = r.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let bn = (0..n).map(|i| b[(i, col)].powi(2)).sum::<f64>().sqrt();
-            if rn > RESIDUAL_TOL * bn.max(f64::MIN_POSITIVE) {
-                return Err(CreError::Factorization(format!(
-                    "relative residual {:.1e} after the shifted solve",
-                    rn / bn
-                )));
-            }
+        use rayon::prelude::*;
+        let worst = (0..x.ncols())
+            .into_par_iter()
+            .map(|col| self.relative_residual(x, b, col))
+            .reduce(
+                || 0.0,
+                |p, q| {
+                    if p.is_nan() || q.is_nan() {
+                        f64::NAN
+                    } else {
+                        p.max(q)
+                    }
+                },
+            );
+        if worst.is_nan() {
+            return Err(CreError::Factorization(
+                "the shifted solve gave a non-finite solution".into(),
+            ));
+        }
+        if worst > RESIDUAL_TOL {
+            return Err(CreError::Factorization(format!(
+                "relative residual {worst:.1e} after the shifted solve"
+            )));
         }
         Ok(())
+    }
+
+    /// `‖(K − σM₀) x − b‖ / ‖b‖` of one column; NaN when `x` is not finite.
+    fn relative_residual(&self, x: MatRef<'_, f64>, b: MatRef<'_, f64>, col: usize) -> f64 {
+        let n = self.n();
+        let xc = x.col(col);
+        if (0..n).any(|i| !xc[i].is_finite()) {
+            return f64::NAN;
+        }
+        let mut r: Vec<f64> = (0..n).map(|i| -b[(i, col)]).collect();
+        for j in 0..n {
+            for k in self.col_ptr[j]..self.col_ptr[j + 1] {
+                r[self.row_idx[k]] += self.values[k] * xc[j];
+            }
+        }
+        let rn = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let bn = (0..n).map(|i| b[(i, col)].powi(2)).sum::<f64>().sqrt();
+        rn / bn.max(f64::MIN_POSITIVE)
     }
 }
 

@@ -41,7 +41,8 @@ class ReducedBasis:
         self.patches: list[str] = []
         self.sensor_points = np.zeros((0, model.dim))
         self.timings: dict[str, float] = {}
-        self._k, self._m0 = model.stiffness(), model.unit_mass()
+        # K and M₀ multiply blocks of many vectors: the core's parallel product.
+        self._k, self._m0 = model.stiffness_operator(), model.unit_mass_operator()
         self._bm = {p: model.boundary_mass(p) for p in model.patch_names}
         self._loads = {p: model.boundary_load(p) for p in model.patch_names}
         self.stiffness_r = np.zeros((0, 0))
@@ -103,7 +104,7 @@ class ReducedBasis:
                 [self.boundary_load_r[p], w.T @ self._loads[p]]
             )
 
-    def add_patches(self, patches: Sequence[str], patch_vectors: int = 4, seed: int = 0) -> None:
+    def add_patches(self, patches: Sequence[str], patch_vectors: int = 16, seed: int = 0) -> None:
         """Static corrections for the boundary of each patch (admittance carriers).
 
         For patch ``m``: ``(K − σM₀)⁻¹ ∫_{Γ_m}N`` (a uniform wall velocity) and
@@ -156,7 +157,7 @@ def build_basis(
     sensors: np.ndarray | None = None,
     patches: Sequence[str] | None = None,
     cutoff: float = 1.5,
-    patch_vectors: int = 4,
+    patch_vectors: int = 16,
     min_modes: int = 6,
     seed: int = 0,
 ) -> ReducedBasis:

@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from cre.reduced.functional import ReducedCreFunctional
 from cre.reduced.orthonormal import m_orthonormalize
@@ -150,7 +151,7 @@ def _certify_one(fn, frequency, meas, admittance, fixed, sound_speed, load_gain,
     # Full-order residuals of the forward and (conjugated) adjoint equations.
     coef = np.hstack([out["x0"], out["g_plain"]])
     fields = basis.vectors @ coef.real + 1j * (basis.vectors @ coef.imag)
-    zf = basis._k @ fields - (omega / c) ** 2 * (basis._m0 @ fields)
+    zf = basis._k.combine(basis._m0, 1.0, -((omega / c) ** 2)) @ fields
     for m in np.flatnonzero(a):
         zf += (1j * omega * rho * a[m]) * (basis._bm[model.patch_names[m]] @ fields)
     loads = np.stack([basis._loads[p] for p in model.patch_names], axis=1) @ fn.velocities.T
@@ -180,10 +181,9 @@ def _enlarged(fn, ops: ReducedOperators, w: np.ndarray, a: np.ndarray) -> Reduce
         cross = v.T @ ow
         return np.block([[old, cross], [cross.T, w.T @ ow]])
 
-    bl = sum(
-        (basis._bm[names[m]] for m in range(len(names)) if fn.less_reliable[m]),
-        0 * basis._m0,
-    )
+    # Boundary masses are small sparse matrices: summed, not put on the pattern.
+    terms = [basis._bm[names[m]] for m in range(len(names)) if fn.less_reliable[m]]
+    bl = sum(terms[1:], terms[0]) if terms else sp.csc_matrix(basis._m0.shape)
     loads = np.stack([basis._loads[p] for p in names], axis=1) @ fn.velocities.T
     return ReducedOperators(
         stiffness=grow(ops.stiffness, basis._k),

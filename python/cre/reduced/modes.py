@@ -1,4 +1,4 @@
-"""Rigid-cavity modes ``K φ = λ M₀ φ`` below a cut-off, by shift-invert Lanczos.
+"""Rigid-cavity modes ``K φ = λ M₀ φ`` below a cut-off, by shift-invert block Lanczos.
 
 ``λ = k² = (ω/c)²`` (1/m²). The modes are M₀-orthonormal (``Φᵀ M₀ Φ = I``)
 and include the constant pressure (``λ = 0``), which carries the
@@ -7,32 +7,18 @@ compressibility response at low frequency.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse.linalg as spla
 
 from cre.model import AcousticModel
+from cre.reduced.orthonormal import m_orthonormalize
 from cre.reduced.shift import ShiftedSolver
 
 #: Below this size the dense generalized eigensolver is faster and exact.
 DENSE_LIMIT = 1500
 
-
-def weyl_count(model: AcousticModel, wavenumber: float) -> float:
-    """Expected number of Neumann modes with ``k ≤ wavenumber`` (1/m), Weyl's law.
-
-    The leading volume term and the Neumann boundary term; the volume and
-    the surface come from the operators (``1ᵀM₀1`` and ``Σ_m ∫_{Γ_m} 1``).
-    """
-    ones = np.ones(model.n_dofs)
-    volume = float(ones @ (model.unit_mass() @ ones))
-    surface = float(sum(model.boundary_load(p).sum() for p in model.patch_names))
-    k = wavenumber
-    if model.dim == 3:
-        return volume * k**3 / (6 * math.pi**2) + surface * k**2 / (16 * math.pi)
-    return volume * k**2 / (4 * math.pi) + surface * k / (4 * math.pi)
+#: Block size of the Lanczos (see :func:`cavity_modes`).
+BLOCK = 16
 
 
 def cavity_modes(
@@ -40,7 +26,7 @@ def cavity_modes(
     solver: ShiftedSolver,
     cutoff_wavenumber: float,
     min_modes: int = 6,
-    tol: float = 1e-10,
+    tol: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
     """All modes with ``λ ≤ cutoff_wavenumber²``, and at least ``min_modes``.
 
@@ -48,14 +34,18 @@ def cavity_modes(
     ----------
     model : AcousticModel
     solver : ShiftedSolver
-        Factor of ``K − σM₀``; Lanczos runs on ``(K − σM₀)⁻¹ M₀``.
+        Factor of ``K − σM₀``; the Lanczos runs on ``(K − σM₀)⁻¹ M₀``.
     cutoff_wavenumber : float
         1/m.
     min_modes : int
         Floor on the count, so a band below the first non-zero mode still
         gets the first few modes above it.
     tol : float
-        Relative accuracy of the Ritz values requested from ARPACK.
+        Convergence of a Ritz pair: the residual of the shift-inverted
+        problem relative to its Ritz value. The modes serve as basis
+        vectors (the reduced operators are exact projections whatever the
+        vectors), and the eigenvalue error is of order ``tol²``, so 1e-6
+        gives eigenvalues to about 1e-12.
 
     Returns
     -------
@@ -66,26 +56,113 @@ def cavity_modes(
     """
     n = model.n_dofs
     lam_cut = cutoff_wavenumber**2
-    k_mat, m_mat = model.stiffness(), model.unit_mass()
     if n <= DENSE_LIMIT:
-        vals, vecs = sla.eigh(k_mat.toarray(), m_mat.toarray())
+        vals, vecs = sla.eigh(model.stiffness().toarray(), model.unit_mass().toarray())
         keep = max(int(np.searchsorted(vals, lam_cut, side="right")), min(min_modes, n))
         return vals[:keep], vecs[:, :keep]
-    # Ask for ~25% more than Weyl's estimate (its boundary term is rough on
-    # curved or re-entrant cavities); grow until the cut-off is passed.
-    want = max(min_modes, int(1.25 * weyl_count(model, cutoff_wavenumber)) + 8)
-    opinv = solver.inverse_operator()
+    # Measured on the 3D cabin (21k and 59k P2 dofs, ~80 modes): blocks of 16
+    # beat 8, 12, 24, 32 and 48 (fewer vectors than larger blocks, cheaper
+    # solves per vector than smaller ones), and resolve multiplicities to 16.
+    return block_lanczos(model.unit_mass_operator(), solver, lam_cut, min_modes, tol, block=BLOCK)
+
+
+def block_lanczos(
+    mass, solver: ShiftedSolver, lam_cut: float, min_modes: int, tol: float, block: int,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Shift-invert block Lanczos with full M₀-reorthogonalization.
+
+    On ``T = (K − σM₀)⁻¹M₀``, self-adjoint in the M₀ inner product with
+    eigenvalues ``θ = 1/(λ − σ)``, the Krylov blocks ``Q_j`` are kept
+    M₀-orthonormal (classical Gram–Schmidt twice) and the projection
+    ``H = QᵀM₀TQ`` is read off the orthogonalization coefficients. After
+    each block the Ritz pairs ``(θ, Qy)`` have the residual
+    ``‖R_{j+1} y_j‖`` (``y_j``: the last block of ``y``), which costs no
+    operator product. Blocks make each solve a multi-right-hand-side solve,
+    several times cheaper per vector than the single-vector solves of
+    ARPACK's Lanczos, and the orthogonalization is matrix–matrix products.
+
+    It stops when every Ritz pair below the cut-off and the first above it
+    (which shows the cut-off is passed), and at least ``min_modes``, have
+    converged. Ritz values approach the extreme eigenvalues from inside and
+    a block of random starts resolves multiplicities up to the block size,
+    so a converged pair above the cut-off leaves no mode below it missing
+    except by an extraordinarily unlucky start.
+    """
+    n = mass.shape[0]
+    sigma = solver.sigma
+    rng = np.random.default_rng(seed)
+    # Q and M₀Q preallocated (doubled when full): appending by hstack would
+    # copy the whole space at every block.
+    cap = min(n - 1, 16 * block)
+    q_all, mq_all = np.empty((n, cap)), np.empty((n, cap))
+    x = m_orthonormalize(None, rng.standard_normal((n, block)), mass)
+    m = x.shape[1]
+    q_all[:, :m], mq_all[:, :m] = x, mass @ x
+    first = 0  # first column of the newest block
+    h = np.zeros((0, 0))
     while True:
-        want = min(want, n - 2)
-        ncv = min(n - 1, max(2 * want + 1, want + 32))
-        vals, vecs = spla.eigsh(
-            k_mat, k=want, M=m_mat, sigma=solver.sigma, which="LM", OPinv=opinv,
-            ncv=ncv, tol=tol,
-        )  # fmt: skip
-        order = np.argsort(vals)
-        vals, vecs = vals[order], vecs[:, order]
-        if vals[-1] > lam_cut or want >= n - 2:
-            break
-        want = int(1.5 * want) + 8
-    keep = max(int(np.searchsorted(vals, lam_cut, side="right")), min_modes)
-    return vals[:keep], vecs[:, :keep]
+        q, mq = q_all[:, :m], mq_all[:, :m]
+        y = solver.solve(mq_all[:, first:m])
+        coef = mq.T @ y
+        y -= q @ coef
+        again = mq.T @ y
+        y -= q @ again
+        coef += again
+        x_new, mx_new, r_new = _normalize_block(q, mq, y, mass)
+        b = m - first
+        h = np.pad(h, ((0, b), (0, b)))
+        # Column block j of H, and by symmetry its row block (the coefficient
+        # against block j−1 there is R_jᵀ of the previous step).
+        h[:, first:] = coef
+        h[first:, :] = coef.T
+        h[first:, first:] = 0.5 * (coef[first:] + coef[first:].T)
+        theta, vecs = np.linalg.eigh(h)
+        theta, vecs = theta[::-1], vecs[:, ::-1]
+        resid = np.linalg.norm(r_new @ vecs[first:, :], axis=0)
+        converged = resid <= tol * np.abs(theta)
+        lam = sigma + 1.0 / theta
+        below = np.flatnonzero(lam <= lam_cut)
+        n_need = max(len(below) + 1, min_modes)
+        if n_need <= m and converged[:n_need].all():
+            keep = max(len(below), min_modes)
+            return lam[:keep], q @ vecs[:, :keep]
+        k = x_new.shape[1]
+        if m + k > cap and cap < n - 1:
+            cap = min(n - 1, 2 * cap)
+            q_all, mq_all = _grown(q_all, cap), _grown(mq_all, cap)
+        if k == 0 or m + k > cap:
+            raise RuntimeError(
+                f"block Lanczos stopped at {m} vectors with {int(converged.sum())} converged "
+                f"Ritz pairs, short of the modes below the cut-off ({len(below)} so far)"
+            )
+        q_all[:, m : m + k], mq_all[:, m : m + k] = x_new, mx_new
+        first, m = m, m + k
+
+
+def _grown(a: np.ndarray, cols: int) -> np.ndarray:
+    out = np.empty((a.shape[0], cols))
+    out[:, : a.shape[1]] = a
+    return out
+
+
+def _normalize_block(q, mq, y, mass):
+    """M₀-orthonormal ``X`` with ``y ≈ XR``, and ``M₀X`` and ``R``.
+
+    ``y`` is already M₀-orthogonal to ``q``. The Gram matrix's eigenvectors
+    give ``X`` (directions with a relative M₀-norm under 1e-10 are deflated);
+    when a direction was much shortened by the projection, rounding left in
+    it is amplified, so it is projected once more.
+    """
+    my = mass @ y
+    gram = y.T @ my
+    gram = 0.5 * (gram + gram.T)
+    vals, vecs = np.linalg.eigh(gram)
+    scale = max(float(vals[-1]), 1e-300)
+    good = vals > 1e-20 * scale
+    if np.any(vals[good] < 1e-8 * scale):
+        y = y - q @ (mq.T @ y)
+        my = mass @ y
+    t = vecs[:, good] / np.sqrt(vals[good])
+    x, mx = y @ t, my @ t
+    return x, mx, mx.T @ y

@@ -13,11 +13,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from cre.pattern_operator import PatternOperator
+
 
 def m_orthonormalize(
     basis: np.ndarray | None,
     vectors: np.ndarray,
-    mass: sp.spmatrix,
+    mass: sp.spmatrix | PatternOperator,
     tol: float = 1e-6,
 ) -> np.ndarray:
     """The part of ``vectors`` M-orthogonal to ``basis``, M-orthonormal, deflated.
@@ -28,7 +30,7 @@ def m_orthonormalize(
         Columns already M-orthonormal (``Vᵀ M V = I``).
     vectors : ndarray, shape (n, k)
         Real candidate directions.
-    mass : sparse matrix, shape (n, n)
+    mass : sparse matrix or PatternOperator, shape (n, n)
         Symmetric positive definite inner product ``M``.
     tol : float
         Relative M-norm below which a direction counts as dependent.

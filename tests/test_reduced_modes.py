@@ -1,0 +1,50 @@
+"""The block Lanczos of the reduced basis against a dense generalized eigensolver."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from cre.geometry import box
+from cre.model import AcousticModel
+from cre.reduced.modes import BLOCK, DENSE_LIMIT, block_lanczos
+from cre.reduced.shift import ShiftedSolver
+
+
+def dense_pairs(model):
+    return sla.eigh(model.stiffness().toarray(), model.unit_mass().toarray())
+
+
+@pytest.fixture(scope="module")
+def cube():
+    # A cube: the first non-zero eigenvalue is triple, the next ones too.
+    model = AcousticModel(box(0.7, 0.7, 0.7, mesh_size=0.12), order=2)
+    assert model.n_dofs > DENSE_LIMIT
+    return model, dense_pairs(model)
+
+
+@pytest.mark.parametrize("block", [4, BLOCK])
+def test_block_lanczos_finds_every_mode_below_the_cutoff(cube, block):
+    model, (vals, vecs) = cube
+    lam_cut = 0.5 * (vals[12] + vals[13])  # between two clusters, 13 modes below
+    solver = ShiftedSolver(model, -1.0)
+    lam, phi = block_lanczos(model.unit_mass_operator(), solver, lam_cut, 6, 1e-8, block)
+    want = vals[vals <= lam_cut]
+    assert len(lam) == len(want) == 13
+    assert np.allclose(lam, want, rtol=1e-10, atol=1e-9)
+    m0 = model.unit_mass()
+    assert np.abs(phi.T @ (m0 @ phi) - np.eye(len(lam))).max() < 1e-10
+    resid = model.stiffness() @ phi - (m0 @ phi) * lam
+    scale = np.linalg.norm(model.stiffness() @ phi, axis=0) + np.linalg.norm(m0 @ phi, axis=0)
+    assert (np.linalg.norm(resid, axis=0) / scale).max() < 1e-6
+    # Same invariant subspace as the dense solver (each triple as a whole).
+    proj = vecs[:, :13].T @ (m0 @ phi)
+    assert np.allclose(np.linalg.svd(proj, compute_uv=False), 1.0, atol=1e-7)
+
+
+def test_block_lanczos_honours_the_minimum_count(cube):
+    model, (vals, _) = cube
+    solver = ShiftedSolver(model, -1.0)
+    # A cut-off below the first non-zero mode: only the constant mode is below.
+    lam, phi = block_lanczos(model.unit_mass_operator(), solver, 1.0, 6, 1e-8, BLOCK)
+    assert len(lam) == 6 and phi.shape == (model.n_dofs, 6)
+    assert np.allclose(lam, vals[:6], rtol=1e-10, atol=1e-9)
