@@ -1,6 +1,6 @@
 """Time the full ``suggest`` on the 3D cabin with a hidden absorber.
 
-    python benches/diagnosis_perf.py [--mesh-size 0.12] [--order 1] [--freqs 13]
+    python benches/diagnosis_perf.py [--mesh-size 0.12] [--order 1] [--freqs 13] [--reduced]
 
 Prints the size, the time of each step and the answer. The target of issue 6
 is about 60k unknowns and 13 frequencies in under 2 minutes.
@@ -19,6 +19,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_3d, cabin_3d_microphones
 from cre.model import AcousticModel
+from cre.reduced import ReducedCreFunctional, build_basis, enrich
 
 
 def main():
@@ -27,6 +28,11 @@ def main():
     ap.add_argument("--order", type=int, default=1)
     ap.add_argument("--freqs", type=int, default=13)
     ap.add_argument("--sensors", type=int, default=12)
+    ap.add_argument(
+        "--reduced",
+        action="store_true",
+        help="suggest on a certified reduced basis (every patch a candidate)",
+    )
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     fluid = Fluid.air(20.0)
@@ -46,8 +52,21 @@ def main():
     sigma = 0.02 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     rng = np.random.default_rng(0)
     h = h + sigma * (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)) / 2**0.5
-    fx = CreFunctional(model, sensors, {"dashboard": 1.0},
-                       {"seat": ["seat_cushion", "seat_backrest"]}, sigma=sigma)  # fmt: skip
+    args_fx = (model, sensors, {"dashboard": 1.0}, {"seat": ["seat_cushion", "seat_backrest"]})
+    t = time.perf_counter()
+    if args.reduced:
+        # Every patch is a candidate target, so every patch gets static corrections.
+        basis = build_basis(model, (freqs[0], freqs[-1]), sensors=sensors)
+        tb = time.perf_counter() - t
+        fx = ReducedCreFunctional(*args_fx, sigma=sigma, basis=basis)
+        done = enrich(fx, freqs, h, {}, fixed=nominal)
+        steps = ", ".join(f"{k} {v:.1f}" for k, v in basis.timings.items())
+        te = time.perf_counter() - t - tb
+        print(f"reduced basis: r = {basis.size} ({basis.n_modes} modes), built in {tb:.1f} s "
+              f"({steps}), enriched in {te:.1f} s ({done.rounds} rounds)")  # fmt: skip
+    else:
+        fx = CreFunctional(*args_fx, sigma=sigma)
+    t_basis = time.perf_counter() - t
     pb = Problem(fx, freqs, h)
     state = pb.nominal_state(nominal)
     t = time.perf_counter()
@@ -59,7 +78,15 @@ def main():
     total = time.perf_counter() - t
     for (s, at), (_, nxt) in zip(steps, steps[1:] + [("end", total)], strict=True):
         print(f"  {s:<32} {nxt - at:6.1f} s")
-    print(f"suggest: {total:.1f} s for {len(freqs)} frequencies")
+    print(
+        f"suggest: {total:.1f} s for {len(freqs)} frequencies"
+        + (f"; with the basis {total + t_basis:.1f} s" if args.reduced else "")
+    )
+    for f, er, ef in res.full_order_check:
+        print(
+            f"  full-order check at {f:g} Hz: e² reduced {er:.6g}, full {ef:.6g} "
+            f"(rel. {abs(er - ef) / abs(ef):.1e})"
+        )
     print(res.text.split("To add it")[0])
 
 

@@ -19,6 +19,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import box, cabin_3d, cabin_3d_microphones
 from cre.model import AcousticModel
+from cre.reduced import ReducedCreFunctional, build_basis, enrich
 
 FLUID = Fluid.air(20.0)
 _MESHES = {}
@@ -83,7 +84,13 @@ def measure(s: Setup, admittance, noise: float, seed: int, fluid=None, sound_spe
     return h + sigma * n, sigma
 
 
-def problem(s: Setup, measured, sigma) -> Problem:
-    fx = CreFunctional(s.model, s.sensors, s.loads, {s.material: s.material_patches},
-                       sigma=sigma)  # fmt: skip
+def problem(s: Setup, measured, sigma, reduced: bool = False) -> Problem:
+    """The diagnosis problem; ``reduced``: on a basis with every patch as a
+    candidate, enriched until certified at the nominal state."""
+    args = (s.model, s.sensors, s.loads, {s.material: s.material_patches})
+    if not reduced:
+        return Problem(CreFunctional(*args, sigma=sigma), s.freqs, measured)
+    basis = build_basis(s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors)
+    fx = ReducedCreFunctional(*args, sigma=sigma, basis=basis)
+    assert enrich(fx, s.freqs, measured, {}, fixed=s.nominal()).converged
     return Problem(fx, s.freqs, measured)

@@ -73,12 +73,12 @@ def _alternatives(s):
     ]}  # fmt: skip
 
 
-def run_case(kind, seed, geometry="box"):
+def run_case(kind, seed, geometry="box", reduced=False):
     s = setup(geometry, seed, n_sensors=10, n_freqs=7 if geometry == "box" else 5)
     rng = np.random.default_rng(seed)
     adm, extra, truth, target = _hidden(kind, s, rng)
     measured, sigma = measure(s, adm, NOISE, seed, **extra)
-    pb = problem(s, measured, sigma)
+    pb = problem(s, measured, sigma, reduced=reduced)
     state = pb.nominal_state(s.nominal())
     res = suggest(pb, state, material_models=_alternatives(s))
     return res, truth, target
@@ -104,6 +104,29 @@ def test_hidden_effect_is_found_on_the_box(kind):
         lo, hi = best.fit.interval(0.99)[name]
         assert lo <= value <= hi, (name, value, (lo, hi), best.fit.values[name])
     assert best.normalized < 2.0
+
+
+@pytest.mark.parametrize(("kind", "geometry"), [("absorber", "cabin"), ("sound_speed", "box")])
+def test_hidden_effect_is_found_on_a_reduced_basis(kind, geometry):
+    seed = 3 if geometry == "cabin" else 11 + KINDS.index(kind)
+    full, truth, target = run_case(kind, seed, geometry)
+    res, _, _ = run_case(kind, seed, geometry, reduced=True)
+    best = res.best
+    assert best is not None, res.text
+    assert (best.effect.kind, best.effect.target) == (full.best.effect.kind, target)
+    assert best.effect.kind == kind
+    for name, value in truth.items():
+        lo, hi = best.fit.interval(0.99)[name]
+        assert lo <= value <= hi, (name, value, (lo, hi))
+        # The same answer as the full-order diagnosis, well inside its interval.
+        lo_f, hi_f = full.best.fit.interval(0.95)[name]
+        assert abs(best.fit.values[name] - full.best.fit.values[name]) < 0.1 * (hi_f - lo_f)
+    assert best.normalized < 2.0
+    # The reduced answer is checked against the full-order CRE, and it holds.
+    assert len(res.full_order_check) == 2
+    for _, e2_red, e2_full in res.full_order_check:
+        assert e2_red == pytest.approx(e2_full, rel=0.01)
+    assert "checked against the full-order CRE" in res.text
 
 
 def test_no_hidden_effect_gets_no_suggestion():

@@ -184,6 +184,23 @@ class Problem:
             densities=densities,
         )
 
+    def evaluate_full_at(self, i: int, state: ModelState) -> CreResult:
+        """The full-order CRE of ``state`` at the ``i``-th frequency.
+
+        For a reduced functional this is the check of its answer (one sparse
+        factorization); for a full-order one it is :meth:`evaluate_at`.
+        """
+        fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
+        return CreFunctional.evaluate(
+            self.functional, self.freqs[i], self.measured[i], {}, fixed=fixed,
+            sound_speed=state.sound_speed[i], load_gain=state.load_gain[i],
+        )  # fmt: skip
+
+    @property
+    def is_reduced(self) -> bool:
+        """Whether the functional evaluates on a reduced basis."""
+        return hasattr(self.functional, "basis")
+
     def evaluate(self, state: ModelState, **kw) -> Evaluation:
         """The CRE of ``state`` at every frequency."""
         return Evaluation([self.evaluate_at(i, state, **kw) for i in range(len(self.freqs))])

@@ -75,6 +75,9 @@ class Suggestion:
         The suggested effect, None when nothing is worth adding.
     text : str
         What was found, how sure, and how to add it.
+    full_order_check : list of tuple
+        With a reduced functional: ``(frequency, e² reduced, e² full)`` of the
+        suggested (or best) candidate at the frequencies it weighs most.
     """
 
     baseline: Evaluation
@@ -85,6 +88,7 @@ class Suggestion:
     text: str
     baseline_score: float = 0.0
     extra: dict = field(default_factory=dict)
+    full_order_check: list[tuple[float, float, float]] = field(default_factory=list)
 
 
 def suggest(
@@ -121,6 +125,7 @@ def suggest(
         ``progress(step, done, total)``.
     """
     say = progress or (lambda *a: None)
+    say("screening", 0, 0)
     base = problem.evaluate(state)
     floor = base.total_floor
     screens: list[Screen] = []
@@ -157,7 +162,31 @@ def suggest(
     best = candidates[0] if candidates and base_score - candidates[0].score > min_evidence else None
     normalized = base.total / (floor if problem.noise_known else best_total)
     text = _words(normalized, candidates, best, base_score, problem.noise_known)
-    return Suggestion(base, normalized, candidates, screens, best, text, base_score)
+    check = []
+    if problem.is_reduced and candidates:
+        say("full-order check", len(effects), len(effects))
+        check = full_order_check(problem, (best or candidates[0]).fit)
+        worst = max(abs(r - f) / abs(f) for _, r, f in check)
+        at = ", ".join(f"{f:g}" for f, _, _ in check)
+        text += (f" (Reduced model checked against the full-order CRE at {at} Hz: "
+                 f"e² within {100 * worst:.2g}%.)")  # fmt: skip
+    return Suggestion(base, normalized, candidates, screens, best, text, base_score,
+                      full_order_check=check)  # fmt: skip
+
+
+def full_order_check(problem: Problem, fit: Fit, n: int = 2) -> list[tuple[float, float, float]]:
+    """Reduced and full-order ``e²`` of a fitted state where it weighs most.
+
+    The frequencies are the ``n`` with the largest reduced ``e²`` of the fitted
+    state, where an error of the basis would change the ranking most.
+    """
+    e2 = fit.evaluation.e2
+    picks = np.sort(np.argsort(-e2)[:n])
+    out = []
+    for i in picks:
+        full = problem.evaluate_full_at(int(i), fit.state)
+        out.append((float(problem.freqs[i]), float(e2[i]), float(full.total)))
+    return out
 
 
 def _screened(problem, state, base, material_models, n_targets, screens) -> list[Effect]:

@@ -18,6 +18,7 @@ from cre import _core
 from cre.functional import CreFunctional, CreResult
 from cre.model import AcousticModel
 from cre.reduced.basis import ReducedBasis
+from cre.reduced.blas import one_blas_thread
 from cre.reduced.pathc import ReducedOperators, solve_path_c
 
 
@@ -104,6 +105,12 @@ class ReducedCreFunctional(CreFunctional):
         """
         if path != "C":
             raise ValueError(f"the reduced CRE solves path 'C' only, got {path!r}")
+        with one_blas_thread():
+            return self._evaluate(frequency, measured, admittance, fixed, sound_speed,
+                                  load_gain, fields, densities)  # fmt: skip
+
+    def _evaluate(self, frequency, measured, admittance, fixed, sound_speed, load_gain,
+                  fields, densities) -> CreResult:  # fmt: skip
         meas = self._check_measured(frequency, measured)
         a = self.admittance_vector(admittance, fixed)
         self._check_patches(a)
