@@ -290,11 +290,17 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/tricarmo_3d"))
     parser.add_argument("--mesh-size", type=float, default=None, help="element size, m")
     parser.add_argument("--full-order", action="store_true", help="no reduced basis")
+    parser.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="skip the dense FRF sweeps and figures (4 × 49 full-order solves)",
+    )
     args = parser.parse_args()
     kwargs = dict(QUICK) if args.quick else {}
     if args.mesh_size:
         kwargs["mesh_size"] = args.mesh_size
-    result = run(out=args.out, reduced=not args.full_order, **kwargs)
+    out = None if args.no_figures else args.out
+    result = run(out=out, reduced=not args.full_order, **kwargs)
     print(result["comparison"])
     for k, v in result["table3"].items():
         print(

@@ -141,7 +141,8 @@ def test_diagnosis_json_contract(box_case):
     s, pb, state = box_case
     res = suggest(pb, state, effects=[Absorber("z1"), SoundSpeed()])
     data = json.loads(json.dumps(diagnosis_dict(res, localize(pb, state))))
-    assert set(data) == {"misfit", "localization", "candidates"}
+    assert set(data) == {"misfit", "localization", "candidates", "full_order_check"}
+    assert data["full_order_check"] == []  # a full-order diagnosis
     assert set(data["misfit"]) == {"normalized", "noise_floor"}
     for c in data["candidates"]:
         assert set(c) == {"effect", "target", "misfit_after", "drop", "n_params", "parameters",
@@ -166,3 +167,22 @@ def test_run_diagnose_on_the_example_study(tmp_path):
     assert (tmp_path / "out" / "diagnosis-error-map.vtu").exists()
     # The example's data come from its own nominal materials: nothing is missing.
     assert data["misfit"]["normalized"] < 2.0
+
+
+def test_study_diagnosis_on_a_reduced_basis_matches_the_full_order_one(tmp_path):
+    from cre._examples import write_example_study
+    from cre.diagnosis.command import problem_from_study
+    from cre.reduced import ReducedCreFunctional
+    from cre.study import load_study
+
+    study = load_study(write_example_study(tmp_path, mesh_size=0.25, order=1,
+                                           freqs=np.arange(50.0, 351.0, 50.0)))  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        full, state, _ = problem_from_study(study, reduced=False)
+        red, state_r, _ = problem_from_study(study, reduced=True)
+    assert isinstance(red.functional, ReducedCreFunctional)
+    assert not isinstance(full.functional, ReducedCreFunctional)
+    # Certified at the nominal state: e² within the default 1 % at every frequency.
+    e_full, e_red = full.evaluate(state).e2, red.evaluate(state_r).e2
+    assert np.allclose(e_red, e_full, rtol=0.01)

@@ -14,22 +14,42 @@ from cre.diagnosis.report_json import diagnosis_dict
 from cre.diagnosis.suggest import suggest
 from cre.functional import CreFunctional
 from cre.model import AcousticModel
+from cre.reduced import ReducedCreFunctional, build_basis, enrich
 from cre.results import ResultsFolder
 from cre.study import Study, StudyError, load_study
 
+#: Above this many unknowns the diagnosis runs on a certified reduced basis:
+#: its thousands of candidate-fit evaluations then cost milliseconds each.
+REDUCED_ABOVE = 20_000
 
-def problem_from_study(study: Study):
-    """The diagnosis problem, the nominal state and the alternative material models."""
+
+def problem_from_study(study: Study, reduced: bool | None = None):
+    """The diagnosis problem, the nominal state and the alternative material models.
+
+    ``reduced``: evaluate on a reduced basis with every patch as a candidate,
+    enriched until certified at the nominal state (default: above
+    ``REDUCED_ABOVE`` unknowns). If the enrichment does not converge, the
+    full-order CRE is used.
+    """
     if study.update is None:
         raise StudyError(f"{study.path}: no [update] section (its frequencies are diagnosed)")
     model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
     meas = study.read_measurements().at_frequencies(study.update.frequencies)
     materials = {m.name: list(m.patches) for m in study.materials}
-    fx = CreFunctional(model, meas.positions_in(model.dim), study.load_cases(), materials,
-                       sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors)  # fmt: skip
-    pb = Problem(fx, np.asarray(study.update.frequencies), meas.frf,
-                 noise_known=meas.sigma is not None)  # fmt: skip
-    state = pb.nominal_state(study.nominal_admittance())
+    freqs = np.asarray(study.update.frequencies)
+    args = (model, meas.positions_in(model.dim), study.load_cases(), materials)
+    kw = dict(sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors)
+    nominal = study.nominal_admittance()
+    fx = None
+    if model.n_dofs > REDUCED_ABOVE if reduced is None else reduced:
+        basis = build_basis(model, (freqs.min(), freqs.max()), sensors=args[1])
+        fx = ReducedCreFunctional(*args, **kw, basis=basis)
+        if not enrich(fx, freqs, meas.frf, {}, fixed=nominal, strict=False).converged:
+            fx = None
+    if fx is None:
+        fx = CreFunctional(*args, **kw)
+    pb = Problem(fx, freqs, meas.frf, noise_known=meas.sigma is not None)
+    state = pb.nominal_state(nominal)
     alternatives = {m.name: [{p: m.model(name, p) for p in m.patches} for name in m.models[1:]]
                     for m in study.materials}  # fmt: skip
     return pb, state, alternatives

@@ -16,6 +16,7 @@ import numpy as np
 
 from cre.diagnosis.problem import ModelState, Problem
 from cre.functional import CreFunctional
+from cre.reduced import ReducedCreFunctional
 
 
 @dataclass
@@ -55,12 +56,15 @@ class Localization:
 
 
 def all_walls_functional(functional: CreFunctional) -> CreFunctional:
-    """The same CRE with every wall less reliable (a full-order one)."""
+    """The same CRE with every wall less reliable (on the same reduced basis, if any)."""
     names = functional.model.patch_names
     cases = [{names[m]: v for m, v in enumerate(row) if v != 0} for row in functional.velocities]
-    return CreFunctional(functional.model, functional.sensors, cases, functional.materials,
-                         sigma=1.0 / np.sqrt(functional.weights), r=functional.r,
-                         less_reliable="all", sensor_names=functional.sensor_names)  # fmt: skip
+    kind, extra = CreFunctional, {}
+    if isinstance(functional, ReducedCreFunctional):
+        kind, extra = ReducedCreFunctional, {"basis": functional.basis}
+    return kind(functional.model, functional.sensors, cases, functional.materials,
+                sigma=1.0 / np.sqrt(functional.weights), r=functional.r,
+                less_reliable="all", sensor_names=functional.sensor_names, **extra)  # fmt: skip
 
 
 def localize(problem: Problem, state: ModelState,

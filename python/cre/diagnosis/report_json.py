@@ -47,4 +47,9 @@ def diagnosis_dict(suggestion: Suggestion, localization: Localization | None,
             }
             for c in suggestion.candidates
         ],
+        # Empty for a full-order diagnosis; with a reduced basis, its check.
+        "full_order_check": [
+            {"frequency": f, "e2_reduced": _num(r), "e2_full": _num(e)}
+            for f, r, e in suggestion.full_order_check
+        ],
     }
