@@ -90,6 +90,7 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
         gf = np.concatenate([fo.grad_material[k] for k in MATERIALS])
         g_err.append(np.linalg.norm(gr - gf) / np.linalg.norm(gf))
     check = verify(reduced, freqs, meas, start, certificate=done.certificate)
+    by_size = evaluation_by_size(model, mics, basis, freqs[mid], meas[mid], start)
     return {
         "h": mesh_size, "n": model.n_dofs, "modes": basis.n_modes, "r0": size0,
         "r": basis.size, "rounds": done.rounds, "converged": done.converged,
@@ -99,7 +100,26 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
         "g_err": max(g_err), "verify": check, "n_freqs": n_freqs,
         "cert_e2": float(done.certificate.e2_error.max()),
         "cert_p": float(done.certificate.pressure_error.max()),
+        "by_size": by_size,
     }  # fmt: skip
+
+
+def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)) -> list:
+    """Median time of one reduced e² + gradient as the basis grows to each size.
+
+    The basis is padded with M₀-orthonormalized random directions (last, so
+    the accuracy figures above are those of the certified basis): the cost
+    of an evaluation depends on ``r`` and not on what the columns are.
+    """
+    rng = np.random.default_rng(5)
+    out = []
+    for r in sizes:
+        if basis.size < r:
+            basis.add(rng.standard_normal((model.n_dofs, r - basis.size)), "padding")
+        fn = ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis)
+        t, _ = _time(lambda fn=fn: fn.evaluate(f, meas, start), 50)
+        out.append((basis.size, t))
+    return out
 
 
 def main() -> None:
@@ -138,6 +158,12 @@ def main() -> None:
         print(f"| {r['h']:g} | {r['n']} | {r['r']} | {1e3 * r['t_red']:.2f} | {r['t_full']:.2f} "
               f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
               f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |")  # fmt: skip
+    print("\n#### One reduced evaluation (e² + gradients) by basis size\n")
+    print("| h (m) | N | " + " | ".join(f"r = {r}" for r, _ in rows[0]["by_size"]) + " |")
+    print("|---:|---:|" + "---:|" * len(rows[0]["by_size"]))
+    for r in rows:
+        print(f"| {r['h']:g} | {r['n']} | "
+              + " | ".join(f"{1e3 * t:.2f} ms" for _, t in r["by_size"]) + " |")  # fmt: skip
     print("\n#### Accuracy over the sweep (reduced vs full-order path C)\n")
     print("| h (m) | N | converged | max e² error | certified e² | max ΠP error "
           "| certified p₀ | max ∇ error |")  # fmt: skip
