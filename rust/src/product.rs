@@ -16,6 +16,14 @@ use crate::error::{CreError, Result};
 /// Rows per parallel task: enough work to hide rayon's scheduling.
 const ROWS_PER_TASK: usize = 512;
 
+/// Widest block multiplied in one pass; wider blocks go through contiguous
+/// panels of this many columns. On the 59k-dof cabin, 200 real columns took
+/// 476 ms in one pass and 171 ms in panels of 64 (48: 173 ms, 16: 221 ms):
+/// past about a hundred columns the rows of `x` that one row of `A` reads no
+/// longer stay in cache. Strided panels of the original block were slower
+/// still; the copy into a contiguous panel is what pays (measured).
+const PANEL: usize = 64;
+
 /// `y = A x` for `A` given by its values on `pattern` (symmetric) and `x`
 /// of `k` columns, both row-major `n × k`.
 pub fn symmetric_product<T>(pattern: &Pattern, values: &[T], x: &[T], k: usize) -> Result<Vec<T>>
@@ -36,9 +44,32 @@ where
             x.len()
         )));
     }
+    if k <= PANEL {
+        return Ok(product_block(pattern, values, x, k));
+    }
     let mut y = vec![T::default(); n * k];
+    let mut xp = vec![T::default(); n * PANEL];
+    for c0 in (0..k).step_by(PANEL) {
+        let w = PANEL.min(k - c0);
+        for i in 0..n {
+            xp[i * w..(i + 1) * w].copy_from_slice(&x[i * k + c0..i * k + c0 + w]);
+        }
+        let yp = product_block(pattern, values, &xp[..n * w], w);
+        for i in 0..n {
+            y[i * k + c0..i * k + c0 + w].copy_from_slice(&yp[i * w..(i + 1) * w]);
+        }
+    }
+    Ok(y)
+}
+
+/// `A x` for a contiguous row-major block of `k` columns, rows in parallel.
+fn product_block<T>(pattern: &Pattern, values: &[T], x: &[T], k: usize) -> Vec<T>
+where
+    T: Copy + Default + Send + Sync + Mul<Output = T> + AddAssign,
+{
+    let mut y = vec![T::default(); pattern.n * k];
     if k == 0 {
-        return Ok(y);
+        return y;
     }
     y.par_chunks_mut(ROWS_PER_TASK * k)
         .enumerate()
@@ -55,7 +86,7 @@ where
                 }
             }
         });
-    Ok(y)
+    y
 }
 
 #[cfg(test)]
@@ -76,7 +107,8 @@ mod tests {
     #[test]
     fn real_product_matches_the_dense_matrix() {
         let (p, v) = pattern();
-        let k = 19;
+        // Wider than one panel, so the panel path is exercised.
+        let k = PANEL + 5;
         let x: Vec<f64> = (0..3 * k).map(|i| ((i * 7) % 11) as f64 - 5.0).collect();
         let y = symmetric_product(&p, &v, &x, k).unwrap();
         let dense = [[2.0, 1.0, 0.0], [1.0, 3.0, 4.0], [0.0, 4.0, 5.0]];
