@@ -90,10 +90,11 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
         gf = np.concatenate([fo.grad_material[k] for k in MATERIALS])
         g_err.append(np.linalg.norm(gr - gf) / np.linalg.norm(gf))
     check = verify(reduced, freqs, meas, start, certificate=done.certificate)
+    size = basis.size  # before the padding of evaluation_by_size
     by_size = evaluation_by_size(model, mics, basis, freqs[mid], meas[mid], start)
     return {
         "h": mesh_size, "n": model.n_dofs, "modes": basis.n_modes, "r0": size0,
-        "r": basis.size, "rounds": done.rounds, "converged": done.converged,
+        "r": size, "rounds": done.rounds, "converged": done.converged,
         "timings": basis.timings, "t_build": t1 - t0, "t_enrich": t2 - t1,
         "t_red": t_red, "t_full": t_full, "t_red_sweep": t_red_sweep,
         "t_full_sweep": t_full_sweep, "e2_err": max(e2_err), "p_err": max(p_err),
