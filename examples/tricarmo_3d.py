@@ -31,7 +31,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.model import AcousticModel
-from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify
+from cre.reduced import ReducedCreFunctional, build_basis, certified_stage1, enrich, verify
 from cre.update import (
     accumulated_error,
     comparison_table,
@@ -135,7 +135,13 @@ def run(
         }
     else:
         functional = CreFunctional(*args, sigma=sigma, sensor_names=names)
-    s1 = stage1(functional, freqs, measured, start)
+    if reduced:
+        # Certified at the result too: the basis was enriched at the start.
+        s1, rounds = certified_stage1(functional, freqs, measured, start)
+        basis_info["size"] = basis.size
+        basis_info["stage1_runs"] = len(rounds)
+    else:
+        s1 = stage1(functional, freqs, measured, start)
     t1 = time.perf_counter()
     check = None
     if reduced:

@@ -86,3 +86,25 @@ def test_stage1_parameters_match_the_full_model(enriched):
         xf = _stage1(case.full, f, meas, x0)
         xr = _stage1(case.reduced, f, meas, x0)
         assert np.linalg.norm(xr - xf) <= 1e-3 * np.linalg.norm(xf)
+
+
+def test_certified_stage1_holds_at_its_own_result():
+    from cre.reduced import certified_stage1
+
+    # Nearly rigid walls at the start: a basis certified there is not
+    # certified at the absorbing walls stage 1 finds, so it must be enriched
+    # at the result and stage 1 run again.
+    case = band_case("cabin_2d", n_freqs=6)
+    far = {k: v * 0.05 for k, v in case.truth.items()}
+    assert enrich(case.reduced, case.freqs, case.measured, far).converged
+    r_start = case.reduced.basis.size
+    result, rounds = certified_stage1(case.reduced, case.freqs, case.measured, far)
+    assert len(rounds) >= 2 and rounds[0].rounds > 1  # enriched at the first result
+    assert case.reduced.basis.size > r_start
+    assert rounds[-1].rounds == 1 and rounds[-1].converged
+    found = {p.frequency: p.admittance for p in result.points}
+    for i, f in enumerate(case.freqs):
+        a = found[float(f)]
+        e_red = case.reduced.evaluate(f, case.measured[i], a).total
+        e_full = case.full.evaluate(f, case.measured[i], a).total
+        assert e_red == pytest.approx(e_full, rel=0.01)

@@ -4,11 +4,13 @@ Build a basis for a band with :func:`build_basis`, evaluate the CRE on it
 with :class:`ReducedCreFunctional` (the interface of
 :class:`cre.functional.CreFunctional`), check it with :func:`certify`, grow
 it with :func:`enrich` until the tolerance holds over the band, and compare
-with the full-order path where the certificate is weakest with :func:`verify`.
+with the full-order path where the certificate is weakest with :func:`verify`;
+:func:`certified_stage1` runs stage 1 and certifies the basis at its result.
 """
 
 from cre.reduced.basis import ReducedBasis, build_basis
 from cre.reduced.certificate import Certificate, certify
+from cre.reduced.certified_stage1 import certified_stage1
 from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
 from cre.reduced.functional import ReducedCreFunctional
 from cre.reduced.verify import Verification, verify
@@ -21,6 +23,7 @@ __all__ = [
     "ReducedCreFunctional",
     "Verification",
     "build_basis",
+    "certified_stage1",
     "certify",
     "enrich",
     "verify",
