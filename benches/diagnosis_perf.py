@@ -33,6 +33,8 @@ def main():
         action="store_true",
         help="suggest on a certified reduced basis (every patch a candidate)",
     )
+    ap.add_argument("--candidate-vectors", type=int, default=16,
+                    help="sketch vectors of the patches that are candidates only")  # fmt: skip
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     fluid = Fluid.air(20.0)
@@ -56,7 +58,9 @@ def main():
     t = time.perf_counter()
     if args.reduced:
         # Every patch is a candidate target, so every patch gets static corrections.
-        basis = build_basis(model, (freqs[0], freqs[-1]), sensors=sensors)
+        seat_patches = ["seat_cushion", "seat_backrest"]
+        basis = build_basis(model, (freqs[0], freqs[-1]), sensors=sensors, patches=seat_patches)
+        basis.add_patches(model.patch_names, patch_vectors=args.candidate_vectors)
         tb = time.perf_counter() - t
         fx = ReducedCreFunctional(*args_fx, sigma=sigma, basis=basis)
         done = enrich(fx, freqs, h, {}, fixed=nominal)

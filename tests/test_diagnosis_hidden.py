@@ -175,3 +175,25 @@ def test_two_hidden_effects_are_found_in_two_rounds():
     assert history.revisions[1].normalized < history.revisions[0].normalized
     final = suggest(pb, history.current.state)
     assert final.best is None
+
+
+def test_a_reduced_basis_that_fails_at_the_suggested_state_says_so():
+    # Candidate patches with no boundary sketch: certified at the nominal
+    # state, but not where an absorber is added; the full-order check shows it.
+    from cre.diagnosis import Problem
+    from cre.reduced import ReducedCreFunctional, build_basis, enrich
+
+    s = setup("box", 11, n_sensors=10, n_freqs=7)
+    adm, extra, truth, target = _hidden("absorber", s, np.random.default_rng(11))
+    measured, sigma = measure(s, adm, NOISE, 11, **extra)
+    basis = build_basis(s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors,
+                        patches=s.material_patches)  # fmt: skip
+    basis.add_patches(s.model.patch_names, patch_vectors=0)
+    fx = ReducedCreFunctional(s.model, s.sensors, s.loads, {s.material: s.material_patches},
+                              sigma=sigma, basis=basis)  # fmt: skip
+    assert enrich(fx, s.freqs, measured, {}, fixed=s.nominal()).converged
+    pb = Problem(fx, s.freqs, measured)
+    res = suggest(pb, pb.nominal_state(s.nominal()), material_models=_alternatives(s))
+    print(res.full_order_check)
+    assert res.full_order_agrees is False
+    assert "WARNING" in res.text and "cannot be trusted" in res.text

@@ -25,6 +25,11 @@ from cre.diagnosis.problem import Evaluation, ModelState, Problem, chi2_scale
 from cre.diagnosis.screening import Screen, screen_effect
 from cre.diagnosis.walls import AdmittanceModelFor, SmoothWall, wall_candidates
 
+#: Relative difference of e² between the reduced and the full-order CRE
+#: above which a reduced diagnosis says its answer cannot be trusted (the
+#: certificate's default tolerance).
+CHECK_TOLERANCE = 0.01
+
 
 @dataclass
 class Candidate:
@@ -89,6 +94,13 @@ class Suggestion:
     baseline_score: float = 0.0
     extra: dict = field(default_factory=dict)
     full_order_check: list[tuple[float, float, float]] = field(default_factory=list)
+
+    @property
+    def full_order_agrees(self) -> bool | None:
+        """Whether the full-order check held (None: a full-order diagnosis)."""
+        if not self.full_order_check:
+            return None
+        return all(abs(r - f) <= CHECK_TOLERANCE * abs(f) for _, r, f in self.full_order_check)
 
 
 def suggest(
@@ -168,8 +180,15 @@ def suggest(
         check = full_order_check(problem, (best or candidates[0]).fit)
         worst = max(abs(r - f) / abs(f) for _, r, f in check)
         at = ", ".join(f"{f:g}" for f, _, _ in check)
-        text += (f" (Reduced model checked against the full-order CRE at {at} Hz: "
-                 f"e² within {100 * worst:.2g}%.)")  # fmt: skip
+        if worst <= CHECK_TOLERANCE:
+            text += (f" (Reduced model checked against the full-order CRE at {at} Hz: "
+                     f"e² within {100 * worst:.2g}%.)")  # fmt: skip
+        else:
+            text += (f" WARNING: at the suggested state the reduced model's e² differs from "
+                     f"the full-order one by up to {100 * worst:.3g}% ({at} Hz): the basis is "
+                     "not accurate there and this ranking cannot be trusted. Enrich the basis "
+                     "at that state (cre.reduced.enrich) or add static corrections for the "
+                     "candidate patches, and diagnose again.")  # fmt: skip
     return Suggestion(base, normalized, candidates, screens, best, text, base_score,
                       full_order_check=check)  # fmt: skip
 
