@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from cmd_cases import UFF_RTOL
 
 from cre._examples import write_example_study
 from cre.cli import main
@@ -76,10 +77,11 @@ def test_forward_end_to_end(capsys, example, tmp_path):
                              study.nominal_admittance(), measured.sensors)  # fmt: skip
     table = read_csv_pair(out_dir / "sensors.csv", out_dir / "model_frf.csv")
     np.testing.assert_array_equal(table.freqs, freqs)
-    np.testing.assert_allclose(table.frf, api.values, rtol=1e-12)
+    # The CSV writes repr(float): every digit of the same computation.
+    np.testing.assert_array_equal(table.frf, api.values)
     assert table.sensors == measured.sensors and table.references == ("1",)
     uff = read_uff(out_dir / "model_frf.uff")
-    np.testing.assert_allclose(uff.frf, api.values, rtol=1e-9)
+    np.testing.assert_allclose(uff.frf, api.values, rtol=UFF_RTOL)
     np.testing.assert_allclose(uff.positions, measured.positions, atol=1e-6)
     summary = json.loads((out_dir / "forward.json").read_text())
     assert summary["files"]["plot"] == "model_frf.png" and len(summary["frequencies_hz"]) == 19
@@ -208,7 +210,9 @@ def test_forward_writes_pressure_fields_for_paraview(capsys, example, tmp_path):
     frfs = read_csv_pair(tmp_path / "f" / "sensors.csv", tmp_path / "f" / "model_frf.csv")
     pi = model.sensor_operator(frfs.positions_in(2))
     k = int(np.flatnonzero(np.isclose(frfs.freqs, 120.0))[0])
-    assert np.allclose(pi @ p, frfs.frf[k, 0], rtol=1e-9)
+    # The same LU solution sampled by Π in two implementations (scipy here, the
+    # core in the sweep): only the order of a sum of a few terms may differ.
+    assert np.allclose(pi @ p, frfs.frf[k, 0], rtol=1e-13, atol=0)
 
 
 def test_forward_rejects_bad_field_frequencies(capsys, example, tmp_path):

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from cmd_cases import api_update, digest, numbers, run_cli, small_study
+from cmd_cases import UFF_RTOL, api_update, digest, numbers, run_cli, small_study
 
 from cre.measurements import read_csv_pair
 from cre.uff import read_uff
@@ -49,13 +49,15 @@ def test_uff_run_matches_the_python_api(serial, example):
         ranked = update["stage2"][material]["fits"]
         assert [f["label"] for f in ranked] == sorted(fits, key=lambda n: fits[n].aic)
         for f in ranked:
-            assert f["values"] == pytest.approx(fits[f["label"]].values, rel=1e-12)
-            assert f["aic"] == pytest.approx(fits[f["label"]].aic, rel=1e-12)
+            # Stage 2 runs on the same stage-1 points (bit for bit above), and the
+            # JSON keeps every double: the same numbers, not close ones.
+            assert f["values"] == fits[f["label"]].values
+            assert f["aic"] == fits[f["label"]].aic
     assert len(update["stage2"]["headliner"]["fits"]) == 2
     # The model FRFs in the UFF and the CSV file are the same numbers.
     uff = read_uff(out / "model_frf_after.uff")
     csv = read_csv_pair(out / "sensors.csv", out / "model_frf_after.csv")
-    np.testing.assert_allclose(uff.frf, csv.frf, rtol=1e-9)
+    np.testing.assert_allclose(uff.frf, csv.frf, rtol=UFF_RTOL)  # the CSV keeps every digit
     assert uff.sensors == csv.sensors and len(csv.freqs) == len(
         update["forward_check"]["frequencies_hz"]
     )
@@ -80,7 +82,7 @@ def test_csv_run_matches_the_python_api(capsys, example, tmp_path):
         for m, value in point.admittance.items():
             assert complex(*record["admittance"][m]) == value
     best = update["stage2"]["carpet"]["fits"][0]
-    assert best["values"] == pytest.approx(api["fits"]["carpet"]["miki"].values, rel=1e-12)
+    assert best["values"] == api["fits"]["carpet"]["miki"].values  # same inputs, same numbers
 
 
 def test_resume_after_sigkill_gives_the_same_numbers(serial, example, tmp_path, capsys):

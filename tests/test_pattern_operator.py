@@ -21,6 +21,8 @@ def test_products_match_scipy(model, cols, kind):
     if kind == "complex":
         x = x + 1j * rng.standard_normal(shape)
     k, m0 = model.stiffness(), model.unit_mass()
+    # Sums of ~30 terms of size |A|·|x| (x ~ N(0, 1)) in another order: rounding
+    # of order 1e-14·max|A|; 1e-12·max|K| bounds it for K and for Z.
     assert np.allclose(model.stiffness_operator() @ x, k @ x, rtol=0, atol=1e-12 * abs(k).max())
     z = model.stiffness_operator().combine(model.unit_mass_operator(), 1.0, -((3.0 - 0.2j) ** 2))
     want = k @ x - (3.0 - 0.2j) ** 2 * (m0 @ x)

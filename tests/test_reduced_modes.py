@@ -30,13 +30,18 @@ def test_block_lanczos_finds_every_mode_below_the_cutoff(cube, block):
     lam, phi = block_lanczos(model.unit_mass_operator(), solver, lam_cut, 6, 1e-8, block)
     want = vals[vals <= lam_cut]
     assert len(lam) == len(want) == 13
+    # Ritz residuals below 1e-8 of θ give Ritz values to about (1e-8)² (Rayleigh
+    # quotient); the margin is the dense solver's own rounding (atol: λ = 0).
     assert np.allclose(lam, want, rtol=1e-10, atol=1e-9)
     m0 = model.unit_mass()
     assert np.abs(phi.T @ (m0 @ phi) - np.eye(len(lam))).max() < 1e-10
     resid = model.stiffness() @ phi - (m0 @ phi) * lam
     scale = np.linalg.norm(model.stiffness() @ phi, axis=0) + np.linalg.norm(m0 @ phi, axis=0)
+    # The 1e-8 criterion is on (K − σM₀)⁻¹M₀; back in Kφ = λM₀φ form it is
+    # multiplied by at most ‖K − σM₀‖/‖K‖-like factors of order 10²: 1e-6.
     assert (np.linalg.norm(resid, axis=0) / scale).max() < 1e-6
-    # Same invariant subspace as the dense solver (each triple as a whole).
+    # Same invariant subspace as the dense solver (each triple as a whole): the
+    # angle is of order residual / gap to the 14th mode, ≤ 1e-8 / 1e-1.
     proj = vecs[:, :13].T @ (m0 @ phi)
     assert np.allclose(np.linalg.svd(proj, compute_uv=False), 1.0, atol=1e-7)
 
