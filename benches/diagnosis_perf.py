@@ -19,7 +19,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_3d, cabin_3d_microphones
 from cre.model import AcousticModel
-from cre.reduced import ReducedCreFunctional, build_basis, enrich
+from cre.reduced import build_basis, certified_functional
 
 
 def main():
@@ -62,8 +62,8 @@ def main():
         basis = build_basis(model, (freqs[0], freqs[-1]), sensors=sensors, patches=seat_patches)
         basis.add_patches(model.patch_names, patch_vectors=args.candidate_vectors)
         tb = time.perf_counter() - t
-        fx = ReducedCreFunctional(*args_fx, sigma=sigma, basis=basis)
-        done = enrich(fx, freqs, h, {}, fixed=nominal)
+        fx, done = certified_functional(*args_fx, freqs, h, fixed=nominal, basis=basis,
+                                        sigma=sigma)  # fmt: skip
         steps = ", ".join(f"{k} {v:.1f}" for k, v in basis.timings.items())
         te = time.perf_counter() - t - tb
         print(f"reduced basis: r = {basis.size} ({basis.n_modes} modes), built in {tb:.1f} s "

@@ -147,7 +147,8 @@ def run(
     if reduced:
         found = {p.frequency: p.admittance for p in s1.points}
         final = {m: (lambda f, m=m: found[float(f)][m]) for m in MATERIALS}
-        check = verify(functional, freqs, measured, final)
+        # The last certification of certified_stage1 was made at this state.
+        check = verify(functional, freqs, measured, final, certificate=rounds[-1].certificate)
     fits, seconds = {}, {}
     for name in ("delany-bazley", "wilson"):
         ts = time.perf_counter()

@@ -19,7 +19,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import box, cabin_3d, cabin_3d_microphones
 from cre.model import AcousticModel
-from cre.reduced import ReducedCreFunctional, build_basis, enrich
+from cre.reduced import certified_functional
 
 FLUID = Fluid.air(20.0)
 _MESHES = {}
@@ -90,7 +90,5 @@ def problem(s: Setup, measured, sigma, reduced: bool = False) -> Problem:
     args = (s.model, s.sensors, s.loads, {s.material: s.material_patches})
     if not reduced:
         return Problem(CreFunctional(*args, sigma=sigma), s.freqs, measured)
-    basis = build_basis(s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors)
-    fx = ReducedCreFunctional(*args, sigma=sigma, basis=basis)
-    assert enrich(fx, s.freqs, measured, {}, fixed=s.nominal()).converged
+    fx, _ = certified_functional(*args, s.freqs, measured, fixed=s.nominal(), sigma=sigma)
     return Problem(fx, s.freqs, measured)

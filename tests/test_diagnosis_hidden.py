@@ -181,7 +181,7 @@ def test_a_reduced_basis_that_fails_at_the_suggested_state_says_so():
     # Candidate patches with no boundary sketch: certified at the nominal
     # state, but not where an absorber is added; the full-order check shows it.
     from cre.diagnosis import Problem
-    from cre.reduced import ReducedCreFunctional, build_basis, enrich
+    from cre.reduced import build_basis, certified_functional
 
     s = setup("box", 11, n_sensors=10, n_freqs=7)
     adm, extra, truth, target = _hidden("absorber", s, np.random.default_rng(11))
@@ -189,9 +189,10 @@ def test_a_reduced_basis_that_fails_at_the_suggested_state_says_so():
     basis = build_basis(s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors,
                         patches=s.material_patches)  # fmt: skip
     basis.add_patches(s.model.patch_names, patch_vectors=0)
-    fx = ReducedCreFunctional(s.model, s.sensors, s.loads, {s.material: s.material_patches},
-                              sigma=sigma, basis=basis)  # fmt: skip
-    assert enrich(fx, s.freqs, measured, {}, fixed=s.nominal()).converged
+    fx, done = certified_functional(s.model, s.sensors, s.loads,
+                                    {s.material: s.material_patches}, s.freqs, measured,
+                                    fixed=s.nominal(), basis=basis, sigma=sigma)  # fmt: skip
+    assert done.converged
     pb = Problem(fx, s.freqs, measured)
     res = suggest(pb, pb.nominal_state(s.nominal()), material_models=_alternatives(s))
     print(res.full_order_check)

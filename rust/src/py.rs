@@ -205,12 +205,7 @@ impl Discretization {
         values: PyReadonlyArray1<'_, f64>,
         x: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let (v, xs) = (values.as_slice()?, x.as_slice()?);
-        let k = x.shape()[1];
-        let y = py.detach(|| crate::product::symmetric_product(&self.ops.pattern, v, xs, k))?;
-        Ok(Array2::from_shape_vec((x.shape()[0], k), y)
-            .unwrap()
-            .into_pyarray(py))
+        self.product(py, values, x)
     }
 
     /// `A x` for complex values of `A` on the pattern and a complex block `x` (n × k).
@@ -220,12 +215,7 @@ impl Discretization {
         values: PyReadonlyArray1<'_, c64>,
         x: PyReadonlyArray2<'_, c64>,
     ) -> PyResult<Bound<'py, PyArray2<c64>>> {
-        let (v, xs) = (values.as_slice()?, x.as_slice()?);
-        let k = x.shape()[1];
-        let y = py.detach(|| crate::product::symmetric_product(&self.ops.pattern, v, xs, k))?;
-        Ok(Array2::from_shape_vec((x.shape()[0], k), y)
-            .unwrap()
-            .into_pyarray(py))
+        self.product(py, values, x)
     }
 
     /// Values of `K` on the pattern.
@@ -532,6 +522,35 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
 // ---------------------------------------------------------------------------
 // Reduced-order CRE (issue 8): the shifted factor that builds and checks a
 // reduced basis, and the facet densities of a multiplier computed elsewhere.
+impl Discretization {
+    /// The pattern product of [`crate::product::symmetric_product`] on numpy
+    /// arrays (C-contiguous), the GIL released.
+    fn product<'py, T>(
+        &self,
+        py: Python<'py>,
+        values: PyReadonlyArray1<'_, T>,
+        x: PyReadonlyArray2<'_, T>,
+    ) -> PyResult<Bound<'py, PyArray2<T>>>
+    where
+        T: numpy::Element
+            + Copy
+            + Default
+            + Send
+            + Sync
+            + std::ops::Mul<Output = T>
+            + std::ops::AddAssign,
+    {
+        let (v, xs) = (values.as_slice()?, x.as_slice()?);
+        let k = x.shape()[1];
+        let y = py.detach(|| crate::product::symmetric_product(&self.ops.pattern, v, xs, k))?;
+        Ok(Array2::from_shape_vec((x.shape()[0], k), y)
+            .unwrap()
+            .into_pyarray(py))
+    }
+}
+
+// ---------------------------------------------------------------------------
+
 // ---------------------------------------------------------------------------
 
 /// A Cholesky factor of `K − σ M₀` (σ < 0), kept alive between solves so that

@@ -14,7 +14,7 @@ from cre.diagnosis.report_json import diagnosis_dict
 from cre.diagnosis.suggest import suggest
 from cre.functional import CreFunctional
 from cre.model import AcousticModel
-from cre.reduced import ReducedCreFunctional, build_basis, enrich
+from cre.reduced import certified_functional
 from cre.results import ResultsFolder
 from cre.study import Study, StudyError, load_study
 
@@ -42,9 +42,8 @@ def problem_from_study(study: Study, reduced: bool | None = None):
     nominal = study.nominal_admittance()
     fx = None
     if model.n_dofs > REDUCED_ABOVE if reduced is None else reduced:
-        basis = build_basis(model, (freqs.min(), freqs.max()), sensors=args[1])
-        fx = ReducedCreFunctional(*args, **kw, basis=basis)
-        if not enrich(fx, freqs, meas.frf, {}, fixed=nominal, strict=False).converged:
+        fx, done = certified_functional(*args, freqs, meas.frf, fixed=nominal, strict=False, **kw)
+        if not done.converged:
             fx = None
     if fx is None:
         fx = CreFunctional(*args, **kw)

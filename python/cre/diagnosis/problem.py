@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from cre.functional import CreFunctional, CreResult
+from cre.reduced import ReducedCreFunctional
 
 
 @dataclass
@@ -199,7 +200,7 @@ class Problem:
     @property
     def is_reduced(self) -> bool:
         """Whether the functional evaluates on a reduced basis."""
-        return hasattr(self.functional, "basis")
+        return isinstance(self.functional, ReducedCreFunctional)
 
     def evaluate(self, state: ModelState, **kw) -> Evaluation:
         """The CRE of ``state`` at every frequency."""

@@ -10,6 +10,7 @@ with the full-order path where the certificate is weakest with :func:`verify`;
 
 from cre.reduced.basis import ReducedBasis, build_basis
 from cre.reduced.certificate import Certificate, certify
+from cre.reduced.certified_functional import certified_functional
 from cre.reduced.certified_stage1 import certified_stage1
 from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
 from cre.reduced.functional import ReducedCreFunctional
@@ -23,6 +24,7 @@ __all__ = [
     "ReducedCreFunctional",
     "Verification",
     "build_basis",
+    "certified_functional",
     "certified_stage1",
     "certify",
     "enrich",
