@@ -199,3 +199,30 @@ def test_import_does_not_need_the_compiled_core():
         "assert 'cre._core' not in sys.modules, 'cre._core was imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_models_travel_to_worker_processes():
+    """Pickled (as a worker receives them), models give the same admittance, bit for bit."""
+    import pickle
+
+    models = [ad.get_model(n).fix(**{p.name: p.default for p in ad.get_model(n).parameters[-1:]})
+              for n in ad.available_models()]  # fmt: skip
+    models.append(ad.seat_model(0.055))
+    models.append(ad.layered_model(["jca", "wilson"], air_gap=True).fix(air_gap_thickness=0.01))
+    for model in models:
+        copy = pickle.loads(pickle.dumps(model))
+        assert copy.name == model.name and copy.fixed == model.fixed
+        assert copy.parameter_names == model.parameter_names
+        values = model.defaults
+        np.testing.assert_array_equal(copy.admittance(FREQS, FLUID, **values),
+                                      model.admittance(FREQS, FLUID, **values))  # fmt: skip
+
+
+def test_a_model_with_a_handwritten_kernel_says_why_it_cannot_travel():
+    import pickle
+
+    from cre.admittance.parameters import MASS
+
+    model = ad.AdmittanceModel("mine", (MASS,), lambda f, v, fluid: 0 * f + 1e-3 / v["mass"])
+    with pytest.raises(TypeError, match="'mine' cannot be sent to another process"):
+        pickle.dumps(model)

@@ -88,6 +88,47 @@ def test_forward_end_to_end(capsys, example, tmp_path):
     assert (out_dir / "model_frf.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def forward_only(example, tmp_path):
+    """The example study without [update] and [[material]]: all it has is for cre forward."""
+    text = example.read_text()
+    text = text[: text.index("[[material]]")] + text[text.index("[measurements]") :]
+    text = text[: text.index("[update]")] + text[text.index("[forward]") :]
+    for name in ("cabin.msh", "frf.uff"):
+        text = text.replace(f'"{name}"', f'"{example.parent / name}"')
+    study = tmp_path / "forward_only.toml"
+    study.write_text(text)
+    return study
+
+
+def test_forward_on_workers_gives_the_serial_numbers(capsys, example, tmp_path):
+    study = forward_only(example, tmp_path)
+    code, out, err = run(capsys, "forward", study, "-o", tmp_path / "serial")
+    assert code == 0, err
+    assert "serial" in out
+    code, out, err = run(capsys, "forward", study, "-o", tmp_path / "w2", "--workers", 2)
+    assert code == 0, err
+    assert "2 local processes" in out
+    for name in ("model_frf.csv", "model_frf.uff"):
+        assert (tmp_path / "w2" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes()
+
+
+def test_forward_on_a_dask_cluster_gives_the_serial_numbers(capsys, example, tmp_path):
+    pytest.importorskip("distributed", reason='needs dask.distributed: pip install '
+                        '"dask[distributed]" (in the test extras)')  # fmt: skip
+    from distributed import LocalCluster
+
+    code, _, err = run(capsys, "forward", example, "-o", tmp_path / "serial")
+    assert code == 0, err
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:  # fmt: skip
+        code, out, err = run(capsys, "forward", example, "-o", tmp_path / "dask", "--scheduler",
+                             cluster.scheduler_address)  # fmt: skip
+    assert code == 0, err
+    assert "Dask cluster" in out
+    for name in ("model_frf.csv", "model_frf.uff"):
+        assert (tmp_path / "dask" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes()
+
+
 def test_second_run_needs_force(capsys, example, tmp_path):
     out_dir = tmp_path / "fw"
     assert run(capsys, "forward", example, "-o", out_dir)[0] == 0

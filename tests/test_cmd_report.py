@@ -136,7 +136,7 @@ def test_diagnose_writes_the_contract_beside_the_update(updated, capsys, monkeyp
     (folder / "diagnosis.json").unlink()
     seen = {}
 
-    def run_diagnose(study, folder, progress=None):
+    def run_diagnose(study, folder, progress=None, **kw):
         seen["study"], seen["folder"] = study, folder
         return DIAGNOSIS
 
@@ -147,10 +147,12 @@ def test_diagnose_writes_the_contract_beside_the_update(updated, capsys, monkeyp
     code, _, err = run_cli(capsys, "diagnose", study, "-o", folder)
     assert code == 0, err
     assert seen["study"].path == study and seen["folder"].path == folder
-    assert json.loads((folder / "diagnosis.json").read_text()) == DIAGNOSIS
+    written = json.loads((folder / "diagnosis.json").read_text())
+    assert written.pop("timing")["executor"] == "serial"
+    assert written == DIAGNOSIS
     assert (folder / "checkpoints").is_dir()  # the update's checkpoints are kept
     # A result without the contract's keys is refused and not written.
-    fake.run_diagnose = lambda study, folder, progress=None: {"misfit": 1.0}
+    fake.run_diagnose = lambda study, folder, progress=None, **kw: {"misfit": 1.0}
     (folder / "diagnosis.json").unlink()
     code, _, err = run_cli(capsys, "diagnose", study, "-o", folder)
     assert code == 1 and "diagnosis" in err

@@ -78,11 +78,13 @@ def _frequency_list(text: str) -> list[float]:
 
 def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
+    from cre.commands.executor import open_loops
+    from cre.forward import FrequencyResponse
     from cre.model import AcousticModel
     from cre.progress import progress_bar
     from cre.results import ResultsFolder
     from cre.study import load_study
-    from cre.sweep import as_measurements, forward_sweep, plot_levels, write_frfs
+    from cre.sweep import as_measurements, plot_levels, write_frfs
 
     study = load_study(args.study)
     freqs, names, positions, measured = _forward_inputs(study)
@@ -91,14 +93,19 @@ def cmd_forward(args: argparse.Namespace) -> None:
     # is made, so that a bad input leaves nothing behind.
     model.sensor_operator(positions, names)
     admittance = study.nominal_admittance()
-    model.admittance_table(freqs[:1], admittance)
-    folder = ResultsFolder(args.output or study.output, force=args.force, protected=study.inputs)
-    print(f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
-          f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
-          f"{len(study.references)} reference(s)")  # fmt: skip
-    with progress_bar("forward sweep", len(freqs)) as advance:
-        response = forward_sweep(model, freqs, positions, study.load_cases(), admittance,
-                                 names, advance)  # fmt: skip
+    table = model.admittance_table(freqs, admittance)
+    values = {p: table[:, model.patch_index(p)] for p in admittance}
+    # The executor before the folder: a scheduler that cannot be reached leaves nothing.
+    with open_loops(study, model, args.workers, args.scheduler) as loops:
+        folder = ResultsFolder(args.output or study.output, force=args.force,
+                               protected=study.inputs)  # fmt: skip
+        print(f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
+              f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
+              f"{len(study.references)} reference(s), {loops.label}")  # fmt: skip
+        with progress_bar("forward sweep", len(freqs)) as advance:
+            frf = loops.forward(freqs, values, positions, names, advance=advance)
+    loads = ["+".join(case) for case in study.load_cases()]
+    response = FrequencyResponse(freqs, frf, list(names), loads)
     frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}")
     files = write_frfs(folder, frfs, "model_frf")
     fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
@@ -142,7 +149,13 @@ def cmd_diagnose(args: argparse.Namespace) -> None:
     """Where the model fails and which missing effect explains the measurements best."""
     from cre.commands.diagnose import diagnose
 
-    diagnose(args.study, output=args.output, force=args.force)
+    diagnose(
+        args.study,
+        output=args.output,
+        force=args.force,
+        workers=args.workers,
+        scheduler=args.scheduler,
+    )
 
 
 def cmd_report(args: argparse.Namespace) -> None:
@@ -163,6 +176,23 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _add_executor(p, what: str = "solve frequencies") -> None:
+    """``--workers N`` or ``--scheduler ADDRESS``: where the loops of ``what`` run."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help=f"{what} on N local processes (default: serial)",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help=f"{what} on a Dask distributed cluster, e.g. "
+        "tcp://host:8786 (the study's files must be readable there)",
+    )
+
+
 def _add_update(sub, common) -> None:
     p = sub.add_parser("update", parents=[common], help="two-stage CRE updating of the study's "
                        "materials", description=cmd_update.__doc__)  # fmt: skip
@@ -176,19 +206,7 @@ def _add_update(sub, common) -> None:
     again.add_argument("--resume", action="store_true",
                        help="continue an interrupted run from the folder's checkpoints (same "
                        "result as an uninterrupted run)")  # fmt: skip
-    where = p.add_mutually_exclusive_group()
-    where.add_argument(
-        "--workers",
-        type=_positive_int,
-        metavar="N",
-        help="solve frequencies on N local processes (default: serial)",
-    )
-    where.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="solve frequencies on a Dask distributed cluster, e.g. "
-        "tcp://host:8786 (the study's files must be readable there)",
-    )
+    _add_executor(p)
     p.add_argument("--chain", type=_positive_int, default=1, metavar="K",
                    help="stage 1 in chains of K consecutive frequencies, each warm-started "
                    "from the previous one, the first of each chain from the nominal model "
@@ -228,6 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fields", metavar="HZ", type=_frequency_list, default=None,
                    help="also write the pressure field at these frequencies as VTU for "
                         "ParaView, e.g. --fields 100,250")  # fmt: skip
+    _add_executor(p)
     p.set_defaults(run=cmd_forward)
 
     _add_update(sub, common)
@@ -239,6 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="results folder (default: [output] folder of the study; a folder "
                    "holding the study's update.json is accepted)")  # fmt: skip
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
+    _add_executor(p, "run the screening and candidate fits")
     p.set_defaults(run=cmd_diagnose)
 
     p = sub.add_parser("report", parents=[common], help="HTML report of a results folder",

@@ -33,20 +33,28 @@ def forward_sweep(
 
     Parameters are those of :func:`cre.forward.frequency_response` (frequencies
     in Hz, positions in m), plus ``advance(n)`` called after each chunk of
-    ``n`` frequencies and the chunk size.
+    ``n`` frequencies and the chunk size. An admittance may also be an array
+    of one value per frequency of ``freqs`` (m/(Pa·s)).
     """
     freqs = np.asarray(freqs, dtype=float).ravel()
     parts = []
     for start in range(0, len(freqs), chunk):
-        block = freqs[start : start + chunk]
-        parts.append(
-            frequency_response(model, block, sensors, excitation, admittance, sensor_names)
-        )
+        part = slice(start, start + chunk)
+        block = freqs[part]
+        values = {p: _part(v, len(freqs), part) for p, v in (admittance or {}).items()}
+        parts.append(frequency_response(model, block, sensors, excitation, values, sensor_names))
         if advance is not None:
             advance(len(block))
     first = parts[0]
     values = np.concatenate([p.values for p in parts], axis=0)
     return FrequencyResponse(freqs, values, first.sensors, first.loads)
+
+
+def _part(spec, n: int, part: slice):
+    """The chunk ``part`` of an admittance given per frequency; other specs as they are."""
+    if isinstance(spec, np.ndarray) and spec.ndim == 1 and spec.size == n:
+        return spec[part]
+    return spec
 
 
 def as_measurements(

@@ -17,7 +17,7 @@ import numpy as np
 
 from .layers import in_series, propagate
 from .media import FluidModel, get_fluid_model
-from .model import AdmittanceModel
+from .model import AdmittanceModel, rebuildable
 from .panel import panel_impedance_raw
 from .parameters import MASS, RESISTANCE, STIFFNESS, THICKNESS, Parameter
 
@@ -45,6 +45,7 @@ def _prefixed(prefix: str, p: Parameter) -> Parameter:
     return p.renamed(f"{prefix}_{p.name}", f"{p.description} ({prefix} layer)")
 
 
+@rebuildable
 def layered_model(
     fluid_models: Sequence[str] | str,
     *,
@@ -130,6 +131,7 @@ def layered_model(
     )
 
 
+@rebuildable
 def seat_model(
     total_thickness: float,
     top_thickness: float = SEAT_TOP_THICKNESS,
@@ -171,6 +173,7 @@ def seat_model(
     return model.fix(top_thickness=top, bottom_thickness=total - top)
 
 
+@rebuildable
 def panel_model() -> AdmittanceModel:
     """A panel as the wall itself: ``A_n = 1/(jωm + r + k/(jω))``."""
 
@@ -187,6 +190,7 @@ def panel_model() -> AdmittanceModel:
     )
 
 
+@rebuildable
 def panel_cavity_model() -> AdmittanceModel:
     """A panel in front of an air cavity of depth ``cavity_depth`` on a rigid wall."""
     depth = THICKNESS.renamed("cavity_depth", "depth of the air cavity behind the panel")

@@ -10,6 +10,7 @@ are two models with the thicknesses fixed and identical free parameters.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
@@ -80,6 +81,19 @@ class AdmittanceModel:
         self.fixed = {k: by_name[k].check(v) for k, v in fixed.items()}
         self.parameters = tuple(p for p in self._all if p.name not in self.fixed)
 
+    #: ``(factory, args, kwargs)`` when a module-level factory made this model
+    #: (see :func:`rebuildable`): what pickling sends instead of the kernel closure.
+    _recipe: tuple | None = None
+
+    def __reduce__(self):
+        if self._recipe is None:
+            raise TypeError(
+                f"admittance model {self.name!r} cannot be sent to another process: its kernel "
+                "was not made by a cre.admittance factory (wrap the factory with "
+                "cre.admittance.model.rebuildable)"
+            )
+        return (_rebuild, (self._recipe, dict(self.fixed)))
+
     def __repr__(self) -> str:
         fixed = ", ".join(f"{k}={v:g}" for k, v in self.fixed.items())
         return f"AdmittanceModel({self.name!r}, parameters={list(self.parameter_names)}" + (
@@ -126,7 +140,7 @@ class AdmittanceModel:
                 f"cannot fix {unknown}: free parameters of {self.name!r} are "
                 f"{list(self.parameter_names)}"
             )
-        return AdmittanceModel(
+        out = AdmittanceModel(
             self.name,
             self._all,
             self._kernel,
@@ -135,6 +149,8 @@ class AdmittanceModel:
             fixed={**self.fixed, **values},
             check=self._check,
         )
+        out._recipe = self._recipe
+        return out
 
     def check(self, **params: float) -> dict[str, float]:
         """Validated free parameter values, defaults filled in for missing ones.
@@ -232,3 +248,27 @@ class AdmittanceModel:
         """Jacobian ``∂A_n/∂θ`` (shape ``freqs.shape + (n_parameters,)``), see
         :meth:`admittance_and_gradient`."""
         return self.admittance_and_gradient(freqs, fluid, **params)[1]
+
+
+def rebuildable(factory: Callable[..., AdmittanceModel]) -> Callable[..., AdmittanceModel]:
+    """Make the models of a module-level ``factory`` picklable.
+
+    A model's kernel is a closure, which pickle cannot send to a worker
+    process; a model made by a wrapped factory is sent as the factory's
+    arguments and its fixed values instead, and rebuilt on arrival.
+    """
+
+    @functools.wraps(factory)
+    def make(*args, **kwargs) -> AdmittanceModel:
+        model = factory(*args, **kwargs)
+        model._recipe = (make, args, kwargs)
+        return model
+
+    return make
+
+
+def _rebuild(recipe: tuple, fixed: dict[str, float]) -> AdmittanceModel:
+    factory, args, kwargs = recipe
+    model = factory(*args, **kwargs)
+    extra = {k: v for k, v in fixed.items() if k not in model.fixed}
+    return model.fix(**extra) if extra else model

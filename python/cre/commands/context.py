@@ -92,8 +92,8 @@ class UpdateContext:
         return np.array([where[float(f)] for f in freqs], dtype=int)
 
 
-def build_context(study: Study | str | Path) -> UpdateContext:
-    """Read the study's data and build the model and the CRE functional.
+def build_context(study: Study | str | Path, model: AcousticModel | None = None) -> UpdateContext:
+    """Read the study's data and build the model (unless given) and the CRE functional.
 
     Raises
     ------
@@ -109,7 +109,8 @@ def build_context(study: Study | str | Path) -> UpdateContext:
     freqs = np.array(study.update.frequencies, dtype=float)
     raw = study.read_measurements()
     measured = raw.at_frequencies(freqs)
-    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+    if model is None:
+        model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
     unknowns = unknowns_of(study)
     functional = CreFunctional(
         model,

@@ -37,7 +37,7 @@ class CreWorkerSetup(WorkerPlugin):
 
     def setup(self, worker) -> None:
         from cre import _core
-        from cre.commands.executor import worker_context
+        from cre.commands.executor import worker_model
 
         _core.set_num_threads(self.threads.get(worker.address, 1))
-        worker_context(self.study)
+        worker_model(self.study)

@@ -9,6 +9,7 @@ folder, checks the answer's shape and writes it.
 from __future__ import annotations
 
 import importlib
+import time
 from pathlib import Path
 
 from cre.results import ResultsFolder
@@ -63,22 +64,35 @@ def check_contract(result) -> None:
                 raise ValueError(f"a {key} entry of the diagnosis lacks {', '.join(missing)}")
 
 
-def diagnose(study_path: str | Path, output=None, force: bool = False, progress=None) -> dict:
+def diagnose(study_path: str | Path, output=None, force: bool = False, progress=None,
+             workers: int | None = None, scheduler: str | None = None) -> dict:  # fmt: skip
     """Run the diagnosis of a study into its results folder; returns diagnosis.json.
 
     The folder may already hold the ``cre update`` results of the study: the
-    diagnosis is written beside them.
+    diagnosis is written beside them. The screening and candidate fits run
+    on ``workers`` local processes or the Dask cluster at ``scheduler``
+    (default: serial), with the same numbers.
     """
     run_diagnose = engine()
+    from cre.commands.executor import open_loops
+    from cre.model import AcousticModel
     from cre.study import load_study
 
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
     study = load_study(study_path)
+    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
     path = Path(output or study.output)
     beside_update = (path / "update.json").is_file()
-    folder = ResultsFolder(path, force=force, resume=beside_update and not force,
-                           protected=study.inputs)  # fmt: skip
-    result = run_diagnose(study, folder, progress=progress)
+    # The executor before the folder: a scheduler that cannot be reached leaves nothing.
+    with open_loops(study, model, workers, scheduler) as loops:
+        folder = ResultsFolder(path, force=force, resume=beside_update and not force,
+                               protected=study.inputs)  # fmt: skip
+        t0 = time.perf_counter()
+        result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits)
+        seconds = time.perf_counter() - t0
     check_contract(result)
+    result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
     folder.write_json("diagnosis.json", result)
     print(f"cre diagnose: wrote {folder.file('diagnosis.json')}")
     return result

@@ -12,6 +12,11 @@ do not depend on where they ran:
   :meth:`Client.get_executor`, with a worker plugin doing the same set-up
   (the study and its files must be readable at the same path on the workers).
 
+Each worker builds the study's model once (its first task, or the pool's
+initializer) and the update's CRE functional on its first stage-1 chain, so
+a forward sweep runs on any study with a mesh, and an update's workers do
+not assemble twice.
+
 The stage-1 start rule (:func:`chains`) is what makes a parallel run equal to
 a serial one: the updating frequencies are cut into consecutive chains of a
 fixed length that does not depend on the executor; the first frequency of a
@@ -33,14 +38,23 @@ import numpy as np
 
 from cre import _core
 from cre.commands.context import UpdateContext, build_context
-from cre.forward import frequency_response
+from cre.model import AcousticModel
+from cre.study import Study, load_study
+from cre.sweep import CHUNK, forward_sweep
 from cre.update import Stage1Point, stage1
 
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT = 10
 
-#: Contexts built in this process, by study path: each worker builds its own once.
+#: Studies and their models built in this process, by study path: each worker builds
+#: its own once.
+_MODELS: dict[str, tuple[Study, AcousticModel]] = {}
+
+#: Update contexts built in this process, by study path (on the models of _MODELS).
 _CONTEXTS: dict[str, UpdateContext] = {}
+
+#: Diagnosis problems built in this process, by study path and projected basis.
+_PROBLEMS: dict[tuple[str, str | None], tuple] = {}
 
 
 def chains(freqs: Sequence[float], length: int) -> list[list[float]]:
@@ -51,11 +65,26 @@ def chains(freqs: Sequence[float], length: int) -> list[list[float]]:
     return [freqs[i : i + length] for i in range(0, len(freqs), length)]
 
 
+def _key(study: str) -> str:
+    return str(Path(study).resolve())
+
+
+def worker_model(study: str) -> tuple[Study, AcousticModel]:
+    """The study and its model in this process, built on first use."""
+    key = _key(study)
+    if key not in _MODELS:
+        loaded = load_study(key)
+        _MODELS[key] = (loaded, AcousticModel(loaded.mesh, order=loaded.order,
+                                              fluid=loaded.fluid))  # fmt: skip
+    return _MODELS[key]
+
+
 def worker_context(study: str) -> UpdateContext:
-    """The context of ``study`` in this process, built on first use."""
-    key = str(Path(study).resolve())
+    """The update context of ``study`` in this process, built on first use."""
+    key = _key(study)
     if key not in _CONTEXTS:
-        _CONTEXTS[key] = build_context(key)
+        loaded, model = worker_model(key)
+        _CONTEXTS[key] = build_context(loaded, model=model)
     return _CONTEXTS[key]
 
 
@@ -77,21 +106,42 @@ def stage1_task(study: str, freqs: list[float], done: dict) -> list[Stage1Point]
     return solve_chain(worker_context(study), freqs, done)
 
 
-def forward_task(study: str, freqs: np.ndarray, admittance: dict) -> np.ndarray:
-    """Model FRFs (n_freqs, n_loads, n_sensors) at the measured sensors on a worker.
+def forward_task(study: str, freqs: np.ndarray, admittance: dict, positions: np.ndarray,
+                 names: Sequence[str]) -> np.ndarray:  # fmt: skip
+    """Model FRFs (n_freqs, n_loads, n_sensors) at ``positions`` (m) on a worker.
 
     ``admittance`` maps patches to their values at ``freqs`` (arrays), so that
     no function has to travel to the worker.
     """
-    ctx = worker_context(study)
-    f = ctx.functional
-    return frequency_response(ctx.model, freqs, f.sensors, ctx.study.load_cases(), admittance,
-                              f.sensor_names).values  # fmt: skip
+    loaded, model = worker_model(study)
+    return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance, names,
+                         chunk=len(freqs)).values  # fmt: skip
+
+
+def worker_problem(study: str, projected=None):
+    """The diagnosis problem of ``study`` in this process (on the projected reduced basis
+    when given, else full order), with its nominal state; built on first use."""
+    from cre.diagnosis.command import problem_from_study
+
+    key = (_key(study), None if projected is None else projected.token)
+    if key not in _PROBLEMS:
+        loaded, model = worker_model(study)
+        pb, state, _ = problem_from_study(loaded, reduced=False, model=model,
+                                          projected=projected)  # fmt: skip
+        _PROBLEMS[key] = (pb, state)
+    return _PROBLEMS[key][0]
+
+
+def fit_task(study: str, projected, state, task):
+    """One candidate fit of the diagnosis on a worker (see :mod:`cre.diagnosis.tasks`)."""
+    from cre.diagnosis.tasks import run_fit
+
+    return run_fit(worker_problem(study, projected), state, task)
 
 
 def _init_process(study: str, threads: int) -> None:
     _core.set_num_threads(threads)
-    worker_context(study)
+    worker_model(study)
 
 
 def _cores() -> int:
@@ -106,15 +156,17 @@ class FrequencyLoops:
 
     Attributes
     ----------
+    study : str
+        Path of the study file (what the workers read).
     label : str
         "serial", "2 local processes" or "Dask cluster at ADDRESS".
     executor : concurrent.futures.Executor or None
         None when serial.
     """
 
-    def __init__(self, ctx: UpdateContext, executor: cf.Executor | None, label: str):
-        self.ctx, self.executor, self.label = ctx, executor, label
-        self.study = str(ctx.study.path)
+    def __init__(self, study: str, executor: cf.Executor | None, label: str):
+        self.study, self.executor, self.label = study, executor, label
+        self._shipped = None  # (problem key, projected basis) sent with the fits
 
     def stage1(
         self,
@@ -126,9 +178,10 @@ class FrequencyLoops:
         points = dict(done)
         todo = [list(g) for g in groups if any(f not in done for f in g)]
         if self.executor is None:
+            ctx = worker_context(self.study)
             for g in todo:
                 sub = {f: done[f] for f in g if f in done}
-                for p in solve_chain(self.ctx, g, sub, on_point):
+                for p in solve_chain(ctx, g, sub, on_point):
                     points[p.frequency] = p
             return points
         futures = [
@@ -146,59 +199,97 @@ class FrequencyLoops:
         self,
         freqs: np.ndarray,
         admittance: Mapping[str, np.ndarray],
-        chunk: int = 4,
+        positions: np.ndarray,
+        names: Sequence[str],
+        chunk: int = CHUNK,
         advance: Callable[[int], None] | None = None,
     ) -> np.ndarray:
-        """Model FRFs at ``freqs`` with per-patch admittance arrays, chunk by chunk."""
+        """Model FRFs (n_freqs, n_loads, n_sensors) at ``freqs`` (Hz) and ``positions`` (m)
+        with per-patch admittance arrays (m/(Pa·s), one value per frequency), chunk by chunk."""
+        freqs = np.asarray(freqs, dtype=float)
+        if self.executor is None:
+            loaded, model = worker_model(self.study)
+            return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance,
+                                 names, advance, chunk).values  # fmt: skip
         blocks = [slice(i, i + chunk) for i in range(0, len(freqs), chunk)]
 
         def args(b):
-            return self.study, freqs[b], {p: np.asarray(v)[b] for p, v in admittance.items()}
+            values = {p: np.asarray(v)[b] for p, v in admittance.items()}
+            return self.study, freqs[b], values, np.asarray(positions), list(names)
 
-        if self.executor is None:
-            parts = []
-            for b in blocks:
-                parts.append(forward_task(*args(b)))
-                if advance:
-                    advance(len(freqs[b]))
-            return np.concatenate(parts)
         futures = {self.executor.submit(forward_task, *args(b)): b for b in blocks}
         for fut in cf.as_completed(futures):
             if advance:
                 advance(len(freqs[futures[fut]]))
         return np.concatenate([f.result() for f in futures])
 
+    def fits(self, problem, state, tasks, done=None) -> list:
+        """The diagnosis fits of ``tasks`` (a :data:`cre.diagnosis.tasks.FitRunner`).
+
+        Workers rebuild ``problem`` from the study, on the projected operators
+        of its reduced basis if it has one, so ``problem`` must be the study's
+        (:func:`cre.diagnosis.command.problem_from_study`).
+        """
+        from cre.diagnosis.command import projected_basis
+        from cre.diagnosis.tasks import serial_fits
+
+        if self.executor is None:
+            return serial_fits(problem, state, tasks, done)
+        key = (id(problem.functional), getattr(problem.functional, "basis", None) and
+               problem.functional.basis.size)  # fmt: skip
+        if self._shipped is None or self._shipped[0] != key:
+            self._shipped = (key, projected_basis(problem))
+        projected = self._shipped[1]
+        futures = {self.executor.submit(fit_task, self.study, projected, state, t): i
+                   for i, t in enumerate(tasks)}  # fmt: skip
+        out: list = [None] * len(tasks)
+        for fut in cf.as_completed(futures):
+            i = futures[fut]
+            out[i] = fut.result()
+            if done is not None:
+                done(i, out[i])
+        return out
+
 
 @contextlib.contextmanager
 def open_loops(
-    ctx: UpdateContext, workers: int | None = None, scheduler: str | None = None
+    study: Study,
+    model: AcousticModel,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    ctx: UpdateContext | None = None,
 ) -> Iterator[FrequencyLoops]:
     """The frequency loops of a run: serial, ``workers`` local processes or a Dask cluster.
 
     Parameters
     ----------
-    ctx : UpdateContext
-        The context already built in this process (used by the serial mode).
+    study : Study
+    model : AcousticModel
+        The study's model already built in this process (used by the serial mode).
     workers : int, optional
         Local worker processes (1 or None: serial).
     scheduler : str, optional
         Address of a Dask scheduler (``tcp://host:8786``).
+    ctx : UpdateContext, optional
+        The update context already built in this process on ``model``.
     """
-    study = str(ctx.study.path)
-    _CONTEXTS[str(Path(study).resolve())] = ctx
+    path = str(study.path)
+    _MODELS[_key(path)] = (study, model)
+    if ctx is not None:
+        _CONTEXTS[_key(path)] = ctx
     if scheduler:
-        with _dask_executor(study, scheduler) as (executor, label):
-            yield FrequencyLoops(ctx, executor, label)
+        with _dask_executor(path, scheduler) as (executor, label):
+            yield FrequencyLoops(path, executor, label)
         return
     if not workers or workers <= 1:
-        yield FrequencyLoops(ctx, None, "serial")
+        yield FrequencyLoops(path, None, "serial")
         return
     threads = max(1, _cores() // workers)
     # "spawn": a forked child would inherit the parent's thread pools half alive.
     with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                 initializer=_init_process,
-                                initargs=(study, threads)) as pool:  # fmt: skip
-        yield FrequencyLoops(ctx, pool, f"{workers} local processes, {threads} thread(s) each")
+                                initargs=(path, threads)) as pool:  # fmt: skip
+        yield FrequencyLoops(path, pool, f"{workers} local processes, {threads} thread(s) each")
 
 
 @contextlib.contextmanager

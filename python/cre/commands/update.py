@@ -164,7 +164,13 @@ def forward_check(ctx: UpdateContext, loops, fits, progress=None) -> dict:
     for label, adm in (("before", nominal_admittance(ctx, freqs)),
                        ("after", updated_admittance(ctx, fits, freqs))):  # fmt: skip
         with progress_bar(f"forward check, {label}", len(freqs), progress) as advance:
-            out[label] = loops.forward(out["freqs"], adm, advance=advance)
+            out[label] = loops.forward(
+                out["freqs"],
+                adm,
+                ctx.functional.sensors,
+                ctx.functional.sensor_names,
+                advance=advance,
+            )
     return out
 
 
@@ -189,7 +195,7 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
         ctx.model.admittance_table(ctx.freqs, table)
     t0 = time.perf_counter()
     # The executor first: a scheduler that cannot be reached must leave nothing behind.
-    with open_loops(ctx, options.workers, options.scheduler) as loops:
+    with open_loops(study, ctx.model, options.workers, options.scheduler, ctx=ctx) as loops:
         folder = ResultsFolder(options.output or study.output, force=options.force,
                                resume=options.resume, protected=study.inputs)  # fmt: skip
         done = _checkpoints(folder, ctx, options.chain, options.resume)
