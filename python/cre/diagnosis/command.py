@@ -12,9 +12,11 @@ from cre.diagnosis.problem import Problem
 from cre.diagnosis.render import export_vtu, wall_figure
 from cre.diagnosis.report_json import diagnosis_dict
 from cre.diagnosis.suggest import suggest
+from cre.diagnosis.tasks import FitRunner
 from cre.functional import CreFunctional
 from cre.model import AcousticModel
-from cre.reduced import certified_functional
+from cre.reduced import ReducedCreFunctional, certified_functional
+from cre.reduced.projected import ProjectedBasis
 from cre.results import ResultsFolder
 from cre.study import Study, StudyError, load_study
 
@@ -23,17 +25,32 @@ from cre.study import Study, StudyError, load_study
 REDUCED_ABOVE = 20_000
 
 
-def problem_from_study(study: Study, reduced: bool | None = None):
+def problem_from_study(
+    study: Study,
+    reduced: bool | None = None,
+    model: AcousticModel | None = None,
+    projected: ProjectedBasis | None = None,
+):
     """The diagnosis problem, the nominal state and the alternative material models.
 
-    ``reduced``: evaluate on a reduced basis with every patch as a candidate,
-    enriched until certified at the nominal state (default: above
-    ``REDUCED_ABOVE`` unknowns). If the enrichment does not converge, the
-    full-order CRE is used.
+    Parameters
+    ----------
+    study : Study
+    reduced : bool, optional
+        Evaluate on a reduced basis with every patch as a candidate, enriched
+        until certified at the nominal state (default: above ``REDUCED_ABOVE``
+        unknowns). If the enrichment does not converge, the full-order CRE is
+        used.
+    model : AcousticModel, optional
+        The study's model, if already built.
+    projected : ProjectedBasis, optional
+        Evaluate on this basis as it is (a worker receiving the basis built by
+        :func:`problem_from_study` elsewhere; see :func:`projected_basis`).
     """
     if study.update is None:
         raise StudyError(f"{study.path}: no [update] section (its frequencies are diagnosed)")
-    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+    if model is None:
+        model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
     meas = study.read_measurements().at_frequencies(study.update.frequencies)
     materials = {m.name: list(m.patches) for m in study.materials}
     freqs = np.asarray(study.update.frequencies)
@@ -41,7 +58,9 @@ def problem_from_study(study: Study, reduced: bool | None = None):
     kw = dict(sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors)
     nominal = study.nominal_admittance()
     fx = None
-    if model.n_dofs > REDUCED_ABOVE if reduced is None else reduced:
+    if projected is not None:
+        fx = ReducedCreFunctional(*args, basis=projected.attach(model), **kw)
+    elif model.n_dofs > REDUCED_ABOVE if reduced is None else reduced:
         fx, done = certified_functional(*args, freqs, meas.frf, fixed=nominal, strict=False, **kw)
         if not done.converged:
             fx = None
@@ -54,8 +73,19 @@ def problem_from_study(study: Study, reduced: bool | None = None):
     return pb, state, alternatives
 
 
+def projected_basis(problem: Problem) -> ProjectedBasis | None:
+    """What a worker needs to rebuild ``problem`` from its study: the projected
+    operators of its reduced basis (None for a full-order problem)."""
+    if not problem.is_reduced:
+        return None
+    fx = problem.functional
+    return ProjectedBasis(fx.basis, fx.sensors)
+
+
 def run_diagnose(study: Study | str | Path, folder: ResultsFolder | str | Path,
-                 progress: Callable[[str, int, int], None] | None = None) -> dict:  # fmt: skip
+                 progress: Callable[[str, int, int], None] | None = None,
+                 model: AcousticModel | None = None,
+                 fits: FitRunner | None = None) -> dict:  # fmt: skip
     """Diagnose a study: write ``diagnosis.json``, the error map (PNG, VTU) and return the dict.
 
     Parameters
@@ -65,11 +95,15 @@ def run_diagnose(study: Study | str | Path, folder: ResultsFolder | str | Path,
         Where the results go (a path is opened with ``ResultsFolder(path)``).
     progress : callable, optional
         ``progress(step, done, total)``.
+    model : AcousticModel, optional
+        The study's model, if already built.
+    fits : FitRunner, optional
+        Where the candidate fits run (default: here, one after the other).
     """
     study = study if isinstance(study, Study) else load_study(study)
     folder = folder if isinstance(folder, ResultsFolder) else ResultsFolder(folder)
-    pb, state, alternatives = problem_from_study(study)
-    res = suggest(pb, state, material_models=alternatives, progress=progress)
+    pb, state, alternatives = problem_from_study(study, model=model)
+    res = suggest(pb, state, material_models=alternatives, progress=progress, fits=fits)
     loc = localize(pb, state)
     data = diagnosis_dict(res, loc, noise_known=pb.noise_known)
     data["summary"] = res.text

@@ -41,6 +41,12 @@ class FreeWall:
     evaluations: int
 
 
+def smooth_key(patches: Sequence[str], state: ModelState) -> tuple:
+    """Cache key of a patch group's smooth screening admittance for ``state``
+    (set by :func:`cre.diagnosis.suggest.screen_smooth`)."""
+    return ("smooth", tuple(patches), id(state))
+
+
 def free_admittance(problem: Problem, state: ModelState, patches: Sequence[str]) -> FreeWall:
     """Fit one free complex admittance per frequency to ``patches`` (shared).
 
@@ -77,7 +83,7 @@ def free_admittance(problem: Problem, state: ModelState, patches: Sequence[str])
         e2_start[i] = fun(np.array([own.real, own.imag]))[0]
         # One start per frequency: the smooth screening fit where there is one,
         # else the neighbour's solution; the state's own value as a fallback.
-        smooth = problem.cache.get(("smooth", tuple(patches), id(state)))
+        smooth = problem.cache.get(smooth_key(patches, state))
         if smooth is not None:
             guess = smooth[i] * rho_c
             x0 = np.array([max(guess.real, 0.0), guess.imag])

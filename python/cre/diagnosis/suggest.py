@@ -20,9 +20,11 @@ import numpy as np
 
 from cre.admittance import AdmittanceModel
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
-from cre.diagnosis.fitting import Fit, add_uncertainty, fit_effect
+from cre.diagnosis.fitting import Fit, add_uncertainty
+from cre.diagnosis.free_wall import smooth_key
 from cre.diagnosis.problem import Evaluation, ModelState, Problem, chi2_scale
 from cre.diagnosis.screening import Screen, screen_effect
+from cre.diagnosis.tasks import FitRunner, FitTask, serial_fits
 from cre.diagnosis.walls import AdmittanceModelFor, SmoothWall, wall_candidates
 
 #: Relative difference of e² between the reduced and the full-order CRE
@@ -112,6 +114,7 @@ def suggest(
     effects: Sequence[Effect] | None = None,
     n_uncertain: int = 3,
     progress: Callable[[str, int, int], None] | None = None,
+    fits: FitRunner | None = None,
 ) -> Suggestion:
     """Rank candidate effects and suggest the one that is missing, if any.
 
@@ -135,25 +138,36 @@ def suggest(
         How many of the best candidates get confidence intervals.
     progress : callable, optional
         ``progress(step, done, total)``.
+    fits : callable, optional
+        Runs the screening and candidate fits (see :mod:`cre.diagnosis.tasks`);
+        default :func:`~cre.diagnosis.tasks.serial_fits`, in this process.
     """
     say = progress or (lambda *a: None)
+    runner = fits or serial_fits
     say("screening", 0, 0)
     base = problem.evaluate(state)
     floor = base.total_floor
     screens: list[Screen] = []
+    seeds: dict[tuple[str, ...], np.ndarray] = {}
     if effects is None:
-        effects = _screened(problem, state, base, material_models or {}, n_targets, screens)
+        effects = _screened(problem, state, base, material_models or {}, n_targets, screens,
+                            runner, seeds)  # fmt: skip
     effects = [e for e in effects if e.applicable(problem, state)]
-    fits = []
-    for n, effect in enumerate(effects):
-        say(f"fitting {effect.label}", n, len(effects))
-        fits.append(fit_effect(problem, state, effect, uncertainty=False))
+    tasks = [FitTask(e, seeds=seeds) for e in effects]
+    say("fitting candidates", 0, len(tasks))
+    finished = []
+
+    def done(i: int, fit: Fit) -> None:
+        finished.append(i)
+        say(f"fitted {fit.effect.label}", len(finished), len(tasks))
+
+    fitted = runner(problem, state, tasks, done)
     say("ranking", len(effects), len(effects))
-    best_total = min([f.total for f in fits] + [base.total])
+    best_total = min([f.total for f in fitted] + [base.total])
     scale = chi2_scale(problem, floor, best_total)
     penalty = 0.5 * np.log(2 * problem.n_data)
     candidates = []
-    for f in fits:
+    for f in fitted:
         excess = max(base.total - floor, 1e-300)
         candidates.append(Candidate(
             fit=f,
@@ -208,11 +222,12 @@ def full_order_check(problem: Problem, fit: Fit, n: int = 2) -> list[tuple[float
     return out
 
 
-def _screened(problem, state, base, material_models, n_targets, screens) -> list[Effect]:
+def _screened(problem, state, base, material_models, n_targets, screens, runner,
+              seeds) -> list[Effect]:  # fmt: skip
     driven = problem.driven_patches()
     rigid = [p for m, p in enumerate(problem.patch_names)
              if np.all(state.admittance[:, m] == 0) and p not in driven]  # fmt: skip
-    walls = screen_smooth(problem, state, base, rigid)
+    walls = screen_smooth(problem, state, base, rigid, fits=runner, seeds=seeds)
     cavity = [SoundSpeed(), BulkDamping(), SourceGain(problem.functional.n_loads)]
     glob = [screen_effect(problem, state, e) for e in cavity]
     screens.extend(sorted(walls + glob, key=lambda s: -s.predicted_drop))
@@ -224,17 +239,25 @@ def _screened(problem, state, base, material_models, n_targets, screens) -> list
 
 
 def screen_smooth(problem: Problem, state: ModelState, base: Evaluation,
-                  patches: Sequence[str], max_iterations: int = 25) -> list[Screen]:  # fmt: skip
+                  patches: Sequence[str], max_iterations: int = 25,
+                  fits: FitRunner | None = None,
+                  seeds: dict | None = None) -> list[Screen]:  # fmt: skip
     """Fit the generic :class:`~cre.diagnosis.walls.SmoothWall` to each patch; the
-    drop of ``Σe²`` it achieves is the patch's screening score."""
+    drop of ``Σe²`` it achieves is the patch's screening score.
+
+    Each patch's fitted smooth admittance is kept in the problem's cache (and
+    in ``seeds``, by patch group) as the start of its free-wall fit.
+    """
     f_c = float(np.sqrt(problem.freqs.min() * problem.freqs.max()))
+    walls = [SmoothWall([p], f_c) for p in patches]
+    tasks = [FitTask(w, starts=[w.default()], max_iterations=max_iterations) for w in walls]
     out = []
-    for p in patches:
-        wall = SmoothWall([p], f_c)
-        fit = fit_effect(problem, state, wall, starts=[wall.default()],
-                         max_iterations=max_iterations, uncertainty=False)  # fmt: skip
+    for p, wall, fit in zip(patches, walls, (fits or serial_fits)(problem, state, tasks),
+                            strict=True):  # fmt: skip
         a = wall.admittance(problem, wall.vector(fit.values))[0][:, 0]
-        problem.cache[("smooth", (p,), id(state))] = a
+        problem.cache[smooth_key((p,), state)] = a
+        if seeds is not None:
+            seeds[(p,)] = a
         sens = sum(float(np.hypot(*r.grad_patch[p])) for r in base.results) / problem.rho_c
         out.append(Screen(p, (p,), sens, base.total - fit.total))
     return out

@@ -14,9 +14,11 @@ from cre.reduced.certified_functional import certified_functional
 from cre.reduced.certified_stage1 import certified_stage1
 from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
 from cre.reduced.functional import ReducedCreFunctional
+from cre.reduced.projected import ProjectedBasis
 from cre.reduced.verify import Verification, verify
 
 __all__ = [
+    "ProjectedBasis",
     "Certificate",
     "Enrichment",
     "EnrichmentError",
