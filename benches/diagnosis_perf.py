@@ -1,6 +1,7 @@
 """Time the full ``suggest`` on the 3D cabin with a hidden absorber.
 
     python benches/diagnosis_perf.py [--mesh-size 0.12] [--order 1] [--freqs 13] [--reduced]
+                                     [--data FILE.npz]
 
 Prints the size, the time of each step and the answer. The target of issue 6
 is about 60k unknowns and 13 frequencies in under 2 minutes.
@@ -9,6 +10,7 @@ is about 60k unknowns and 13 frequencies in under 2 minutes.
 import argparse
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -35,6 +37,9 @@ def main():
     )
     ap.add_argument("--candidate-vectors", type=int, default=16,
                     help="sketch vectors of the patches that are candidates only")  # fmt: skip
+    ap.add_argument("--data", metavar="FILE.npz",
+                    help="keep the noise-free synthetic FRFs here and reuse them when the "
+                    "file matches the size (at 59k they take 13 full solves)")  # fmt: skip
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     fluid = Fluid.air(20.0)
@@ -50,7 +55,7 @@ def main():
     miki = get_model("miki")
     truth = dict(nominal, roof=lambda f: miki.admittance(f, fluid, flow_resistivity=9e3,
                                                          thickness=0.04))  # fmt: skip
-    h = frequency_response(model, freqs, sensors, {"dashboard": 1.0}, truth).values
+    h = _synthetic(args.data, model, freqs, sensors, truth)
     sigma = 0.02 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     rng = np.random.default_rng(0)
     h = h + sigma * (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)) / 2**0.5
@@ -92,6 +97,22 @@ def main():
             f"(rel. {abs(er - ef) / abs(ef):.1e})"
         )
     print(res.text.split("To add it")[0])
+
+
+def _synthetic(path, model, freqs, sensors, truth):
+    """The reference model's FRFs, from ``path`` when it holds the same problem."""
+    key = np.array([model.n_dofs, len(freqs), len(sensors)], dtype=float)
+    if path and Path(path).is_file():
+        saved = np.load(path)
+        if np.array_equal(saved["key"], key) and np.array_equal(saved["freqs"], freqs):
+            print(f"synthetic FRFs read from {path}")
+            return saved["h"]
+    t = time.perf_counter()
+    h = frequency_response(model, freqs, sensors, {"dashboard": 1.0}, truth).values
+    print(f"synthetic FRFs computed in {time.perf_counter() - t:.1f} s")
+    if path:
+        np.savez(path, key=key, freqs=freqs, h=h)
+    return h
 
 
 if __name__ == "__main__":
