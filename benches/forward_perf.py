@@ -41,7 +41,8 @@ FREQUENCY = 200.0  # Hz, between cabin modes; the walls below damp it anyway
 #: Absorbing walls (m/(Pa·s), about 1/(4ρc)) so that Z is a damped system.
 ADMITTANCE = {name: 6e-4 for name in ("roof", "floor", "rear", "rear_shelf")}
 #: The step measured by each task, in the order they run inside one repeat.
-TASKS = ("cre_assembly", "skfem_assembly", "symbolic", "faer_lu", "superlu", "superlu_mmd")
+TASKS = ("cre_assembly", "skfem_assembly", "symbolic", "faer_ldlt", "faer_lu", "superlu",
+         "superlu_mmd")  # fmt: skip
 
 
 # -- worker side: one task, one process ------------------------------------------------------
@@ -134,14 +135,23 @@ def run_task(task: str, mesh_path: str) -> dict:
             t0 = time.perf_counter()
             model._core.analyze()
             out = {"time": time.perf_counter() - t0}
-        elif task == "faer_lu":
+        elif task in ("faer_ldlt", "faer_lu"):
+            from cre import _core
+
+            # cre's default (complex symmetric LDLᵀ on AMD) or faer's LU (COLAMD).
+            _core.set_factorization("lu" if task == "faer_lu" else "ldlt")
             model._core.analyze()
             b = _rhs(model)
             reset_peak()
             base = status_kib("VmRSS")
             t0 = time.perf_counter()
-            model.solve(FREQUENCY, b, ADMITTANCE)
+            x = model.solve(FREQUENCY, b, ADMITTANCE)
             out = {"time": time.perf_counter() - t0}
+            z = model.system_matrix(FREQUENCY, ADMITTANCE)
+            out["residual"] = float(np.linalg.norm(z @ x - b) / np.linalg.norm(b))
+            if task == "faer_ldlt":
+                # L+U-equivalent fill of LDLᵀ (L and Lᵀ share the diagonal), as SuperLU counts.
+                out["fill"] = 2 * model._core.ldlt_factor_entries() - model.n_dofs
         else:
             raise ValueError(f"unknown task {task!r}; the tasks are {', '.join(TASKS)}")
     out["peak_mib"] = (status_kib("VmHWM") - base) / 1024
@@ -231,6 +241,7 @@ def render(results: list[tuple[float, dict]]) -> str:
         n = int(r["cre_assembly"]["n"])
         cre_t, sk = r["cre_assembly"]["time"], r["skfem_assembly"]
         faer_t, slu = r["faer_lu"]["time"], r["superlu"]
+        ldlt, ldlt_t = r["faer_ldlt"], r["faer_ldlt"]["time"]
         mmd, sym_t = r["superlu_mmd"], r["symbolic"]["time"]
         size = f"{h:g} | {n:,}"
         asm.append(
@@ -238,17 +249,16 @@ def render(results: list[tuple[float, dict]]) -> str:
             + [_f(sk["basis"], ".3f"), _f(sk["asm"], ".3f"), _f(sk["time"] / cre_t, ".1f") + "×"]
         )
         lu.append(
-            [size, _f(sym_t, ".3f"), _f(faer_t, ".3f"), _f(slu["time"], ".3f")]
-            + [
-                _f(slu["time"] / faer_t, ".2f") + "×",
-                _f(slu["time"] / (faer_t + sym_t), ".2f") + "×",
-            ]
-            + [_f(slu["fill"], ",.0f"), _f(slu["fill"] / n, ".0f")]
+            [size, _f(sym_t, ".3f"), _f(ldlt_t, ".3f"), _f(faer_t, ".3f"), _f(slu["time"], ".3f")]
+            + [_f(mmd["time"], ".3f"), _f(faer_t / ldlt_t, ".2f") + "×"]
+            + [_f(slu["time"] / ldlt_t, ".2f") + "×", _f(mmd["time"] / ldlt_t, ".2f") + "×"]
+            + [_f(ldlt.get("fill", math.nan), ",.0f"), _f(mmd["fill"], ",.0f")]
+            + [_f(ldlt.get("residual", math.nan), ".0e")]
         )
         # A complex double is 16 bytes: the factor's peak memory bounds its fill.
         mem.append(
             [size]
-            + [_f(r[t]["peak_mib"], ".0f") for t in TASKS[:5]]
+            + [_f(r[t]["peak_mib"], ".0f") for t in TASKS[:6]]
             + [_f(r[t]["peak_mib"] * 2**20 / 16 / 1e6, ".1f") + "M" for t in ("faer_lu", "superlu")]
         )
         order.append(
@@ -268,7 +278,8 @@ def render(results: list[tuple[float, dict]]) -> str:
         for label, t, key in (
             ("cre assembly", "cre_assembly", "time"),
             ("scikit-fem assembly", "skfem_assembly", "time"),
-            ("symbolic LU (faer)", "symbolic", "time"),
+            ("symbolic analysis (AMD, supernodal)", "symbolic", "time"),
+            ("numeric LDLᵀ + solve (cre)", "faer_ldlt", "time"),
             ("numeric LU + solve (faer)", "faer_lu", "time"),
             ("splu + solve (SuperLU, COLAMD)", "superlu", "time"),
             ("SuperLU fill (COLAMD)", "superlu", "fill"),
@@ -283,18 +294,19 @@ def render(results: list[tuple[float, dict]]) -> str:
             + _table(
                 head + ["nnz", "cre", "scikit-fem", "skfem basis", "skfem asm", "speed-up"], asm
             ),
-            "### LU of Z at 200 Hz (s)\n\n"
+            "### Factorization + solve of Z at 200 Hz (s): cre LDLᵀ, faer LU, SuperLU\n\n"
             + _table(
                 head
-                + ["faer symbolic", "faer LU+solve", "SuperLU splu+solve", "speed-up"]
-                + ["speed-up incl. symbolic", "SuperLU fill L+U", "fill per dof"],
+                + ["cre symbolic (AMD)", "cre LDLᵀ", "faer LU", "SuperLU COLAMD", "SuperLU MMD"]
+                + ["LU / LDLᵀ", "COLAMD / LDLᵀ", "MMD / LDLᵀ", "fill LDLᵀ (L+U)", "fill MMD"]
+                + ["LDLᵀ residual"],
                 lu,
             ),
             "### Peak resident memory of each step (MiB above the process before it)\n\n"
             + _table(
                 head
-                + ["cre assembly", "skfem assembly", "faer symbolic", "faer LU+solve"]
-                + ["SuperLU", "faer fill bound", "SuperLU fill bound"],
+                + ["cre assembly", "skfem assembly", "cre symbolic", "cre LDLᵀ+solve"]
+                + ["faer LU+solve", "SuperLU", "faer LU fill bound", "SuperLU fill bound"],
                 mem,
             ),
             "### SuperLU ordering: COLAMD (column) vs MMD on AᵀA + A (symmetric)\n\n"

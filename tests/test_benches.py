@@ -21,7 +21,12 @@ def test_forward_perf_quick_prints_tables():
     )
     assert done.returncode == 0, done.stderr
     out = done.stdout
-    for title in ("### Assembly", "### LU of Z", "### Peak resident memory", "### Growth"):
+    for title in (
+        "### Assembly",
+        "### Factorization + solve of Z",
+        "### Peak resident memory",
+        "### Growth",
+    ):
         assert title in out
     # Two quick sizes: one Markdown row per size under each size-indexed table.
     assembly = out.split("### Assembly")[1].split("###")[0]

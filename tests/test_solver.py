@@ -1,4 +1,5 @@
-"""faer's sparse LU in the core against SuperLU, for Z, Zᵀ and Zᴴ."""
+"""The core's factorizations of Z (symmetric LDLᵀ, the default, and faer's LU)
+against SuperLU and each other, for Z, Zᵀ and Zᴴ."""
 
 import numpy as np
 import pytest
@@ -24,13 +25,48 @@ def _rel(x, y):
     return np.linalg.norm(x - y) / np.linalg.norm(y)
 
 
+@pytest.fixture(params=["ldlt", "lu"])
+def factorization(request):
+    from cre import _core
+
+    _core.set_factorization(request.param)
+    yield request.param
+    _core.set_factorization("ldlt")
+
+
 @pytest.mark.parametrize("op", ["N", "T", "H"])
-def test_solves_match_superlu(model, op):
+def test_solves_match_superlu(model, op, factorization):
     z = model.system_matrix(260.0, ADMITTANCE)
     matrix = {"N": z, "T": z.T, "H": z.conj().T}[op].tocsc()
     b = _rhs(model.n_dofs, 3)
     x = model.solve(260.0, b, ADMITTANCE, op=op)
     assert _rel(x, sla.spsolve(matrix, b)) < 1e-10
+
+
+def test_ldlt_and_lu_give_the_same_cre(model):
+    """Every path-C solve (forward and adjoints) through either factorization."""
+    from cre import _core
+    from cre.functional import CreFunctional
+
+    sensors = np.array([[0.2, 0.3, 0.1], [0.7, 0.5, 0.4], [0.5, 0.1, 0.3]])
+    fx = CreFunctional(model, sensors, {"x0": 1.0}, {"wall": ["x1"]})
+    measured = np.array([[1.0 + 2.0j, -0.5j, 0.3]])
+    results = {}
+    for kind in ("lu", "ldlt"):
+        _core.set_factorization(kind)
+        results[kind] = fx.evaluate(260.0, measured, {"wall": ADMITTANCE["x1"]})
+    _core.set_factorization("ldlt")
+    assert _core.factorization() == "ldlt"
+    lu, ldlt = results["lu"], results["ldlt"]
+    assert ldlt.total == pytest.approx(lu.total, rel=1e-11)
+    np.testing.assert_allclose(ldlt.grad_material["wall"], lu.grad_material["wall"], rtol=1e-9)
+
+
+def test_an_unknown_factorization_is_refused():
+    from cre import _core
+
+    with pytest.raises(ValueError, match='use "ldlt" or "lu"'):
+        _core.set_factorization("cholesky")
 
 
 def test_system_is_complex_symmetric(model):

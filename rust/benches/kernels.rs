@@ -1,5 +1,5 @@
 //! Benchmarks of the Rust kernels on structured tetrahedral boxes, without
-//! Python: dof numbering, assembly, system values, symbolic and numeric LU and
+//! Python: dof numbering, assembly, system values, symbolic and numeric LDLᵀ and LU and
 //! one solve, each at three mesh sizes.
 //!
 //! Run with `cargo bench --bench kernels` from `rust/`; the Python script
@@ -10,7 +10,7 @@ use std::fmt;
 use cre_core::assemble::Operators;
 use cre_core::forward::{system_values, Medium};
 use cre_core::mesh::Mesh;
-use cre_core::solve::{LuSolver, Op};
+use cre_core::solve::{Kind, Op, SystemSolver};
 use divan::Bencher;
 use faer::{c64, Mat};
 
@@ -158,20 +158,36 @@ fn system_matrix(bencher: Bencher, size: Cubes) {
     bencher.bench(|| z_values(&ops));
 }
 
-/// COLAMD ordering and symbolic LU: once per pattern.
+/// AMD ordering and supernodal analysis for `LDLᵀ`: once per pattern.
 #[divan::bench(args = SIZES, sample_count = 10, max_time = 10)]
-fn symbolic_lu(bencher: Bencher, size: Cubes) {
+fn symbolic_ldlt(bencher: Bencher, size: Cubes) {
     let ops = Operators::assemble(&mesh(size.0)).unwrap();
-    bencher.bench(|| LuSolver::new(&ops.pattern).unwrap());
+    bencher.bench(|| SystemSolver::new(&ops.pattern).unwrap());
 }
 
-/// Numeric LU of `Z`: once per frequency, the dominant cost of a sweep.
+/// Numeric `LDLᵀ` of `Z` (the default): once per frequency, the dominant cost
+/// of a sweep.
+#[divan::bench(args = SIZES, sample_count = 10, max_time = 15)]
+fn numeric_ldlt(bencher: Bencher, size: Cubes) {
+    numeric(bencher, size, Kind::Ldlt);
+}
+
+/// faer's numeric LU of the same `Z`, the reference.
 #[divan::bench(args = SIZES, sample_count = 10, max_time = 15)]
 fn numeric_lu(bencher: Bencher, size: Cubes) {
+    numeric(bencher, size, Kind::Lu);
+}
+
+fn numeric(bencher: Bencher, size: Cubes, kind: Kind) {
     let ops = Operators::assemble(&mesh(size.0)).unwrap();
-    let solver = LuSolver::new(&ops.pattern).unwrap();
+    let solver = SystemSolver::new(&ops.pattern).unwrap();
     let z = z_values(&ops);
-    bencher.bench(|| solver.factor(&z, FREQUENCY).map(|_| ()).unwrap());
+    // The LU's symbolic analysis is made on first use: not part of the timing.
+    solver.factor_as(&z, FREQUENCY, Kind::Lu).unwrap();
+    bencher.bench(|| {
+        let f = solver.factor_as(&z, FREQUENCY, kind).unwrap();
+        assert_eq!(f.is_ldlt(), kind == Kind::Ldlt);
+    });
 }
 
 /// Forward and back substitution for one right-hand side, with the residual
@@ -179,7 +195,7 @@ fn numeric_lu(bencher: Bencher, size: Cubes) {
 #[divan::bench(args = SIZES, sample_count = 20, max_time = 5)]
 fn solve_one_rhs(bencher: Bencher, size: Cubes) {
     let ops = Operators::assemble(&mesh(size.0)).unwrap();
-    let solver = LuSolver::new(&ops.pattern).unwrap();
+    let solver = SystemSolver::new(&ops.pattern).unwrap();
     let z = z_values(&ops);
     let factor = solver.factor(&z, FREQUENCY).unwrap();
     let n = ops.pattern.n;

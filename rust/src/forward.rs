@@ -6,7 +6,7 @@ use faer::{c64, Mat};
 
 use crate::assemble::Operators;
 use crate::error::{CreError, Result};
-use crate::solve::{LuSolver, Op};
+use crate::solve::{Op, SystemSolver};
 
 /// The fluid and frequency of one system matrix. A complex `sound_speed`
 /// models bulk damping.
@@ -90,7 +90,7 @@ impl RowOperator {
 /// row of admittances, and each load case.
 pub fn sweep(
     ops: &Operators,
-    solver: &LuSolver,
+    solver: &SystemSolver,
     sensors: &RowOperator,
     medium: Medium,
     frequencies: &[f64],

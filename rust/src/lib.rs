@@ -1,5 +1,5 @@
 //! Numerical core of `cre`: simplex finite elements for the Helmholtz
-//! equation, sparse LU with faer, and the constitutive relation error.
+//! equation, sparse LDLᵀ and LU on faer, and the constitutive relation error.
 //! Everything here is free of Python except `py`, the one glue module.
 
 // Small dense kernels index several arrays with one loop variable; iterator
@@ -11,6 +11,7 @@ pub mod cre;
 pub mod element;
 pub mod error;
 pub mod forward;
+pub mod ldlt;
 pub mod mesh;
 pub mod product;
 pub mod reduced;

@@ -23,7 +23,7 @@ use crate::error::CreError;
 use crate::forward::{self, Medium, RowOperator};
 use crate::mesh::Mesh;
 use crate::sensors;
-use crate::solve::{LuSolver, Op};
+use crate::solve::{self, Op, SystemSolver};
 
 create_exception!(
     _core,
@@ -69,15 +69,15 @@ impl From<CreError> for PyErr {
 pub struct Discretization {
     mesh: Mesh,
     ops: Operators,
-    solver: OnceLock<LuSolver>,
+    solver: OnceLock<SystemSolver>,
 }
 
 impl Discretization {
-    fn solver(&self) -> PyResult<&LuSolver> {
+    fn solver(&self) -> PyResult<&SystemSolver> {
         if let Some(s) = self.solver.get() {
             return Ok(s);
         }
-        let s = LuSolver::new(&self.ops.pattern)?;
+        let s = SystemSolver::new(&self.ops.pattern)?;
         Ok(self.solver.get_or_init(|| s))
     }
 }
@@ -169,6 +169,12 @@ impl Discretization {
     #[getter]
     fn nnz(&self) -> usize {
         self.ops.pattern.nnz()
+    }
+
+    /// Entries of the `L` factor of the symmetric `LDLᵀ` of `Z` (its fill;
+    /// runs the symbolic analysis), None if the pattern is not symmetric.
+    fn ldlt_factor_entries(&self, py: Python<'_>) -> PyResult<Option<usize>> {
+        py.detach(|| Ok(self.solver()?.ldlt_len()))
     }
 
     /// Dof coordinates, shape (n_dofs, 3).
@@ -506,10 +512,39 @@ fn set_num_threads(n: usize) {
     });
 }
 
+/// Chooses the sparse factorization of `Z`: "ldlt" (complex symmetric
+/// supernodal LDLᵀ on an AMD ordering, with a fallback to LU; the default) or
+/// "lu" (faer's LU with partial pivoting, every time).
+#[pyfunction]
+fn set_factorization(kind: &str) -> PyResult<()> {
+    match kind {
+        "ldlt" => solve::set_lu_only(false),
+        "lu" => solve::set_lu_only(true),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown factorization {other:?}: use \"ldlt\" or \"lu\""
+            )))
+        }
+    }
+    Ok(())
+}
+
+/// The factorization chosen by `set_factorization`.
+#[pyfunction]
+fn factorization() -> &'static str {
+    if solve::lu_only() {
+        "lu"
+    } else {
+        "ldlt"
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Discretization>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(set_factorization, m)?)?;
+    m.add_function(wrap_pyfunction!(factorization, m)?)?;
     register_reduced(m)?;
     let py = m.py();
     m.add("CoreError", py.get_type::<CoreError>())?;

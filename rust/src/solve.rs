@@ -1,9 +1,19 @@
-//! Sparse LU of the complex acoustic matrices with faer: one symbolic
-//! analysis per pattern, a numeric factorization per frequency, and solves
-//! with `Z`, `Zᵀ` and `Zᴴ` for blocks of right-hand sides.
+//! Factorizations of the complex acoustic matrices: one symbolic analysis
+//! per pattern, a numeric factorization per frequency, and solves with `Z`,
+//! `Zᵀ` and `Zᴴ` for blocks of right-hand sides.
 //!
-//! faer reports no zero pivot: a singular matrix shows up as non-finite or
-//! inaccurate solutions, so every solve can be checked by its residual.
+//! `Z` is complex symmetric, so the default is the supernodal `LDLᵀ` of
+//! `ldlt.rs` on an AMD ordering (about half the fill of faer's LU, whose
+//! COLAMD ordering bounds the fill by `ZᵀZ`). It does not pivot: when a
+//! pivot is zero or a solve's residual is not small, the same frequency is
+//! factorized again with faer's LU with partial pivoting, which is also what
+//! non-symmetric patterns get.
+//!
+//! faer's LU reports no zero pivot: a singular matrix shows up as non-finite
+//! or inaccurate solutions, so every solve is checked by its residual.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
@@ -12,53 +22,123 @@ use faer::{c64, MatMut, MatRef};
 
 use crate::assemble::Pattern;
 use crate::error::{CreError, Result};
+use crate::ldlt::{is_symmetric, LdltFactor, SymmetricSymbolic};
 
 /// Residual `‖Zx − b‖ / ‖b‖` above which a solve is declared singular. A
 /// well-posed solve gives about 1e-14; near an exact resonance it grows by the
 /// condition number, so this only catches true breakdowns.
 const RESIDUAL_TOL: f64 = 1e-6;
 
+/// Residual above which an `LDLᵀ` solve is redone with the pivoting LU: well
+/// above the 1e-14 of a stable factorization, well below `RESIDUAL_TOL`.
+const LDLT_RESIDUAL_TOL: f64 = 1e-9;
+
+/// When set, every factorization is faer's LU (to compare the two, and as a
+/// way out should the symmetric one misbehave on some model).
+static LU_ONLY: AtomicBool = AtomicBool::new(false);
+
+/// Use faer's LU for every factorization (`true`) or `LDLᵀ` where the
+/// pattern is symmetric (`false`, the default).
+pub fn set_lu_only(on: bool) {
+    LU_ONLY.store(on, Ordering::Relaxed);
+}
+
+/// Which factorization a solver uses by default.
+pub fn lu_only() -> bool {
+    LU_ONLY.load(Ordering::Relaxed)
+}
+
+/// The factorization to use.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kind {
+    /// Complex symmetric supernodal `LDLᵀ` (AMD ordering, no pivoting).
+    Ldlt,
+    /// faer's LU with partial pivoting (COLAMD ordering).
+    Lu,
+}
+
 /// The symbolic analysis of one pattern, shared by every factorization on it.
-pub struct LuSolver {
+pub struct SystemSolver {
     pattern: Pattern,
-    symbolic: SymbolicLu<usize>,
+    symmetric: Option<SymmetricSymbolic>,
+    lu: OnceLock<std::result::Result<SymbolicLu<usize>, String>>,
 }
 
-/// A numeric LU of `Z` with its values (kept for residual checks).
+/// A numeric factorization of `Z` with its values (kept for residual checks).
 pub struct Factor<'a> {
-    solver: &'a LuSolver,
+    solver: &'a SystemSolver,
     values: &'a [c64],
-    lu: Lu<usize, c64>,
+    frequency: f64,
+    ldlt: Option<LdltFactor<'a>>,
+    lu: OnceLock<std::result::Result<Lu<usize, c64>, CreError>>,
 }
 
-impl LuSolver {
+impl SystemSolver {
     pub fn new(pattern: &Pattern) -> Result<Self> {
-        let symbolic = SymbolicLu::try_new(symbolic_ref(pattern))
-            .map_err(|e| CreError::Factorization(format!("{e:?}")))?;
-        Ok(LuSolver {
+        let symmetric = if is_symmetric(pattern) {
+            Some(SymmetricSymbolic::new(pattern).map_err(CreError::Factorization)?)
+        } else {
+            None
+        };
+        let solver = SystemSolver {
             pattern: pattern.clone(),
-            symbolic,
-        })
+            symmetric,
+            lu: OnceLock::new(),
+        };
+        if solver.symmetric.is_none() || lu_only() {
+            solver.symbolic_lu()?;
+        }
+        Ok(solver)
     }
 
     pub fn pattern(&self) -> &Pattern {
         &self.pattern
     }
 
-    /// Numeric LU of the matrix with `values` on the pattern.
+    /// Entries of the `LDLᵀ` factor `L` (None for a non-symmetric pattern).
+    pub fn ldlt_len(&self) -> Option<usize> {
+        self.symmetric.as_ref().map(|s| s.factor_len())
+    }
+
+    fn symbolic_lu(&self) -> Result<&SymbolicLu<usize>> {
+        self.lu
+            .get_or_init(|| {
+                SymbolicLu::try_new(symbolic_ref(&self.pattern)).map_err(|e| format!("{e:?}"))
+            })
+            .as_ref()
+            .map_err(|e| CreError::Factorization(e.clone()))
+    }
+
+    /// Numeric factorization of the matrix with `values` on the pattern: `LDLᵀ`
+    /// where the pattern is symmetric (unless `set_lu_only`), else LU.
     pub fn factor<'a>(&'a self, values: &'a [c64], frequency: f64) -> Result<Factor<'a>> {
-        let mat = SparseColMatRef::new(symbolic_ref(&self.pattern), values);
-        let lu = Lu::try_new_with_symbolic(self.symbolic.clone(), mat).map_err(|e| {
-            CreError::Singular {
-                frequency,
-                detail: format!("LU breakdown: {e:?}"),
-            }
-        })?;
-        Ok(Factor {
+        let kind = if lu_only() { Kind::Lu } else { Kind::Ldlt };
+        self.factor_as(values, frequency, kind)
+    }
+
+    /// Numeric factorization of the given kind (`Ldlt` falls back to LU on a
+    /// zero pivot or a non-symmetric pattern).
+    pub fn factor_as<'a>(
+        &'a self,
+        values: &'a [c64],
+        frequency: f64,
+        kind: Kind,
+    ) -> Result<Factor<'a>> {
+        let ldlt = match (&self.symmetric, kind) {
+            (Some(sym), Kind::Ldlt) => sym.factor(values).ok(),
+            _ => None,
+        };
+        let factor = Factor {
             solver: self,
             values,
-            lu,
-        })
+            frequency,
+            ldlt,
+            lu: OnceLock::new(),
+        };
+        if factor.ldlt.is_none() {
+            factor.lu()?;
+        }
+        Ok(factor)
     }
 }
 
@@ -78,14 +158,51 @@ pub enum Op {
 }
 
 impl Factor<'_> {
+    /// Whether this factorization is the symmetric `LDLᵀ` (else faer's LU).
+    pub fn is_ldlt(&self) -> bool {
+        self.ldlt.is_some()
+    }
+
+    fn lu(&self) -> Result<&Lu<usize, c64>> {
+        self.lu
+            .get_or_init(|| {
+                let symbolic = self.solver.symbolic_lu()?.clone();
+                let mat = SparseColMatRef::new(symbolic_ref(&self.solver.pattern), self.values);
+                Lu::try_new_with_symbolic(symbolic, mat).map_err(|e| CreError::Singular {
+                    frequency: self.frequency,
+                    detail: format!("LU breakdown: {e:?}"),
+                })
+            })
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
     /// Solves in place for every column of `rhs`, then checks the residual of
     /// each column against the right-hand side it replaced.
     pub fn solve_in_place(&self, op: Op, mut rhs: MatMut<'_, c64>, frequency: f64) -> Result<()> {
         let b = rhs.as_ref().to_owned();
+        if let Some(ldlt) = &self.ldlt {
+            // Zᵀ = Z, and Zᴴ x = b is conj(Z conj(x)) = b.
+            if op == Op::Adjoint {
+                conjugate(rhs.as_mut());
+            }
+            ldlt.solve_in_place(rhs.as_mut());
+            if op == Op::Adjoint {
+                conjugate(rhs.as_mut());
+            }
+            let p = &self.solver.pattern;
+            let (cp, ri, v) = (&p.col_ptr, &p.row_idx, self.values);
+            let x = rhs.as_ref();
+            if residual_check(cp, ri, v, op, x, b.as_ref(), frequency, LDLT_RESIDUAL_TOL).is_ok() {
+                return Ok(());
+            }
+            rhs.copy_from(&b);
+        }
+        let lu = self.lu()?;
         match op {
-            Op::Plain => self.lu.solve_in_place(rhs.as_mut()),
-            Op::Transpose => self.lu.solve_transpose_in_place(rhs.as_mut()),
-            Op::Adjoint => self.lu.solve_adjoint_in_place(rhs.as_mut()),
+            Op::Plain => lu.solve_in_place(rhs.as_mut()),
+            Op::Transpose => lu.solve_transpose_in_place(rhs.as_mut()),
+            Op::Adjoint => lu.solve_adjoint_in_place(rhs.as_mut()),
         }
         self.check(op, rhs.as_ref(), b.as_ref(), frequency)
     }
@@ -93,6 +210,14 @@ impl Factor<'_> {
     fn check(&self, op: Op, x: MatRef<'_, c64>, b: MatRef<'_, c64>, frequency: f64) -> Result<()> {
         let p = &self.solver.pattern;
         check_residual(&p.col_ptr, &p.row_idx, self.values, op, x, b, frequency)
+    }
+}
+
+fn conjugate(mut m: MatMut<'_, c64>) {
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            m[(i, j)] = m[(i, j)].conj();
+        }
     }
 }
 
@@ -106,6 +231,20 @@ pub fn check_residual(
     x: MatRef<'_, c64>,
     b: MatRef<'_, c64>,
     frequency: f64,
+) -> Result<()> {
+    residual_check(col_ptr, row_idx, values, op, x, b, frequency, RESIDUAL_TOL)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn residual_check(
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    values: &[c64],
+    op: Op,
+    x: MatRef<'_, c64>,
+    b: MatRef<'_, c64>,
+    frequency: f64,
+    tol: f64,
 ) -> Result<()> {
     let n = col_ptr.len() - 1;
     for col in 0..x.ncols() {
@@ -129,7 +268,7 @@ pub fn check_residual(
         }
         let rn = r.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
         let bn = (0..n).map(|i| b[(i, col)].norm_sqr()).sum::<f64>().sqrt();
-        if rn > RESIDUAL_TOL * bn.max(f64::MIN_POSITIVE) {
+        if rn > tol * bn.max(f64::MIN_POSITIVE) {
             return Err(CreError::Singular {
                 frequency,
                 detail: format!("relative residual {:.1e} after the solve", rn / bn),

@@ -9,9 +9,9 @@ use nalgebra::{DMatrix, DVector};
 use super::{column, finish, CreEvaluation, CreProblem};
 use crate::error::{CreError, Result};
 use crate::forward::{load_vectors, system_values};
-use crate::solve::{LuSolver, Op};
+use crate::solve::{Op, SystemSolver};
 
-pub fn evaluate(pb: &CreProblem, solver: &LuSolver) -> Result<CreEvaluation> {
+pub fn evaluate(pb: &CreProblem, solver: &SystemSolver) -> Result<CreEvaluation> {
     pb.validate()?;
     let (f, omega) = (pb.frequency, pb.omega());
     let n = pb.ops.pattern.n;

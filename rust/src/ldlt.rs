@@ -1,0 +1,592 @@
+//! Supernodal `LDLᵀ` of complex *symmetric* (not Hermitian) matrices.
+//!
+//! The acoustic matrix `Z = K − k²M₀ + jωρ Σ a_m B_m` is complex symmetric:
+//! `Zᵀ = Z`, `Zᴴ ≠ Z`. faer's sparse Cholesky factors Hermitian matrices
+//! and its sparse LU orders the columns with COLAMD and bounds the fill by
+//! the structure of `ZᵀZ`, about twice the fill of a symmetric ordering
+//! (measured with SuperLU, docs/performance.md). Here the symmetric pattern
+//! is ordered with AMD and analysed by faer's symbolic supernodal Cholesky;
+//! the numeric factorization `P Z Pᵀ = L D Lᵀ` (unit lower `L`, diagonal
+//! `D`, no transposes conjugated) is ours: left-looking over supernodes,
+//! dense updates by faer's matrix products.
+//!
+//! There is no pivoting: a zero or non-finite pivot is an error, and a
+//! small one shows up in the residual check of the caller (`solve.rs`),
+//! which then falls back to faer's LU with partial pivoting.
+
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::{
+    solve_unit_lower_triangular_in_place, solve_unit_upper_triangular_in_place,
+};
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::SymbolicSparseColMatRef;
+use faer::{c64, Accum, Mat, MatMut, MatRef, Par, Side};
+
+use crate::assemble::Pattern;
+
+/// Columns per panel of the dense factorization of a supernode: wide enough
+/// for the trailing update to run as a matrix product.
+const PANEL: usize = 32;
+
+/// The ordering and supernodal structure of one symmetric pattern.
+pub struct SymmetricSymbolic {
+    n: usize,
+    perm_fwd: Vec<usize>,
+    symbolic: SymbolicCholesky<usize>,
+    /// Lower triangle of `P Z Pᵀ` in CSC, and where each entry comes from in
+    /// the pattern's values.
+    lower_ptr: Vec<usize>,
+    lower_row: Vec<usize>,
+    lower_src: Vec<usize>,
+    /// For each supernode, the earlier supernodes whose columns update it.
+    updaters_ptr: Vec<usize>,
+    updaters: Vec<usize>,
+}
+
+/// The numeric factors `L` (supernode by supernode) and `D`.
+pub struct LdltFactor<'a> {
+    symbolic: &'a SymmetricSymbolic,
+    l: Vec<c64>,
+    d: Vec<c64>,
+}
+
+/// A pivot of `D` that is zero or not finite: the matrix needs pivoting.
+#[derive(Debug)]
+pub struct ZeroPivot {
+    pub column: usize,
+}
+
+/// Whether the pattern is structurally symmetric (the case `LDLᵀ` handles):
+/// each column's rows, sorted, equal the same row's columns.
+pub fn is_symmetric(p: &Pattern) -> bool {
+    let n = p.n;
+    let mut ptr = vec![0usize; n + 1];
+    for &i in &p.row_idx {
+        ptr[i + 1] += 1;
+    }
+    for i in 0..n {
+        ptr[i + 1] += ptr[i];
+    }
+    // Columns of the transpose, filled in increasing j: already sorted.
+    let mut next = ptr.clone();
+    let mut cols = vec![0usize; p.row_idx.len()];
+    for j in 0..n {
+        for &i in &p.row_idx[p.col_ptr[j]..p.col_ptr[j + 1]] {
+            cols[next[i]] = j;
+            next[i] += 1;
+        }
+    }
+    (0..n).all(|j| {
+        let mut rows = p.row_idx[p.col_ptr[j]..p.col_ptr[j + 1]].to_vec();
+        rows.sort_unstable();
+        rows == cols[ptr[j]..ptr[j + 1]]
+    })
+}
+
+impl SymmetricSymbolic {
+    /// AMD ordering and supernodal analysis of a structurally symmetric pattern.
+    pub fn new(p: &Pattern) -> Result<Self, String> {
+        let n = p.n;
+        let a = SymbolicSparseColMatRef::new_checked(n, n, &p.col_ptr, None, &p.row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(a, Side::Lower, SymmetricOrdering::Amd, params)
+            .map_err(|e| format!("{e:?}"))?;
+        let (perm_fwd, perm_inv) = match symbolic.perm() {
+            Some(perm) => {
+                let (fwd, inv) = perm.arrays();
+                (fwd.to_vec(), inv.to_vec())
+            }
+            None => ((0..n).collect(), (0..n).collect()),
+        };
+        let (lower_ptr, lower_row, lower_src) = permuted_lower(p, &perm_inv);
+        let mut this = SymmetricSymbolic {
+            n,
+            perm_fwd,
+            symbolic,
+            lower_ptr,
+            lower_row,
+            lower_src,
+            updaters_ptr: Vec::new(),
+            updaters: Vec::new(),
+        };
+        this.find_updaters();
+        Ok(this)
+    }
+
+    fn supernodal(&self) -> &SymbolicSupernodalCholesky<usize> {
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) => s,
+            SymbolicCholeskyRaw::Simplicial(_) => unreachable!("supernodal analysis was forced"),
+        }
+    }
+
+    /// Entries of the factor `L` (a measure of fill).
+    pub fn factor_len(&self) -> usize {
+        self.supernodal().len_val()
+    }
+
+    /// Supernode `d` updates supernode `s` when a row of `d`'s pattern falls in `s`.
+    fn find_updaters(&mut self) {
+        let sn = self.supernodal();
+        let ns = sn.n_supernodes();
+        let mut owner = vec![0usize; self.n];
+        for s in 0..ns {
+            for o in &mut owner[sn.supernode_begin()[s]..sn.supernode_end()[s]] {
+                *o = s;
+            }
+        }
+        let mut lists: Vec<Vec<usize>> = vec![Vec::new(); ns];
+        for d in 0..ns {
+            let mut last = usize::MAX;
+            for &row in sn.supernode(d).pattern() {
+                let s = owner[row];
+                if s != last {
+                    lists[s].push(d);
+                    last = s;
+                }
+            }
+        }
+        let mut ptr = vec![0usize; ns + 1];
+        for s in 0..ns {
+            ptr[s + 1] = ptr[s] + lists[s].len();
+        }
+        self.updaters = lists.concat();
+        self.updaters_ptr = ptr;
+    }
+
+    /// Numeric `LDLᵀ` of the matrix with `values` on the pattern.
+    pub fn factor(&self, values: &[c64]) -> Result<LdltFactor<'_>, ZeroPivot> {
+        let sn = self.supernodal();
+        let par = faer::get_global_parallelism();
+        let mut l = vec![c64::new(0.0, 0.0); sn.len_val()];
+        let mut d = vec![c64::new(0.0, 0.0); self.n];
+        let mut local = vec![usize::MAX; self.n];
+        let mut work = Vec::<c64>::new();
+        let mut scaled = Vec::<c64>::new();
+        let ptr_val = sn.col_ptr_for_val();
+        for s in 0..sn.n_supernodes() {
+            let (s_start, s_end) = (sn.supernode_begin()[s], sn.supernode_end()[s]);
+            let s_pattern = sn.supernode(s).pattern();
+            let s_ncols = s_end - s_start;
+            let s_nrows = s_ncols + s_pattern.len();
+            for (q, &row) in s_pattern.iter().enumerate() {
+                local[row] = s_ncols + q;
+            }
+            let (done, rest) = l.split_at_mut(ptr_val[s]);
+            let ls = &mut rest[..ptr_val[s + 1] - ptr_val[s]];
+            // This supernode's columns of the permuted matrix ...
+            for c in s_start..s_end {
+                let col = &mut ls[(c - s_start) * s_nrows..][..s_nrows];
+                for e in self.lower_ptr[c]..self.lower_ptr[c + 1] {
+                    let r = self.lower_row[e];
+                    let lr = if r < s_end { r - s_start } else { local[r] };
+                    col[lr] += values[self.lower_src[e]];
+                }
+            }
+            // ... minus L_d D_d L_dᵀ of every supernode below it in the tree.
+            for &dn in &self.updaters[self.updaters_ptr[s]..self.updaters_ptr[s + 1]] {
+                let (d_start, d_end) = (sn.supernode_begin()[dn], sn.supernode_end()[dn]);
+                let d_pattern = sn.supernode(dn).pattern();
+                let d_ncols = d_end - d_start;
+                let d_nrows = d_ncols + d_pattern.len();
+                let ld = MatRef::from_column_major_slice(
+                    &done[ptr_val[dn]..ptr_val[dn + 1]],
+                    d_nrows,
+                    d_ncols,
+                );
+                let first = d_pattern.partition_point(|&r| r < s_start);
+                let mid = d_pattern[first..].partition_point(|&r| r < s_end);
+                let below = d_pattern.len() - first;
+                let rows = ld.subrows(d_ncols + first, below);
+                // W = L_d[mid rows] D_d, then T = L_d[rows ≥ s_start] Wᵀ.
+                scaled.clear();
+                scaled.resize(mid * d_ncols, c64::new(0.0, 0.0));
+                let mut w = MatMut::from_column_major_slice_mut(&mut scaled, mid, d_ncols);
+                for k in 0..d_ncols {
+                    let dk = d[d_start + k];
+                    for i in 0..mid {
+                        w[(i, k)] = rows[(i, k)] * dk;
+                    }
+                }
+                work.clear();
+                work.resize(below * mid, c64::new(0.0, 0.0));
+                let mut t = MatMut::from_column_major_slice_mut(&mut work, below, mid);
+                matmul(
+                    t.as_mut(),
+                    Accum::Replace,
+                    rows,
+                    w.as_ref().transpose(),
+                    c64::new(1.0, 0.0),
+                    par,
+                );
+                let t = t.as_ref();
+                for jj in 0..mid {
+                    let col = d_pattern[first + jj] - s_start;
+                    let dst = &mut ls[col * s_nrows..][..s_nrows];
+                    for ii in jj..below {
+                        let row = d_pattern[first + ii];
+                        let lr = if ii < mid { row - s_start } else { local[row] };
+                        dst[lr] -= t[(ii, jj)];
+                    }
+                }
+            }
+            let ls = MatMut::from_column_major_slice_mut(ls, s_nrows, s_ncols);
+            factor_dense(ls, &mut d[s_start..s_end], par).map_err(|k| ZeroPivot {
+                column: self.perm_fwd[s_start + k],
+            })?;
+            for &row in s_pattern {
+                local[row] = usize::MAX;
+            }
+        }
+        Ok(LdltFactor {
+            symbolic: self,
+            l,
+            d,
+        })
+    }
+}
+
+/// Lower triangle of `P A Pᵀ` (CSC) for `A` on the pattern, with the index of
+/// each entry in the pattern's values; `perm_inv[i]` is the new index of `i`.
+fn permuted_lower(p: &Pattern, perm_inv: &[usize]) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    let n = p.n;
+    let mut ptr = vec![0usize; n + 1];
+    for j in 0..n {
+        for &i in &p.row_idx[p.col_ptr[j]..p.col_ptr[j + 1]] {
+            let (r, c) = (perm_inv[i], perm_inv[j]);
+            if r >= c {
+                ptr[c + 1] += 1;
+            }
+        }
+    }
+    for c in 0..n {
+        ptr[c + 1] += ptr[c];
+    }
+    let mut next = ptr.clone();
+    let mut row = vec![0usize; ptr[n]];
+    let mut src = vec![0usize; ptr[n]];
+    for j in 0..n {
+        for k in p.col_ptr[j]..p.col_ptr[j + 1] {
+            let (r, c) = (perm_inv[p.row_idx[k]], perm_inv[j]);
+            if r >= c {
+                row[next[c]] = r;
+                src[next[c]] = k;
+                next[c] += 1;
+            }
+        }
+    }
+    (ptr, row, src)
+}
+
+/// `A = L D Lᵀ` of a dense supernode in place: `a` is its columns (the square
+/// diagonal block on top, the rows of its pattern below); on return the
+/// strictly lower part holds `L` and `d` the pivots. Blocked by panels: an
+/// unblocked factorization of `PANEL` columns, then one matrix product for
+/// the columns to their right. Returns the local column of a zero pivot.
+fn factor_dense(mut a: MatMut<'_, c64>, d: &mut [c64], par: Par) -> Result<(), usize> {
+    let (nrows, ncols) = (a.nrows(), a.ncols());
+    let mut scaled = Vec::<c64>::new();
+    let mut k0 = 0;
+    while k0 < ncols {
+        let w = PANEL.min(ncols - k0);
+        for k in k0..k0 + w {
+            let dk = a[(k, k)];
+            if !(dk.re.is_finite() && dk.im.is_finite()) || dk.norm_sqr() == 0.0 {
+                return Err(k);
+            }
+            d[k] = dk;
+            let inv = c64::new(1.0, 0.0) / dk;
+            for i in k + 1..nrows {
+                a[(i, k)] *= inv;
+            }
+            for j in k + 1..k0 + w {
+                let f = a[(j, k)] * dk;
+                for i in j..nrows {
+                    let lik = a[(i, k)];
+                    a[(i, j)] -= lik * f;
+                }
+            }
+        }
+        let next = k0 + w;
+        if next < ncols {
+            let t = ncols - next;
+            // A[next.., next..ncols] −= L[next.., panel] D_panel L[next..ncols, panel]ᵀ
+            scaled.clear();
+            scaled.resize(t * w, c64::new(0.0, 0.0));
+            let mut q = MatMut::from_column_major_slice_mut(&mut scaled, t, w);
+            for k in 0..w {
+                let dk = d[k0 + k];
+                for i in 0..t {
+                    q[(i, k)] = a[(next + i, k0 + k)] * dk;
+                }
+            }
+            let (left, right) = a.as_mut().split_at_col_mut(next);
+            let panel = left.as_ref().subcols(k0, w).subrows(next, nrows - next);
+            let trailing = right.subrows_mut(next, nrows - next);
+            matmul(
+                trailing,
+                Accum::Add,
+                panel,
+                q.as_ref().transpose(),
+                c64::new(-1.0, 0.0),
+                par,
+            );
+        }
+        k0 = next;
+    }
+    Ok(())
+}
+
+impl LdltFactor<'_> {
+    /// Solves `Z x = b` in place for every column of `rhs` (`Zᵀ = Z`).
+    pub fn solve_in_place(&self, mut rhs: MatMut<'_, c64>) {
+        let sy = self.symbolic;
+        let sn = sy.supernodal();
+        let par = faer::get_global_parallelism();
+        let k = rhs.ncols();
+        let mut y = Mat::<c64>::zeros(sy.n, k);
+        for r in 0..sy.n {
+            for c in 0..k {
+                y[(r, c)] = rhs[(sy.perm_fwd[r], c)];
+            }
+        }
+        let ptr_val = sn.col_ptr_for_val();
+        let mut tmp = Mat::<c64>::zeros(0, 0);
+        let blocks = |s: usize| {
+            let (start, end) = (sn.supernode_begin()[s], sn.supernode_end()[s]);
+            let pattern = sn.supernode(s).pattern();
+            let ls = MatRef::from_column_major_slice(
+                &self.l[ptr_val[s]..ptr_val[s + 1]],
+                end - start + pattern.len(),
+                end - start,
+            );
+            (start, end, pattern, ls)
+        };
+        // L z = P b
+        for s in 0..sn.n_supernodes() {
+            let (start, end, pattern, ls) = blocks(s);
+            let nc = end - start;
+            let (top, bot) = ls.split_at_row(nc);
+            solve_unit_lower_triangular_in_place(top, y.as_mut().subrows_mut(start, nc), par);
+            if !pattern.is_empty() {
+                tmp.resize_with(pattern.len(), k, |_, _| c64::new(0.0, 0.0));
+                matmul(
+                    tmp.as_mut(),
+                    Accum::Replace,
+                    bot,
+                    y.as_ref().subrows(start, nc),
+                    c64::new(1.0, 0.0),
+                    par,
+                );
+                for (q, &row) in pattern.iter().enumerate() {
+                    for c in 0..k {
+                        let v = tmp[(q, c)];
+                        y[(row, c)] -= v;
+                    }
+                }
+            }
+        }
+        // D⁻¹
+        for r in 0..sy.n {
+            let inv = c64::new(1.0, 0.0) / self.d[r];
+            for c in 0..k {
+                y[(r, c)] *= inv;
+            }
+        }
+        // Lᵀ x = z
+        for s in (0..sn.n_supernodes()).rev() {
+            let (start, end, pattern, ls) = blocks(s);
+            let nc = end - start;
+            let (top, bot) = ls.split_at_row(nc);
+            if !pattern.is_empty() {
+                tmp.resize_with(pattern.len(), k, |_, _| c64::new(0.0, 0.0));
+                for (q, &row) in pattern.iter().enumerate() {
+                    for c in 0..k {
+                        tmp[(q, c)] = y[(row, c)];
+                    }
+                }
+                matmul(
+                    y.as_mut().subrows_mut(start, nc),
+                    Accum::Add,
+                    bot.transpose(),
+                    tmp.as_ref(),
+                    c64::new(-1.0, 0.0),
+                    par,
+                );
+            }
+            solve_unit_upper_triangular_in_place(
+                top.transpose(),
+                y.as_mut().subrows_mut(start, nc),
+                par,
+            );
+        }
+        for r in 0..sy.n {
+            for c in 0..k {
+                rhs[(sy.perm_fwd[r], c)] = y[(r, c)];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solve::{Op, SystemSolver};
+    use faer::linalg::solvers::Solve;
+
+    /// A deterministic pseudo-random number in [−1, 1).
+    fn noise(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// A complex symmetric matrix on the pattern of `mask` (symmetric), as a
+    /// pattern, its values and the same matrix dense.
+    fn symmetric_matrix(mask: &[Vec<bool>], seed: u64) -> (Pattern, Vec<c64>, Mat<c64>) {
+        let n = mask.len();
+        let mut s = seed;
+        let mut dense = Mat::<c64>::zeros(n, n);
+        for j in 0..n {
+            for i in j..n {
+                if mask[i][j] {
+                    let mut v = c64::new(noise(&mut s), noise(&mut s));
+                    if i == j {
+                        // Indefinite real part, as K − k²M₀ between modes.
+                        v += c64::new(if j % 3 == 0 { -6.0 } else { 6.0 }, 0.5);
+                    }
+                    dense[(i, j)] = v;
+                    dense[(j, i)] = v;
+                }
+            }
+        }
+        let mut col_ptr = vec![0];
+        let mut row_idx = Vec::new();
+        let mut values = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                if mask[i][j] {
+                    row_idx.push(i);
+                    values.push(dense[(i, j)]);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        (
+            Pattern {
+                n,
+                col_ptr,
+                row_idx,
+            },
+            values,
+            dense,
+        )
+    }
+
+    /// A 2D grid's 9-point stencil plus a dense block: small supernodes and
+    /// one wider than a panel.
+    fn grid_mask(side: usize, block: usize) -> Vec<Vec<bool>> {
+        let n = side * side + block;
+        let mut mask = vec![vec![false; n]; n];
+        for a in 0..side * side {
+            let (ax, ay) = (a % side, a / side);
+            for b in 0..side * side {
+                let (bx, by) = (b % side, b / side);
+                if ax.abs_diff(bx) <= 1 && ay.abs_diff(by) <= 1 {
+                    mask[a][b] = true;
+                }
+            }
+        }
+        for i in side * side..n {
+            for j in side * side..n {
+                mask[i][j] = true;
+            }
+            // The block couples to a few grid points, as a patch to its wall.
+            for g in (0..side * side).step_by(7) {
+                mask[i][g] = true;
+                mask[g][i] = true;
+            }
+        }
+        mask
+    }
+
+    fn relative_error(x: MatRef<'_, c64>, y: MatRef<'_, c64>) -> f64 {
+        (x - y).norm_l2() / y.norm_l2()
+    }
+
+    #[test]
+    fn solves_like_a_dense_lu() {
+        let (p, values, dense) = symmetric_matrix(&grid_mask(14, 90), 7);
+        assert!(is_symmetric(&p));
+        let sym = SymmetricSymbolic::new(&p).unwrap();
+        let factor = sym.factor(&values).unwrap();
+        let b = Mat::<c64>::from_fn(p.n, 3, |i, j| c64::new((i + j) as f64, 1.0 - j as f64));
+        let mut x = b.clone();
+        factor.solve_in_place(x.as_mut());
+        let reference = dense.partial_piv_lu().solve(&b);
+        assert!(relative_error(x.as_ref(), reference.as_ref()) < 1e-11);
+    }
+
+    #[test]
+    fn every_operation_through_the_system_solver() {
+        let (p, values, dense) = symmetric_matrix(&grid_mask(9, 40), 3);
+        let solver = SystemSolver::new(&p).unwrap();
+        let factor = solver.factor(&values, 1.0).unwrap();
+        assert!(factor.is_ldlt());
+        let b = Mat::<c64>::from_fn(p.n, 2, |i, j| c64::new(1.0, (i * (j + 1)) as f64 * 0.1));
+        let lu = dense.partial_piv_lu();
+        for (op, reference) in [
+            (Op::Plain, lu.solve(&b)),
+            (Op::Transpose, lu.solve_transpose(&b)),
+            (Op::Adjoint, lu.solve_adjoint(&b)),
+        ] {
+            let mut x = b.clone();
+            factor.solve_in_place(op, x.as_mut(), 1.0).unwrap();
+            assert!(
+                relative_error(x.as_ref(), reference.as_ref()) < 1e-11,
+                "{op:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_zero_pivot_falls_back_to_the_pivoting_lu() {
+        // [[0, 1], [1, 0]]: symmetric, nonsingular, and no LDLᵀ without pivoting.
+        let p = Pattern {
+            n: 2,
+            col_ptr: vec![0, 2, 4],
+            row_idx: vec![0, 1, 0, 1],
+        };
+        let one = c64::new(1.0, 0.0);
+        let zero = c64::new(0.0, 0.0);
+        let values = vec![zero, one, one, zero];
+        assert!(SymmetricSymbolic::new(&p).unwrap().factor(&values).is_err());
+        let solver = SystemSolver::new(&p).unwrap();
+        let factor = solver.factor(&values, 1.0).unwrap();
+        assert!(!factor.is_ldlt());
+        let mut x = Mat::<c64>::from_fn(2, 1, |i, _| c64::new(i as f64 + 1.0, 0.0));
+        factor.solve_in_place(Op::Plain, x.as_mut(), 1.0).unwrap();
+        assert_eq!((x[(0, 0)], x[(1, 0)]), (c64::new(2.0, 0.0), one));
+    }
+
+    #[test]
+    fn a_non_symmetric_pattern_is_recognized() {
+        let p = Pattern {
+            n: 2,
+            col_ptr: vec![0, 2, 3],
+            row_idx: vec![0, 1, 1],
+        };
+        assert!(!is_symmetric(&p));
+        let (q, _, _) = symmetric_matrix(&grid_mask(4, 3), 1);
+        assert!(is_symmetric(&q));
+    }
+}
