@@ -126,20 +126,18 @@ class ReducedCreFunctional(CreFunctional):
         x, lam, omega, c = out["x"], out["lam"], out["omega"], out["c"]
         rho = self.model.fluid.density
         ops = self.operators
-        wall = np.real(np.einsum("il,il->l", lam.conj(), ops.less_reliable @ lam))
+        bl_lam = ops.less_reliable @ lam.real + 1j * (ops.less_reliable @ lam.imag)
+        wall = np.real(np.einsum("il,il->l", lam.conj(), bl_lam))
         resid = ops.sensors @ x - out["meas"].T
         meas_part = self.beta * np.real(np.einsum("il,i,il->l", resid.conj(), self.weights, resid))
-        grad_patch = {}
-        for p in names:
-            if p in b.patches:
-                s = np.sum(lam.conj() * (b.boundary_mass_r[p] @ x))
-                grad_patch[p] = np.array([-2 * omega * rho * s.imag, -2 * omega * rho * s.real])
-            else:
-                grad_patch[p] = np.full(2, np.nan)
+        # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one r × r contraction with λ̄ xᵀ per patch, made
+        # only for the patches a caller asks for (a fit needs one or two of twelve).
+        outer = lam.conj() @ x.T
+        grad_patch = PatchGradients(names, b, outer, omega * rho)
         grad_material = {
             name: sum(grad_patch[p] for p in patches) for name, patches in self.materials.items()
         }
-        mass_form = np.sum(lam.conj() * (b.mass_r @ x))
+        mass_form = _contract(b.mass_r, outer)
         dz = 2 * omega**2 / c**3 * mass_form
         lf = np.sum(lam.conj() * out["f_r"], axis=0)
         grad_load = np.stack([-2 * lf.real, -2 * (1j * lf).real], axis=1)
@@ -181,3 +179,41 @@ class ReducedCreFunctional(CreFunctional):
                 "certified there; build the basis with patches=[...] including them or call "
                 "basis.add_patches([...])"
             )
+
+
+def _contract(matrix: np.ndarray, outer: np.ndarray) -> complex:
+    """``Σ_ij B_ij O_ij`` for a real ``B`` and a complex ``O`` (no complex copy of ``B``)."""
+    flat = matrix.reshape(-1)
+    return complex(flat @ outer.real.reshape(-1), flat @ outer.imag.reshape(-1))
+
+
+class PatchGradients(Mapping):
+    """``grad_patch`` of a reduced evaluation: ``[∂e²/∂Re a, ∂e²/∂Im a]`` per patch,
+    computed on first access (NaN for patches without static corrections).
+
+    Pickles as the plain dict of every patch's gradient.
+    """
+
+    def __init__(self, names, basis, outer: np.ndarray, omega_rho: float):
+        self._names, self._basis, self._outer, self._wr = list(names), basis, outer, omega_rho
+        self._done: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, p: str) -> np.ndarray:
+        if p not in self._done:
+            if p not in self._names:
+                raise KeyError(p)
+            if p in self._basis.patches:
+                s = _contract(self._basis.boundary_mass_r[p], self._outer)
+                self._done[p] = np.array([-2 * self._wr * s.imag, -2 * self._wr * s.real])
+            else:
+                self._done[p] = np.full(2, np.nan)
+        return self._done[p]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __reduce__(self):
+        return (dict, (dict(self.items()),))

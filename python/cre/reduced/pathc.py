@@ -42,11 +42,22 @@ class ReducedOperators:
     sensors: np.ndarray
 
     def system(self, omega: float, a: np.ndarray, c: complex, density: float) -> np.ndarray:
-        """``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}``."""
-        z = self.stiffness - (omega / c) ** 2 * self.mass
+        """``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}``.
+
+        Built as real and imaginary parts in place: the operators are real, and
+        complex temporaries of real matrices cost more than the LU at r ≈ 250.
+        """
+        k2 = complex((omega / c) ** 2)
+        re = self.stiffness - k2.real * self.mass
+        im = (-k2.imag) * self.mass
         jwr = 1j * omega * density
         for m in np.flatnonzero(a):
-            z = z + (jwr * a[m]) * self.boundary_mass[int(m)]
+            w = complex(jwr * a[m])
+            b = self.boundary_mass[int(m)]
+            re += w.real * b
+            im += w.imag * b
+        z = np.empty(re.shape, dtype=complex)
+        z.real, z.imag = re, im
         return z
 
 
