@@ -90,3 +90,45 @@ def test_workers_get_the_reduced_basis_and_give_the_serial_numbers(
     assert "Reduced model checked against the full-order CRE" in serial["summary"]
     assert timing["executor"].startswith("2 local processes")
     assert data == serial
+
+
+def test_beside_an_update_the_diagnosis_starts_from_the_updated_materials(
+    hidden_carpet, tmp_path, capsys
+):
+    folder = tmp_path / "results"
+    run(capsys, "update", hidden_carpet, "-o", folder)
+    update = json.loads((folder / "update.json").read_text())
+    run(capsys, "diagnose", hidden_carpet, "-o", folder)
+    _, data = diagnosis(folder)
+    best_model = update["stage2"]["headliner"]["best"]
+    assert data["start"] == {"from": "update.json", "models": {"headliner": best_model}}
+    assert data["summary"].startswith("Starting from the updated materials (headliner: wilson")
+    # The starting state is the update's final one: the same e² at the same frequencies,
+    # with the admittance rebuilt from update.json's stage-2 values.
+    from cre.commands.updated_materials import read_updated_materials
+    from cre.diagnosis.command import problem_from_study
+    from cre.study import load_study
+
+    study = load_study(hidden_carpet)
+    updated = read_updated_materials(study, folder / "update.json")
+    pb, state, _ = problem_from_study(study, start=updated.admittance)
+    assert pb.evaluate(state).total == pytest.approx(update["misfit"]["updated"]["e2"], rel=1e-12)
+    # Fitted with the headliner free again, the missing carpet is found.
+    best = data["candidates"][0]
+    assert (best["effect"], best["target"]) == ("absorber", "floor")
+    assert "headliner.flow_resistivity" in best["parameters"]
+
+
+def test_an_update_of_another_study_is_refused(hidden_carpet, tmp_path, capsys):
+    folder = tmp_path / "results"
+    run(capsys, "update", hidden_carpet, "-o", folder)
+    other = tmp_path / "other.toml"
+    other.write_text(hidden_carpet.read_text().replace('"cabin.msh"',
+                     f'"{hidden_carpet.parent / "cabin.msh"}"').replace('"frf.uff"',
+                     f'"{hidden_carpet.parent / "frf.uff"}"'))  # fmt: skip
+    before = sorted(p.name for p in folder.iterdir())
+    code = main(["diagnose", str(other), "-o", str(folder)])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1
+    assert "is the update of" in err and "other.toml" in err
+    assert sorted(p.name for p in folder.iterdir()) == before

@@ -109,6 +109,29 @@ def test_effect_gradient_matches_finite_differences(box_case, k):
         assert np.isclose(grad[j], fd, rtol=1e-5, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
 
 
+@pytest.mark.parametrize("k", [0, 4, 6])
+def test_joint_fit_gradient_matches_finite_differences(box_case, k):
+    """A candidate fitted with the material's current model free (after an update):
+    a wall, the air (whose density ratio scales the material's admittance) and a gain."""
+    from cre.diagnosis.joint import WithMaterials
+
+    s, pb, state = box_case
+    make, x_effect = EFFECTS[k]
+    material = AdmittanceModelFor(s.material, {p: s.material_model for p in s.material_patches})
+    current = material.vector(s.material_values) * 1.1
+    effect = WithMaterials(make(s), [material], [current])
+    assert effect.n_counted == len(x_effect) < effect.n_params
+    x = np.concatenate([x_effect, current])
+    _, grad, _, _ = objective(pb, state, effect, x)
+    for j in range(len(x)):
+        h = 1e-6 * abs(x[j])
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        fd = (objective(pb, state, effect, xp)[0] - objective(pb, state, effect, xm)[0]) / (2 * h)
+        assert np.isclose(grad[j], fd, rtol=1e-5, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
+
+
 def test_compare_localize_render_and_revisions(box_case, tmp_path):
     s, pb, state = box_case
     cmp = compare(pb, state)

@@ -69,12 +69,14 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     """Run the diagnosis of a study into its results folder; returns diagnosis.json.
 
     The folder may already hold the ``cre update`` results of the study: the
-    diagnosis is written beside them. The screening and candidate fits run
+    diagnosis is written beside them and starts from the updated materials
+    (each material's best stage-2 model). The screening and candidate fits run
     on ``workers`` local processes or the Dask cluster at ``scheduler``
     (default: serial), with the same numbers.
     """
     run_diagnose = engine()
     from cre.commands.executor import open_loops
+    from cre.commands.updated_materials import read_updated_materials
     from cre.model import AcousticModel
     from cre.study import load_study
 
@@ -84,12 +86,15 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
     path = Path(output or study.output)
     beside_update = (path / "update.json").is_file()
+    updated = read_updated_materials(study, path / "update.json") if beside_update else None
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
     with open_loops(study, model, workers, scheduler) as loops:
         folder = ResultsFolder(path, force=force, resume=beside_update and not force,
                                protected=study.inputs)  # fmt: skip
         t0 = time.perf_counter()
-        result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits)
+        extra = {"updated": updated} if updated is not None else {}
+        result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits,
+                              **extra)  # fmt: skip
         seconds = time.perf_counter() - t0
     check_contract(result)
     result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
+from cre.commands.updated_materials import UpdatedMaterials
+from cre.diagnosis.joint import current_materials
 from cre.diagnosis.localize import localize
 from cre.diagnosis.problem import Problem
 from cre.diagnosis.render import export_vtu, wall_figure
@@ -30,8 +32,10 @@ def problem_from_study(
     reduced: bool | None = None,
     model: AcousticModel | None = None,
     projected: ProjectedBasis | None = None,
+    start: Mapping[str, Callable] | None = None,
+    current_models: Mapping[str, str] | None = None,
 ):
-    """The diagnosis problem, the nominal state and the alternative material models.
+    """The diagnosis problem, the starting state and the alternative material models.
 
     Parameters
     ----------
@@ -46,6 +50,12 @@ def problem_from_study(
     projected : ProjectedBasis, optional
         Evaluate on this basis as it is (a worker receiving the basis built by
         :func:`problem_from_study` elsewhere; see :func:`projected_basis`).
+    start : mapping of str to callable, optional
+        Patch -> admittance of frequency (m/(Pa·s)) of the materials to start
+        from, e.g. an update's (default: the study's nominal values).
+    current_models : mapping of str to str, optional
+        The model each material has in ``start`` (default: its first model);
+        the others are the alternatives.
     """
     if study.update is None:
         raise StudyError(f"{study.path}: no [update] section (its frequencies are diagnosed)")
@@ -56,7 +66,7 @@ def problem_from_study(
     freqs = np.asarray(study.update.frequencies)
     args = (model, meas.positions_in(model.dim), study.load_cases(), materials)
     kw = dict(sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors)
-    nominal = study.nominal_admittance()
+    nominal = dict(start) if start is not None else study.nominal_admittance()
     fx = None
     if projected is not None:
         fx = ReducedCreFunctional(*args, basis=projected.attach(model), **kw)
@@ -68,8 +78,12 @@ def problem_from_study(
         fx = CreFunctional(*args, **kw)
     pb = Problem(fx, freqs, meas.frf, noise_known=meas.sigma is not None)
     state = pb.nominal_state(nominal)
-    alternatives = {m.name: [{p: m.model(name, p) for p in m.patches} for name in m.models[1:]]
-                    for m in study.materials}  # fmt: skip
+    current = dict(current_models or {})
+    alternatives = {
+        m.name: [{p: m.model(name, p) for p in m.patches}
+                 for name in m.models if name != current.get(m.name, m.models[0])]
+        for m in study.materials
+    }  # fmt: skip
     return pb, state, alternatives
 
 
@@ -85,7 +99,8 @@ def projected_basis(problem: Problem) -> ProjectedBasis | None:
 def run_diagnose(study: Study | str | Path, folder: ResultsFolder | str | Path,
                  progress: Callable[[str, int, int], None] | None = None,
                  model: AcousticModel | None = None,
-                 fits: FitRunner | None = None) -> dict:  # fmt: skip
+                 fits: FitRunner | None = None,
+                 updated: UpdatedMaterials | None = None) -> dict:  # fmt: skip
     """Diagnose a study: write ``diagnosis.json``, the error map (PNG, VTU) and return the dict.
 
     Parameters
@@ -99,14 +114,34 @@ def run_diagnose(study: Study | str | Path, folder: ResultsFolder | str | Path,
         The study's model, if already built.
     fits : FitRunner, optional
         Where the candidate fits run (default: here, one after the other).
+    updated : UpdatedMaterials, optional
+        Start from these materials (an update's results) instead of the
+        study's nominal values.
     """
     study = study if isinstance(study, Study) else load_study(study)
     folder = folder if isinstance(folder, ResultsFolder) else ResultsFolder(folder)
-    pb, state, alternatives = problem_from_study(study, model=model)
-    res = suggest(pb, state, material_models=alternatives, progress=progress, fits=fits)
+    start = None if updated is None else updated.admittance
+    current = None if updated is None else updated.models
+    pb, state, alternatives = problem_from_study(study, model=model, start=start,
+                                                 current_models=current)  # fmt: skip
+    refit = None
+    if updated is not None:
+        by_name = {m.name: m for m in study.materials}
+        models = {name: {p: by_name[name].model(label, p) for p in by_name[name].patches}
+                  for name, label in updated.models.items() if name in updated.values}  # fmt: skip
+        refit = current_materials(pb, models, updated.values)
+    res = suggest(pb, state, material_models=alternatives, progress=progress, fits=fits,
+                  refit=refit)  # fmt: skip
     loc = localize(pb, state)
     data = diagnosis_dict(res, loc, noise_known=pb.noise_known)
-    data["summary"] = res.text
+    if updated is None:
+        data["start"] = {"from": "nominal", "models": {m.name: m.models[0]
+                                                       for m in study.materials}}  # fmt: skip
+        data["summary"] = res.text
+    else:
+        data["start"] = {"from": updated.source.name, "models": dict(updated.models)}
+        data["summary"] = (f"Starting from the updated materials ({updated.describe()}, from "
+                           f"{updated.source.name}). {res.text}")  # fmt: skip
     folder.write_json("diagnosis.json", data)
     fig = wall_figure(pb.model, loc.facet_density, title="constitutive error density")
     folder.save_figure("diagnosis-error-map.png", fig)

@@ -91,6 +91,11 @@ class Effect:
         return len(self.parameters)
 
     @property
+    def n_counted(self) -> int:
+        """Parameters the effect adds to the model: those an information criterion counts."""
+        return self.n_params
+
+    @property
     def label(self) -> str:
         """Short words for tables: ``absorber on roof``."""
         return self.kind.replace("_", " ") + (f" on {self.target}" if self.target else "")

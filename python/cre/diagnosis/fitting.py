@@ -107,7 +107,8 @@ class Fit:
 
     @property
     def n_params(self) -> int:
-        return self.effect.n_params
+        """Parameters the effect adds (see :attr:`Effect.n_counted`)."""
+        return self.effect.n_counted
 
 
 def fit_effect(

@@ -22,6 +22,7 @@ from cre.admittance import AdmittanceModel
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
 from cre.diagnosis.fitting import Fit, add_uncertainty
 from cre.diagnosis.free_wall import smooth_key
+from cre.diagnosis.joint import MaterialsOnly, WithMaterials
 from cre.diagnosis.problem import Evaluation, ModelState, Problem, chi2_scale
 from cre.diagnosis.screening import Screen, screen_effect
 from cre.diagnosis.tasks import FitRunner, FitTask, serial_fits
@@ -115,6 +116,7 @@ def suggest(
     n_uncertain: int = 3,
     progress: Callable[[str, int, int], None] | None = None,
     fits: FitRunner | None = None,
+    refit: tuple[Sequence[AdmittanceModelFor], Sequence[np.ndarray]] | None = None,
 ) -> Suggestion:
     """Rank candidate effects and suggest the one that is missing, if any.
 
@@ -141,6 +143,12 @@ def suggest(
     fits : callable, optional
         Runs the screening and candidate fits (see :mod:`cre.diagnosis.tasks`);
         default :func:`~cre.diagnosis.tasks.serial_fits`, in this process.
+    refit : (materials, values), optional
+        Fit every candidate together with these materials' current models
+        (:class:`~cre.diagnosis.joint.WithMaterials`), from these values: the
+        diagnosis of an updated model, whose materials may have absorbed part
+        of what is missing. The evidence is then measured against the
+        materials re-fitted alone.
     """
     say = progress or (lambda *a: None)
     runner = fits or serial_fits
@@ -153,7 +161,12 @@ def suggest(
         effects = _screened(problem, state, base, material_models or {}, n_targets, screens,
                             runner, seeds)  # fmt: skip
     effects = [e for e in effects if e.applicable(problem, state)]
-    tasks = [FitTask(e, seeds=seeds) for e in effects]
+    if refit is not None:
+        effects = [WithMaterials(e, *refit) for e in effects]
+        null_task = [FitTask(MaterialsOnly(*refit))]
+    else:
+        null_task = []
+    tasks = [FitTask(e, seeds=seeds) for e in effects] + null_task
     say("fitting candidates", 0, len(tasks))
     finished = []
 
@@ -162,8 +175,11 @@ def suggest(
         say(f"fitted {fit.effect.label}", len(finished), len(tasks))
 
     fitted = runner(problem, state, tasks, done)
+    # Without a refit the null model is the unchanged one; with it, the materials
+    # re-fitted alone.
+    null_total = fitted.pop().total if null_task else base.total
     say("ranking", len(effects), len(effects))
-    best_total = min([f.total for f in fitted] + [base.total])
+    best_total = min([f.total for f in fitted] + [base.total, null_total])
     scale = chi2_scale(problem, floor, best_total)
     penalty = 0.5 * np.log(2 * problem.n_data)
     candidates = []
@@ -184,7 +200,7 @@ def suggest(
             c.probability = float(p)
     for c in candidates[:n_uncertain]:
         add_uncertainty(problem, state, c.fit)
-    base_score = scale * base.total
+    base_score = scale * min(base.total, null_total)
     best = candidates[0] if candidates and base_score - candidates[0].score > min_evidence else None
     normalized = base.total / (floor if problem.noise_known else best_total)
     text = _words(normalized, candidates, best, base_score, problem.noise_known)

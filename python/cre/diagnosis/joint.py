@@ -1,0 +1,161 @@
+"""Candidate effects fitted together with the materials' current models.
+
+After an update, the fitted materials may have absorbed part of a missing
+effect: with absorption missing on the roof, stage 1 gives the seat more
+absorption than it has, and stage 2 fits that. A candidate fitted on top of
+those materials held fixed then explains only part of the error (measured on
+the demo cabin: the roof absorber left 385 × the noise floor instead of
+1.05 ×), so after an update each candidate is fitted jointly with the
+parameters of the materials' current models, starting from the update's
+values. The materials' parameters are not counted in the candidate's
+information criterion: the model had them before; the evidence threshold is
+taken against the materials re-fitted alone (:class:`MaterialsOnly`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from cre.diagnosis.effects import Effect, StateDerivative
+from cre.diagnosis.problem import ModelState, Problem
+from cre.diagnosis.walls import AdmittanceModelFor
+
+
+class WithMaterials(Effect):
+    """``effect`` with the parameters of ``materials`` free as well.
+
+    Parameters
+    ----------
+    effect : Effect
+        The candidate; its parameters come first.
+    materials : sequence of AdmittanceModelFor
+        The materials' current models (a candidate model for one of them
+        replaces it, so that material is left out).
+    current : sequence of ndarray
+        Their current parameter values (physical), the start of the fit.
+    """
+
+    def __init__(self, effect: Effect, materials: Sequence[AdmittanceModelFor],
+                 current: Sequence[np.ndarray]):  # fmt: skip
+        replaced = effect.target if effect.kind == "admittance_model" else None
+        keep = [i for i, m in enumerate(materials) if m.target != replaced]
+        self.effect = effect
+        self.materials = [materials[i] for i in keep]
+        self.current = [np.asarray(current[i], dtype=float) for i in keep]
+        self.kind, self.target = effect.kind, effect.target
+        self.parameters = tuple(effect.parameters) + tuple(
+            replace(p, name=f"{m.target}.{p.name}") for m in self.materials for p in m.parameters
+        )
+
+    @property
+    def label(self) -> str:
+        return self.effect.label
+
+    @property
+    def n_counted(self) -> int:
+        return self.effect.n_counted
+
+    def _split(self, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        k = self.effect.n_params
+        parts, at = [], k
+        for m in self.materials:
+            parts.append(x[at : at + m.n_params])
+            at += m.n_params
+        return x[:k], parts
+
+    def own_values(self, values: dict[str, float]) -> dict[str, float]:
+        """The candidate's own parameters among ``values``."""
+        return {p.name: values[p.name] for p in self.effect.parameters}
+
+    def applicable(self, problem: Problem, state: ModelState) -> bool:
+        return self.effect.applicable(problem, state)
+
+    def apply(self, problem, state, x):
+        xe, xm = self._split(np.asarray(x, dtype=float))
+        s = state
+        columns = []
+        for m, xi in zip(self.materials, xm, strict=True):
+            s, d = m.apply(problem, s, xi)
+            columns.append(d.admittance)
+        before = s.density_ratio
+        new, de = self.effect.apply(problem, s, xe)
+        # An effect that changes the air's density scales every wall admittance
+        # by the ratio, the materials' new ones included.
+        factor = (new.density_ratio / before)[:, None, None]
+        n_f, n_p = state.admittance.shape
+        k = self.n_params
+        ke = self.effect.n_params
+        adm = np.zeros((n_f, n_p, k), dtype=complex)
+        if de.admittance is not None:
+            adm[..., :ke] = de.admittance
+        at = ke
+        for col in columns:
+            adm[..., at : at + col.shape[-1]] = col * factor
+            at += col.shape[-1]
+        out = StateDerivative(admittance=adm)
+        if de.sound_speed is not None:
+            out.sound_speed = np.zeros((n_f, k), dtype=complex)
+            out.sound_speed[:, :ke] = de.sound_speed
+        if de.load_gain is not None:
+            out.load_gain = np.zeros(state.load_gain.shape + (k,), dtype=complex)
+            out.load_gain[..., :ke] = de.load_gain
+        return new, out
+
+    def starts(self, problem, state):
+        return [np.concatenate([np.asarray(s, dtype=float), *self.current])
+                for s in self.effect.starts(problem, state)]  # fmt: skip
+
+    def describe(self, values):
+        again = "; ".join(m.describe({p.name: values[f"{m.target}.{p.name}"]
+                                      for p in m.parameters}) for m in self.materials)  # fmt: skip
+        text = self.effect.describe(self.own_values(values))
+        return text + (f" [materials re-fitted with it: {again}]" if again else "")
+
+    def how_to_add(self, values):
+        # The materials' new values are not study-file lines: cre update after
+        # adding the effect fits them again.
+        names = ", ".join(repr(m.target) for m in self.materials)
+        note = (f"\n# fitted together with {names} re-fitted; run cre update after adding it"
+                if self.materials else "")  # fmt: skip
+        return self.effect.how_to_add(self.own_values(values)) + note
+
+
+class MaterialsOnly(WithMaterials):
+    """The materials re-fitted alone: the baseline a jointly fitted candidate must beat."""
+
+    def __init__(self, materials: Sequence[AdmittanceModelFor], current: Sequence[np.ndarray]):
+        super().__init__(_Nothing(), materials, current)
+
+
+class _Nothing(Effect):
+    kind = "none"
+    parameters = ()
+
+    def apply(self, problem, state, x):
+        return state.copy(), StateDerivative()
+
+    def how_to_add(self, values):
+        return ""
+
+    def describe(self, values):
+        return "nothing"
+
+
+def current_materials(problem: Problem, models: dict[str, dict],
+                      values: dict[str, dict[str, float]]) -> tuple[list, list]:  # fmt: skip
+    """The materials' current models as effects, and their current values.
+
+    ``models``: material -> {patch: AdmittanceModel}; ``values``: material ->
+    {parameter: value} of the free parameters.
+    """
+    effects, current = [], []
+    for material, per_patch in models.items():
+        eff = AdmittanceModelFor(material, per_patch)
+        if not eff.applicable(problem, None):
+            continue
+        effects.append(eff)
+        current.append(eff.vector(values[material]))
+    return effects, current
