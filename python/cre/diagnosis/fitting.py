@@ -44,10 +44,14 @@ def objective(problem: Problem, state: ModelState, effect: Effect, x: np.ndarray
     ev = problem.evaluate(new)
     grad = np.zeros(effect.n_params)
     names = problem.patch_names
+    # Only the patches the effect moves: a reduced evaluation computes each
+    # patch's gradient on demand.
+    moved = [] if d.admittance is None else np.flatnonzero(np.any(d.admittance != 0, axis=(0, 2)))
     for i, r in enumerate(ev.results):
-        if d.admittance is not None:
-            gp = np.array([r.grad_patch[p] for p in names])  # (n_p, 2)
-            grad += np.einsum("pc,pck->k", gp, _pair(d.admittance[i]).transpose(0, 2, 1))
+        if len(moved):
+            gp = np.array([r.grad_patch[names[m]] for m in moved])  # (n_moved, 2)
+            da = _pair(d.admittance[i][moved]).transpose(0, 2, 1)
+            grad += np.einsum("pc,pck->k", gp, da)
         if d.sound_speed is not None:
             grad += r.grad_sound_speed @ _pair(d.sound_speed[i]).T
         if d.load_gain is not None:

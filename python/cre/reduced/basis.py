@@ -15,6 +15,7 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
+import scipy.sparse as sp
 
 from cre.model import AcousticModel
 from cre.reduced.modes import cavity_modes
@@ -45,6 +46,7 @@ class ReducedBasis:
         self._k, self._m0 = model.stiffness_operator(), model.unit_mass_operator()
         self._bm = {p: model.boundary_mass(p) for p in model.patch_names}
         self._loads = {p: model.boundary_load(p) for p in model.patch_names}
+        self._rows: dict[str, np.ndarray] = {}
         self.stiffness_r = np.zeros((0, 0))
         self.mass_r = np.zeros((0, 0))
         self.boundary_mass_r = {p: np.zeros((0, 0)) for p in model.patch_names}
@@ -87,19 +89,19 @@ class ReducedBasis:
         self.labels = ["mode"] * modes.shape[1]
         self.eigenvalues = np.asarray(eigenvalues, dtype=float)
 
+    def boundary_rows(self, patch: str) -> np.ndarray:
+        """The dofs on ``patch`` (the rows where its boundary mass is not zero)."""
+        if patch not in self._rows:
+            self._rows[patch] = np.unique(sp.csr_matrix(self._bm[patch]).nonzero()[0])
+        return self._rows[patch]
+
     def _extend_operators(self, w: np.ndarray) -> None:
         v = self.vectors
-
-        def grow(old: np.ndarray, op) -> np.ndarray:
-            ow = op @ w
-            cross = v.T @ ow
-            new = w.T @ ow
-            return np.block([[old, cross], [cross.T, 0.5 * (new + new.T)]])
-
-        self.stiffness_r = grow(self.stiffness_r, self._k)
-        self.mass_r = grow(self.mass_r, self._m0)
+        self.stiffness_r = grown(self.stiffness_r, self._k, v, w)
+        self.mass_r = grown(self.mass_r, self._m0, v, w)
         for p, b in self._bm.items():
-            self.boundary_mass_r[p] = grow(self.boundary_mass_r[p], b)
+            self.boundary_mass_r[p] = grown(self.boundary_mass_r[p], b, v, w,
+                                            self.boundary_rows(p))  # fmt: skip
             self.boundary_load_r[p] = np.concatenate(
                 [self.boundary_load_r[p], w.T @ self._loads[p]]
             )
@@ -149,6 +151,23 @@ class ReducedBasis:
     def sensor_operator_r(self, points: np.ndarray) -> np.ndarray:
         """``Π_r = Π V`` (n_sensors × r)."""
         return np.asarray(self.model.sensor_operator(points) @ self.vectors)
+
+
+def grown(old: np.ndarray, op, v: np.ndarray, w: np.ndarray,
+          rows: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """``[V W]ᵀ A [V W]`` from ``old = VᵀAV`` for a symmetric operator ``A``.
+
+    ``rows``: the only rows where ``A`` has entries (a boundary mass lives on
+    its patch's dofs, a few percent of them), so that the cross terms are
+    products over those rows only.
+    """
+    ow = op @ w
+    if rows is None:
+        cross, new = v.T @ ow, w.T @ ow
+    else:
+        ow = ow[rows]
+        cross, new = v[rows].T @ ow, w[rows].T @ ow
+    return np.block([[old, cross], [cross.T, 0.5 * (new + new.T)]])
 
 
 def build_basis(

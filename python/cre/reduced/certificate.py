@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from cre.reduced.basis import grown
 from cre.reduced.functional import ReducedCreFunctional
 from cre.reduced.orthonormal import m_orthonormalize
 from cre.reduced.pathc import ReducedOperators, solve_path_c
@@ -161,7 +162,10 @@ def _certify_one(fn, frequency, meas, admittance, fixed, sound_speed, load_gain,
 
     # Hierarchical estimate in span(V, E).
     corr = basis.solver.solve(resid)
-    w = m_orthonormalize(basis.vectors, np.hstack([corr.real, corr.imag]), basis._m0)
+    # E is (K − σM₀)-orthogonal to V already (Galerkin: R ⟂ V), so one pass of
+    # M₀-orthogonalization conditions span(V, E) well; enrichment, which keeps
+    # these directions, orthonormalizes them again in full (ReducedBasis.add).
+    w = m_orthonormalize(basis.vectors, np.hstack([corr.real, corr.imag]), basis._m0, passes=1)
     plus = _enlarged(fn, ops, w, a)
     out_p = solve_path_c(plus, frequency, a, c, rho, gain, meas, fn.beta, fn.weights)
     e2, e2p = out["e2"].sum(), out_p["e2"].sum()
@@ -176,22 +180,24 @@ def _enlarged(fn, ops: ReducedOperators, w: np.ndarray, a: np.ndarray) -> Reduce
     basis, names = fn.basis, fn.model.patch_names
     v = basis.vectors
 
-    def grow(old, op):
-        ow = op @ w
-        cross = v.T @ ow
-        return np.block([[old, cross], [cross.T, w.T @ ow]])
+    def grow(old, op, rows=None):
+        return grown(old, op, v, w, rows)
 
     # Boundary masses are small sparse matrices: summed, not put on the pattern.
-    terms = [basis._bm[names[m]] for m in range(len(names)) if fn.less_reliable[m]]
+    lr = [names[m] for m in range(len(names)) if fn.less_reliable[m]]
+    terms = [basis._bm[p] for p in lr]
     bl = sum(terms[1:], terms[0]) if terms else sp.csc_matrix(basis._m0.shape)
+    bl_rows = np.unique(np.concatenate([basis.boundary_rows(p) for p in lr])) if lr else None
     loads = np.stack([basis._loads[p] for p in names], axis=1) @ fn.velocities.T
     return ReducedOperators(
         stiffness=grow(ops.stiffness, basis._k),
         mass=grow(ops.mass, basis._m0),
         boundary_mass={
-            int(m): grow(ops.boundary_mass[int(m)], basis._bm[names[m]]) for m in np.flatnonzero(a)
+            int(m): grow(ops.boundary_mass[int(m)], basis._bm[names[m]],
+                         basis.boundary_rows(names[m]))
+            for m in np.flatnonzero(a)
         },  # fmt: skip
-        less_reliable=grow(ops.less_reliable, bl),
+        less_reliable=grow(ops.less_reliable, bl, bl_rows),
         unit_loads=np.vstack([ops.unit_loads, w.T @ loads]),
         sensors=np.hstack([ops.sensors, np.asarray(fn._pi @ w)]),
     )

@@ -21,6 +21,7 @@ def m_orthonormalize(
     vectors: np.ndarray,
     mass: sp.spmatrix | PatternOperator,
     tol: float = 1e-6,
+    passes: int = 2,
 ) -> np.ndarray:
     """The part of ``vectors`` M-orthogonal to ``basis``, M-orthonormal, deflated.
 
@@ -34,6 +35,11 @@ def m_orthonormalize(
         Symmetric positive definite inner product ``M``.
     tol : float
         Relative M-norm below which a direction counts as dependent.
+    passes : int
+        Gram–Schmidt passes against ``basis`` before the Gram step (and one
+        after it when more than one). Two keep the result orthogonal to
+        ``basis`` to rounding; one is enough for directions that are nearly
+        orthogonal to it already and are not kept (the certificate's).
 
     Returns
     -------
@@ -47,7 +53,7 @@ def m_orthonormalize(
     norms = np.sqrt(np.maximum(np.einsum("ij,ij->j", w, mass @ w), 0.0))
     keep = norms > 0
     w = w[:, keep] / norms[keep]
-    for _ in range(2):
+    for _ in range(passes):
         if basis is not None and basis.shape[1]:
             w -= basis @ (basis.T @ (mass @ w))
     gram = w.T @ (mass @ w)
@@ -59,7 +65,7 @@ def m_orthonormalize(
     out = w @ (vecs[:, good] / np.sqrt(vals[good]))
     # One more pass: the Gram step loses orthogonality to the basis in
     # proportion to 1/sqrt(smallest kept eigenvalue).
-    if basis is not None and basis.shape[1]:
+    if passes > 1 and basis is not None and basis.shape[1]:
         out -= basis @ (basis.T @ (mass @ out))
     gram = out.T @ (mass @ out)
     chol = np.linalg.cholesky(0.5 * (gram + gram.T))
