@@ -36,6 +36,7 @@ from cre.update import (
     accumulated_error,
     comparison_table,
     fit_stage2,
+    one_stage,
     plot_comparison,
     stage1,
 )
@@ -81,13 +82,17 @@ def run(
     seed: int = 0,
     reduced: bool = False,
     out: Path | None = None,
+    one_stage_baseline: bool = False,
 ) -> dict:
     """Synthetic measurements, the two-stage update, the comparison and the figures.
 
     With ``reduced=True`` stage 1 runs on a certified reduced basis (built
     and enriched for the band at the starting point), and the result is
     checked against the full-order CRE at the frequencies where the
-    certificate is weakest.
+    certificate is weakest. With ``one_stage_baseline=True`` the paper's
+    former one-stage method fits the same two-layer Wilson model to the same
+    frequencies on the same functional, from the same start, and both are
+    timed (``result["one_stage"]``).
     """
     freqs = np.arange(50.0, 351.0, 25.0) if freqs is None else np.asarray(freqs, dtype=float)
     model = AcousticModel(cabin_3d(mesh_size=mesh_size), order=order)
@@ -169,6 +174,34 @@ def run(
         seconds[name] = time.perf_counter() - ts
     stage1_time = t1 - t0
     total = stage1_time + sum(seconds.values())
+    baseline = None
+    if one_stage_baseline:
+        ts = time.perf_counter()
+        wilson_start = {f"{GROUP}.{k}": v for k, v in INITIAL.items()}
+        one = one_stage(functional, freqs, measured, wilson, start=wilson_start,
+                        tie=[list(MATERIALS)])  # fmt: skip
+        t_one = time.perf_counter() - ts
+        # Same start, same data, same functional: the two-stage Wilson time is
+        # stage 1 plus its Wilson fit (the Delany-Bazley fit is the comparison).
+        two = stage1_time + seconds["wilson"]
+        # Σe² of the two-stage Wilson result on the same functional: the
+        # one-stage method minimizes exactly this, so it can only be lower.
+        two_e2 = sum(
+            functional.evaluate(f, measured[i], {m: fits["wilson"].admittance(
+                np.array([f]), m)[0] for m in MATERIALS}).total
+            for i, f in enumerate(freqs)
+        )  # fmt: skip
+        baseline = {
+            "values": {k.split(".", 1)[1]: v for k, v in one.values.items()},
+            "seconds": t_one,
+            "evaluations": one.evaluations,
+            "iterations": one.iterations,
+            "converged": one.converged,
+            "e2": float(one.e2),
+            "two_stage_e2": float(two_e2),
+            "two_stage_seconds": two,
+            "speed_up": t_one / two,
+        }
     best = min(fits.values(), key=lambda f: f.aic)
     updated = {k.split(".", 1)[1]: v for k, v in fits["wilson"].values.items()}
 
@@ -194,6 +227,7 @@ def run(
         "comparison": comparison_table(list(fits.values())),
         "seconds": {"stage1": stage1_time, **{f"stage2 {k}": v for k, v in seconds.items()}},
         "reduced_basis": basis_info,
+        "one_stage": baseline,
         "full_order_check": None
         if check is None
         else {
@@ -297,6 +331,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/tricarmo_3d"))
     parser.add_argument("--mesh-size", type=float, default=None, help="element size, m")
     parser.add_argument("--full-order", action="store_true", help="no reduced basis")
+    parser.add_argument("--one-stage", action="store_true",
+                        help="also run the paper's one-stage baseline and time both")  # fmt: skip
     parser.add_argument(
         "--no-figures",
         action="store_true",
@@ -307,7 +343,8 @@ def main() -> None:
     if args.mesh_size:
         kwargs["mesh_size"] = args.mesh_size
     out = None if args.no_figures else args.out
-    result = run(out=out, reduced=not args.full_order, **kwargs)
+    result = run(out=out, reduced=not args.full_order, one_stage_baseline=args.one_stage,
+                 **kwargs)  # fmt: skip
     print(result["comparison"])
     for k, v in result["table3"].items():
         print(
@@ -318,6 +355,13 @@ def main() -> None:
         "time share (%):", {k: round(v, 1) for k, v in result["table2_time_share_percent"].items()}
     )
     print("seconds:", {k: round(v, 1) for k, v in result["seconds"].items()})
+    if result["one_stage"]:
+        one = result["one_stage"]
+        print(f"one-stage baseline: {one['seconds']:.1f} s, {one['evaluations']} CRE evaluations, "
+              f"{one['iterations']} iterations (converged: {one['converged']}); two-stage "
+              f"{one['two_stage_seconds']:.1f} s: {one['speed_up']:.1f}x faster")  # fmt: skip
+        for k, v in one["values"].items():
+            print(f"  one-stage {k:26s} {v:10.4g}  (true {TRUTH[k]:.4g})")
     if result["full_order_check"]:
         print("reduced basis:", result["reduced_basis"])
         print("full-order check (relative e2 error):", result["full_order_check"]["e2_error"])

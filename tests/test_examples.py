@@ -29,7 +29,12 @@ def test_paper_2d_validation_recovers_parameters_within_one_percent(tmp_path):
 def test_tricarmo_3d_runs_and_ranks_models(tmp_path):
     ex = load("tricarmo_3d")
     quick = dict(ex.QUICK, freqs=np.arange(50.0, 351.0, 100.0), n_microphones=6)
-    res = ex.run(out=tmp_path, reduced=True, **quick)
+    res = ex.run(out=tmp_path, reduced=True, one_stage_baseline=True, **quick)
+    # The one-stage baseline minimizes Σe² itself: from the same start on the same
+    # functional it ends at or below the two-stage Wilson result's Σe².
+    one = res["one_stage"]
+    assert one["converged"] and one["e2"] <= one["two_stage_e2"] * (1 + 1e-9)
+    assert set(one["values"]) == set(ex.TRUTH)
     # The reduced stage 1 is checked against the full-order CRE (issue 8).
     check = res["full_order_check"]
     assert len(check["freqs"]) >= 2 and max(check["e2_error"]) < 0.01
