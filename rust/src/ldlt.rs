@@ -207,15 +207,7 @@ impl SymmetricSymbolic {
                 let below = d_pattern.len() - first;
                 let rows = ld.subrows(d_ncols + first, below);
                 // W = L_d[mid rows] D_d, then T = L_d[rows ≥ s_start] Wᵀ.
-                scaled.clear();
-                scaled.resize(mid * d_ncols, c64::new(0.0, 0.0));
-                let mut w = MatMut::from_column_major_slice_mut(&mut scaled, mid, d_ncols);
-                for k in 0..d_ncols {
-                    let dk = d[d_start + k];
-                    for i in 0..mid {
-                        w[(i, k)] = rows[(i, k)] * dk;
-                    }
-                }
+                let w = times_pivots(&mut scaled, rows.subrows(0, mid), &d[d_start..d_end]);
                 work.clear();
                 work.resize(below * mid, c64::new(0.0, 0.0));
                 let mut t = MatMut::from_column_major_slice_mut(&mut work, below, mid);
@@ -223,7 +215,7 @@ impl SymmetricSymbolic {
                     t.as_mut(),
                     Accum::Replace,
                     rows,
-                    w.as_ref().transpose(),
+                    w.transpose(),
                     c64::new(1.0, 0.0),
                     par,
                 );
@@ -319,15 +311,11 @@ fn factor_dense(mut a: MatMut<'_, c64>, d: &mut [c64], par: Par) -> Result<(), u
         if next < ncols {
             let t = ncols - next;
             // A[next.., next..ncols] −= L[next.., panel] D_panel L[next..ncols, panel]ᵀ
-            scaled.clear();
-            scaled.resize(t * w, c64::new(0.0, 0.0));
-            let mut q = MatMut::from_column_major_slice_mut(&mut scaled, t, w);
-            for k in 0..w {
-                let dk = d[k0 + k];
-                for i in 0..t {
-                    q[(i, k)] = a[(next + i, k0 + k)] * dk;
-                }
-            }
+            let q = times_pivots(
+                &mut scaled,
+                a.as_ref().subcols(k0, w).subrows(next, t),
+                &d[k0..k0 + w],
+            );
             let (left, right) = a.as_mut().split_at_col_mut(next);
             let panel = left.as_ref().subcols(k0, w).subrows(next, nrows - next);
             let trailing = right.subrows_mut(next, nrows - next);
@@ -335,7 +323,7 @@ fn factor_dense(mut a: MatMut<'_, c64>, d: &mut [c64], par: Par) -> Result<(), u
                 trailing,
                 Accum::Add,
                 panel,
-                q.as_ref().transpose(),
+                q.transpose(),
                 c64::new(-1.0, 0.0),
                 par,
             );
@@ -343,6 +331,16 @@ fn factor_dense(mut a: MatMut<'_, c64>, d: &mut [c64], par: Par) -> Result<(), u
         k0 = next;
     }
     Ok(())
+}
+
+/// `src · diag(d)` into `buf` (reused between calls), as a matrix.
+fn times_pivots<'a>(buf: &'a mut Vec<c64>, src: MatRef<'_, c64>, d: &[c64]) -> MatRef<'a, c64> {
+    let (m, k) = (src.nrows(), src.ncols());
+    buf.clear();
+    for j in 0..k {
+        buf.extend((0..m).map(|i| src[(i, j)] * d[j]));
+    }
+    MatRef::from_column_major_slice(buf, m, k)
 }
 
 impl LdltFactor<'_> {

@@ -193,7 +193,7 @@ impl Factor<'_> {
             let p = &self.solver.pattern;
             let (cp, ri, v) = (&p.col_ptr, &p.row_idx, self.values);
             let x = rhs.as_ref();
-            if residual_check(cp, ri, v, op, x, b.as_ref(), frequency, LDLT_RESIDUAL_TOL).is_ok() {
+            if check_residual(cp, ri, v, op, x, b.as_ref(), frequency, LDLT_RESIDUAL_TOL).is_ok() {
                 return Ok(());
             }
             rhs.copy_from(&b);
@@ -209,7 +209,16 @@ impl Factor<'_> {
 
     fn check(&self, op: Op, x: MatRef<'_, c64>, b: MatRef<'_, c64>, frequency: f64) -> Result<()> {
         let p = &self.solver.pattern;
-        check_residual(&p.col_ptr, &p.row_idx, self.values, op, x, b, frequency)
+        check_residual(
+            &p.col_ptr,
+            &p.row_idx,
+            self.values,
+            op,
+            x,
+            b,
+            frequency,
+            RESIDUAL_TOL,
+        )
     }
 }
 
@@ -222,21 +231,10 @@ fn conjugate(mut m: MatMut<'_, c64>) {
 }
 
 /// Checks that every column of `x` is finite and solves the system with the
-/// CSC matrix `(col_ptr, row_idx, values)` for the matching column of `b`.
-pub fn check_residual(
-    col_ptr: &[usize],
-    row_idx: &[usize],
-    values: &[c64],
-    op: Op,
-    x: MatRef<'_, c64>,
-    b: MatRef<'_, c64>,
-    frequency: f64,
-) -> Result<()> {
-    residual_check(col_ptr, row_idx, values, op, x, b, frequency, RESIDUAL_TOL)
-}
-
+/// CSC matrix `(col_ptr, row_idx, values)` for the matching column of `b` to
+/// the relative residual `tol`.
 #[allow(clippy::too_many_arguments)]
-fn residual_check(
+pub fn check_residual(
     col_ptr: &[usize],
     row_idx: &[usize],
     values: &[c64],
@@ -304,5 +302,6 @@ pub fn solve_triplets(
         rhs.as_ref(),
         b.as_ref(),
         frequency,
+        RESIDUAL_TOL,
     )
 }
