@@ -193,8 +193,9 @@ def _enlarged(fn, ops: ReducedOperators, w: np.ndarray, a: np.ndarray) -> Reduce
         stiffness=grow(ops.stiffness, basis._k),
         mass=grow(ops.mass, basis._m0),
         boundary_mass={
-            int(m): grow(ops.boundary_mass[int(m)], basis._bm[names[m]],
-                         basis.boundary_rows(names[m]))
+            int(m): grow(
+                ops.boundary_mass[int(m)], basis._bm[names[m]], basis.boundary_rows(names[m])
+            )
             for m in np.flatnonzero(a)
         },  # fmt: skip
         less_reliable=grow(ops.less_reliable, bl, bl_rows),
