@@ -181,9 +181,11 @@ def run(
         one = one_stage(functional, freqs, measured, wilson, start=wilson_start,
                         tie=[list(MATERIALS)])  # fmt: skip
         t_one = time.perf_counter() - ts
-        # Same start, same data, same functional: the two-stage Wilson time is
-        # stage 1 plus its Wilson fit (the Delany-Bazley fit is the comparison).
-        two = stage1_time + seconds["wilson"]
+        # Like with like: the CRE evaluations of each method on the same functional,
+        # from the same start. The two-stage side is the stage-1 solves (without the
+        # basis and its certificates, which neither method's own work needs twice)
+        # plus the Wilson fit; the Delany-Bazley fit is the model comparison.
+        two = sum(p.seconds for p in s1.points) + seconds["wilson"]
         # Σe² of the two-stage Wilson result on the same functional: the
         # one-stage method minimizes exactly this, so it can only be lower.
         two_e2 = sum(
@@ -200,6 +202,7 @@ def run(
             "e2": float(one.e2),
             "two_stage_e2": float(two_e2),
             "two_stage_seconds": two,
+            "two_stage_evaluations": sum(p.evaluations for p in s1.points),
             "speed_up": t_one / two,
         }
     best = min(fits.values(), key=lambda f: f.aic)
@@ -357,9 +360,11 @@ def main() -> None:
     print("seconds:", {k: round(v, 1) for k, v in result["seconds"].items()})
     if result["one_stage"]:
         one = result["one_stage"]
-        print(f"one-stage baseline: {one['seconds']:.1f} s, {one['evaluations']} CRE evaluations, "
+        print(f"one-stage baseline: {one['seconds']:.2f} s, {one['evaluations']} CRE evaluations, "
               f"{one['iterations']} iterations (converged: {one['converged']}); two-stage "
-              f"{one['two_stage_seconds']:.1f} s: {one['speed_up']:.1f}x faster")  # fmt: skip
+              f"(stage-1 solves + Wilson fit): {one['two_stage_seconds']:.2f} s, "
+              f"{one['two_stage_evaluations']} CRE evaluations: {one['speed_up']:.1f}x faster; "
+              f"Σe² one-stage {one['e2']:.6g}, two-stage {one['two_stage_e2']:.6g}")  # fmt: skip
         for k, v in one["values"].items():
             print(f"  one-stage {k:26s} {v:10.4g}  (true {TRUTH[k]:.4g})")
     if result["full_order_check"]:
