@@ -251,7 +251,8 @@ impl SymmetricSymbolic {
     /// in parallel, each on its own slices with sequential dense products, and
     /// the top (the large separators) after them with parallel products. The
     /// split depends only on the pattern, and every supernode does the same
-    /// operations in either schedule, so the numbers do not depend on threads.
+    /// operations in either schedule; only faer's dense products may sum in
+    /// another order on one thread than on several (rounding level).
     pub fn factor(&self, values: &[c64]) -> Result<LdltFactor<'_>, ZeroPivot> {
         let sn = self.supernodal();
         let par = faer::get_global_parallelism();
