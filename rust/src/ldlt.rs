@@ -505,10 +505,25 @@ fn times_pivots<'a>(buf: &'a mut Vec<c64>, src: MatRef<'_, c64>, d: &[c64]) -> M
 
 impl LdltFactor<'_> {
     /// Solves `Z x = b` in place for every column of `rhs` (`Zᵀ = Z`).
-    pub fn solve_in_place(&self, mut rhs: MatMut<'_, c64>) {
+    pub fn solve_in_place(&self, rhs: MatMut<'_, c64>) {
+        let par = faer::get_global_parallelism();
+        let k = rhs.ncols();
+        // The columns are independent: two halves on two threads beat parallel
+        // products on the many small supernodes.
+        if k > 1 && par.degree() > 1 {
+            let (left, right) = rhs.split_at_col_mut(k / 2);
+            rayon::join(
+                || self.solve_block(left, Par::Seq),
+                || self.solve_block(right, Par::Seq),
+            );
+        } else {
+            self.solve_block(rhs, par);
+        }
+    }
+
+    fn solve_block(&self, mut rhs: MatMut<'_, c64>, par: Par) {
         let sy = self.symbolic;
         let sn = sy.supernodal();
-        let par = faer::get_global_parallelism();
         let k = rhs.ncols();
         let mut y = Mat::<c64>::zeros(sy.n, k);
         for r in 0..sy.n {
