@@ -251,9 +251,12 @@ def test_forward_writes_pressure_fields_for_paraview(capsys, example, tmp_path):
     frfs = read_csv_pair(tmp_path / "f" / "sensors.csv", tmp_path / "f" / "model_frf.csv")
     pi = model.sensor_operator(frfs.positions_in(2))
     k = int(np.flatnonzero(np.isclose(frfs.freqs, 120.0))[0])
-    # The same LU solution sampled by Π in two implementations (scipy here, the
-    # core in the sweep): only the order of a sum of a few terms may differ.
-    assert np.allclose(pi @ p, frfs.frf[k, 0], rtol=1e-13, atol=0)
+    # The same solution sampled by Π in two implementations (scipy here, the core
+    # in the sweep): only the order of a sum of n ≤ 6 terms (a P2 triangle) may
+    # differ, which moves it by at most n·ε·Σ|π_i p_i|.
+    n = np.diff(pi.indptr).max()
+    bound = n * np.finfo(float).eps * (abs(pi) @ np.abs(p))
+    assert np.all(np.abs(pi @ p - frfs.frf[k, 0]) <= bound)
 
 
 def test_forward_rejects_bad_field_frequencies(capsys, example, tmp_path):

@@ -104,7 +104,8 @@ def test_beside_an_update_the_diagnosis_starts_from_the_updated_materials(
     assert data["start"] == {"from": "update.json", "models": {"headliner": best_model}}
     assert data["summary"].startswith("Starting from the updated materials (headliner: wilson")
     # The starting state is the update's final one: the same e² at the same frequencies,
-    # with the admittance rebuilt from update.json's stage-2 values.
+    # with the admittance rebuilt from update.json's stage-2 values (floats round-trip
+    # exactly through JSON, the same layout code evaluates them, in the same order).
     from cre.commands.updated_materials import read_updated_materials
     from cre.diagnosis.command import problem_from_study
     from cre.study import load_study
@@ -112,7 +113,7 @@ def test_beside_an_update_the_diagnosis_starts_from_the_updated_materials(
     study = load_study(hidden_carpet)
     updated = read_updated_materials(study, folder / "update.json")
     pb, state, _ = problem_from_study(study, start=updated.admittance)
-    assert pb.evaluate(state).total == pytest.approx(update["misfit"]["updated"]["e2"], rel=1e-12)
+    assert pb.evaluate(state).total == update["misfit"]["updated"]["e2"]  # the same computation
     # Fitted with the headliner free again, the missing carpet is found.
     best = data["candidates"][0]
     assert (best["effect"], best["target"]) == ("absorber", "floor")

@@ -124,12 +124,15 @@ def test_joint_fit_gradient_matches_finite_differences(box_case, k):
     x = np.concatenate([x_effect, current])
     _, grad, _, _ = objective(pb, state, effect, x)
     for j in range(len(x)):
+        # Central differences, step h = 1e-6 x: truncation O(h²) ≈ 1e-12 relative,
+        # rounding O(ε/h) ≈ 1e-10 relative: the 1e-6 is safe; the absolute
+        # floor is for components that vanish against the largest one.
         h = 1e-6 * abs(x[j])
         xp, xm = x.copy(), x.copy()
         xp[j] += h
         xm[j] -= h
         fd = (objective(pb, state, effect, xp)[0] - objective(pb, state, effect, xm)[0]) / (2 * h)
-        assert np.isclose(grad[j], fd, rtol=1e-5, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
+        assert np.isclose(grad[j], fd, rtol=1e-6, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
 
 
 def test_compare_localize_render_and_revisions(box_case, tmp_path):

@@ -6,6 +6,7 @@ from reduced_cases import band_case, true_errors
 from scipy.optimize import minimize
 
 from cre.reduced import certify, enrich, verify
+from cre.reduced.certificate import E2_TOLERANCE
 
 TOL_E2, TOL_P = 0.01, 1e-3
 
@@ -107,4 +108,4 @@ def test_certified_stage1_holds_at_its_own_result():
         a = found[float(f)]
         e_red = case.reduced.evaluate(f, case.measured[i], a).total
         e_full = case.full.evaluate(f, case.measured[i], a).total
-        assert e_red == pytest.approx(e_full, rel=0.01)
+        assert e_red == pytest.approx(e_full, rel=E2_TOLERANCE)  # what was certified

@@ -11,6 +11,7 @@ from cre.functional import CreFunctional
 from cre.geometry import box
 from cre.model import AcousticModel
 from cre.reduced import EnrichmentError, ReducedCreFunctional, build_basis, enrich
+from cre.reduced.certificate import E2_TOLERANCE
 from cre.reduced.orthonormal import m_orthonormalize
 
 
@@ -50,7 +51,7 @@ def test_cube_repeated_eigenvalues():
     for i, fr in enumerate(freqs):
         e_full = full.evaluate(fr, meas[i], a).total
         e_red = rf.evaluate(fr, meas[i], a).total
-        assert e_red == pytest.approx(e_full, rel=0.01)
+        assert e_red == pytest.approx(e_full, rel=E2_TOLERANCE)  # what was certified
 
 
 def test_patch_not_in_the_basis_is_a_clear_error_or_is_added():

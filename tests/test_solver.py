@@ -58,8 +58,13 @@ def test_ldlt_and_lu_give_the_same_cre(model):
     _core.set_factorization("ldlt")
     assert _core.factorization() == "ldlt"
     lu, ldlt = results["lu"], results["ldlt"]
-    assert ldlt.total == pytest.approx(lu.total, rel=1e-11)
-    np.testing.assert_allclose(ldlt.grad_material["wall"], lu.grad_material["wall"], rtol=1e-9)
+    # Two backward-stable factorizations of the same Z: each solve is accurate to
+    # κ(Z)·ε, and e² and its gradient combine a handful of solves.
+    z = model.system_matrix(260.0, {"x1": ADMITTANCE["x1"]}).toarray()
+    bound = 10 * np.linalg.cond(z) * np.finfo(float).eps
+    assert abs(ldlt.total - lu.total) <= bound * abs(lu.total)
+    g_lu, g_ldlt = lu.grad_material["wall"], ldlt.grad_material["wall"]
+    assert np.abs(g_ldlt - g_lu).max() <= bound * np.abs(g_lu).max()
 
 
 def test_an_unknown_factorization_is_refused():

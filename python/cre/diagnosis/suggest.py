@@ -27,11 +27,12 @@ from cre.diagnosis.problem import Evaluation, ModelState, Problem, chi2_scale
 from cre.diagnosis.screening import Screen, screen_effect
 from cre.diagnosis.tasks import FitRunner, FitTask, serial_fits
 from cre.diagnosis.walls import AdmittanceModelFor, SmoothWall, wall_candidates
+from cre.reduced.certificate import E2_TOLERANCE
 
 #: Relative difference of e² between the reduced and the full-order CRE
 #: above which a reduced diagnosis says its answer cannot be trusted (the
 #: certificate's default tolerance).
-CHECK_TOLERANCE = 0.01
+CHECK_TOLERANCE = E2_TOLERANCE
 
 
 @dataclass

@@ -26,6 +26,12 @@ from cre.reduced.functional import ReducedCreFunctional
 from cre.reduced.orthonormal import m_orthonormalize
 from cre.reduced.pathc import ReducedOperators, solve_path_c
 
+#: Default accuracy a certified basis must reach: relative error of ``e²`` and
+#: of the forward sensor pressures. ``e²`` is compared with the noise floor, so
+#: 1 % of it does not move a fit; pressures feed the FRF checks directly.
+E2_TOLERANCE = 0.01
+PRESSURE_TOLERANCE = 1e-3
+
 #: An admittance per material: a constant or a function of frequency (Hz).
 Parameter = complex | Callable[[float], complex]
 
@@ -63,15 +69,19 @@ class Certificate:
     adjoint_residual: np.ndarray
     corrections: dict[float, np.ndarray] = field(default_factory=dict, repr=False)
 
-    def ratio(self, tol_e2: float = 0.01, tol_pressure: float = 1e-3) -> np.ndarray:
+    def ratio(
+        self, tol_e2: float = E2_TOLERANCE, tol_pressure: float = PRESSURE_TOLERANCE
+    ) -> np.ndarray:
         """Worst estimated error over its tolerance, per frequency (≤ 1: holds)."""
         return np.maximum(self.e2_error / tol_e2, self.pressure_error / tol_pressure)
 
-    def holds(self, tol_e2: float = 0.01, tol_pressure: float = 1e-3) -> bool:
+    def holds(self, tol_e2: float = E2_TOLERANCE, tol_pressure: float = PRESSURE_TOLERANCE) -> bool:
         """Whether both tolerances hold at every frequency."""
         return bool(np.all(self.ratio(tol_e2, tol_pressure) <= 1.0))
 
-    def weakest(self, n: int = 2, tol_e2: float = 0.01, tol_pressure: float = 1e-3) -> np.ndarray:
+    def weakest(
+        self, n: int = 2, tol_e2: float = E2_TOLERANCE, tol_pressure: float = PRESSURE_TOLERANCE
+    ) -> np.ndarray:
         """Indices of the ``n`` frequencies with the largest error relative to tolerance."""
         return np.argsort(-self.ratio(tol_e2, tol_pressure), kind="stable")[:n]
 

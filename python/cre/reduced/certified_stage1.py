@@ -13,6 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
 from cre.reduced.functional import ReducedCreFunctional
 from cre.update import Stage1Options, Stage1Result, stage1
@@ -26,8 +27,8 @@ def certified_stage1(
     fixed: Mapping[str, complex] | None = None,
     options: Stage1Options | None = None,
     max_rounds: int = 3,
-    tol_e2: float = 0.01,
-    tol_pressure: float = 1e-3,
+    tol_e2: float = E2_TOLERANCE,
+    tol_pressure: float = PRESSURE_TOLERANCE,
 ) -> tuple[Stage1Result, list[Enrichment]]:
     """:func:`cre.update.stage1` on ``functional``, with its basis certified at the result.
 

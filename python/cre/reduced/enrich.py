@@ -7,7 +7,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cre.reduced.certificate import Certificate, Parameter, certify
+from cre.reduced.certificate import (
+    E2_TOLERANCE,
+    PRESSURE_TOLERANCE,
+    Certificate,
+    Parameter,
+    certify,
+)
 from cre.reduced.functional import ReducedCreFunctional
 
 
@@ -45,8 +51,8 @@ def enrich(
     fixed: Mapping[str, Parameter] | None = None,
     sound_speed: complex | None = None,
     load_gain: np.ndarray | None = None,
-    tol_e2: float = 0.01,
-    tol_pressure: float = 1e-3,
+    tol_e2: float = E2_TOLERANCE,
+    tol_pressure: float = PRESSURE_TOLERANCE,
     per_round: int = 2,
     max_rounds: int = 30,
     max_size: int | None = None,
