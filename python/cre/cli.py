@@ -80,7 +80,6 @@ def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
     from cre.commands.executor import open_loops
     from cre.forward import FrequencyResponse
-    from cre.model import AcousticModel
     from cre.progress import progress_bar
     from cre.results import ResultsFolder
     from cre.study import load_study
@@ -88,7 +87,7 @@ def cmd_forward(args: argparse.Namespace) -> None:
 
     study = load_study(args.study)
     freqs, names, positions, measured = _forward_inputs(study)
-    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+    model = study.acoustic_model()
     # Everything that can be checked without solving is checked before the folder
     # is made, so that a bad input leaves nothing behind.
     model.sensor_operator(positions, names)

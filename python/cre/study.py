@@ -224,6 +224,12 @@ class Study:
         extra = self.measurements.paths if self.measurements else ()
         return (self.path, self.mesh_file, *extra)
 
+    def acoustic_model(self):
+        """The study's :class:`cre.model.AcousticModel` (mesh, element order, fluid), assembled."""
+        from cre.model import AcousticModel
+
+        return AcousticModel(self.mesh, order=self.order, fluid=self.fluid)
+
     def read_measurements(self) -> Measurements:
         """The measurements of the study's references, in the study's order.
 

@@ -110,7 +110,7 @@ def build_context(study: Study | str | Path, model: AcousticModel | None = None)
     raw = study.read_measurements()
     measured = raw.at_frequencies(freqs)
     if model is None:
-        model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+        model = study.acoustic_model()
     unknowns = unknowns_of(study)
     functional = CreFunctional(
         model,

@@ -77,13 +77,12 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     run_diagnose = engine()
     from cre.commands.executor import open_loops
     from cre.commands.updated_materials import read_updated_materials
-    from cre.model import AcousticModel
     from cre.study import load_study
 
     if workers is not None and workers < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
     study = load_study(study_path)
-    model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+    model = study.acoustic_model()
     path = Path(output or study.output)
     beside_update = (path / "update.json").is_file()
     updated = read_updated_materials(study, path / "update.json") if beside_update else None
@@ -92,9 +91,8 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
         folder = ResultsFolder(path, force=force, resume=beside_update and not force,
                                protected=study.inputs)  # fmt: skip
         t0 = time.perf_counter()
-        extra = {"updated": updated} if updated is not None else {}
         result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits,
-                              **extra)  # fmt: skip
+                              updated=updated)  # fmt: skip
         seconds = time.perf_counter() - t0
     check_contract(result)
     result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}

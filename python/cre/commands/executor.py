@@ -74,8 +74,7 @@ def worker_model(study: str) -> tuple[Study, AcousticModel]:
     key = _key(study)
     if key not in _MODELS:
         loaded = load_study(key)
-        _MODELS[key] = (loaded, AcousticModel(loaded.mesh, order=loaded.order,
-                                              fluid=loaded.fluid))  # fmt: skip
+        _MODELS[key] = (loaded, loaded.acoustic_model())
     return _MODELS[key]
 
 
@@ -235,8 +234,9 @@ class FrequencyLoops:
 
         if self.executor is None:
             return serial_fits(problem, state, tasks, done)
-        key = (id(problem.functional), getattr(problem.functional, "basis", None) and
-               problem.functional.basis.size)  # fmt: skip
+        # One projected basis per problem and basis size (the basis may grow).
+        fx = problem.functional
+        key = (id(fx), fx.basis.size if problem.is_reduced else None)
         if self._shipped is None or self._shipped[0] != key:
             self._shipped = (key, projected_basis(problem))
         projected = self._shipped[1]

@@ -60,7 +60,7 @@ def problem_from_study(
     if study.update is None:
         raise StudyError(f"{study.path}: no [update] section (its frequencies are diagnosed)")
     if model is None:
-        model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
+        model = study.acoustic_model()
     meas = study.read_measurements().at_frequencies(study.update.frequencies)
     materials = {m.name: list(m.patches) for m in study.materials}
     freqs = np.asarray(study.update.frequencies)
