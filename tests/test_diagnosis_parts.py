@@ -98,15 +98,22 @@ EFFECTS = [
 def test_effect_gradient_matches_finite_differences(box_case, k):
     s, pb, state = box_case
     make, x = EFFECTS[k]
-    effect, x = make(s), np.array(x)
+    assert_gradient_matches_central_differences(pb, state, make(s), np.array(x))
+
+
+def assert_gradient_matches_central_differences(pb, state, effect, x):
+    """∂Σe²/∂θ of the fit objective against central differences at ``x``."""
     _, grad, _, _ = objective(pb, state, effect, x)
     for j in range(len(x)):
+        # Step h = 1e-6 x: truncation O(h²) ≈ 1e-12 relative, rounding O(ε/h) ≈
+        # 1e-10 relative, so the issue's 1e-6 holds; the absolute floor is for
+        # components that vanish against the largest one.
         h = 1e-6 * abs(x[j])
         xp, xm = x.copy(), x.copy()
         xp[j] += h
         xm[j] -= h
         fd = (objective(pb, state, effect, xp)[0] - objective(pb, state, effect, xm)[0]) / (2 * h)
-        assert np.isclose(grad[j], fd, rtol=1e-5, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
+        assert np.isclose(grad[j], fd, rtol=1e-6, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
 
 
 @pytest.mark.parametrize("k", [0, 4, 6])
@@ -121,18 +128,9 @@ def test_joint_fit_gradient_matches_finite_differences(box_case, k):
     current = material.vector(s.material_values) * 1.1
     effect = WithMaterials(make(s), [material], [current])
     assert effect.n_counted == len(x_effect) < effect.n_params
-    x = np.concatenate([x_effect, current])
-    _, grad, _, _ = objective(pb, state, effect, x)
-    for j in range(len(x)):
-        # Central differences, step h = 1e-6 x: truncation O(h²) ≈ 1e-12 relative,
-        # rounding O(ε/h) ≈ 1e-10 relative: the issue's 1e-6 is safe; the absolute
-        # floor is for components that vanish against the largest one.
-        h = 1e-6 * abs(x[j])
-        xp, xm = x.copy(), x.copy()
-        xp[j] += h
-        xm[j] -= h
-        fd = (objective(pb, state, effect, xp)[0] - objective(pb, state, effect, xm)[0]) / (2 * h)
-        assert np.isclose(grad[j], fd, rtol=1e-6, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
+    assert_gradient_matches_central_differences(
+        pb, state, effect, np.concatenate([x_effect, current])
+    )
 
 
 def test_compare_localize_render_and_revisions(box_case, tmp_path):
