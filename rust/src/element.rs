@@ -169,9 +169,21 @@ impl Reference {
 pub struct AffineReference {
     pub d: usize,
     pub n_nodes: usize,
-    /// `stiffness[a * 3 + b]`, row-major `n × n` each.
-    stiffness: Vec<Vec<f64>>,
+    /// Row `i` of every `K_ab` at `[(i · 9 + a · 3 + b) · n ..][..n]`, each
+    /// entry taken from the upper triangle (`min(i, j)`, `max(i, j)`) so that
+    /// the cell matrices are exactly symmetric, as `Z` must be complex
+    /// symmetric.
+    stiffness: Vec<f64>,
+    /// `∫ N_i N_j dξ`, row-major `n × n`, from the upper triangle as well.
     mass: Vec<f64>,
+}
+
+/// What a straight-sided cell adds to the reference matrices: `C = |det J|
+/// J⁻¹J⁻ᵀ` and `|det J|`.
+#[derive(Debug, Clone, Copy)]
+pub struct AffineFactors {
+    c: [[f64; 3]; 3],
+    abs_det: f64,
 }
 
 impl AffineReference {
@@ -193,23 +205,21 @@ impl AffineReference {
                 }
             }
         }
+        let upper = |i: usize, j: usize| i.min(j) * n + i.max(j);
         AffineReference {
             d,
             n_nodes: n,
-            stiffness,
-            mass,
+            stiffness: (0..n * 9 * n)
+                .map(|e| stiffness[e / n % 9][upper(e / (9 * n), e % n)])
+                .collect(),
+            mass: (0..n * n).map(|e| mass[upper(e / n, e % n)]).collect(),
         }
     }
 
-    /// Stiffness and mass of a straight-sided cell from its vertices (the
+    /// The geometric factors of a straight-sided cell from its vertices (the
     /// first `d + 1` rows of `x`); `Err(det)` when it is degenerate.
-    pub fn cell_matrices(
-        &self,
-        x: &[[f64; 3]],
-        k: &mut [f64],
-        m: &mut [f64],
-    ) -> std::result::Result<f64, f64> {
-        let (n, d) = (self.n_nodes, self.d);
+    pub fn factors(&self, x: &[[f64; 3]]) -> std::result::Result<AffineFactors, f64> {
+        let d = self.d;
         let mut j = [[0.0; 3]; 3];
         for b in 0..d {
             for a in 0..d {
@@ -220,30 +230,57 @@ impl AffineReference {
         if det == 0.0 || !det.is_finite() {
             return Err(det);
         }
-        let vol = det.abs() * self.mass_total();
         let mut c = [[0.0; 3]; 3];
         for a in 0..d {
             for b in 0..d {
                 c[a][b] = det.abs() * (0..d).map(|e| inv[a][e] * inv[b][e]).sum::<f64>();
             }
         }
-        // Upper triangle, then mirrored: Z must be exactly complex symmetric.
-        for i in 0..n {
-            for jn in i..n {
-                let e = i * n + jn;
-                let mut s = 0.0;
-                for a in 0..d {
-                    for b in 0..d {
-                        s += c[a][b] * self.stiffness[a * 3 + b][e];
-                    }
+        Ok(AffineFactors {
+            c,
+            abs_det: det.abs(),
+        })
+    }
+
+    /// Row `i` of the cell's stiffness and mass.
+    pub fn rows(&self, f: &AffineFactors, i: usize, k: &mut [f64], m: &mut [f64]) {
+        let (n, d) = (self.n_nodes, self.d);
+        // Over the row's entries innermost: independent sums that vectorize,
+        // each still summed in the order (a, b) = (0, 0), (0, 1), ….
+        k[..n].fill(0.0);
+        for a in 0..d {
+            for b in 0..d {
+                let start = (i * 9 + a * 3 + b) * n;
+                let (c, s) = (f.c[a][b], &self.stiffness[start..start + n]);
+                for (kj, sj) in k.iter_mut().zip(s) {
+                    *kj += c * sj;
                 }
-                k[e] = s;
-                m[e] = det.abs() * self.mass[e];
-                k[jn * n + i] = s;
-                m[jn * n + i] = m[e];
             }
         }
-        Ok(vol)
+        for (mj, m0) in m.iter_mut().zip(&self.mass[i * n..(i + 1) * n]) {
+            *mj = f.abs_det * m0;
+        }
+    }
+
+    /// Stiffness and mass of a straight-sided cell (row-major `n × n`) and
+    /// its measure; `Err(det)` when it is degenerate.
+    pub fn cell_matrices(
+        &self,
+        x: &[[f64; 3]],
+        k: &mut [f64],
+        m: &mut [f64],
+    ) -> std::result::Result<f64, f64> {
+        let n = self.n_nodes;
+        let f = self.factors(x)?;
+        for i in 0..n {
+            self.rows(
+                &f,
+                i,
+                &mut k[i * n..(i + 1) * n],
+                &mut m[i * n..(i + 1) * n],
+            );
+        }
+        Ok(f.abs_det * self.mass_total())
     }
 
     fn mass_total(&self) -> f64 {

@@ -11,6 +11,7 @@ pub mod cre;
 pub mod element;
 pub mod error;
 pub mod forward;
+pub mod gather;
 pub mod ldlt;
 pub mod mesh;
 pub mod product;

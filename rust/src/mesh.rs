@@ -6,10 +6,11 @@
 //! midpoints; from a quadratic (curved) mesh they are taken from the file.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use rayon::prelude::*;
 
-use crate::element::{edges, n_nodes};
+use crate::element::{edges, n_nodes, MAX_NODES};
 use crate::error::{CreError, Result};
 
 /// One named boundary patch: its facets as global dof indices.
@@ -60,8 +61,14 @@ impl Mesh {
         &self.cells[c * k..(c + 1) * k]
     }
 
-    pub fn cell_coords(&self, c: usize) -> Vec<[f64; 3]> {
-        self.cell(c).iter().map(|&i| self.coords[i]).collect()
+    /// Coordinates of the nodes of cell `c`, in its first `n_cell_nodes()`
+    /// rows (an array: no allocation per cell in the assembly loops).
+    pub fn cell_coords(&self, c: usize) -> [[f64; 3]; MAX_NODES] {
+        let mut x = [[0.0; 3]; MAX_NODES];
+        for (xi, &i) in x.iter_mut().zip(self.cell(c)) {
+            *xi = self.coords[i];
+        }
+        x
     }
 
     /// Builds the dof numbering of P`order` elements on the given cells.
@@ -125,16 +132,21 @@ impl Mesh {
         }
         let n_vertices = coords.len();
 
-        let mut edge_dof: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut edge_dof: HashMap<(usize, usize), usize, BuildHasherDefault<IndexHasher>> =
+            HashMap::default();
+        if order == 2 {
+            // A simplex mesh has fewer edges than two per cell.
+            edge_dof.reserve(2 * n_cells);
+        }
         let n_cell_nodes = n_nodes(dim, order);
         let mut cell_dofs = Vec::with_capacity(n_cells * n_cell_nodes);
         for c in 0..n_cells {
             let cell = &cells[c * nodes_per_cell..(c + 1) * nodes_per_cell];
-            let verts: Vec<usize> = cell[..nv_cell]
-                .iter()
-                .map(|&v| vertex_of_node[v as usize])
-                .collect();
-            cell_dofs.extend_from_slice(&verts);
+            let mut verts = [0usize; 4];
+            for (v, &node) in verts.iter_mut().zip(&cell[..nv_cell]) {
+                *v = vertex_of_node[node as usize];
+            }
+            cell_dofs.extend_from_slice(&verts[..nv_cell]);
             if order == 2 {
                 for (e, &(a, b)) in edges(dim).iter().enumerate() {
                     let key = (verts[a].min(verts[b]), verts[a].max(verts[b]));
@@ -157,7 +169,7 @@ impl Mesh {
             }
         }
 
-        let boundary = boundary_facets(dim, &cell_dofs, n_cell_nodes);
+        let around_vertex = VertexCells::new(n_vertices, &cell_dofs, n_cell_nodes, nv_cell);
         let mut out_patches = Vec::with_capacity(patches.len());
         for (p, facets) in patches.iter().enumerate() {
             let mut dofs = Vec::with_capacity(facets.len() / dim * n_nodes(dim - 1, order));
@@ -174,9 +186,8 @@ impl Mesh {
                     }
                     verts.push(v);
                 }
-                let mut key = verts.clone();
-                key.sort_unstable();
-                if !boundary.contains_key(&key) {
+                // A boundary facet lies in exactly one cell; an interior one in two.
+                if around_vertex.sharing(&verts, &cell_dofs, n_cell_nodes) != 1 {
                     return Err(bad);
                 }
                 dofs.extend_from_slice(&verts);
@@ -215,29 +226,84 @@ impl Mesh {
             .into_par_iter()
             .map(|c| {
                 let (mut k, mut m) = (vec![0.0; nn * nn], vec![0.0; nn * nn]);
-                crate::element::cell_matrices(&re, &self.cell_coords(c), &mut k, &mut m)
+                crate::element::cell_matrices(&re, &self.cell_coords(c)[..nn], &mut k, &mut m)
                     .map_err(|measure| CreError::DegenerateCell { cell: c, measure })
             })
             .collect()
     }
 }
 
-/// Facets that belong to exactly one cell, keyed by their sorted vertex dofs
-/// (value: the cell).
-fn boundary_facets(dim: usize, cells: &[usize], nn: usize) -> HashMap<Vec<usize>, usize> {
-    let mut count: HashMap<Vec<usize>, (usize, usize)> = HashMap::new();
-    for (c, cell) in cells.chunks(nn).enumerate() {
-        for omit in 0..=dim {
-            let mut key: Vec<usize> = (0..=dim).filter(|&i| i != omit).map(|i| cell[i]).collect();
-            key.sort_unstable();
-            count.entry(key).or_insert((0, c)).0 += 1;
+/// The cells around every vertex dof (CSR), to tell boundary facets (in one
+/// cell) from interior ones (in two) without a table of all facets.
+struct VertexCells {
+    start: Vec<usize>,
+    cells: Vec<usize>,
+}
+
+impl VertexCells {
+    fn new(n_vertices: usize, cells: &[usize], nn: usize, nv_cell: usize) -> Self {
+        let mut start = vec![0usize; n_vertices + 1];
+        for cell in cells.chunks(nn) {
+            for &v in &cell[..nv_cell] {
+                start[v + 1] += 1;
+            }
+        }
+        for i in 0..n_vertices {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start[..n_vertices].to_vec();
+        let mut around = vec![0usize; start[n_vertices]];
+        for (c, cell) in cells.chunks(nn).enumerate() {
+            for &v in &cell[..nv_cell] {
+                around[fill[v]] = c;
+                fill[v] += 1;
+            }
+        }
+        VertexCells {
+            start,
+            cells: around,
         }
     }
-    count
-        .into_iter()
-        .filter(|(_, (n, _))| *n == 1)
-        .map(|(k, (_, c))| (k, c))
-        .collect()
+
+    /// The number of cells that contain every vertex in `verts`.
+    fn sharing(&self, verts: &[usize], cells: &[usize], nn: usize) -> usize {
+        let v = verts[0];
+        self.cells[self.start[v]..self.start[v + 1]]
+            .iter()
+            .filter(|&&c| {
+                let cell = &cells[c * nn..(c + 1) * nn];
+                verts.iter().all(|w| cell.contains(w))
+            })
+            .count()
+    }
+}
+
+/// A multiplicative hash for the integer keys of the dof numbering: it hashes
+/// six edges per cell, where SipHash's resistance to chosen keys (needless
+/// for mesh indices) costs more than the rest of the numbering.
+#[derive(Default)]
+struct IndexHasher(u64);
+
+impl Hasher for IndexHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    fn write_u64(&mut self, x: u64) {
+        // Knuth's golden-ratio multiplier spreads consecutive indices.
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+
+    fn write_usize(&mut self, x: usize) {
+        self.write_u64(x as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        // The table indexes by the low bits, which a product leaves weak.
+        self.0 ^ (self.0 >> 29)
+    }
 }
 
 #[cfg(test)]

@@ -112,9 +112,9 @@ fn check_rows(what: &str, rows: usize, owner: &str, dofs: usize) -> PyResult<()>
     )))
 }
 
-fn usize_array(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<i64>> {
-    v.into_iter()
-        .map(|i| i as i64)
+fn usize_array<'py>(py: Python<'py>, v: &[usize]) -> Bound<'py, PyArray1<i64>> {
+    v.iter()
+        .map(|&i| i as i64)
         .collect::<Vec<_>>()
         .into_pyarray(py)
 }
@@ -198,10 +198,7 @@ impl Discretization {
         py: Python<'py>,
     ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>) {
         let p = &self.ops.pattern;
-        (
-            usize_array(py, p.col_ptr.clone()),
-            usize_array(py, p.row_idx.clone()),
-        )
+        (usize_array(py, &p.col_ptr), usize_array(py, &p.row_idx))
     }
 
     /// `A x` for real values of `A` on the pattern and a real block `x` (n × k).
@@ -242,7 +239,7 @@ impl Discretization {
     ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>)> {
         let b = self.patch_item(&self.ops.boundary_mass, m)?;
         Ok((
-            usize_array(py, b.positions.clone()),
+            usize_array(py, &b.positions),
             b.values.clone().into_pyarray(py),
         ))
     }
@@ -296,7 +293,11 @@ impl Discretization {
             )));
         }
         let (ip, ix, d) = py.detach(|| sensors::sensor_operator(&self.mesh, &pts))?;
-        Ok((usize_array(py, ip), usize_array(py, ix), d.into_pyarray(py)))
+        Ok((
+            usize_array(py, &ip),
+            usize_array(py, &ix),
+            d.into_pyarray(py),
+        ))
     }
 
     /// Makes the symbolic LU analysis now (otherwise done on first solve).

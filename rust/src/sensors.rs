@@ -61,6 +61,7 @@ fn solve_small(j: &[[f64; 3]; 3], r: &[f64], d: usize) -> [f64; 3] {
 fn refine(mesh: &Mesh, c: usize, x: &[f64; 3], mut xi: [f64; 3]) -> [f64; 3] {
     let d = mesh.dim;
     let xs = mesh.cell_coords(c);
+    let xs = &xs[..mesh.n_cell_nodes()];
     for _ in 0..8 {
         let (n, g) = shape(d, mesh.order, &xi);
         let mut res = [0.0; 3];
