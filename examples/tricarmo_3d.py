@@ -132,11 +132,14 @@ def run(
             m: (lambda f, m=m: wilson[m].admittance(np.array([f]), fluid, **INITIAL)[0])
             for m in MATERIALS
         }
-        enrich(functional, freqs, measured, initial)
+        enriched = enrich(functional, freqs, measured, initial)
         basis_info = {
             "size": basis.size,
             "modes": basis.n_modes,
             "seconds": time.perf_counter() - t0,
+            "timings": dict(basis.timings),
+            # Per certification: (r, worst e² error, worst pressure error, Hz enriched at).
+            "enrichment": enriched.history,
         }
     else:
         functional = CreFunctional(*args, sigma=sigma, sensor_names=names)
@@ -145,6 +148,7 @@ def run(
         s1, rounds = certified_stage1(functional, freqs, measured, start)
         basis_info["size"] = basis.size
         basis_info["stage1_runs"] = len(rounds)
+        basis_info["enrichment_at_result"] = [r.history for r in rounds]
     else:
         s1 = stage1(functional, freqs, measured, start)
     t1 = time.perf_counter()

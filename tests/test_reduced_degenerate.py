@@ -12,7 +12,7 @@ from cre.geometry import box
 from cre.model import AcousticModel
 from cre.reduced import EnrichmentError, ReducedCreFunctional, build_basis, enrich
 from cre.reduced.certificate import E2_TOLERANCE
-from cre.reduced.orthonormal import m_orthonormalize
+from cre.reduced.orthonormal import m_orthonormalize, m_orthonormalize_blocks
 
 
 def test_band_below_the_first_nonzero_mode():
@@ -93,6 +93,30 @@ def test_orthonormalization_deflates_dependent_directions():
     assert new.shape[1] == 1  # three in span(V), one duplicate
     both = np.hstack([v, new])
     assert np.abs(both.T @ (m0 @ both) - np.eye(6)).max() < 1e-12
+
+
+def test_blocks_are_orthonormalized_each_on_its_own():
+    # The certificate orthonormalizes every frequency's corrections in one
+    # call: each block must come out as m_orthonormalize makes it alone, with
+    # its M product, and the deflation must stay within its block.
+    model = AcousticModel(box(1.0, 0.8, 0.6, mesh_size=0.3), order=1)
+    m0 = model.unit_mass()
+    rng = np.random.default_rng(1)
+    v = m_orthonormalize(None, rng.standard_normal((model.n_dofs, 5)), m0)
+    a = rng.standard_normal((model.n_dofs, 3))
+    b = np.hstack([v @ rng.standard_normal((5, 2)), rng.standard_normal((model.n_dofs, 2))])
+    for passes in (1, 2):
+        w, mw, kept = m_orthonormalize_blocks(v, np.hstack([a, b]), [3, 4], m0, passes=passes)
+        assert kept == [3, 2]  # b's two directions in span(V) are dropped
+        assert np.abs(mw - m0 @ w).max() < 1e-12
+        for block, cols in ((a, slice(0, 3)), (b, slice(3, 5))):
+            alone = m_orthonormalize(v, block, m0, passes=passes)
+            wb = w[:, cols]
+            assert np.abs(wb.T @ (m0 @ wb) - np.eye(wb.shape[1])).max() < 1e-12
+            assert np.abs(v.T @ (m0 @ wb)).max() < 1e-10
+            # Same span as alone: projecting one onto the other loses nothing.
+            overlap = alone.T @ (m0 @ wb)
+            assert np.abs(overlap.T @ overlap - np.eye(wb.shape[1])).max() < 1e-10
 
 
 def test_enrichment_terminates_on_a_band_with_many_modes():

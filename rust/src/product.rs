@@ -75,15 +75,22 @@ where
         .enumerate()
         .for_each(|(task, rows)| {
             let first = task * ROWS_PER_TASK;
+            // Each row is summed in scratch and written once: `+=` straight
+            // into fresh zeroed memory reads each page before writing it, a
+            // copy-on-write fault and a TLB shootdown per page (26 columns
+            // at 59k dofs: 60 ms, against 12 ms for 13).
+            let mut sum = vec![T::default(); k];
             for (local, yi) in rows.chunks_mut(k).enumerate() {
                 let i = first + local;
+                sum.fill(T::default());
                 for p in pattern.col_ptr[i]..pattern.col_ptr[i + 1] {
                     let a = values[p];
                     let j = pattern.row_idx[p];
-                    for (out, &xv) in yi.iter_mut().zip(&x[j * k..(j + 1) * k]) {
+                    for (out, &xv) in sum.iter_mut().zip(&x[j * k..(j + 1) * k]) {
                         *out += a * xv;
                     }
                 }
+                yi.copy_from_slice(&sum);
             }
         });
     y

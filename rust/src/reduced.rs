@@ -8,10 +8,12 @@
 //! definite), so a sparse Cholesky applies: real, half the fill of an LU and
 //! no pivoting. It is factorized once per basis.
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{MatMut, MatRef, Side};
+use faer::{Conj, MatMut, MatRef, Par, Side};
 
 use crate::assemble::Operators;
 use crate::error::{CreError, Result};
@@ -26,7 +28,9 @@ pub struct ShiftedFactor {
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,
-    llt: Llt<usize, f64>,
+    symbolic: SymbolicCholesky<usize>,
+    /// The values of `L` on the symbolic structure.
+    factor: Vec<f64>,
 }
 
 impl ShiftedFactor {
@@ -45,18 +49,40 @@ impl ShiftedFactor {
             .map(|(&k, &m)| k - sigma * m)
             .collect();
         let sym = SymbolicSparseColMatRef::new_checked(p.n, p.n, &p.col_ptr, None, &p.row_idx);
-        let symbolic = SymbolicLlt::try_new(sym, Side::Lower)
-            .map_err(|e| CreError::Factorization(format!("{e:?}")))?;
-        let mat = SparseColMatRef::new(sym, &values);
-        let llt = Llt::try_new_with_symbolic(symbolic, mat, Side::Lower).map_err(|e| {
-            CreError::Factorization(format!("K - sigma M0 is not positive definite: {e:?}"))
-        })?;
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| CreError::Factorization(format!("{e:?}")))?;
+        let mut factor = Vec::new();
+        factor
+            .try_reserve_exact(symbolic.len_val())
+            .map_err(|_| CreError::Factorization("out of memory for K - sigma M0".into()))?;
+        factor.resize(symbolic.len_val(), 0.0);
+        let par = faer::get_global_parallelism();
+        let scratch = symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default());
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut factor,
+                SparseColMatRef::new(sym, &values),
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(&mut MemBuffer::new(scratch)),
+                Default::default(),
+            )
+            .map_err(|e| {
+                CreError::Factorization(format!("K - sigma M0 is not positive definite: {e:?}"))
+            })?;
         Ok(ShiftedFactor {
             sigma,
             col_ptr: p.col_ptr.clone(),
             row_idx: p.row_idx.clone(),
             values,
-            llt,
+            symbolic,
+            factor,
         })
     }
 
@@ -72,8 +98,33 @@ impl ShiftedFactor {
     /// column's residual against the right-hand side it replaced.
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, f64>) -> Result<()> {
         let b = rhs.as_ref().to_owned();
-        self.llt.solve_in_place(rhs.as_mut());
+        let k = rhs.ncols();
+        let par = faer::get_global_parallelism();
+        // The columns are independent: two halves on two threads beat the
+        // parallel products inside the many small supernodes (1.6× on 26
+        // columns at 59k dofs).
+        if k > 1 && par.degree() > 1 {
+            let (left, right) = rhs.as_mut().split_at_col_mut(k / 2);
+            rayon::join(
+                || self.solve_block(left, Par::Seq),
+                || self.solve_block(right, Par::Seq),
+            );
+        } else {
+            self.solve_block(rhs.as_mut(), par);
+        }
         self.check(rhs.as_ref(), b.as_ref())
+    }
+
+    fn solve_block(&self, rhs: MatMut<'_, f64>, par: Par) {
+        let scratch = self
+            .symbolic
+            .solve_in_place_scratch::<f64>(rhs.ncols(), par);
+        LltRef::<'_, usize, f64>::new(&self.symbolic, &self.factor).solve_in_place_with_conj(
+            Conj::No,
+            rhs,
+            par,
+            MemStack::new(&mut MemBuffer::new(scratch)),
+        );
     }
 
     /// Checks every column's residual, columns in parallel (a block solve of

@@ -167,6 +167,11 @@ def grown(old: np.ndarray, op, v: np.ndarray, w: np.ndarray,
     else:
         ow = ow[rows]
         cross, new = v[rows].T @ ow, w[rows].T @ ow
+    return extended(old, cross, new)
+
+
+def extended(old: np.ndarray, cross: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """``[[VᵀAV, VᵀAW], [WᵀAV, WᵀAW]]`` from its blocks (``new`` symmetrized)."""
     return np.block([[old, cross], [cross.T, 0.5 * (new + new.T)]])
 
 

@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from cre.reduced.basis import grown
+from cre.reduced.basis import extended, grown
 from cre.reduced.functional import ReducedCreFunctional
-from cre.reduced.orthonormal import m_orthonormalize
+from cre.reduced.orthonormal import m_orthonormalize_blocks
 from cre.reduced.pathc import ReducedOperators, solve_path_c
 
 #: Default accuracy a certified basis must reach: relative error of ``e²`` and
@@ -115,8 +115,8 @@ def certify(
     """
     freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
     meas_all = np.asarray(measured, dtype=complex).reshape(len(freqs), functional.n_loads, -1)
-    rows = [
-        _certify_one(
+    states = [
+        _reduced_state(
             functional,
             f,
             meas_all[i],
@@ -124,9 +124,26 @@ def certify(
             _at(fixed or {}, f),
             sound_speed,
             load_gain,
-            keep_corrections,
         )  # fmt: skip
         for i, f in enumerate(freqs)
+    ]
+    # The work over the full-order dofs is batched over the frequencies: one
+    # pass over the basis vectors, one wide sparse product and few shifted
+    # solves serve them all; only the small reduced algebra is per frequency.
+    residuals, widths = _residuals(functional, states)
+    corrections = _corrections(functional.basis.solver, residuals, widths)
+    del residuals
+    # E is (K − σM₀)-orthogonal to V already (Galerkin: R ⟂ V), so one pass of
+    # M₀-orthogonalization conditions span(V, E) well; enrichment, which keeps
+    # these directions, orthonormalizes them again in full (ReducedBasis.add).
+    basis = functional.basis
+    w, mw, kept = m_orthonormalize_blocks(basis.vectors, corrections, widths, basis._m0, passes=1)
+    del corrections
+    projected = _projected(functional, states, w, mw, kept)
+    starts = np.cumsum([0, *kept])
+    rows = [
+        _estimate(functional, state, w[:, starts[i] : starts[i + 1]], proj, keep_corrections)
+        for i, (state, proj) in enumerate(zip(states, projected, strict=True))
     ]
     cert = Certificate(
         freqs=freqs,
@@ -146,69 +163,151 @@ def _at(params: Mapping[str, Parameter], f: float) -> dict[str, complex]:
     return {k: complex(v(f)) if callable(v) else complex(v) for k, v in params.items()}
 
 
-def _certify_one(fn, frequency, meas, admittance, fixed, sound_speed, load_gain, keep):
-    model, basis = fn.model, fn.basis
+@dataclass
+class _ReducedState:
+    """One frequency's reduced solution."""
+
+    frequency: float
+    meas: np.ndarray
+    admittance: np.ndarray
+    sound_speed: complex
+    gain: np.ndarray
+    solution: dict
+    relative_residual: np.ndarray | None = None
+
+
+def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gain):
+    model = fn.model
     meas = fn._check_measured(frequency, meas)
     a = fn.admittance_vector(admittance, fixed)
     fn._check_patches(a)
     c = complex(model.fluid.sound_speed if sound_speed is None else sound_speed)
     rho = model.fluid.density
     gain = np.ones(fn.n_loads) if load_gain is None else np.asarray(load_gain, complex)
-    ops = fn.operators
-    out = solve_path_c(ops, frequency, a, c, rho, gain, meas, fn.beta, fn.weights)
-    omega = out["omega"]
-    nl = fn.n_loads
+    out = solve_path_c(fn.operators, frequency, a, c, rho, gain, meas, fn.beta, fn.weights)
+    return _ReducedState(frequency, meas, a, c, gain, out)
 
-    # Full-order residuals of the forward and (conjugated) adjoint equations.
-    coef = np.hstack([out["x0"], out["g_plain"]])
+
+def _residuals(fn, states: list[_ReducedState]) -> tuple[np.ndarray, list[int]]:
+    """Full-order residuals of the forward and (conjugated) adjoint equations.
+
+    Per frequency ``R = Z V [x₀, G_r] − [F, Πᵀ]``, from one product of the
+    basis with every frequency's coefficients and one product of ``K``,
+    ``M₀`` and each loaded patch's ``B_m`` with every field; sets each
+    state's ``relative_residual``. Returns the real blocks ``[Re R, Im R]``
+    of the frequencies side by side (the shifted factor is real) and their
+    widths.
+    """
+    model, basis = fn.model, fn.basis
+    rho = model.fluid.density
+    coef = np.hstack([np.hstack([st.solution["x0"], st.solution["g_plain"]]) for st in states])
     fields = basis.vectors @ coef.real + 1j * (basis.vectors @ coef.imag)
-    zf = basis._k.combine(basis._m0, 1.0, -((omega / c) ** 2)) @ fields
-    for m in np.flatnonzero(a):
-        zf += (1j * omega * rho * a[m]) * (basis._bm[model.patch_names[m]] @ fields)
+    k_fields, m_fields = basis._k @ fields, basis._m0 @ fields
+    loaded = sorted({int(m) for st in states for m in np.flatnonzero(st.admittance)})
+    b_fields = {m: basis._bm[model.patch_names[m]] @ fields for m in loaded}
+    n_dofs = fields.shape[0]
+    del fields
     loads = np.stack([basis._loads[p] for p in model.patch_names], axis=1) @ fn.velocities.T
-    rhs = np.hstack([(1j * omega * rho) * loads * gain, fn._pi.T.toarray()])
-    resid = zf - rhs
-    rel = np.linalg.norm(resid, axis=0) / np.maximum(np.linalg.norm(rhs, axis=0), 1e-300)
+    sensors = fn._pi.T.toarray()
+    width = fn.n_loads + sensors.shape[1]
+    out = np.empty((n_dofs, 2 * width * len(states)))
+    for i, st in enumerate(states):
+        omega, a = st.solution["omega"], st.admittance
+        cols = slice(i * width, (i + 1) * width)
+        zf = k_fields[:, cols] - (omega / st.sound_speed) ** 2 * m_fields[:, cols]
+        for m in np.flatnonzero(a):
+            zf += (1j * omega * rho * a[m]) * b_fields[int(m)][:, cols]
+        rhs = np.hstack([(1j * omega * rho) * loads * st.gain, sensors])
+        resid = zf - rhs
+        st.relative_residual = np.linalg.norm(resid, axis=0) / np.maximum(
+            np.linalg.norm(rhs, axis=0), 1e-300
+        )
+        out[:, 2 * i * width : (2 * i + 1) * width] = resid.real
+        out[:, (2 * i + 1) * width : (2 * i + 2) * width] = resid.imag
+    return out, [2 * width] * len(states)
 
-    # Hierarchical estimate in span(V, E).
-    corr = basis.solver.solve(resid)
-    # E is (K − σM₀)-orthogonal to V already (Galerkin: R ⟂ V), so one pass of
-    # M₀-orthogonalization conditions span(V, E) well; enrichment, which keeps
-    # these directions, orthonormalizes them again in full (ReducedBasis.add).
-    w = m_orthonormalize(basis.vectors, np.hstack([corr.real, corr.imag]), basis._m0, passes=1)
-    plus = _enlarged(fn, ops, w, a)
-    out_p = solve_path_c(plus, frequency, a, c, rho, gain, meas, fn.beta, fn.weights)
+
+#: Real columns per shifted solve of the certificate: the solves of all
+#: frequencies go in as few blocks as this allows (a block of 312 columns
+#: costs 5.2 ms per column at 59k dofs, one frequency's 26 columns 9.4 ms),
+#: while the block stays a few hundred MB.
+_SOLVE_COLUMNS = 320
+
+
+def _corrections(solver, residuals: np.ndarray, widths: list[int]) -> np.ndarray:
+    """``(K − σM₀)⁻¹ R`` for the frequencies' blocks side by side, solved in batches."""
+    out = np.empty_like(residuals)
+    starts = np.cumsum([0, *widths])
+    lo = 0
+    for i in range(len(widths)):
+        # Close the batch before this block would overflow it.
+        last = i + 1 == len(widths)
+        if last or starts[i + 2] - starts[lo] > _SOLVE_COLUMNS:
+            cols = slice(starts[lo], starts[i + 1])
+            out[:, cols] = solver.solve(residuals[:, cols])
+            lo = i + 1
+    return out
+
+
+def _estimate(fn, state: _ReducedState, w: np.ndarray, ops: ReducedOperators, keep: bool):
+    """The hierarchical estimate: the reduced CRE re-solved on ``[V, W]``."""
+    out, a = state.solution, state.admittance
+    rho, nl = fn.model.fluid.density, fn.n_loads
+    out_p = solve_path_c(
+        ops, state.frequency, a, state.sound_speed, rho, state.gain, state.meas,
+        fn.beta, fn.weights,
+    )  # fmt: skip
     e2, e2p = out["e2"].sum(), out_p["e2"].sum()
     e2_err = abs(e2p - e2) / max(abs(e2p), 1e-300)
     dp = np.linalg.norm(out_p["p0"] - out["p0"], axis=0)
     p_err = float(np.max(dp / np.maximum(np.linalg.norm(out_p["p0"], axis=0), 1e-300)))
+    rel = state.relative_residual
     return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max()), (w if keep else None)
 
 
-def _enlarged(fn, ops: ReducedOperators, w: np.ndarray, a: np.ndarray) -> ReducedOperators:
-    """The functional's reduced operators on ``[V, W]`` (only those this evaluation uses)."""
-    basis, names = fn.basis, fn.model.patch_names
+def _projected(
+    fn, states: list[_ReducedState], w_all: np.ndarray, mw_all: np.ndarray, kept: list[int]
+) -> list[ReducedOperators]:
+    """The functional's reduced operators on ``[V, W_f]`` for every frequency's ``W_f``.
+
+    ``W_f`` is the ``f``-th group of ``kept[f]`` columns of ``w_all`` (and
+    ``M₀ W_f`` of ``mw_all``). Only the operators the frequency's evaluation
+    uses (the patches it loads). The cross terms with ``V`` of all
+    frequencies come from one product with ``K`` and one pass over ``V``;
+    the boundary masses are small sparse matrices, taken over their patch's
+    rows only.
+    """
+    basis, names, ops = fn.basis, fn.model.patch_names, fn.operators
     v = basis.vectors
-
-    def grow(old, op, rows=None):
-        return grown(old, op, v, w, rows)
-
-    # Boundary masses are small sparse matrices: summed, not put on the pattern.
+    kw_all = basis._k @ w_all
+    vk_all, vm_all = v.T @ kw_all, v.T @ mw_all
     lr = [names[m] for m in range(len(names)) if fn.less_reliable[m]]
     terms = [basis._bm[p] for p in lr]
     bl = sum(terms[1:], terms[0]) if terms else sp.csc_matrix(basis._m0.shape)
     bl_rows = np.unique(np.concatenate([basis.boundary_rows(p) for p in lr])) if lr else None
     loads = np.stack([basis._loads[p] for p in names], axis=1) @ fn.velocities.T
-    return ReducedOperators(
-        stiffness=grow(ops.stiffness, basis._k),
-        mass=grow(ops.mass, basis._m0),
-        boundary_mass={
-            int(m): grow(
-                ops.boundary_mass[int(m)], basis._bm[names[m]], basis.boundary_rows(names[m])
+    out, start = [], 0
+    for st, k in zip(states, kept, strict=True):
+        cols = slice(start, start + k)
+        start = cols.stop
+        w = w_all[:, cols]
+        out.append(
+            ReducedOperators(
+                stiffness=extended(ops.stiffness, vk_all[:, cols], w.T @ kw_all[:, cols]),
+                mass=extended(ops.mass, vm_all[:, cols], w.T @ mw_all[:, cols]),
+                boundary_mass={
+                    m: grown(
+                        ops.boundary_mass[m],
+                        basis._bm[names[m]],
+                        v,
+                        w,
+                        basis.boundary_rows(names[m]),
+                    )  # fmt: skip
+                    for m in map(int, np.flatnonzero(st.admittance))
+                },
+                less_reliable=grown(ops.less_reliable, bl, v, w, bl_rows),
+                unit_loads=np.vstack([ops.unit_loads, w.T @ loads]),
+                sensors=np.hstack([ops.sensors, np.asarray(fn._pi @ w)]),
             )
-            for m in np.flatnonzero(a)
-        },  # fmt: skip
-        less_reliable=grow(ops.less_reliable, bl, bl_rows),
-        unit_loads=np.vstack([ops.unit_loads, w.T @ loads]),
-        sensors=np.hstack([ops.sensors, np.asarray(fn._pi @ w)]),
-    )
+        )
+    return out

@@ -50,7 +50,8 @@ class ShiftedSolver:
             out = x[:, :k] + 1j * x[:, k:]
             self.n_solves += 2 * k
         else:
-            out = self._factor.solve(np.ascontiguousarray(cols, dtype=np.float64))
+            # Any strides: the core copies the block into its own layout anyway.
+            out = self._factor.solve(cols.astype(np.float64, copy=False))
             self.n_solves += cols.shape[1]
         return out.reshape(b.shape)
 
