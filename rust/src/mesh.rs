@@ -265,8 +265,12 @@ impl VertexCells {
         }
     }
 
-    /// The number of cells that contain every vertex in `verts`.
+    /// The number of cells that contain every vertex in `verts` (0 when a
+    /// vertex repeats: that is no facet).
     fn sharing(&self, verts: &[usize], cells: &[usize], nn: usize) -> usize {
+        if (1..verts.len()).any(|i| verts[..i].contains(&verts[i])) {
+            return 0;
+        }
         let v = verts[0];
         self.cells[self.start[v]..self.start[v + 1]]
             .iter()
@@ -333,5 +337,8 @@ pub(crate) mod tests {
         let (p, c, _) = square();
         let err = Mesh::new(2, &p, &c, 3, &[vec![0, 2]], 1).unwrap_err();
         assert_eq!(err, CreError::FacetNotInMesh { patch: 0, facet: 0 });
+        // A facet with a repeated vertex is none, even where one cell holds it.
+        let err = Mesh::new(2, &p, &c, 3, &[vec![0, 1, 1, 1]], 1).unwrap_err();
+        assert_eq!(err, CreError::FacetNotInMesh { patch: 0, facet: 1 });
     }
 }
