@@ -101,19 +101,28 @@ def test_effect_gradient_matches_finite_differences(box_case, k):
     assert_gradient_matches_central_differences(pb, state, make(s), np.array(x))
 
 
+#: Accuracy of one evaluation of the objective, in units of its value's ulp:
+#: Σe² sums squared residuals of solves with Z, accurate to a few tens of ulps
+#: on these small models (largest seen here: 41 ulps of |Σe²| on the rounding
+#: term of the difference quotient).
+OBJECTIVE_ULPS = 100
+
+
 def assert_gradient_matches_central_differences(pb, state, effect, x):
     """∂Σe²/∂θ of the fit objective against central differences at ``x``."""
-    _, grad, _, _ = objective(pb, state, effect, x)
+    value, grad, _, _ = objective(pb, state, effect, x)
     for j in range(len(x)):
-        # Step h = 1e-6 x: truncation O(h²) ≈ 1e-12 relative, rounding O(ε/h) ≈
-        # 1e-10 relative, so the issue's 1e-6 holds; the absolute floor is for
-        # components that vanish against the largest one.
+        # Step h = 1e-6 x: truncation O(h²) ≈ 1e-12 relative, so the issue's 1e-6
+        # holds where the component is not tiny; the rounding of the quotient,
+        # OBJECTIVE_ULPS · ε · |Σe²| / h, is the absolute floor for components
+        # that are (a component 1e-7 of the largest one, for instance).
         h = 1e-6 * abs(x[j])
         xp, xm = x.copy(), x.copy()
         xp[j] += h
         xm[j] -= h
         fd = (objective(pb, state, effect, xp)[0] - objective(pb, state, effect, xm)[0]) / (2 * h)
-        assert np.isclose(grad[j], fd, rtol=1e-6, atol=1e-9 * np.abs(grad).max()), (j, grad, fd)
+        rounding = OBJECTIVE_ULPS * np.finfo(float).eps * abs(value) / h
+        assert np.isclose(grad[j], fd, rtol=1e-6, atol=rounding), (j, grad, fd, rounding)
 
 
 @pytest.mark.parametrize("k", [0, 4, 6])
