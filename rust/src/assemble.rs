@@ -38,12 +38,6 @@ impl Pattern {
             }
         }
     }
-
-    /// Position of entry (row `i`, column `j`) in the value array.
-    pub fn position(&self, i: usize, j: usize) -> Option<usize> {
-        let (a, b) = (self.col_ptr[j], self.col_ptr[j + 1]);
-        self.row_idx[a..b].binary_search(&i).ok().map(|k| a + k)
-    }
 }
 
 /// A matrix that touches few entries of the pattern (a boundary mass).

@@ -31,13 +31,13 @@ impl Elements<'_> {
 }
 
 /// The elements around every dof, as (element, local node) in increasing order.
-struct Incidence {
+pub(crate) struct Incidence {
     start: Vec<usize>,
     slots: Vec<(usize, usize)>,
 }
 
 impl Incidence {
-    fn new(elements: Elements<'_>) -> Self {
+    pub(crate) fn new(elements: Elements<'_>) -> Self {
         let n = elements.n_dofs;
         let mut start = vec![0usize; n + 1];
         for &d in elements.nodes {
@@ -56,7 +56,7 @@ impl Incidence {
         Incidence { start, slots }
     }
 
-    fn around(&self, dof: usize) -> &[(usize, usize)] {
+    pub(crate) fn around(&self, dof: usize) -> &[(usize, usize)] {
         &self.slots[self.start[dof]..self.start[dof + 1]]
     }
 }

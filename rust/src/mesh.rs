@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use crate::element::{edges, n_nodes, MAX_NODES};
 use crate::error::{CreError, Result};
+use crate::gather::{Elements, Incidence};
 
 /// One named boundary patch: its facets as global dof indices.
 #[derive(Debug, Clone)]
@@ -169,7 +170,11 @@ impl Mesh {
             }
         }
 
-        let around_vertex = VertexCells::new(n_vertices, &cell_dofs, n_cell_nodes, nv_cell);
+        let around = Incidence::new(Elements {
+            nodes: &cell_dofs,
+            per_element: n_cell_nodes,
+            n_dofs: coords.len(),
+        });
         let mut out_patches = Vec::with_capacity(patches.len());
         for (p, facets) in patches.iter().enumerate() {
             let mut dofs = Vec::with_capacity(facets.len() / dim * n_nodes(dim - 1, order));
@@ -187,7 +192,7 @@ impl Mesh {
                     verts.push(v);
                 }
                 // A boundary facet lies in exactly one cell; an interior one in two.
-                if around_vertex.sharing(&verts, &cell_dofs, n_cell_nodes) != 1 {
+                if cells_sharing(&around, &verts, &cell_dofs, n_cell_nodes) != 1 {
                     return Err(bad);
                 }
                 dofs.extend_from_slice(&verts);
@@ -233,53 +238,21 @@ impl Mesh {
     }
 }
 
-/// The cells around every vertex dof (CSR), to tell boundary facets (in one
-/// cell) from interior ones (in two) without a table of all facets.
-struct VertexCells {
-    start: Vec<usize>,
-    cells: Vec<usize>,
-}
-
-impl VertexCells {
-    fn new(n_vertices: usize, cells: &[usize], nn: usize, nv_cell: usize) -> Self {
-        let mut start = vec![0usize; n_vertices + 1];
-        for cell in cells.chunks(nn) {
-            for &v in &cell[..nv_cell] {
-                start[v + 1] += 1;
-            }
-        }
-        for i in 0..n_vertices {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start[..n_vertices].to_vec();
-        let mut around = vec![0usize; start[n_vertices]];
-        for (c, cell) in cells.chunks(nn).enumerate() {
-            for &v in &cell[..nv_cell] {
-                around[fill[v]] = c;
-                fill[v] += 1;
-            }
-        }
-        VertexCells {
-            start,
-            cells: around,
-        }
+/// The number of cells that contain every vertex in `verts` (0 when a vertex
+/// repeats: that is no facet). A boundary facet lies in one cell, an interior
+/// one in two: no table of all facets is needed.
+fn cells_sharing(around: &Incidence, verts: &[usize], cells: &[usize], nn: usize) -> usize {
+    if (1..verts.len()).any(|i| verts[..i].contains(&verts[i])) {
+        return 0;
     }
-
-    /// The number of cells that contain every vertex in `verts` (0 when a
-    /// vertex repeats: that is no facet).
-    fn sharing(&self, verts: &[usize], cells: &[usize], nn: usize) -> usize {
-        if (1..verts.len()).any(|i| verts[..i].contains(&verts[i])) {
-            return 0;
-        }
-        let v = verts[0];
-        self.cells[self.start[v]..self.start[v + 1]]
-            .iter()
-            .filter(|&&c| {
-                let cell = &cells[c * nn..(c + 1) * nn];
-                verts.iter().all(|w| cell.contains(w))
-            })
-            .count()
-    }
+    around
+        .around(verts[0])
+        .iter()
+        .filter(|&&(c, _)| {
+            let cell = &cells[c * nn..(c + 1) * nn];
+            verts.iter().all(|w| cell.contains(w))
+        })
+        .count()
 }
 
 /// A multiplicative hash for the integer keys of the dof numbering: it hashes

@@ -207,7 +207,7 @@ def _residuals(fn, states: list[_ReducedState]) -> tuple[np.ndarray, list[int]]:
     b_fields = {m: basis._bm[model.patch_names[m]] @ fields for m in loaded}
     n_dofs = fields.shape[0]
     del fields
-    loads = np.stack([basis._loads[p] for p in model.patch_names], axis=1) @ fn.velocities.T
+    loads = fn.full_unit_loads
     sensors = fn._pi.T.toarray()
     width = fn.n_loads + sensors.shape[1]
     out = np.empty((n_dofs, 2 * width * len(states)))
@@ -285,7 +285,7 @@ def _projected(
     terms = [basis._bm[p] for p in lr]
     bl = sum(terms[1:], terms[0]) if terms else sp.csc_matrix(basis._m0.shape)
     bl_rows = np.unique(np.concatenate([basis.boundary_rows(p) for p in lr])) if lr else None
-    loads = np.stack([basis._loads[p] for p in names], axis=1) @ fn.velocities.T
+    loads = fn.full_unit_loads
     out, start = [], 0
     for st, k in zip(states, kept, strict=True):
         cols = slice(start, start + k)

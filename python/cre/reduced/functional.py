@@ -11,6 +11,7 @@ CRE becomes the same saddle-point problem on the reduced operators, so path
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from functools import cached_property
 
 import numpy as np
 
@@ -61,6 +62,12 @@ class ReducedCreFunctional(CreFunctional):
         basis.add_patches(needed)
         basis.add_sensors(self.sensors)
         self._cache_size = -1
+
+    @cached_property
+    def full_unit_loads(self) -> np.ndarray:
+        """``Σ_m u_{l,m} ∫_{Γ_m} N`` over every dof, (n_dofs, n_loads): loads without ``jωρ``."""
+        names = self.model.patch_names
+        return np.stack([self.basis._loads[p] for p in names], axis=1) @ self.velocities.T
 
     @property
     def operators(self) -> ReducedOperators:
