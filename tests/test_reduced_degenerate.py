@@ -105,18 +105,21 @@ def test_blocks_are_orthonormalized_each_on_its_own():
     v = m_orthonormalize(None, rng.standard_normal((model.n_dofs, 5)), m0)
     a = rng.standard_normal((model.n_dofs, 3))
     b = np.hstack([v @ rng.standard_normal((5, 2)), rng.standard_normal((model.n_dofs, 2))])
+    # Inner products of n-vectors of unit M-norm carry at most n·ε of rounding
+    # (measured: a few ε on this 85-dof box).
+    tol = model.n_dofs * np.finfo(float).eps
     for passes in (1, 2):
         w, mw, kept = m_orthonormalize_blocks(v, np.hstack([a, b]), [3, 4], m0, passes=passes)
         assert kept == [3, 2]  # b's two directions in span(V) are dropped
-        assert np.abs(mw - m0 @ w).max() < 1e-12
+        assert np.abs(mw - m0 @ w).max() < tol * np.abs(mw).max()
         for block, cols in ((a, slice(0, 3)), (b, slice(3, 5))):
             alone = m_orthonormalize(v, block, m0, passes=passes)
             wb = w[:, cols]
-            assert np.abs(wb.T @ (m0 @ wb) - np.eye(wb.shape[1])).max() < 1e-12
-            assert np.abs(v.T @ (m0 @ wb)).max() < 1e-10
+            assert np.abs(wb.T @ (m0 @ wb) - np.eye(wb.shape[1])).max() < tol
+            assert np.abs(v.T @ (m0 @ wb)).max() < tol
             # Same span as alone: projecting one onto the other loses nothing.
             overlap = alone.T @ (m0 @ wb)
-            assert np.abs(overlap.T @ overlap - np.eye(wb.shape[1])).max() < 1e-10
+            assert np.abs(overlap.T @ overlap - np.eye(wb.shape[1])).max() < tol
 
 
 def test_enrichment_terminates_on_a_band_with_many_modes():
