@@ -9,14 +9,22 @@ directions a Krylov step would add; re-solving the reduced CRE in
 in the sensor pressures. Because Galerkin orthogonality makes ``R ⟂ V``,
 ``E`` has no part along the modes already in ``V``: it lives in the high
 modes and the static responses the basis misses, where ``(K − σM₀)⁻¹`` is
-close to ``Z⁻¹``. The same ``E`` at the worst frequency is what
-:func:`cre.reduced.enrich` adds to the basis.
+close to ``Z⁻¹``.
+
+The estimate needs the residuals of two fields per load only, not one per
+sensor: ``e² = β dᴴ(W⁻¹ + βS)⁻¹d`` with ``d`` from the forward field and
+``S = G_rᴴ B_L G_r``, whose first-order change ``yᴴ δS y`` sees the adjoint
+fields only through the multiplier ``G_r y``; and a Galerkin solution is
+linear in its right-hand side, so the re-solve improves ``G_r y`` along the
+correction of its own residual. The forward sensor pressures need ``x₀``.
+:func:`residual_directions` gives the corrections of every field, which is
+what :func:`cre.reduced.enrich` adds to the basis.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,9 +63,8 @@ class Certificate:
     forward_residual : ndarray, shape (n_freqs,)
         ``max_l ‖Z V x₀ − F‖ / ‖F‖`` (full order, Euclidean).
     adjoint_residual : ndarray, shape (n_freqs,)
-        ``max_s ‖Zᴴ V g_s − Πᵀ e_s‖ / ‖Πᵀ e_s‖``.
-    corrections : dict of float to ndarray
-        The real correction directions per frequency, when kept.
+        ``max_l ‖Zᴴ V λ_l − βΠᵀ y_l‖ / ‖βΠᵀ y_l‖`` for the multiplier
+        ``λ_l = βG_r y_l`` of each load (the adjoint combination ``e²`` sees).
     """
 
     freqs: np.ndarray
@@ -67,7 +74,6 @@ class Certificate:
     pressure_error: np.ndarray
     forward_residual: np.ndarray
     adjoint_residual: np.ndarray
-    corrections: dict[float, np.ndarray] = field(default_factory=dict, repr=False)
 
     def ratio(
         self, tol_e2: float = E2_TOLERANCE, tol_pressure: float = PRESSURE_TOLERANCE
@@ -94,7 +100,6 @@ def certify(
     fixed: Mapping[str, Parameter] | None = None,
     sound_speed: complex | None = None,
     load_gain: np.ndarray | None = None,
-    keep_corrections: bool = False,
 ) -> Certificate:
     """Residuals and estimated errors of the reduced CRE at each frequency.
 
@@ -110,9 +115,62 @@ def certify(
         of frequency (Hz) returning one.
     sound_speed, load_gain
         As in :meth:`ReducedCreFunctional.evaluate`.
-    keep_corrections : bool
-        Keep the correction directions (for enrichment).
     """
+    freqs, states = _states(functional, freqs, measured, admittance, fixed, sound_speed,
+                            load_gain)  # fmt: skip
+    # The work over the full-order dofs is batched over the frequencies: one
+    # pass over the basis vectors, one wide sparse product and few shifted
+    # solves serve them all; only the small reduced algebra is per frequency.
+    residuals, widths = _residuals(functional, states)
+    corrections = _corrections(functional.basis.solver, residuals, widths)
+    del residuals
+    # E is (K − σM₀)-orthogonal to V already (Galerkin: R ⟂ V), so one pass of
+    # M₀-orthogonalization conditions span(V, E) well.
+    basis = functional.basis
+    w, mw, kept = m_orthonormalize_blocks(basis.vectors, corrections, widths, basis._m0, passes=1)
+    del corrections
+    projected = _projected(functional, states, w, mw, kept)
+    del w, mw
+    rows = [_estimate(functional, st, proj) for st, proj in zip(states, projected, strict=True)]
+    return Certificate(
+        freqs=freqs,
+        basis_size=functional.basis.size,
+        e2=np.array([r[0] for r in rows]),
+        e2_error=np.array([r[1] for r in rows]),
+        pressure_error=np.array([r[2] for r in rows]),
+        forward_residual=np.array([r[3] for r in rows]),
+        adjoint_residual=np.array([r[4] for r in rows]),
+    )
+
+
+def residual_directions(
+    functional: ReducedCreFunctional,
+    freqs: np.ndarray,
+    measured: np.ndarray,
+    admittance: Mapping[str, Parameter],
+    fixed: Mapping[str, Parameter] | None = None,
+    sound_speed: complex | None = None,
+    load_gain: np.ndarray | None = None,
+) -> dict[float, np.ndarray]:
+    """The directions that enrich the basis at each frequency: ``(K − σM₀)⁻¹ R``.
+
+    ``R`` holds the residuals of the forward field of every load and of the
+    adjoint field of every sensor (real and imaginary parts), so that the
+    enriched basis serves the whole neighbourhood of this state, not only the
+    multiplier ``e²`` depends on here. Arguments as in :func:`certify`.
+    Returns, per frequency (Hz), the real directions (N × 2(n_loads + n_sensors)),
+    not orthonormalized.
+    """
+    freqs, states = _states(functional, freqs, measured, admittance, fixed, sound_speed,
+                            load_gain)  # fmt: skip
+    residuals, widths = _residuals(functional, states, all_adjoints=True)
+    corrections = _corrections(functional.basis.solver, residuals, widths)
+    starts = np.cumsum([0, *widths])
+    return {float(f): corrections[:, starts[i] : starts[i + 1]] for i, f in enumerate(freqs)}
+
+
+def _states(functional, freqs, measured, admittance, fixed, sound_speed, load_gain):
+    """The frequencies as an array and the reduced solution at each of them."""
     freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
     meas_all = np.asarray(measured, dtype=complex).reshape(len(freqs), functional.n_loads, -1)
     states = [
@@ -127,36 +185,7 @@ def certify(
         )  # fmt: skip
         for i, f in enumerate(freqs)
     ]
-    # The work over the full-order dofs is batched over the frequencies: one
-    # pass over the basis vectors, one wide sparse product and few shifted
-    # solves serve them all; only the small reduced algebra is per frequency.
-    residuals, widths = _residuals(functional, states)
-    corrections = _corrections(functional.basis.solver, residuals, widths)
-    del residuals
-    # E is (K − σM₀)-orthogonal to V already (Galerkin: R ⟂ V), so one pass of
-    # M₀-orthogonalization conditions span(V, E) well; enrichment, which keeps
-    # these directions, orthonormalizes them again in full (ReducedBasis.add).
-    basis = functional.basis
-    w, mw, kept = m_orthonormalize_blocks(basis.vectors, corrections, widths, basis._m0, passes=1)
-    del corrections
-    projected = _projected(functional, states, w, mw, kept)
-    starts = np.cumsum([0, *kept])
-    rows = [
-        _estimate(functional, state, w[:, starts[i] : starts[i + 1]], proj, keep_corrections)
-        for i, (state, proj) in enumerate(zip(states, projected, strict=True))
-    ]
-    cert = Certificate(
-        freqs=freqs,
-        basis_size=functional.basis.size,
-        e2=np.array([r[0] for r in rows]),
-        e2_error=np.array([r[1] for r in rows]),
-        pressure_error=np.array([r[2] for r in rows]),
-        forward_residual=np.array([r[3] for r in rows]),
-        adjoint_residual=np.array([r[4] for r in rows]),
-    )
-    if keep_corrections:
-        cert.corrections = {float(f): r[5] for f, r in zip(freqs, rows, strict=True)}
-    return cert
+    return freqs, states
 
 
 def _at(params: Mapping[str, Parameter], f: float) -> dict[str, complex]:
@@ -188,19 +217,30 @@ def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gai
     return _ReducedState(frequency, meas, a, c, gain, out)
 
 
-def _residuals(fn, states: list[_ReducedState]) -> tuple[np.ndarray, list[int]]:
+def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
     """Full-order residuals of the forward and (conjugated) adjoint equations.
 
-    Per frequency ``R = Z V [x₀, G_r] − [F, Πᵀ]``, from one product of the
-    basis with every frequency's coefficients and one product of ``K``,
-    ``M₀`` and each loaded patch's ``B_m`` with every field; sets each
-    state's ``relative_residual``. Returns the real blocks ``[Re R, Im R]``
-    of the frequencies side by side (the shifted factor is real) and their
-    widths.
+    Per frequency ``R = Z V [x₀, G_r ȳ] − [F, Πᵀȳ]``: the forward fields and
+    the adjoint combination of each load that ``e²`` depends on (the
+    multiplier ``λ = βG_r y``, conjugated); with ``all_adjoints`` every
+    sensor's adjoint field ``G_r`` instead. One product of the basis with every
+    frequency's coefficients and one product of ``K``, ``M₀`` and each loaded
+    patch's ``B_m`` with every field; sets each state's
+    ``relative_residual``. Returns the real blocks ``[Re R, Im R]`` of the
+    frequencies side by side (the shifted factor is real) and their widths.
     """
     model, basis = fn.model, fn.basis
     rho = model.fluid.density
-    coef = np.hstack([np.hstack([st.solution["x0"], st.solution["g_plain"]]) for st in states])
+    pi_t = fn._pi.T.tocsr()
+
+    def adjoint(st):
+        g, y = st.solution["g_plain"], st.solution["y"]
+        return (g, pi_t.toarray()) if all_adjoints else (g @ y.conj(), pi_t @ y.conj())
+
+    adjoints = [adjoint(st) for st in states]
+    coef = np.hstack(
+        [np.hstack([st.solution["x0"], g]) for st, (g, _) in zip(states, adjoints, strict=True)]
+    )
     fields = basis.vectors @ coef.real + 1j * (basis.vectors @ coef.imag)
     k_fields, m_fields = basis._k @ fields, basis._m0 @ fields
     loaded = sorted({int(m) for st in states for m in np.flatnonzero(st.admittance)})
@@ -208,23 +248,24 @@ def _residuals(fn, states: list[_ReducedState]) -> tuple[np.ndarray, list[int]]:
     n_dofs = fields.shape[0]
     del fields
     loads = fn.full_unit_loads
-    sensors = fn._pi.T.toarray()
-    width = fn.n_loads + sensors.shape[1]
-    out = np.empty((n_dofs, 2 * width * len(states)))
-    for i, st in enumerate(states):
+    widths = [fn.n_loads + g.shape[1] for g, _ in adjoints]
+    out = np.empty((n_dofs, 2 * sum(widths)))
+    start = 0
+    for st, (_, pi_rhs), width in zip(states, adjoints, widths, strict=True):
         omega, a = st.solution["omega"], st.admittance
-        cols = slice(i * width, (i + 1) * width)
+        cols = slice(start, start + width)
         zf = k_fields[:, cols] - (omega / st.sound_speed) ** 2 * m_fields[:, cols]
         for m in np.flatnonzero(a):
             zf += (1j * omega * rho * a[m]) * b_fields[int(m)][:, cols]
-        rhs = np.hstack([(1j * omega * rho) * loads * st.gain, sensors])
+        rhs = np.hstack([(1j * omega * rho) * loads * st.gain, pi_rhs])
         resid = zf - rhs
         st.relative_residual = np.linalg.norm(resid, axis=0) / np.maximum(
             np.linalg.norm(rhs, axis=0), 1e-300
         )
-        out[:, 2 * i * width : (2 * i + 1) * width] = resid.real
-        out[:, (2 * i + 1) * width : (2 * i + 2) * width] = resid.imag
-    return out, [2 * width] * len(states)
+        out[:, 2 * start : 2 * start + width] = resid.real
+        out[:, 2 * start + width : 2 * (start + width)] = resid.imag
+        start += width
+    return out, [2 * w for w in widths]
 
 
 #: Real columns per shifted solve of the certificate: the solves of all
@@ -249,7 +290,7 @@ def _corrections(solver, residuals: np.ndarray, widths: list[int]) -> np.ndarray
     return out
 
 
-def _estimate(fn, state: _ReducedState, w: np.ndarray, ops: ReducedOperators, keep: bool):
+def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
     """The hierarchical estimate: the reduced CRE re-solved on ``[V, W]``."""
     out, a = state.solution, state.admittance
     rho, nl = fn.model.fluid.density, fn.n_loads
@@ -262,7 +303,7 @@ def _estimate(fn, state: _ReducedState, w: np.ndarray, ops: ReducedOperators, ke
     dp = np.linalg.norm(out_p["p0"] - out["p0"], axis=0)
     p_err = float(np.max(dp / np.maximum(np.linalg.norm(out_p["p0"], axis=0), 1e-300)))
     rel = state.relative_residual
-    return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max()), (w if keep else None)
+    return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max())
 
 
 def _projected(

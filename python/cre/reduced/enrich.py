@@ -13,6 +13,7 @@ from cre.reduced.certificate import (
     Certificate,
     Parameter,
     certify,
+    residual_directions,
 )
 from cre.reduced.functional import ReducedCreFunctional
 
@@ -92,13 +93,11 @@ def enrich(
     history = []
     cert = None
     for rounds in range(1, max_rounds + 1):
-        cert = certify(functional, freqs, measured, admittance, fixed, sound_speed, load_gain,
-                       keep_corrections=True)  # fmt: skip
+        cert = certify(functional, freqs, measured, admittance, fixed, sound_speed, load_gain)
         ratio = cert.ratio(tol_e2, tol_pressure)
         worst_e2, worst_p = float(cert.e2_error.max()), float(cert.pressure_error.max())
         if np.all(ratio <= 1.0):
             history.append((basis.size, worst_e2, worst_p, []))
-            cert.corrections = {}
             return Enrichment(cert, True, rounds, history)
         if max_size is not None and basis.size >= max_size:
             break
@@ -108,12 +107,15 @@ def enrich(
                 break
             if all(abs(freqs[i] - f) >= span / 5 for f in chosen):
                 chosen.append(float(freqs[i]))
-        added = sum(basis.add(cert.corrections[f], f"residual@{f:g}Hz") for f in chosen)
+        picked = [int(np.flatnonzero(freqs == f)[0]) for f in chosen]
+        meas = np.asarray(measured).reshape(len(freqs), functional.n_loads, -1)[picked]
+        directions = residual_directions(functional, chosen, meas, admittance, fixed,
+                                         sound_speed, load_gain)  # fmt: skip
+        added = sum(basis.add(directions[f], f"residual@{f:g}Hz") for f in chosen)
         history.append((basis.size, worst_e2, worst_p, chosen))
         if added == 0:
             break
     assert cert is not None
-    cert.corrections = {}
     if strict:
         raise EnrichmentError(
             f"the reduced basis did not reach e2 within {tol_e2:g} and pressures within "

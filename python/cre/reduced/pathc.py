@@ -76,9 +76,10 @@ def solve_path_c(
 
     Returns a dict with the reduced pressure ``x`` and multiplier ``lam``
     (r × n_loads), the plain forward field ``x0``, the non-conjugated adjoint
-    solve ``g_plain = Z_r⁻¹Π_rᵀ``, the reduced loads ``f_r``, the forward
-    sensor pressures ``p0`` (n_sensors × n_loads), ``e2`` per load, and the
-    noise floor.
+    solve ``g_plain = Z_r⁻¹Π_rᵀ``, the sensor weights ``y`` of the multiplier
+    (``lam = β G_r y``, n_sensors × n_loads), the reduced loads ``f_r``, the
+    forward sensor pressures ``p0`` (n_sensors × n_loads), ``e2`` per load,
+    and the noise floor.
     """
     omega = 2 * np.pi * frequency
     nl, ns = ops.unit_loads.shape[1], ops.sensors.shape[0]
@@ -110,7 +111,7 @@ def solve_path_c(
     a_inv_diag = np.real(np.diag(sla.cho_solve(chol, np.eye(ns), check_finite=False)))
     return {
         "frequency": frequency, "omega": omega, "c": c,
-        "x": x, "lam": lam, "x0": x0, "g_plain": g_plain, "f_r": f_r, "p0": p0,
+        "x": x, "lam": lam, "x0": x0, "g_plain": g_plain, "y": y, "f_r": f_r, "p0": p0,
         "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
         "noise_floor": beta * float(np.sum(a_inv_diag / weights)),
     }  # fmt: skip
