@@ -8,6 +8,7 @@
 
 pub mod assemble;
 pub mod cre;
+pub mod dense;
 pub mod element;
 pub mod error;
 pub mod forward;

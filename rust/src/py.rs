@@ -513,6 +513,12 @@ fn set_num_threads(n: usize) {
     });
 }
 
+/// The threads the core works with (set by `set_num_threads`).
+#[pyfunction]
+fn num_threads() -> usize {
+    faer::get_global_parallelism().degree().max(1)
+}
+
 /// Chooses the sparse factorization of `Z`: "ldlt" (complex symmetric
 /// supernodal LDLᵀ on an AMD ordering, with a fallback to LU; the default) or
 /// "lu" (faer's LU with partial pivoting, every time).
@@ -544,6 +550,7 @@ fn factorization() -> &'static str {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Discretization>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(set_factorization, m)?)?;
     m.add_function(wrap_pyfunction!(factorization, m)?)?;
     register_reduced(m)?;
@@ -651,7 +658,41 @@ fn facet_densities<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// `Σ_t c_t A_t` for real matrices `A_t` of one shape and complex `c_t`.
+#[pyfunction]
+fn complex_combination<'py>(
+    py: Python<'py>,
+    matrices: Vec<PyReadonlyArray2<'py, f64>>,
+    coefficients: PyReadonlyArray1<'py, c64>,
+) -> PyResult<Bound<'py, PyArray2<c64>>> {
+    let c = coefficients.as_slice()?;
+    if matrices.len() != c.len() || matrices.is_empty() {
+        return Err(CoreError::new_err(format!(
+            "complex_combination needs one coefficient per matrix and at least one matrix, \
+             got {} matrices and {} coefficients",
+            matrices.len(),
+            c.len()
+        )));
+    }
+    let shape = [matrices[0].shape()[0], matrices[0].shape()[1]];
+    if let Some(bad) = matrices.iter().position(|m| m.shape() != shape) {
+        return Err(CoreError::new_err(format!(
+            "complex_combination: matrix {bad} has shape {:?}, the first {shape:?}",
+            matrices[bad].shape()
+        )));
+    }
+    let slices = matrices
+        .iter()
+        .map(|m| m.as_slice())
+        .collect::<Result<Vec<_>, _>>()?;
+    let out = py.detach(|| crate::dense::complex_combination(&slices, c));
+    Ok(Array2::from_shape_vec((shape[0], shape[1]), out)
+        .unwrap()
+        .into_pyarray(py))
+}
+
 fn register_reduced(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(complex_combination, m)?)?;
     m.add_class::<ShiftedFactor>()?;
     m.add_function(wrap_pyfunction!(factor_shifted, m)?)?;
     m.add_function(wrap_pyfunction!(facet_densities, m)?)?;

@@ -20,7 +20,7 @@ from cre.functional import CreFunctional, CreResult
 from cre.model import AcousticModel
 from cre.reduced.basis import ReducedBasis
 from cre.reduced.blas import one_blas_thread
-from cre.reduced.pathc import ReducedOperators, solve_path_c
+from cre.reduced.pathc import ReducedOperators, real_times, solve_path_c
 
 
 class ReducedCreFunctional(CreFunctional):
@@ -133,18 +133,17 @@ class ReducedCreFunctional(CreFunctional):
         x, lam, omega, c = out["x"], out["lam"], out["omega"], out["c"]
         rho = self.model.fluid.density
         ops = self.operators
-        bl_lam = ops.less_reliable @ lam.real + 1j * (ops.less_reliable @ lam.imag)
+        bl_lam = real_times(ops.less_reliable, lam)
         wall = np.real(np.einsum("il,il->l", lam.conj(), bl_lam))
         resid = ops.sensors @ x - out["meas"].T
         meas_part = self.beta * np.real(np.einsum("il,i,il->l", resid.conj(), self.weights, resid))
-        # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one r × r contraction with λ̄ xᵀ per patch, made
+        # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one product of B_p with x per patch, made
         # only for the patches a caller asks for (a fit needs one or two of twelve).
-        outer = lam.conj() @ x.T
-        grad_patch = PatchGradients(names, b, outer, omega * rho)
+        grad_patch = PatchGradients(names, b, lam, x, omega * rho)
         grad_material = {
             name: sum(grad_patch[p] for p in patches) for name, patches in self.materials.items()
         }
-        mass_form = _contract(b.mass_r, outer)
+        mass_form = _contract(b.mass_r, lam, x)
         dz = 2 * omega**2 / c**3 * mass_form
         lf = np.sum(lam.conj() * out["f_r"], axis=0)
         grad_load = np.stack([-2 * lf.real, -2 * (1j * lf).real], axis=1)
@@ -188,10 +187,9 @@ class ReducedCreFunctional(CreFunctional):
             )
 
 
-def _contract(matrix: np.ndarray, outer: np.ndarray) -> complex:
-    """``Σ_ij B_ij O_ij`` for a real ``B`` and a complex ``O`` (no complex copy of ``B``)."""
-    flat = matrix.reshape(-1)
-    return complex(flat @ outer.real.reshape(-1), flat @ outer.imag.reshape(-1))
+def _contract(matrix: np.ndarray, lam: np.ndarray, x: np.ndarray) -> complex:
+    """``Σ_l λ_lᴴ B x_l`` for a real ``B`` (r × r) and complex ``λ``, ``x`` (r × n_loads)."""
+    return complex(np.sum(lam.conj() * real_times(matrix, x)))
 
 
 class PatchGradients(Mapping):
@@ -201,8 +199,9 @@ class PatchGradients(Mapping):
     Pickles as the plain dict of every patch's gradient.
     """
 
-    def __init__(self, names, basis, outer: np.ndarray, omega_rho: float):
-        self._names, self._basis, self._outer, self._wr = list(names), basis, outer, omega_rho
+    def __init__(self, names, basis, lam: np.ndarray, x: np.ndarray, omega_rho: float):
+        self._names, self._basis, self._wr = list(names), basis, omega_rho
+        self._lam, self._x = lam, x
         self._done: dict[str, np.ndarray] = {}
 
     def __getitem__(self, p: str) -> np.ndarray:
@@ -210,7 +209,7 @@ class PatchGradients(Mapping):
             if p not in self._names:
                 raise KeyError(p)
             if p in self._basis.patches:
-                s = _contract(self._basis.boundary_mass_r[p], self._outer)
+                s = _contract(self._basis.boundary_mass_r[p], self._lam, self._x)
                 self._done[p] = np.array([-2 * self._wr * s.imag, -2 * self._wr * s.real])
             else:
                 self._done[p] = np.full(2, np.nan)

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from cre import _core
 from cre.model import SingularSystemError
+from cre.reduced.blas import lu_threads
 
 
 @dataclass
@@ -41,24 +43,37 @@ class ReducedOperators:
     unit_loads: np.ndarray
     sensors: np.ndarray
 
+    def __post_init__(self) -> None:
+        # The core reads the operators as contiguous float64 arrays.
+        self.stiffness = np.ascontiguousarray(self.stiffness, dtype=float)
+        self.mass = np.ascontiguousarray(self.mass, dtype=float)
+        self.boundary_mass = {
+            m: np.ascontiguousarray(b, dtype=float) for m, b in self.boundary_mass.items()
+        }
+
     def system(self, omega: float, a: np.ndarray, c: complex, density: float) -> np.ndarray:
         """``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}``.
 
-        Built as real and imaginary parts in place: the operators are real, and
-        complex temporaries of real matrices cost more than the LU at r ≈ 250.
+        One pass of the core over the real operators of the loaded patches:
+        at r = 400 numpy's temporaries and the interleaving into a complex
+        array cost half as much as the LU.
         """
         k2 = complex((omega / c) ** 2)
-        re = self.stiffness - k2.real * self.mass
-        im = (-k2.imag) * self.mass
-        jwr = 1j * omega * density
-        for m in np.flatnonzero(a):
-            w = complex(jwr * a[m])
-            b = self.boundary_mass[int(m)]
-            re += w.real * b
-            im += w.imag * b
-        z = np.empty(re.shape, dtype=complex)
-        z.real, z.imag = re, im
-        return z
+        loaded = [int(m) for m in np.flatnonzero(a)]
+        matrices = [self.stiffness, self.mass] + [self.boundary_mass[m] for m in loaded]
+        coefficients = np.array([1.0, -k2] + [1j * omega * density * a[m] for m in loaded])
+        return _core.complex_combination(matrices, coefficients)
+
+
+def real_times(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a @ b`` for a real ``a`` and a complex ``b`` in one real product.
+
+    numpy would copy ``a`` to complex and multiply in complex arithmetic:
+    four times the flops and a copy of ``a`` (r × r) for a few columns.
+    """
+    k = b.shape[1]
+    ab = a @ np.hstack([b.real, b.imag])
+    return ab[:, :k] + 1j * ab[:, k:]
 
 
 def solve_path_c(
@@ -86,7 +101,8 @@ def solve_path_c(
     z = ops.system(omega, a, c, density)
     f_r = (1j * omega * density) * ops.unit_loads * gain
     try:
-        lu = sla.lu_factor(z, check_finite=False)
+        with lu_threads(len(z)):
+            lu = sla.lu_factor(z, overwrite_a=True, check_finite=False)
         sol = sla.lu_solve(lu, np.hstack([f_r, ops.sensors.T]), check_finite=False)
     except (ValueError, np.linalg.LinAlgError):
         sol = np.full((len(z), nl + ns), np.nan)
@@ -94,7 +110,7 @@ def solve_path_c(
         raise SingularSystemError(f"the reduced system is singular at {frequency:g} Hz", frequency)
     x0, g_plain = sol[:, :nl], sol[:, nl:]
     g = np.conj(g_plain)
-    blg = ops.less_reliable @ g
+    blg = real_times(ops.less_reliable, g)
     s_mat = g.conj().T @ blg
     amat = np.diag(1.0 / weights) + 0.5 * beta * (s_mat + s_mat.conj().T)
     try:
