@@ -33,3 +33,16 @@ def test_forward_perf_quick_prints_tables():
     rows = [line for line in assembly.splitlines() if line.startswith("| 0.")]
     assert len(rows) == 2
     assert "nan" not in out.split("### Growth")[1]
+
+
+def test_update_speedup_quick_compares_both_paths():
+    script = SCRIPT.parent / "update_speedup.py"
+    done = subprocess.run([sys.executable, str(script), "--quick"], capture_output=True,
+                          text=True, timeout=300, check=False)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    out = done.stdout
+    assert "| reduced |" in out and "| full order |" in out
+    # The same update on both paths: the reduced answer must equal the full-order
+    # one within 0.1 % (the reduced-order issue's requirement on parameters).
+    stage1 = float(out.split("stage-1 admittances:")[1].split()[0])
+    assert stage1 < 1e-3

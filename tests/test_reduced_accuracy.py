@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from reduced_cases import band_case, true_errors
 from scipy.optimize import minimize
 
@@ -9,6 +10,7 @@ from cre.reduced import certify, enrich, verify
 from cre.reduced.certificate import E2_TOLERANCE
 
 TOL_E2, TOL_P = 0.01, 1e-3
+EPS = np.finfo(float).eps
 
 
 @pytest.fixture(scope="module", params=["cabin_2d", "box"])
@@ -109,3 +111,38 @@ def test_certified_stage1_holds_at_its_own_result():
         e_red = case.reduced.evaluate(f, case.measured[i], a).total
         e_full = case.full.evaluate(f, case.measured[i], a).total
         assert e_red == pytest.approx(e_full, rel=E2_TOLERANCE)  # what was certified
+
+
+def test_residual_directions_solve_the_full_order_residual_of_every_field():
+    """The enrichment directions are (K − σM₀)⁻¹ [Re R, Im R] for every load's forward
+    field and every sensor's adjoint field, R built here from the full-order Z."""
+    from cre.reduced.certificate import residual_directions
+    from cre.reduced.pathc import solve_path_c
+
+    case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=3)
+    fn, model, f = case.reduced, case.model, float(case.freqs[1])
+    adm = case.start
+    got = residual_directions(fn, [f], case.measured[1:2], adm)[f]
+    n_loads, n_sensors = fn.n_loads, fn._pi.shape[0]
+    assert got.shape == (model.n_dofs, 2 * (n_loads + n_sensors))
+
+    a = fn.admittance_vector(adm, {})
+    rho, c, omega = model.fluid.density, model.fluid.sound_speed, 2 * np.pi * f
+    out = solve_path_c(fn.operators, f, a, c, rho, np.ones(n_loads),
+                       fn._check_measured(f, case.measured[1]), fn.beta, fn.weights)  # fmt: skip
+    v = fn.basis.vectors
+    fields = v @ np.hstack([out["x0"], out["g_plain"]])
+    z = model.system_matrix(f, {p: adm[m] for m, ps in fn.materials.items() for p in ps})
+    rhs = np.hstack([(1j * omega * rho) * fn.full_unit_loads, fn._pi.T.toarray()])
+    resid = z @ fields - rhs
+    want = np.hstack([resid.real, resid.imag])
+    shifted = model.stiffness() - fn.basis.solver.sigma * model.unit_mass()
+    # Two roundings separate the core's residual from this one: the products with Z
+    # (at most one rounding per stored entry of a row, on the magnitudes) and the
+    # shifted solve, whose own residual check allows 1e-8 of the right-hand side.
+    nnz_row = int(np.diff(sp.csr_matrix(z).indptr).max())
+    rounding = nnz_row * EPS * (abs(z) @ np.abs(fields) + np.abs(rhs))
+    bound = np.linalg.norm(np.hstack([rounding, rounding]), axis=0) + 1e-8 * np.linalg.norm(
+        want, axis=0
+    )
+    assert np.all(np.linalg.norm(shifted @ got - want, axis=0) <= bound)

@@ -1,0 +1,96 @@
+"""The TRICARMO-like two-stage update on the reduced basis and on the full order, in one run.
+
+Issue 8 asks for the speed-up of the reduced two-stage update over the
+full-order path (C), and for its accuracy, measured in the same run. This
+script runs ``examples/tricarmo_3d.py``'s update twice on the same mesh, the
+same synthetic measurements and the same start: first on the certified
+reduced basis (basis, enrichment and certification included), then on the
+full-order CRE. It reports both times with their split, the largest
+relative difference of the stage-1 admittances (every frequency and
+material) and of the two-layer Wilson parameters of stage 2.
+
+    python benches/update_speedup.py --mesh-size 0.072    # 59k P2 dofs, about 50 minutes
+    python benches/update_speedup.py --quick              # coarse P1 mesh, seconds
+
+Nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "tricarmo_3d.py"
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("tricarmo_3d", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _admittances(result: dict) -> np.ndarray:
+    """Stage-1 admittances as an array (frequency × material), in the result's order."""
+    return np.array([[complex(*v) if isinstance(v, list) else complex(v)
+                      for v in p["admittance"].values()] for p in result["stage1"]])  # fmt: skip
+
+
+def compare(reduced: dict, full: dict) -> dict:
+    """Largest relative differences between the two runs' answers."""
+    ar, af = _admittances(reduced), _admittances(full)
+    wr, wf = reduced["fits"]["wilson"]["values"], full["fits"]["wilson"]["values"]
+    return {
+        "stage1_admittance": float(np.max(np.abs(ar - af) / np.abs(af))),
+        "wilson_parameters": {k: abs(wr[k] - wf[k]) / abs(wf[k]) for k in wf},
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mesh-size", type=float, default=0.072, help="element size, m")
+    parser.add_argument("--quick", action="store_true", help="coarse P1 mesh, 50 Hz steps")
+    parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = parser.parse_args()
+    example = _example()
+    kwargs = dict(example.QUICK) if args.quick else {"mesh_size": args.mesh_size}
+    runs, wall = {}, {}
+    for name, reduced in (("reduced", True), ("full order", False)):
+        t = time.perf_counter()
+        runs[name] = example.run(reduced=reduced, **kwargs)
+        wall[name] = time.perf_counter() - t
+    diff = compare(runs["reduced"], runs["full order"])
+    print(
+        f"### Two-stage update, reduced against full order ({runs['reduced']['n_dofs']:,} dofs)\n"
+    )
+    print("| path | stage 1 (s) | stage 2 (s) | update (s) | stage-1 evaluations | r |")
+    print("|---|---|---|---|---|---|")
+    totals = {}
+    for name, res in runs.items():
+        sec = res["seconds"]
+        stage2 = sum(v for k, v in sec.items() if k.startswith("stage2"))
+        totals[name] = sec["stage1"] + stage2
+        evaluations = sum(p["evaluations"] for p in res["stage1"])
+        r = res["reduced_basis"]["size"] if res["reduced_basis"] else "—"
+        print(f"| {name} | {sec['stage1']:.1f} | {stage2:.1f} | {totals[name]:.1f} | "
+              f"{evaluations} | {r} |")  # fmt: skip
+    print(f"\nspeed-up of the whole update: {totals['full order'] / totals['reduced']:.1f}x")
+    print(f"largest relative difference of the stage-1 admittances: "
+          f"{diff['stage1_admittance']:.2e}")  # fmt: skip
+    print("relative differences of the two-layer Wilson parameters:")
+    for k, v in diff["wilson_parameters"].items():
+        print(f"  {k:26s} {v:.2e}")
+    print(f"(script wall time including the synthetic measurements: "
+          f"{wall['reduced']:.0f} s and {wall['full order']:.0f} s)")  # fmt: skip
+    if args.json:
+        args.json.write_text(json.dumps({"totals": totals, "difference": diff,
+                                         "runs": runs}, indent=2, default=float))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
