@@ -4,12 +4,14 @@ Issue 8 asks for the speed-up of the reduced two-stage update over the
 full-order path (C), and for its accuracy, measured in the same run. This
 script runs ``examples/tricarmo_3d.py``'s update twice on the same mesh, the
 same synthetic measurements and the same start: first on the certified
-reduced basis (basis, enrichment and certification included), then on the
-full-order CRE. It reports both times with their split, the largest
-relative difference of the stage-1 admittances (every frequency and
-material) and of the two-layer Wilson parameters of stage 2.
+reduced basis (basis, enrichment and certification included), once per
+certificate tolerance asked for, then on the full-order CRE. It reports the
+times with their split, the largest relative difference of the stage-1
+admittances (every frequency and material) and of the two-layer Wilson
+parameters of stage 2 from the full-order answer.
 
-    python benches/update_speedup.py --mesh-size 0.072    # 59k P2 dofs, about 50 minutes
+    python benches/update_speedup.py --mesh-size 0.072    # 59k P2 dofs, about 40 minutes
+    python benches/update_speedup.py --tolerances 0.01:1e-3,1e-3:1e-4
     python benches/update_speedup.py --quick              # coarse P1 mesh, seconds
 
 Nothing here asserts a time.
@@ -55,40 +57,49 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mesh-size", type=float, default=0.072, help="element size, m")
     parser.add_argument("--quick", action="store_true", help="coarse P1 mesh, 50 Hz steps")
+    parser.add_argument("--tolerances", default="0.01:1e-3",
+                        help="certificate tolerances of the reduced runs, e²:pressure, "
+                             "comma-separated (default: the library's 0.01:1e-3)")  # fmt: skip
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args()
     example = _example()
     kwargs = dict(example.QUICK) if args.quick else {"mesh_size": args.mesh_size}
+    tolerances = [tuple(float(t) for t in pair.split(":")) for pair in args.tolerances.split(",")]
+    plan = [(f"reduced, tol {e:g}/{p:g}", dict(reduced=True, tol_e2=e, tol_pressure=p))
+            for e, p in tolerances] + [("full order", dict(reduced=False))]  # fmt: skip
     runs, wall = {}, {}
-    for name, reduced in (("reduced", True), ("full order", False)):
+    for name, options in plan:
         t = time.perf_counter()
-        runs[name] = example.run(reduced=reduced, **kwargs)
+        runs[name] = example.run(**options, **kwargs)
         wall[name] = time.perf_counter() - t
-    diff = compare(runs["reduced"], runs["full order"])
-    print(
-        f"### Two-stage update, reduced against full order ({runs['reduced']['n_dofs']:,} dofs)\n"
-    )
-    print("| path | stage 1 (s) | stage 2 (s) | update (s) | stage-1 evaluations | r |")
-    print("|---|---|---|---|---|---|")
+    full = runs["full order"]
     totals = {}
     for name, res in runs.items():
-        sec = res["seconds"]
-        stage2 = sum(v for k, v in sec.items() if k.startswith("stage2"))
-        totals[name] = sec["stage1"] + stage2
+        totals[name] = sum(v for k, v in res["seconds"].items())
+    print(f"### Two-stage update, reduced against full order ({full['n_dofs']:,} dofs)\n")
+    print("| path | stage 1 (s) | stage 2 (s) | update (s) | speed-up | stage-1 evaluations "
+          "| r | stage-1 admittances | Wilson parameters |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
+    diffs = {}
+    for name, res in runs.items():
+        stage1 = res["seconds"]["stage1"]
         evaluations = sum(p["evaluations"] for p in res["stage1"])
         r = res["reduced_basis"]["size"] if res["reduced_basis"] else "—"
-        print(f"| {name} | {sec['stage1']:.1f} | {stage2:.1f} | {totals[name]:.1f} | "
-              f"{evaluations} | {r} |")  # fmt: skip
-    print(f"\nspeed-up of the whole update: {totals['full order'] / totals['reduced']:.1f}x")
-    print(f"largest relative difference of the stage-1 admittances: "
-          f"{diff['stage1_admittance']:.2e}")  # fmt: skip
-    print("relative differences of the two-layer Wilson parameters:")
-    for k, v in diff["wilson_parameters"].items():
-        print(f"  {k:26s} {v:.2e}")
-    print(f"(script wall time including the synthetic measurements: "
-          f"{wall['reduced']:.0f} s and {wall['full order']:.0f} s)")  # fmt: skip
+        diff = diffs[name] = compare(res, full)
+        worst = max(diff["wilson_parameters"].values())
+        print(f"| {name} | {stage1:.1f} | {totals[name] - stage1:.1f} | {totals[name]:.1f} "
+              f"| {totals['full order'] / totals[name]:.1f}× | {evaluations} | {r} "
+              f"| {diff['stage1_admittance']:.1e} | {worst:.1e} |")  # fmt: skip
+    print("\nLast two columns: largest relative difference from the full-order answer.")
+    for name, diff in diffs.items():
+        if name != "full order":
+            print(f"\n{name}, relative differences of the two-layer Wilson parameters:")
+            for k, v in diff["wilson_parameters"].items():
+                print(f"  {k:38s} {v:.2e}")
+    print("\nscript wall time including the synthetic measurements: "
+          + ", ".join(f"{name} {t:.0f} s" for name, t in wall.items()))  # fmt: skip
     if args.json:
-        args.json.write_text(json.dumps({"totals": totals, "difference": diff,
+        args.json.write_text(json.dumps({"totals": totals, "difference": diffs,
                                          "runs": runs}, indent=2, default=float))  # fmt: skip
 
 

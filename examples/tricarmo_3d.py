@@ -32,6 +32,7 @@ from cre.functional import CreFunctional
 from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.model import AcousticModel
 from cre.reduced import ReducedCreFunctional, build_basis, certified_stage1, enrich, verify
+from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.update import (
     accumulated_error,
     comparison_table,
@@ -83,6 +84,8 @@ def run(
     reduced: bool = False,
     out: Path | None = None,
     one_stage_baseline: bool = False,
+    tol_e2: float = E2_TOLERANCE,
+    tol_pressure: float = PRESSURE_TOLERANCE,
 ) -> dict:
     """Synthetic measurements, the two-stage update, the comparison and the figures.
 
@@ -92,7 +95,9 @@ def run(
     certificate is weakest. With ``one_stage_baseline=True`` the paper's
     former one-stage method fits the same two-layer Wilson model to the same
     frequencies on the same functional, from the same start, and both are
-    timed (``result["one_stage"]``).
+    timed (``result["one_stage"]``). ``tol_e2`` and ``tol_pressure`` are the
+    certificate's tolerances (relative error of ``e²`` and of the forward
+    sensor pressures) for the reduced path.
     """
     freqs = np.arange(50.0, 351.0, 25.0) if freqs is None else np.asarray(freqs, dtype=float)
     model = AcousticModel(cabin_3d(mesh_size=mesh_size), order=order)
@@ -132,7 +137,8 @@ def run(
             m: (lambda f, m=m: wilson[m].admittance(np.array([f]), fluid, **INITIAL)[0])
             for m in MATERIALS
         }
-        enriched = enrich(functional, freqs, measured, initial)
+        enriched = enrich(functional, freqs, measured, initial, tol_e2=tol_e2,
+                          tol_pressure=tol_pressure)  # fmt: skip
         basis_info = {
             "size": basis.size,
             "modes": basis.n_modes,
@@ -145,7 +151,8 @@ def run(
         functional = CreFunctional(*args, sigma=sigma, sensor_names=names)
     if reduced:
         # Certified at the result too: the basis was enriched at the start.
-        s1, rounds = certified_stage1(functional, freqs, measured, start)
+        s1, rounds = certified_stage1(functional, freqs, measured, start, tol_e2=tol_e2,
+                                      tol_pressure=tol_pressure)  # fmt: skip
         basis_info["size"] = basis.size
         basis_info["stage1_runs"] = len(rounds)
         basis_info["enrichment_at_result"] = [r.history for r in rounds]
@@ -340,6 +347,10 @@ def main() -> None:
     parser.add_argument("--full-order", action="store_true", help="no reduced basis")
     parser.add_argument("--one-stage", action="store_true",
                         help="also run the paper's one-stage baseline and time both")  # fmt: skip
+    parser.add_argument("--tol-e2", type=float, default=E2_TOLERANCE,
+                        help="certified relative error of e² on the reduced path")  # fmt: skip
+    parser.add_argument("--tol-pressure", type=float, default=PRESSURE_TOLERANCE,
+                        help="certified relative error of the sensor pressures")  # fmt: skip
     parser.add_argument(
         "--no-figures",
         action="store_true",
@@ -351,7 +362,7 @@ def main() -> None:
         kwargs["mesh_size"] = args.mesh_size
     out = None if args.no_figures else args.out
     result = run(out=out, reduced=not args.full_order, one_stage_baseline=args.one_stage,
-                 **kwargs)  # fmt: skip
+                 tol_e2=args.tol_e2, tol_pressure=args.tol_pressure, **kwargs)  # fmt: skip
     print(result["comparison"])
     for k, v in result["table3"].items():
         print(

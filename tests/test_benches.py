@@ -41,8 +41,10 @@ def test_update_speedup_quick_compares_both_paths():
                           text=True, timeout=300, check=False)  # fmt: skip
     assert done.returncode == 0, done.stderr
     out = done.stdout
-    assert "| reduced |" in out and "| full order |" in out
-    # The same update on both paths: the reduced answer must equal the full-order
-    # one within 0.1 % (the reduced-order issue's requirement on parameters).
-    stage1 = float(out.split("stage-1 admittances:")[1].split()[0])
-    assert stage1 < 1e-3
+    rows = {line.split("|")[1].strip(): line.split("|") for line in out.splitlines()
+            if line.startswith("| reduced") or line.startswith("| full order")}  # fmt: skip
+    assert set(rows) == {"reduced, tol 0.01/0.001", "full order"}
+    # The same update on both paths: the reduced stage-1 answer must equal the
+    # full-order one within 0.1 % (the reduced-order issue's requirement).
+    assert float(rows["reduced, tol 0.01/0.001"][8]) < 1e-3
+    assert float(rows["full order"][8]) == 0.0

@@ -232,10 +232,11 @@ def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
     model, basis = fn.model, fn.basis
     rho = model.fluid.density
     pi_t = fn._pi.T.tocsr()
+    pi_dense = pi_t.toarray() if all_adjoints else None
 
     def adjoint(st):
         g, y = st.solution["g_plain"], st.solution["y"]
-        return (g, pi_t.toarray()) if all_adjoints else (g @ y.conj(), pi_t @ y.conj())
+        return (g, pi_dense) if all_adjoints else (g @ y.conj(), pi_t @ y.conj())
 
     adjoints = [adjoint(st) for st in states]
     coef = np.hstack(
