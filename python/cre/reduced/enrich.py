@@ -101,13 +101,13 @@ def enrich(
             return Enrichment(cert, True, rounds, history)
         if max_size is not None and basis.size >= max_size:
             break
-        chosen: list[float] = []
+        picked: list[int] = []
         for i in np.argsort(-ratio, kind="stable"):
-            if ratio[i] <= 1.0 or len(chosen) == per_round:
+            if ratio[i] <= 1.0 or len(picked) == per_round:
                 break
-            if all(abs(freqs[i] - f) >= span / 5 for f in chosen):
-                chosen.append(float(freqs[i]))
-        picked = [int(np.flatnonzero(freqs == f)[0]) for f in chosen]
+            if all(abs(freqs[i] - freqs[j]) >= span / 5 for j in picked):
+                picked.append(int(i))
+        chosen = [float(freqs[i]) for i in picked]
         meas = np.asarray(measured).reshape(len(freqs), functional.n_loads, -1)[picked]
         directions = residual_directions(functional, chosen, meas, admittance, fixed,
                                          sound_speed, load_gain)  # fmt: skip

@@ -133,8 +133,7 @@ class ReducedCreFunctional(CreFunctional):
         x, lam, omega, c = out["x"], out["lam"], out["omega"], out["c"]
         rho = self.model.fluid.density
         ops = self.operators
-        bl_lam = real_times(ops.less_reliable, lam)
-        wall = np.real(np.einsum("il,il->l", lam.conj(), bl_lam))
+        wall = np.real(np.einsum("il,il->l", lam.conj(), out["bl_lam"]))
         resid = ops.sensors @ x - out["meas"].T
         meas_part = self.beta * np.real(np.einsum("il,i,il->l", resid.conj(), self.weights, resid))
         # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one product of B_p with x per patch, made

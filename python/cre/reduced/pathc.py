@@ -90,11 +90,11 @@ def solve_path_c(
     """Reduced path (C) at one frequency (Hz).
 
     Returns a dict with the reduced pressure ``x`` and multiplier ``lam``
-    (r × n_loads), the plain forward field ``x0``, the non-conjugated adjoint
-    solve ``g_plain = Z_r⁻¹Π_rᵀ``, the sensor weights ``y`` of the multiplier
-    (``lam = β G_r y``, n_sensors × n_loads), the reduced loads ``f_r``, the
-    forward sensor pressures ``p0`` (n_sensors × n_loads), ``e2`` per load,
-    and the noise floor.
+    (r × n_loads) with ``bl_lam = B_{L,r} lam``, the plain forward field
+    ``x0``, the non-conjugated adjoint solve ``g_plain = Z_r⁻¹Π_rᵀ``, the
+    sensor weights ``y`` of the multiplier (``lam = β G_r y``, n_sensors ×
+    n_loads), the reduced loads ``f_r``, the forward sensor pressures ``p0``
+    (n_sensors × n_loads), ``e2`` per load, and the noise floor.
     """
     omega = 2 * np.pi * frequency
     nl, ns = ops.unit_loads.shape[1], ops.sensors.shape[0]
@@ -123,11 +123,13 @@ def solve_path_c(
     d = measured.T - p0
     y = sla.cho_solve(chol, d, check_finite=False)
     lam = beta * (g @ y)
-    x = sla.lu_solve(lu, f_r + beta * (blg @ y), check_finite=False)
+    bl_lam = beta * (blg @ y)  # B_L Λ, without another pass over B_L
+    x = sla.lu_solve(lu, f_r + bl_lam, check_finite=False)
     a_inv_diag = np.real(np.diag(sla.cho_solve(chol, np.eye(ns), check_finite=False)))
     return {
         "frequency": frequency, "omega": omega, "c": c,
-        "x": x, "lam": lam, "x0": x0, "g_plain": g_plain, "y": y, "f_r": f_r, "p0": p0,
+        "x": x, "lam": lam, "bl_lam": bl_lam, "x0": x0, "g_plain": g_plain, "y": y,
+        "f_r": f_r, "p0": p0,
         "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
         "noise_floor": beta * float(np.sum(a_inv_diag / weights)),
     }  # fmt: skip
