@@ -29,6 +29,7 @@ from cre.functional import CreFunctional  # noqa: E402
 from cre.geometry import cabin_3d, cabin_3d_microphones  # noqa: E402
 from cre.model import AcousticModel  # noqa: E402
 from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify  # noqa: E402
+from cre.reduced.pathc import DENSE_SOLVERS  # noqa: E402
 
 DEFAULT_SIZES = (0.105, 0.072)
 QUICK_SIZES = (0.3,)
@@ -106,7 +107,9 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
 
 
 def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)) -> list:
-    """Median time of one reduced e² + gradient as the basis grows to each size.
+    """Median time of one reduced e² + gradient as the basis grows to each size,
+    with each dense factorization of ``Z_r`` (LDLᵀ, LU), interleaved so that
+    both see the same machine.
 
     The basis is padded with M₀-orthonormalized random directions (last, so
     the accuracy figures above are those of the certified basis): the cost
@@ -117,9 +120,14 @@ def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)
     for r in sizes:
         if basis.size < r:
             basis.add(rng.standard_normal((model.n_dofs, r - basis.size)), "padding")
-        fn = ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis)
-        t, _ = _time(lambda fn=fn: fn.evaluate(f, meas, start), 50)
-        out.append((basis.size, t))
+        fns = {s: ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis,
+                                       dense_solver=s) for s in DENSE_SOLVERS}  # fmt: skip
+        times = {s: [] for s in DENSE_SOLVERS}
+        for _ in range(50):
+            for s, fn in fns.items():
+                t, _ = _time(lambda fn=fn: fn.evaluate(f, meas, start), 1)
+                times[s].append(t)
+        out.append((basis.size, {s: statistics.median(v) for s, v in times.items()}))
     return out
 
 
@@ -159,12 +167,13 @@ def main() -> None:
         print(f"| {r['h']:g} | {r['n']} | {r['r']} | {1e3 * r['t_red']:.2f} | {r['t_full']:.2f} "
               f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
               f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |")  # fmt: skip
-    print("\n#### One reduced evaluation (e² + gradients) by basis size\n")
+    print("\n#### One reduced evaluation (e² + gradients) by basis size, LDLᵀ (LU)\n")
     print("| h (m) | N | " + " | ".join(f"r = {r}" for r, _ in rows[0]["by_size"]) + " |")
     print("|---:|---:|" + "---:|" * len(rows[0]["by_size"]))
     for r in rows:
-        print(f"| {r['h']:g} | {r['n']} | "
-              + " | ".join(f"{1e3 * t:.2f} ms" for _, t in r["by_size"]) + " |")  # fmt: skip
+        cells = [f"{1e3 * t['ldlt']:.2f} ms ({1e3 * t['lu']:.2f}, {t['lu'] / t['ldlt']:.2f}×)"
+                 for _, t in r["by_size"]]  # fmt: skip
+        print(f"| {r['h']:g} | {r['n']} | " + " | ".join(cells) + " |")
     print("\n#### Accuracy over the sweep (reduced vs full-order path C)\n")
     print("| h (m) | N | converged | max e² error | certified e² | max ΠP error "
           "| certified p₀ | max ∇ error |")  # fmt: skip

@@ -1,9 +1,18 @@
 """The dense kernels of a reduced evaluation against plain numpy."""
 
 import numpy as np
+import pytest
 
+from cre import _core
 from cre.reduced.blas import THREADED_LU_FROM
-from cre.reduced.pathc import ReducedOperators, real_times, solve_path_c
+from cre.reduced.pathc import (
+    DENSE_SOLVERS,
+    ReducedOperators,
+    factor_system,
+    growth_limit,
+    real_times,
+    solve_path_c,
+)
 
 EPS = np.finfo(float).eps
 
@@ -48,8 +57,9 @@ def test_real_times_equals_the_complex_product():
     assert np.all(np.abs(real_times(a, b) - a @ b) <= bound)
 
 
-def test_the_threaded_lu_solves_the_reduced_system():
-    r = THREADED_LU_FROM + 10  # the LU runs on the core's threads from this order
+@pytest.mark.parametrize("solver", DENSE_SOLVERS)
+def test_each_dense_solver_solves_the_reduced_system_on_threads(solver):
+    r = THREADED_LU_FROM + 10  # both factorizations run on the core's threads from here
     ops = _operators(r)
     omega, c, rho = 2 * np.pi * 10.0, 343.0, 1.2
     a = np.array([0.01 - 0.004j, 0.0, 0.0, 0.0])
@@ -57,8 +67,56 @@ def test_the_threaded_lu_solves_the_reduced_system():
     f = (1j * omega * rho) * ops.unit_loads
     want = np.linalg.solve(z, np.hstack([f, ops.sensors.T]))
     meas = np.ones((1, ops.sensors.shape[0]), complex)
-    out = solve_path_c(ops, 10.0, a, c, rho, np.ones(1), meas, 0.5, np.ones(6))
+    out = solve_path_c(ops, 10.0, a, c, rho, np.ones(1), meas, 0.5, np.ones(6), solver)
     got = np.hstack([out["x0"], out["g_plain"]])
-    # Backward-stable LU: relative error ≤ r ε κ(Z), with Z's condition number.
+    # Backward-stable solves: relative error ≤ r ε κ(Z), with Z's condition number.
     tol = r * EPS * np.linalg.cond(z)
     assert np.linalg.norm(got - want) <= tol * np.linalg.norm(want)
+
+
+def test_the_ldlt_is_kept_for_a_damped_system_and_gives_the_lu_answer():
+    ops = _operators(57)
+    omega, c, rho = 2 * np.pi * 120.0, 343.0 + 2.0j, 1.2
+    a = np.array([0.003 - 0.001j, 0.0, 0.0, 0.02j])
+    factor = factor_system(ops, omega, a, c, rho)
+    assert isinstance(factor, _core.SymmetricFactor)
+    assert factor.growth <= growth_limit(57)
+    z = ops.system(omega, a, c, rho)
+    b = np.hstack([ops.unit_loads, ops.sensors.T]).astype(complex)
+    x_ldlt, x_lu = factor.solve(b), factor_system(ops, omega, a, c, rho, "lu").solve(b)
+    # Two backward-stable solves: each within r ε κ(Z) of the exact solution.
+    tol = 2 * 57 * EPS * np.linalg.cond(z)
+    assert np.linalg.norm(x_ldlt - x_lu) <= tol * np.linalg.norm(x_lu)
+
+
+def _two_by_two_block(first_pivot: float) -> ReducedOperators:
+    """Operators whose ``Z`` starts with the block [[p, 1], [1, 0]] (rigid walls, ω → 0)."""
+    r = 6
+    k = np.eye(r)
+    k[:2, :2] = [[first_pivot, 1.0], [1.0, 0.0]]
+    zero = np.zeros((r, r))
+    return ReducedOperators(k, zero, {0: zero}, zero, np.ones((r, 1)), np.ones((2, r)))
+
+
+@pytest.mark.parametrize("first_pivot", [0.0, 1e-10])
+def test_a_system_that_needs_pivoting_goes_to_the_lu(first_pivot):
+    # A zero pivot, or a tiny one whose growth (2/p, far above r) would cost
+    # the LDLᵀ its accuracy: the pivoted LU solves instead, exactly here.
+    ops = _two_by_two_block(first_pivot)
+    a = np.zeros(1)
+    raw = _core.symmetric_factor(*ops.terms(1.0, a, 343.0, 1.2))
+    assert raw is None if first_pivot == 0.0 else raw.growth > growth_limit(6)
+    factor = factor_system(ops, 1.0, a, 343.0, 1.2)
+    assert not isinstance(factor, _core.SymmetricFactor)
+    b = np.arange(1.0, 7.0)[:, None].astype(complex)
+    z = ops.system(1.0, a, 343.0, 1.2)
+    x = factor.solve(b)
+    # Backward-stable LU: residual ≤ γ |Z||x| with γ = 3rε.
+    assert np.all(np.abs(z @ x - b) <= 3 * 6 * EPS * (np.abs(z) @ np.abs(x)))
+
+
+def test_an_unknown_dense_solver_is_refused_by_name():
+    ops = _operators(8)
+    with pytest.raises(ValueError, match=r"dense solver must be one of \('ldlt', 'lu'\), got 'qr'"):
+        solve_path_c(ops, 10.0, np.zeros(4), 343.0, 1.2, np.ones(1), np.ones((1, 6)), 0.5,
+                     np.ones(6), "qr")  # fmt: skip

@@ -100,6 +100,21 @@ class ShiftedFactor:
 def complex_combination(
     matrices: list[npt.NDArray[np.float64]], coefficients: npt.NDArray[np.complex128]
 ) -> npt.NDArray[np.complex128]: ...
+
+class SymmetricFactor:
+    """``Z = L D Lᵀ`` of a dense complex-symmetric matrix, without pivoting."""
+
+    @property
+    def growth(self) -> float:
+        """``max (|L||D||Lᵀ|) / max |Z|``: bounds the backward error of a solve."""
+    def solve(self, rhs: npt.NDArray[np.complex128]) -> npt.NDArray[np.complex128]: ...
+
+def symmetric_factor(
+    matrices: list[npt.NDArray[np.float64]], coefficients: npt.NDArray[np.complex128]
+) -> SymmetricFactor | None:
+    """``LDLᵀ`` of ``Σ c_t A_t`` for real symmetric ``A_t`` (lower triangles
+    read); ``None`` if a pivot is zero or not finite."""
+
 def factor_shifted(disc: Discretization, sigma: float) -> ShiftedFactor: ...
 def facet_densities(
     disc: Discretization, multiplier: npt.NDArray[np.complex128], m: int

@@ -204,3 +204,64 @@ fn solve_one_rhs(bencher: Bencher, size: Cubes) {
         .with_inputs(|| rhs.clone())
         .bench_local_values(|mut x| factor.solve_in_place(Op::Plain, x.as_mut(), FREQUENCY));
 }
+
+/// Orders of the dense reduced system `Z_r` (the reduced-order CRE's basis sizes).
+const REDUCED_ORDERS: [usize; 3] = [200, 300, 400];
+
+/// The terms of a reduced `Z_r = K_r − k²M_r + jωρ Σ a_m B_{m,r}`: a diagonal
+/// stiffness (modal part) with a dense symmetric coupling, identity mass and
+/// three dense symmetric boundary masses, with their coefficients.
+fn reduced_terms(n: usize) -> (Vec<Vec<f64>>, Vec<c64>) {
+    let mut seed = 7u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let mut sym = |diag: &dyn Fn(usize) -> f64, scale: f64| {
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..=i {
+                let v = scale * next() + if i == j { diag(i) } else { 0.0 };
+                a[i * n + j] = v;
+                a[j * n + i] = v;
+            }
+        }
+        a
+    };
+    let stiffness = sym(&|i| (i * i) as f64, 0.1);
+    let mass = sym(&|_| 1.0, 0.0);
+    let mut matrices = vec![stiffness, mass];
+    for _ in 0..3 {
+        matrices.push(sym(&|_| 0.0, 0.01));
+    }
+    let k2 = (n * n / 4) as f64;
+    let c = vec![
+        c64::new(1.0, 0.0),
+        c64::new(-k2, 0.0),
+        c64::new(0.0, 30.0),
+        c64::new(-5.0, 20.0),
+        c64::new(2.0, 10.0),
+    ];
+    (matrices, c)
+}
+
+/// Assembly of the lower triangle of `Z_r` and its complex-symmetric `LDLᵀ`.
+#[divan::bench(args = REDUCED_ORDERS, sample_count = 50, max_time = 3)]
+fn reduced_ldlt(bencher: Bencher, n: usize) {
+    let (m, c) = reduced_terms(n);
+    let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
+    bencher.bench(|| cre_core::dense_ldlt::DenseLdlt::factor(&slices, &c, n).unwrap());
+}
+
+/// The reference: assembly of the whole `Z_r` and faer's LU with partial pivoting.
+#[divan::bench(args = REDUCED_ORDERS, sample_count = 50, max_time = 3)]
+fn reduced_lu(bencher: Bencher, n: usize) {
+    let (m, c) = reduced_terms(n);
+    let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
+    bencher.bench(|| {
+        let z = cre_core::dense::complex_combination(&slices, &c);
+        faer::MatRef::from_column_major_slice(&z, n, n).partial_piv_lu()
+    });
+}

@@ -9,6 +9,7 @@
 pub mod assemble;
 pub mod cre;
 pub mod dense;
+pub mod dense_ldlt;
 pub mod element;
 pub mod error;
 pub mod forward;

@@ -658,17 +658,15 @@ fn facet_densities<'py>(
     Ok(out.into_pyarray(py))
 }
 
-/// `Σ_t c_t A_t` for real matrices `A_t` of one shape and complex `c_t`.
-#[pyfunction]
-fn complex_combination<'py>(
-    py: Python<'py>,
-    matrices: Vec<PyReadonlyArray2<'py, f64>>,
-    coefficients: PyReadonlyArray1<'py, c64>,
-) -> PyResult<Bound<'py, PyArray2<c64>>> {
-    let c = coefficients.as_slice()?;
+/// The terms of `Σ_t c_t A_t` as contiguous slices of one shape, checked.
+fn combination_terms<'a>(
+    what: &str,
+    matrices: &'a [PyReadonlyArray2<'_, f64>],
+    c: &[c64],
+) -> PyResult<(Vec<&'a [f64]>, [usize; 2])> {
     if matrices.len() != c.len() || matrices.is_empty() {
         return Err(CoreError::new_err(format!(
-            "complex_combination needs one coefficient per matrix and at least one matrix, \
+            "{what} needs one coefficient per matrix and at least one matrix, \
              got {} matrices and {} coefficients",
             matrices.len(),
             c.len()
@@ -677,7 +675,7 @@ fn complex_combination<'py>(
     let shape = [matrices[0].shape()[0], matrices[0].shape()[1]];
     if let Some(bad) = matrices.iter().position(|m| m.shape() != shape) {
         return Err(CoreError::new_err(format!(
-            "complex_combination: matrix {bad} has shape {:?}, the first {shape:?}",
+            "{what}: matrix {bad} has shape {:?}, the first {shape:?}",
             matrices[bad].shape()
         )));
     }
@@ -685,14 +683,80 @@ fn complex_combination<'py>(
         .iter()
         .map(|m| m.as_slice())
         .collect::<Result<Vec<_>, _>>()?;
+    Ok((slices, shape))
+}
+
+/// `Σ_t c_t A_t` for real matrices `A_t` of one shape and complex `c_t`.
+#[pyfunction]
+fn complex_combination<'py>(
+    py: Python<'py>,
+    matrices: Vec<PyReadonlyArray2<'py, f64>>,
+    coefficients: PyReadonlyArray1<'py, c64>,
+) -> PyResult<Bound<'py, PyArray2<c64>>> {
+    let c = coefficients.as_slice()?;
+    let (slices, shape) = combination_terms("complex_combination", &matrices, c)?;
     let out = py.detach(|| crate::dense::complex_combination(&slices, c));
     Ok(Array2::from_shape_vec((shape[0], shape[1]), out)
         .unwrap()
         .into_pyarray(py))
 }
 
+/// `L D Lᵀ` of a dense complex-symmetric `Σ_t c_t A_t` (see `dense_ldlt`).
+#[pyclass(frozen)]
+pub struct SymmetricFactor {
+    inner: crate::dense_ldlt::DenseLdlt,
+}
+
+#[pymethods]
+impl SymmetricFactor {
+    /// `max_i (|L||D||Lᵀ|)_ii / max |Z|`, the bound of the backward error.
+    #[getter]
+    fn growth(&self) -> f64 {
+        self.inner.growth()
+    }
+
+    /// Solves `Z x = b` for the columns of `rhs` (n × k, complex).
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        rhs: PyReadonlyArray2<'_, c64>,
+    ) -> PyResult<Bound<'py, PyArray2<c64>>> {
+        let b = rhs.as_array();
+        check_rows(
+            "the right-hand side",
+            b.shape()[0],
+            "the factor",
+            self.inner.n(),
+        )?;
+        let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
+        py.detach(|| self.inner.solve_in_place(x.as_mut()));
+        Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
+    }
+}
+
+/// `LDLᵀ` of `Σ_t c_t A_t` for real symmetric `A_t` (only their lower
+/// triangles are read); `None` when a pivot is zero or not finite.
+#[pyfunction]
+fn symmetric_factor(
+    py: Python<'_>,
+    matrices: Vec<PyReadonlyArray2<'_, f64>>,
+    coefficients: PyReadonlyArray1<'_, c64>,
+) -> PyResult<Option<SymmetricFactor>> {
+    let c = coefficients.as_slice()?;
+    let (slices, [n, m]) = combination_terms("symmetric_factor", &matrices, c)?;
+    if n != m {
+        return Err(CoreError::new_err(format!(
+            "symmetric_factor needs square matrices, got {n} × {m}"
+        )));
+    }
+    let inner = py.detach(|| crate::dense_ldlt::DenseLdlt::factor(&slices, c, n));
+    Ok(inner.map(|inner| SymmetricFactor { inner }))
+}
+
 fn register_reduced(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(complex_combination, m)?)?;
+    m.add_class::<SymmetricFactor>()?;
+    m.add_function(wrap_pyfunction!(symmetric_factor, m)?)?;
     m.add_class::<ShiftedFactor>()?;
     m.add_function(wrap_pyfunction!(factor_shifted, m)?)?;
     m.add_function(wrap_pyfunction!(facet_densities, m)?)?;

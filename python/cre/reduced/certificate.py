@@ -213,7 +213,8 @@ def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gai
     c = complex(model.fluid.sound_speed if sound_speed is None else sound_speed)
     rho = model.fluid.density
     gain = np.ones(fn.n_loads) if load_gain is None else np.asarray(load_gain, complex)
-    out = solve_path_c(fn.operators, frequency, a, c, rho, gain, meas, fn.beta, fn.weights)
+    out = solve_path_c(fn.operators, frequency, a, c, rho, gain, meas, fn.beta, fn.weights,
+                       fn.dense_solver)  # fmt: skip
     return _ReducedState(frequency, meas, a, c, gain, out)
 
 
@@ -297,7 +298,7 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
     rho, nl = fn.model.fluid.density, fn.n_loads
     out_p = solve_path_c(
         ops, state.frequency, a, state.sound_speed, rho, state.gain, state.meas,
-        fn.beta, fn.weights,
+        fn.beta, fn.weights, fn.dense_solver,
     )  # fmt: skip
     e2, e2p = out["e2"].sum(), out_p["e2"].sum()
     e2_err = abs(e2p - e2) / max(abs(e2p), 1e-300)

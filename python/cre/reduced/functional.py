@@ -5,7 +5,7 @@ CRE becomes the same saddle-point problem on the reduced operators, so path
 (C) and the envelope-theorem gradients of cre-math §5 carry over exactly:
 ``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}`` (complex symmetric, r × r),
 ``G_r = Z_r⁻ᴴ Π_rᵀ = conj(Z_r⁻¹ Π_rᵀ)``, ``S = G_rᴴ B_{L,r} G_r`` and
-``e² = β dᴴ (W⁻¹ + βS)⁻¹ d``. One dense LU of ``Z_r`` per evaluation.
+``e² = β dᴴ (W⁻¹ + βS)⁻¹ d``. One dense factorization of ``Z_r`` per evaluation.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from cre.functional import CreFunctional, CreResult
 from cre.model import AcousticModel
 from cre.reduced.basis import ReducedBasis
 from cre.reduced.blas import one_blas_thread
-from cre.reduced.pathc import ReducedOperators, real_times, solve_path_c
+from cre.reduced.pathc import ReducedOperators, check_dense_solver, real_times, solve_path_c
 
 
 class ReducedCreFunctional(CreFunctional):
@@ -35,6 +35,10 @@ class ReducedCreFunctional(CreFunctional):
     ----------
     basis : ReducedBasis
         Built for ``model`` by :func:`cre.reduced.build_basis`.
+    dense_solver : {"ldlt", "lu"}
+        The factorization of ``Z_r``: the complex-symmetric LDLᵀ (default,
+        with a fallback to the LU where it would be less accurate) or always
+        the LU with partial pivoting.
     """
 
     def __init__(
@@ -49,11 +53,14 @@ class ReducedCreFunctional(CreFunctional):
         sensor_names: Sequence[str] | None = None,
         *,
         basis: ReducedBasis,
+        dense_solver: str = "ldlt",
     ):
         super().__init__(model, sensors, excitation, materials, sigma, r, less_reliable,
                          sensor_names)  # fmt: skip
         if basis.model is not model:
             raise ValueError("the reduced basis was built for another model")
+        check_dense_solver(dense_solver)
+        self.dense_solver = dense_solver
         self.basis = basis
         names = model.patch_names
         needed = [p for ps in self.materials.values() for p in ps]
@@ -124,7 +131,7 @@ class ReducedCreFunctional(CreFunctional):
         c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
         gain = np.ones(self.n_loads) if load_gain is None else np.asarray(load_gain, complex)
         out = solve_path_c(self.operators, float(frequency), a, c, self.model.fluid.density,
-                           gain, meas, self.beta, self.weights)  # fmt: skip
+                           gain, meas, self.beta, self.weights, self.dense_solver)  # fmt: skip
         out["meas"] = meas
         return self._result(out, fields, densities)
 

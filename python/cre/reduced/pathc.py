@@ -1,9 +1,15 @@
 """Path (C) of cre-math §4 on dense reduced operators.
 
 The algebra is the full-order one with ``Z`` replaced by the r × r matrix
-``Z_r`` and ``Π`` by ``Π_r``: one dense LU of ``Z_r`` gives the forward
-fields ``Z_r⁻¹ F_r`` and, because ``Z_r`` is complex symmetric and ``Π_r``
-real, the adjoint fields ``G_r = conj(Z_r⁻¹ Π_rᵀ)`` from the same solve.
+``Z_r`` and ``Π`` by ``Π_r``: one dense factorization of ``Z_r`` gives the
+forward fields ``Z_r⁻¹ F_r`` and, because ``Z_r`` is complex symmetric and
+``Π_r`` real, the adjoint fields ``G_r = conj(Z_r⁻¹ Π_rᵀ)`` from the same
+solve.
+
+The factorization is the core's complex-symmetric ``LDLᵀ`` without pivoting
+(half the flops of an LU, and half of ``Z_r`` to assemble), kept when its
+backward-error bound is no worse than a pivoted LU's; otherwise, and when
+asked, an LU with partial pivoting.
 """
 
 from __future__ import annotations
@@ -51,6 +57,17 @@ class ReducedOperators:
             m: np.ascontiguousarray(b, dtype=float) for m, b in self.boundary_mass.items()
         }
 
+    def terms(
+        self, omega: float, a: np.ndarray, c: complex, density: float
+    ) -> tuple[list[np.ndarray], np.ndarray]:
+        """The real operators of ``Z_r`` and their complex coefficients: the
+        stiffness, the mass and the boundary masses of the loaded patches."""
+        k2 = complex((omega / c) ** 2)
+        loaded = [int(m) for m in np.flatnonzero(a)]
+        matrices = [self.stiffness, self.mass] + [self.boundary_mass[m] for m in loaded]
+        coefficients = np.array([1.0, -k2] + [1j * omega * density * a[m] for m in loaded])
+        return matrices, coefficients
+
     def system(self, omega: float, a: np.ndarray, c: complex, density: float) -> np.ndarray:
         """``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}``.
 
@@ -58,11 +75,65 @@ class ReducedOperators:
         at r = 400 numpy's temporaries and the interleaving into a complex
         array cost half as much as the LU.
         """
-        k2 = complex((omega / c) ** 2)
-        loaded = [int(m) for m in np.flatnonzero(a)]
-        matrices = [self.stiffness, self.mass] + [self.boundary_mass[m] for m in loaded]
-        coefficients = np.array([1.0, -k2] + [1j * omega * density * a[m] for m in loaded])
-        return _core.complex_combination(matrices, coefficients)
+        return _core.complex_combination(*self.terms(omega, a, c, density))
+
+
+#: The dense factorizations of ``Z_r``: "ldlt" (the default; falls back to
+#: "lu" where it would be less accurate) and "lu".
+DENSE_SOLVERS = ("ldlt", "lu")
+
+
+def check_dense_solver(solver: str) -> None:
+    """Raise ``ValueError`` unless ``solver`` is one of :data:`DENSE_SOLVERS`."""
+    if solver not in DENSE_SOLVERS:
+        raise ValueError(f"dense solver must be one of {DENSE_SOLVERS}, got {solver!r}")
+
+
+def growth_limit(r: int) -> float:
+    """The largest growth ``max (|L||D||Lᵀ|) / max |Z_r|`` at which the LDLᵀ is kept.
+
+    The backward error of a solve with either factorization is bounded by
+    ``γ (|Z| + |L||U|)``. A pivoted LU has multipliers of at most one, so with
+    a growth factor of one ``|L||U|`` is at most ``r max |Z|``; an LDLᵀ with a
+    growth up to ``r`` carries no larger bound.
+    """
+    return float(r)
+
+
+class _LuFactor:
+    """The pivoted LU of ``Z_r`` behind the ``solve`` of the core's factor."""
+
+    def __init__(self, z: np.ndarray):
+        with lu_threads(len(z)):
+            self._lu = sla.lu_factor(z, overwrite_a=True, check_finite=False)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return sla.lu_solve(self._lu, b, check_finite=False)
+
+
+def factor_system(
+    ops: ReducedOperators,
+    omega: float,
+    a: np.ndarray,
+    c: complex,
+    density: float,
+    solver: str = "ldlt",
+):
+    """A factorization of ``Z_r`` with a ``solve(b)`` method.
+
+    ``solver="ldlt"`` tries the core's LDLᵀ and keeps it when a pivot is
+    nonzero everywhere and the growth is within :func:`growth_limit`; it
+    falls back to the LU otherwise (near a resonance of a lightly damped
+    cavity, say). The LU raises ``LinAlgError`` or gives non-finite solutions
+    if ``Z_r`` is singular.
+    """
+    check_dense_solver(solver)
+    terms = ops.terms(omega, a, c, density)
+    if solver == "ldlt":
+        factor = _core.symmetric_factor(*terms)
+        if factor is not None and factor.growth <= growth_limit(len(ops.stiffness)):
+            return factor
+    return _LuFactor(_core.complex_combination(*terms))
 
 
 def real_times(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -86,8 +157,10 @@ def solve_path_c(
     measured: np.ndarray,
     beta: float,
     weights: np.ndarray,
+    solver: str = "ldlt",
 ) -> dict:
-    """Reduced path (C) at one frequency (Hz).
+    """Reduced path (C) at one frequency (Hz), ``Z_r`` factorized by ``solver``
+    (see :func:`factor_system`).
 
     Returns a dict with the reduced pressure ``x`` and multiplier ``lam``
     (r × n_loads) with ``bl_lam = B_{L,r} lam``, the plain forward field
@@ -98,14 +171,14 @@ def solve_path_c(
     """
     omega = 2 * np.pi * frequency
     nl, ns = ops.unit_loads.shape[1], ops.sensors.shape[0]
-    z = ops.system(omega, a, c, density)
+    check_dense_solver(solver)  # before the singular-system handling below
+    r = len(ops.stiffness)
     f_r = (1j * omega * density) * ops.unit_loads * gain
     try:
-        with lu_threads(len(z)):
-            lu = sla.lu_factor(z, overwrite_a=True, check_finite=False)
-        sol = sla.lu_solve(lu, np.hstack([f_r, ops.sensors.T]), check_finite=False)
+        factor = factor_system(ops, omega, a, c, density, solver)
+        sol = factor.solve(np.hstack([f_r, ops.sensors.T]))
     except (ValueError, np.linalg.LinAlgError):
-        sol = np.full((len(z), nl + ns), np.nan)
+        sol = np.full((r, nl + ns), np.nan)
     if not np.all(np.isfinite(sol)):
         raise SingularSystemError(f"the reduced system is singular at {frequency:g} Hz", frequency)
     x0, g_plain = sol[:, :nl], sol[:, nl:]
@@ -124,7 +197,7 @@ def solve_path_c(
     y = sla.cho_solve(chol, d, check_finite=False)
     lam = beta * (g @ y)
     bl_lam = beta * (blg @ y)  # B_L Λ, without another pass over B_L
-    x = sla.lu_solve(lu, f_r + bl_lam, check_finite=False)
+    x = factor.solve(f_r + bl_lam)
     a_inv_diag = np.real(np.diag(sla.cho_solve(chol, np.eye(ns), check_finite=False)))
     return {
         "frequency": frequency, "omega": omega, "c": c,

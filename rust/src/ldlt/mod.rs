@@ -17,7 +17,7 @@
 //! `symbolic`: ordering, supernodes and the parallel schedule of a pattern;
 //! `numeric`: the factorization; `solve`: the triangular solves.
 
-mod numeric;
+pub(crate) mod numeric;
 mod solve;
 mod symbolic;
 #[cfg(test)]

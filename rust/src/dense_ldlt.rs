@@ -1,0 +1,253 @@
+//! `Z = L D Lᵀ` of the dense complex-symmetric reduced system, assembled
+//! from its real operators, with a bound on its backward error.
+//!
+//! `Z_r = K_r − k²M_r + jωρ Σ a_m B_{m,r}` is complex symmetric, so half of
+//! it and half of an LU's flops suffice. There is no pivoting: the factor
+//! reports the growth `max_i (|L||D||Lᵀ|)_ii / max |Z|`, which bounds the
+//! entries of `|L||D||Lᵀ|` (Cauchy–Schwarz puts the largest on the diagonal)
+//! and so the backward error `|ΔZ| ≤ γ (|Z| + |L||D||Lᵀ|)` of a solve. The
+//! caller compares it with what a pivoted LU guarantees and falls back to
+//! the LU when it is larger.
+
+use faer::linalg::triangular_solve::{
+    solve_unit_lower_triangular_in_place, solve_unit_upper_triangular_in_place,
+};
+use faer::{c64, MatMut, MatRef, Par};
+use rayon::prelude::*;
+
+use crate::ldlt::numeric::factor_dense;
+
+/// Order from which the factorization and the solves use the core's
+/// threads: below it a second thread costs more than it saves.
+pub const THREADED_FROM: usize = 320;
+
+/// The factors of one dense complex-symmetric matrix of order `n`.
+pub struct DenseLdlt {
+    n: usize,
+    /// Column-major: `D` on the diagonal, `L` (unit) strictly below, zeros above.
+    ld: Vec<c64>,
+    growth: f64,
+}
+
+impl DenseLdlt {
+    /// Factorizes `Σ_t c_t A_t` for real symmetric `A_t` of order `n`
+    /// (row- or column-major alike, only their lower triangles are read).
+    /// `None` if a pivot is zero or not finite.
+    ///
+    /// # Panics
+    /// If the matrices and coefficients differ in number or a matrix is not
+    /// `n × n` (the caller checks shapes first).
+    pub fn factor(matrices: &[&[f64]], coefficients: &[c64], n: usize) -> Option<Self> {
+        assert_eq!(matrices.len(), coefficients.len());
+        assert!(matrices.iter().all(|m| m.len() == n * n));
+        let par = Self::par(n);
+        let (mut ld, z_max) = assemble_lower(matrices, coefficients, n);
+        let mut d = vec![c64::new(0.0, 0.0); n];
+        factor_dense(
+            MatMut::from_column_major_slice_mut(&mut ld, n, n),
+            &mut d,
+            par,
+        )
+        .ok()?;
+        let growth = growth(&ld, &d, n) / z_max;
+        Some(DenseLdlt { n, ld, growth })
+    }
+
+    fn par(n: usize) -> Par {
+        if n >= THREADED_FROM {
+            faer::get_global_parallelism()
+        } else {
+            Par::Seq
+        }
+    }
+
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// `max_i (|L||D||Lᵀ|)_ii / max_ij |Z_ij|`: 1 for a diagonal matrix, and
+    /// the factor's backward error is at most about `(1 + growth)` times
+    /// `n ε max |Z|` per entry.
+    pub fn growth(&self) -> f64 {
+        self.growth
+    }
+
+    /// Solves `Z x = b` in place for every column of `rhs` (n × k).
+    pub fn solve_in_place(&self, mut rhs: MatMut<'_, c64>) {
+        let n = self.n;
+        let par = Self::par(n);
+        let l = MatRef::from_column_major_slice(&self.ld, n, n);
+        solve_unit_lower_triangular_in_place(l, rhs.as_mut(), par);
+        for j in 0..rhs.ncols() {
+            for i in 0..n {
+                let v = rhs[(i, j)] / l[(i, i)];
+                rhs[(i, j)] = v;
+            }
+        }
+        solve_unit_upper_triangular_in_place(l.transpose(), rhs, par);
+    }
+}
+
+/// The lower triangle of `Σ_t c_t A_t` column by column (zeros above) and the
+/// largest modulus of its entries. For symmetric `A_t` the lower part of
+/// column `j` is the contiguous run `A_t[j·n + j .. j·n + n]` in either order.
+fn assemble_lower(matrices: &[&[f64]], coefficients: &[c64], n: usize) -> (Vec<c64>, f64) {
+    let zero = c64::new(0.0, 0.0);
+    // Every entry written once, in parallel: a zero-filled allocation first
+    // would be a second pass over fresh pages.
+    let mut out: Vec<c64> = Vec::with_capacity(n * n);
+    let z_max = out.spare_capacity_mut()[..n * n]
+        .par_chunks_mut(n.max(1))
+        .enumerate()
+        .with_min_len(16)
+        .map(|(j, col)| {
+            let (above, col) = col.split_at_mut(j);
+            above.iter_mut().for_each(|o| {
+                o.write(zero);
+            });
+            let (c0, first) = (coefficients[0], &matrices[0][j * n + j..(j + 1) * n]);
+            for (o, &v) in col.iter_mut().zip(first) {
+                o.write(c64::new(c0.re * v, c0.im * v));
+            }
+            // SAFETY: every entry of `col` was written just above.
+            let col = unsafe { &mut *(col as *mut [_] as *mut [c64]) };
+            for (m, &c) in matrices.iter().zip(coefficients).skip(1) {
+                for (o, &v) in col.iter_mut().zip(&m[j * n + j..(j + 1) * n]) {
+                    o.re += c.re * v;
+                    o.im += c.im * v;
+                }
+            }
+            col.iter().map(|v| v.norm_sqr()).fold(0.0, f64::max)
+        })
+        .reduce(|| 0.0, f64::max);
+    // SAFETY: the columns cover the n² entries and each was initialized.
+    unsafe { out.set_len(n * n) };
+    (out, z_max.sqrt())
+}
+
+/// `max_i (|d_i| + Σ_{k<i} |l_ik|² |d_k|)`, the largest diagonal entry of
+/// `|L||D||Lᵀ|` (also its largest entry).
+fn growth(ld: &[c64], d: &[c64], n: usize) -> f64 {
+    let mut s: Vec<f64> = d.iter().map(|v| v.norm()).collect();
+    for k in 0..n {
+        let dk = d[k].norm();
+        for i in k + 1..n {
+            s[i] += ld[k * n + i].norm_sqr() * dk;
+        }
+    }
+    s.into_iter().fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::Mat;
+
+    /// A deterministic pseudo-random number in [−1, 1).
+    fn noise(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// Real symmetric terms of a reduced system, row-major: an indefinite
+    /// diagonal (as `K − k²M` between modes) with a dense coupling, and two
+    /// dense boundary terms; and their complex coefficients.
+    fn terms(n: usize) -> (Vec<Vec<f64>>, Vec<c64>) {
+        let mut seed = n as u64;
+        let mut sym = |diag: bool| {
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..=i {
+                    let mut v = 0.3 * noise(&mut seed);
+                    if diag && i == j {
+                        v += if i % 3 == 0 { -4.0 } else { 4.0 } + i as f64 * 0.01;
+                    }
+                    a[i * n + j] = v;
+                    a[j * n + i] = v;
+                }
+            }
+            a
+        };
+        let m = vec![sym(true), sym(false), sym(false)];
+        let c = vec![c64::new(1.0, 0.0), c64::new(0.0, 0.4), c64::new(-0.2, 0.3)];
+        (m, c)
+    }
+
+    fn dense(m: &[Vec<f64>], c: &[c64], n: usize) -> Mat<c64> {
+        Mat::from_fn(n, n, |i, j| {
+            m.iter().zip(c).map(|(a, &c)| c * a[i * n + j]).sum()
+        })
+    }
+
+    #[test]
+    fn solves_meet_the_backward_error_bound_of_the_factor() {
+        // Orders below, at and across the unblocked width, and above the
+        // threaded threshold.
+        for n in [1, 5, 32, 33, 70, THREADED_FROM + 10] {
+            let (m, c) = terms(n);
+            let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
+            let f = DenseLdlt::factor(&slices, &c, n).expect("nonzero pivots");
+            let z = dense(&m, &c, n);
+            let mut seed = 99;
+            let b = Mat::from_fn(n, 3, |_, _| c64::new(noise(&mut seed), noise(&mut seed)));
+            let mut x = b.clone();
+            f.solve_in_place(x.as_mut());
+            // |b − Z x̂| ≤ γ (|Z| + |L||D||Lᵀ|) |x̂| row by row, with the
+            // entries of |L||D||Lᵀ| at most `growth · max |Z|` and γ = 3nε.
+            let z_max = (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| z[(i, j)].norm())
+                .fold(0.0, f64::max);
+            let gamma = 3.0 * n as f64 * f64::EPSILON;
+            let r = &b - &z * &x;
+            for k in 0..3 {
+                let x_sum: f64 = (0..n).map(|i| x[(i, k)].norm()).sum();
+                let bound = gamma * z_max * (1.0 + f.growth()) * x_sum;
+                for i in 0..n {
+                    assert!(
+                        r[(i, k)].norm() <= bound,
+                        "n = {n}: residual {} > {bound}",
+                        r[(i, k)].norm()
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn growth_is_one_for_a_diagonal_matrix() {
+        let n = 40;
+        let diag: Vec<f64> = (0..n)
+            .flat_map(|i| (0..n).map(move |j| if i == j { i as f64 - 20.5 } else { 0.0 }))
+            .collect();
+        let f = DenseLdlt::factor(&[&diag], &[c64::new(2.0, 1.0)], n).unwrap();
+        assert_eq!(f.growth(), 1.0);
+        let mut x = Mat::from_fn(n, 1, |_, _| c64::new(1.0, 0.0));
+        f.solve_in_place(x.as_mut());
+        for i in 0..n {
+            assert_eq!(
+                x[(i, 0)],
+                c64::new(1.0, 0.0) / (c64::new(2.0, 1.0) * (i as f64 - 20.5))
+            );
+        }
+    }
+
+    #[test]
+    fn a_matrix_that_needs_pivoting_is_refused_or_flagged() {
+        // A zero first pivot: no factor.
+        let swap = [0.0, 1.0, 1.0, 0.0];
+        assert!(DenseLdlt::factor(&[&swap], &[c64::new(1.0, 0.0)], 2).is_none());
+        // A tiny one: L = [1 0; 1/δ 1], D = (δ, −1/δ), so |L||D||Lᵀ| has
+        // 2/δ on its diagonal against max |Z| = 1.
+        let delta = 1e-10;
+        let tiny = [delta, 1.0, 1.0, 0.0];
+        let f = DenseLdlt::factor(&[&tiny], &[c64::new(1.0, 0.0)], 2).unwrap();
+        assert!(
+            (f.growth() - 2.0 / delta).abs() <= 1e-6 * f.growth(),
+            "{}",
+            f.growth()
+        );
+    }
+}
