@@ -84,8 +84,10 @@ def test_the_ldlt_is_kept_for_a_damped_system_and_gives_the_lu_answer():
     z = ops.system(omega, a, c, rho)
     b = np.hstack([ops.unit_loads, ops.sensors.T]).astype(complex)
     x_ldlt, x_lu = factor.solve(b), factor_system(ops, omega, a, c, rho, "lu").solve(b)
-    # Two backward-stable solves: each within r ε κ(Z) of the exact solution.
-    tol = 2 * 57 * EPS * np.linalg.cond(z)
+    # Each solve is backward stable, so within κ(Z) times its backward error of
+    # the exact solution: r ε (1 + growth) for the LDLᵀ (|L||D||Lᵀ| ≤ growth·max|Z|),
+    # r ε for the pivoted LU (its growth factor here is one).
+    tol = 57 * EPS * np.linalg.cond(z) * ((1 + factor.growth) + 1)
     assert np.linalg.norm(x_ldlt - x_lu) <= tol * np.linalg.norm(x_lu)
 
 

@@ -15,7 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::OnceLock;
 
-use faer::{c64, Mat};
+use faer::{c64, Mat, MatMut};
 
 use crate::assemble::Operators;
 use crate::cre::{self, CreProblem};
@@ -24,6 +24,8 @@ use crate::forward::{self, Medium, RowOperator};
 use crate::mesh::Mesh;
 use crate::sensors;
 use crate::solve::{self, Op, SystemSolver};
+
+mod reduced;
 
 create_exception!(
     _core,
@@ -110,6 +112,26 @@ fn check_rows(what: &str, rows: usize, owner: &str, dofs: usize) -> PyResult<()>
     Err(CoreError::new_err(format!(
         "{what} has {rows} rows, {owner} has {dofs} dofs"
     )))
+}
+
+/// Solves a system for the columns of `rhs` (n × k): the rows are checked
+/// against the order `n` of `owner` (named in the error), the columns copied into faer's
+/// storage, solved in place by `solve` with the GIL released, and copied back.
+fn solve_columns<'py, T>(
+    py: Python<'py>,
+    rhs: PyReadonlyArray2<'_, T>,
+    owner: &str,
+    n: usize,
+    solve: impl FnOnce(MatMut<'_, T>) -> PyResult<()> + Send,
+) -> PyResult<Bound<'py, PyArray2<T>>>
+where
+    T: numpy::Element + Copy + Send,
+{
+    let b = rhs.as_array();
+    check_rows("the right-hand side", b.shape()[0], owner, n)?;
+    let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
+    py.detach(|| solve(x.as_mut()))?;
+    Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
 }
 
 fn usize_array<'py>(py: Python<'py>, v: &[usize]) -> Bound<'py, PyArray1<i64>> {
@@ -359,27 +381,18 @@ impl Discretization {
             }
         };
         let a = admittances.as_array().to_vec();
-        let b = rhs.as_array();
-        check_rows(
-            "the right-hand side",
-            b.shape()[0],
-            "the model",
-            self.mesh.n_dofs(),
-        )?;
-        let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
         let medium = Medium {
             density,
             sound_speed,
         };
-        py.detach(|| -> PyResult<()> {
+        solve_columns(py, rhs, "the model", self.mesh.n_dofs(), |x| {
             let solver = self.solver()?;
             let omega = 2.0 * std::f64::consts::PI * frequency;
             let z = forward::system_values(&self.ops, omega, medium, &a);
             let factor = solver.factor(&z, frequency)?;
-            factor.solve_in_place(op, x.as_mut(), frequency)?;
+            factor.solve_in_place(op, x, frequency)?;
             Ok(())
-        })?;
-        Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
+        })
     }
 
     /// One CRE evaluation at one frequency by path "C" (sensor space), "B"
@@ -553,7 +566,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(set_factorization, m)?)?;
     m.add_function(wrap_pyfunction!(factorization, m)?)?;
-    register_reduced(m)?;
+    reduced::register(m)?;
     let py = m.py();
     m.add("CoreError", py.get_type::<CoreError>())?;
     m.add("MeshError", py.get_type::<MeshError>())?;
@@ -562,9 +575,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-// ---------------------------------------------------------------------------
-// Reduced-order CRE (issue 8): the shifted factor that builds and checks a
-// reduced basis, and the facet densities of a multiplier computed elsewhere.
+// The discretization's pattern product, shared by its operator products.
 impl Discretization {
     /// The pattern product of [`crate::product::symmetric_product`] on numpy
     /// arrays (C-contiguous), the GIL released.
@@ -590,175 +601,4 @@ impl Discretization {
             .unwrap()
             .into_pyarray(py))
     }
-}
-
-// ---------------------------------------------------------------------------
-
-// ---------------------------------------------------------------------------
-
-/// A Cholesky factor of `K − σ M₀` (σ < 0), kept alive between solves so that
-/// shift-invert Lanczos and the static corrections share one factorization.
-#[pyclass(module = "cre._core", frozen)]
-pub struct ShiftedFactor {
-    inner: crate::reduced::ShiftedFactor,
-}
-
-#[pymethods]
-impl ShiftedFactor {
-    #[getter]
-    fn sigma(&self) -> f64 {
-        self.inner.sigma()
-    }
-
-    /// Solves `(K − σ M₀) x = b` for the columns of `rhs` (n_dofs × k, real).
-    fn solve<'py>(
-        &self,
-        py: Python<'py>,
-        rhs: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let b = rhs.as_array();
-        check_rows(
-            "the right-hand side",
-            b.shape()[0],
-            "the factor",
-            self.inner.n(),
-        )?;
-        let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
-        py.detach(|| self.inner.solve_in_place(x.as_mut()))?;
-        Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
-    }
-}
-
-/// Factorizes `K − σ M₀` of a discretization (σ in 1/m², < 0).
-#[pyfunction]
-fn factor_shifted(py: Python<'_>, disc: &Discretization, sigma: f64) -> PyResult<ShiftedFactor> {
-    let inner = py.detach(|| crate::reduced::ShiftedFactor::try_new(&disc.ops, sigma))?;
-    Ok(ShiftedFactor { inner })
-}
-
-/// Constitutive error density per facet of patch `m` for a multiplier
-/// `Λ` (n_dofs × n_loads) obtained outside the core (a reduced solution).
-#[pyfunction]
-fn facet_densities<'py>(
-    py: Python<'py>,
-    disc: &Discretization,
-    multiplier: PyReadonlyArray2<'_, c64>,
-    m: usize,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    disc.patch_item(&disc.mesh.patches, m)?;
-    let lam = multiplier.as_array();
-    check_rows(
-        "the multiplier",
-        lam.shape()[0],
-        "the model",
-        disc.mesh.n_dofs(),
-    )?;
-    let lam = Mat::from_fn(lam.shape()[0], lam.shape()[1], |i, j| lam[(i, j)]);
-    let out = py.detach(|| cre::facet_densities(&disc.mesh, &lam, m));
-    Ok(out.into_pyarray(py))
-}
-
-/// The terms of `Σ_t c_t A_t` as contiguous slices of one shape, checked.
-fn combination_terms<'a>(
-    what: &str,
-    matrices: &'a [PyReadonlyArray2<'_, f64>],
-    c: &[c64],
-) -> PyResult<(Vec<&'a [f64]>, [usize; 2])> {
-    if matrices.len() != c.len() || matrices.is_empty() {
-        return Err(CoreError::new_err(format!(
-            "{what} needs one coefficient per matrix and at least one matrix, \
-             got {} matrices and {} coefficients",
-            matrices.len(),
-            c.len()
-        )));
-    }
-    let shape = [matrices[0].shape()[0], matrices[0].shape()[1]];
-    if let Some(bad) = matrices.iter().position(|m| m.shape() != shape) {
-        return Err(CoreError::new_err(format!(
-            "{what}: matrix {bad} has shape {:?}, the first {shape:?}",
-            matrices[bad].shape()
-        )));
-    }
-    let slices = matrices
-        .iter()
-        .map(|m| m.as_slice())
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok((slices, shape))
-}
-
-/// `Σ_t c_t A_t` for real matrices `A_t` of one shape and complex `c_t`.
-#[pyfunction]
-fn complex_combination<'py>(
-    py: Python<'py>,
-    matrices: Vec<PyReadonlyArray2<'py, f64>>,
-    coefficients: PyReadonlyArray1<'py, c64>,
-) -> PyResult<Bound<'py, PyArray2<c64>>> {
-    let c = coefficients.as_slice()?;
-    let (slices, shape) = combination_terms("complex_combination", &matrices, c)?;
-    let out = py.detach(|| crate::dense::complex_combination(&slices, c));
-    Ok(Array2::from_shape_vec((shape[0], shape[1]), out)
-        .unwrap()
-        .into_pyarray(py))
-}
-
-/// `L D Lᵀ` of a dense complex-symmetric `Σ_t c_t A_t` (see `dense_ldlt`).
-#[pyclass(frozen)]
-pub struct SymmetricFactor {
-    inner: crate::dense_ldlt::DenseLdlt,
-}
-
-#[pymethods]
-impl SymmetricFactor {
-    /// `max_i (|L||D||Lᵀ|)_ii / max |Z|`, the bound of the backward error.
-    #[getter]
-    fn growth(&self) -> f64 {
-        self.inner.growth()
-    }
-
-    /// Solves `Z x = b` for the columns of `rhs` (n × k, complex).
-    fn solve<'py>(
-        &self,
-        py: Python<'py>,
-        rhs: PyReadonlyArray2<'_, c64>,
-    ) -> PyResult<Bound<'py, PyArray2<c64>>> {
-        let b = rhs.as_array();
-        check_rows(
-            "the right-hand side",
-            b.shape()[0],
-            "the factor",
-            self.inner.n(),
-        )?;
-        let mut x = Mat::from_fn(b.shape()[0], b.shape()[1], |i, j| b[(i, j)]);
-        py.detach(|| self.inner.solve_in_place(x.as_mut()));
-        Ok(Array2::from_shape_fn((x.nrows(), x.ncols()), |(i, j)| x[(i, j)]).into_pyarray(py))
-    }
-}
-
-/// `LDLᵀ` of `Σ_t c_t A_t` for real symmetric `A_t` (only their lower
-/// triangles are read); `None` when a pivot is zero or not finite.
-#[pyfunction]
-fn symmetric_factor(
-    py: Python<'_>,
-    matrices: Vec<PyReadonlyArray2<'_, f64>>,
-    coefficients: PyReadonlyArray1<'_, c64>,
-) -> PyResult<Option<SymmetricFactor>> {
-    let c = coefficients.as_slice()?;
-    let (slices, [n, m]) = combination_terms("symmetric_factor", &matrices, c)?;
-    if n != m {
-        return Err(CoreError::new_err(format!(
-            "symmetric_factor needs square matrices, got {n} × {m}"
-        )));
-    }
-    let inner = py.detach(|| crate::dense_ldlt::DenseLdlt::factor(&slices, c, n));
-    Ok(inner.map(|inner| SymmetricFactor { inner }))
-}
-
-fn register_reduced(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(complex_combination, m)?)?;
-    m.add_class::<SymmetricFactor>()?;
-    m.add_function(wrap_pyfunction!(symmetric_factor, m)?)?;
-    m.add_class::<ShiftedFactor>()?;
-    m.add_function(wrap_pyfunction!(factor_shifted, m)?)?;
-    m.add_function(wrap_pyfunction!(facet_densities, m)?)?;
-    Ok(())
 }

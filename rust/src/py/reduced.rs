@@ -1,0 +1,169 @@
+//! Bindings of the reduced-order CRE: the shifted factor that builds and
+//! checks a reduced basis, the facet densities of a multiplier computed
+//! elsewhere, and the dense kernels of a reduced evaluation (`Z_r` and its
+//! complex-symmetric `LDLᵀ`).
+
+use faer::{c64, Mat};
+use numpy::ndarray::Array2;
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+
+use super::{check_rows, solve_columns, CoreError, Discretization};
+use crate::cre;
+
+/// A Cholesky factor of `K − σ M₀` (σ < 0), kept alive between solves so that
+/// shift-invert Lanczos and the static corrections share one factorization.
+#[pyclass(module = "cre._core", frozen)]
+pub struct ShiftedFactor {
+    inner: crate::reduced::ShiftedFactor,
+}
+
+#[pymethods]
+impl ShiftedFactor {
+    #[getter]
+    fn sigma(&self) -> f64 {
+        self.inner.sigma()
+    }
+
+    /// Solves `(K − σ M₀) x = b` for the columns of `rhs` (n_dofs × k, real).
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        rhs: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        solve_columns(py, rhs, "the factor", self.inner.n(), |x| {
+            self.inner.solve_in_place(x).map_err(PyErr::from)
+        })
+    }
+}
+
+/// Factorizes `K − σ M₀` of a discretization (σ in 1/m², < 0).
+#[pyfunction]
+fn factor_shifted(py: Python<'_>, disc: &Discretization, sigma: f64) -> PyResult<ShiftedFactor> {
+    let inner = py.detach(|| crate::reduced::ShiftedFactor::try_new(&disc.ops, sigma))?;
+    Ok(ShiftedFactor { inner })
+}
+
+/// Constitutive error density per facet of patch `m` for a multiplier
+/// `Λ` (n_dofs × n_loads) obtained outside the core (a reduced solution).
+#[pyfunction]
+fn facet_densities<'py>(
+    py: Python<'py>,
+    disc: &Discretization,
+    multiplier: PyReadonlyArray2<'_, c64>,
+    m: usize,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    disc.patch_item(&disc.mesh.patches, m)?;
+    let lam = multiplier.as_array();
+    check_rows(
+        "the multiplier",
+        lam.shape()[0],
+        "the model",
+        disc.mesh.n_dofs(),
+    )?;
+    let lam = Mat::from_fn(lam.shape()[0], lam.shape()[1], |i, j| lam[(i, j)]);
+    let out = py.detach(|| cre::facet_densities(&disc.mesh, &lam, m));
+    Ok(out.into_pyarray(py))
+}
+
+/// The terms of `Σ_t c_t A_t` as contiguous slices of one shape, checked.
+fn combination_terms<'a>(
+    what: &str,
+    matrices: &'a [PyReadonlyArray2<'_, f64>],
+    c: &[c64],
+) -> PyResult<(Vec<&'a [f64]>, [usize; 2])> {
+    if matrices.len() != c.len() || matrices.is_empty() {
+        return Err(CoreError::new_err(format!(
+            "{what} needs one coefficient per matrix and at least one matrix, \
+             got {} matrices and {} coefficients",
+            matrices.len(),
+            c.len()
+        )));
+    }
+    let shape = [matrices[0].shape()[0], matrices[0].shape()[1]];
+    if let Some(bad) = matrices.iter().position(|m| m.shape() != shape) {
+        return Err(CoreError::new_err(format!(
+            "{what}: matrix {bad} has shape {:?}, the first {shape:?}",
+            matrices[bad].shape()
+        )));
+    }
+    let slices = matrices
+        .iter()
+        .map(|m| m.as_slice())
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((slices, shape))
+}
+
+/// `Σ_t c_t A_t` for real matrices `A_t` of one shape and complex `c_t`.
+#[pyfunction]
+fn complex_combination<'py>(
+    py: Python<'py>,
+    matrices: Vec<PyReadonlyArray2<'py, f64>>,
+    coefficients: PyReadonlyArray1<'py, c64>,
+) -> PyResult<Bound<'py, PyArray2<c64>>> {
+    let c = coefficients.as_slice()?;
+    let (slices, shape) = combination_terms("complex_combination", &matrices, c)?;
+    let out = py.detach(|| crate::dense::complex_combination(&slices, c));
+    Ok(Array2::from_shape_vec((shape[0], shape[1]), out)
+        .unwrap()
+        .into_pyarray(py))
+}
+
+/// `L D Lᵀ` of a dense complex-symmetric `Σ_t c_t A_t` (see `dense_ldlt`).
+#[pyclass(module = "cre._core", frozen)]
+pub struct SymmetricFactor {
+    inner: crate::dense_ldlt::DenseLdlt,
+}
+
+#[pymethods]
+impl SymmetricFactor {
+    /// `max_i (|L||D||Lᵀ|)_ii / max |Z|`, the bound of the backward error.
+    #[getter]
+    fn growth(&self) -> f64 {
+        self.inner.growth()
+    }
+
+    /// Solves `Z x = b` for the columns of `rhs` (n × k, complex).
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        rhs: PyReadonlyArray2<'_, c64>,
+    ) -> PyResult<Bound<'py, PyArray2<c64>>> {
+        solve_columns(py, rhs, "the factor", self.inner.n(), |x| {
+            self.inner.solve_in_place(x);
+            Ok(())
+        })
+    }
+}
+
+/// `LDLᵀ` of `Σ_t c_t A_t` for real symmetric `A_t` (only their lower
+/// triangles are read); `None` when a pivot is zero or not finite.
+#[pyfunction]
+fn symmetric_factor(
+    py: Python<'_>,
+    matrices: Vec<PyReadonlyArray2<'_, f64>>,
+    coefficients: PyReadonlyArray1<'_, c64>,
+) -> PyResult<Option<SymmetricFactor>> {
+    let c = coefficients.as_slice()?;
+    let (slices, [n, m]) = combination_terms("symmetric_factor", &matrices, c)?;
+    if n != m {
+        return Err(CoreError::new_err(format!(
+            "symmetric_factor needs square matrices, got {n} × {m}"
+        )));
+    }
+    let inner = py.detach(|| crate::dense_ldlt::DenseLdlt::factor(&slices, c, n));
+    Ok(inner.map(|inner| SymmetricFactor { inner }))
+}
+
+/// Adds the reduced-order bindings to the module.
+pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(complex_combination, m)?)?;
+    m.add_class::<SymmetricFactor>()?;
+    m.add_function(wrap_pyfunction!(symmetric_factor, m)?)?;
+    m.add_class::<ShiftedFactor>()?;
+    m.add_function(wrap_pyfunction!(factor_shifted, m)?)?;
+    m.add_function(wrap_pyfunction!(facet_densities, m)?)?;
+    Ok(())
+}
