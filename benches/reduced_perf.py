@@ -23,6 +23,7 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+import scipy.linalg as sla  # noqa: E402
 
 from cre.forward import frequency_response  # noqa: E402
 from cre.functional import CreFunctional  # noqa: E402
@@ -116,19 +117,36 @@ def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)
     of an evaluation depends on ``r`` and not on what the columns are.
     """
     rng = np.random.default_rng(5)
+    gauge = _gauge_matrix()
     out = []
     for r in sizes:
         if basis.size < r:
             basis.add(rng.standard_normal((model.n_dofs, r - basis.size)), "padding")
         fns = {s: ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis,
                                        dense_solver=s) for s in DENSE_SOLVERS}  # fmt: skip
-        times = {s: [] for s in DENSE_SOLVERS}
+        times = {s: [] for s in (*DENSE_SOLVERS, "gauge")}
         for _ in range(50):
             for s, fn in fns.items():
                 t, _ = _time(lambda fn=fn: fn.evaluate(f, meas, start), 1)
                 times[s].append(t)
+            times["gauge"].append(_time(lambda: _gauge(gauge), 1)[0])
         out.append((basis.size, {s: statistics.median(v) for s, v in times.items()}))
     return out
+
+
+def _gauge_matrix() -> np.ndarray:
+    """A dense complex matrix of order 400 for :func:`_gauge`."""
+    rng = np.random.default_rng(0)
+    return rng.standard_normal((400, 400)) + 1j * rng.standard_normal((400, 400))
+
+
+def _gauge(a: np.ndarray) -> None:
+    """LAPACK's LU (zgetrf) of a complex matrix of order 400 on one thread: a
+    measure of the machine's speed at dense complex work, timed in the same
+    rounds as the evaluations so that figures from machines of different
+    speed (these shared 2-core machines vary up to threefold) can be set side
+    by side."""
+    sla.lu_factor(a, check_finite=False)
 
 
 def main() -> None:
@@ -167,12 +185,13 @@ def main() -> None:
         print(f"| {r['h']:g} | {r['n']} | {r['r']} | {1e3 * r['t_red']:.2f} | {r['t_full']:.2f} "
               f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
               f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |")  # fmt: skip
-    print("\n#### One reduced evaluation (e² + gradients) by basis size, LDLᵀ (LU)\n")
+    print("\n#### One reduced evaluation (e² + gradients) by basis size: LDLᵀ (LU, LU/LDLᵀ) "
+          "[zgetrf of order 400 on one thread in the same rounds]\n")  # fmt: skip
     print("| h (m) | N | " + " | ".join(f"r = {r}" for r, _ in rows[0]["by_size"]) + " |")
     print("|---:|---:|" + "---:|" * len(rows[0]["by_size"]))
     for r in rows:
-        cells = [f"{1e3 * t['ldlt']:.2f} ms ({1e3 * t['lu']:.2f}, {t['lu'] / t['ldlt']:.2f}×)"
-                 for _, t in r["by_size"]]  # fmt: skip
+        cells = [f"{1e3 * t['ldlt']:.2f} ms ({1e3 * t['lu']:.2f}, {t['lu'] / t['ldlt']:.2f}×) "
+                 f"[{1e3 * t['gauge']:.2f}]" for _, t in r["by_size"]]  # fmt: skip
         print(f"| {r['h']:g} | {r['n']} | " + " | ".join(cells) + " |")
     print("\n#### Accuracy over the sweep (reduced vs full-order path C)\n")
     print("| h (m) | N | converged | max e² error | certified e² | max ΠP error "

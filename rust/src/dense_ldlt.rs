@@ -15,9 +15,9 @@ use faer::linalg::triangular_solve::{
 use faer::{c64, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
-use crate::ldlt::numeric::factor_dense;
+use crate::ldlt::dense::factor_dense;
 
-/// Order from which the factorization and the solves use the core's
+/// Order from which the factorization uses the core's
 /// threads: below it a second thread costs more than it saves.
 pub const THREADED_FROM: usize = 320;
 
@@ -75,7 +75,10 @@ impl DenseLdlt {
     /// Solves `Z x = b` in place for every column of `rhs` (n × k).
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, c64>) {
         let n = self.n;
-        let par = Self::par(n);
+        // One thread: with the few right-hand sides of an evaluation, faer's
+        // threaded triangular solves were slower up to n = 1000 (measured
+        // with 1, 9 and 25 columns).
+        let par = Par::Seq;
         let l = MatRef::from_column_major_slice(&self.ld, n, n);
         solve_unit_lower_triangular_in_place(l, rhs.as_mut(), par);
         for j in 0..rhs.ncols() {

@@ -15,8 +15,10 @@
 //! which then falls back to faer's LU with partial pivoting.
 //!
 //! `symbolic`: ordering, supernodes and the parallel schedule of a pattern;
-//! `numeric`: the factorization; `solve`: the triangular solves.
+//! `numeric`: the factorization over supernodes; `dense`: its kernel on one
+//! supernode; `solve`: the triangular solves.
 
+pub(crate) mod dense;
 pub(crate) mod numeric;
 mod solve;
 mod symbolic;
