@@ -186,9 +186,10 @@ mod tests {
 
     #[test]
     fn solves_meet_the_backward_error_bound_of_the_factor() {
-        // Orders below, at and across the unblocked width, and above the
-        // threaded threshold.
-        for n in [1, 5, 32, 33, 70, THREADED_FROM + 10] {
+        // Orders below, at and across the unblocked width, above the
+        // threaded threshold, and with trailing updates split between
+        // threads (at 400: 100 columns over 300 rows).
+        for n in [1, 5, 32, 33, 70, THREADED_FROM + 10, 400] {
             let (m, c) = terms(n);
             let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
             let f = DenseLdlt::factor(&slices, &c, n).expect("nonzero pivots");

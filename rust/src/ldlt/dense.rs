@@ -38,29 +38,10 @@ pub(crate) fn factor_dense(mut a: MatMut<'_, c64>, d: &mut [c64], par: Par) -> R
         let mut scaled = Vec::new();
         let q = times_pivots(&mut scaled, a.as_ref().subcols(0, w).subrows(w, t), &d[..w]);
         let (left, right) = a.as_mut().split_at_col_mut(w);
-        let panel = left.as_ref().subrows(w, nrows - w);
-        let trailing = right.subrows_mut(w, nrows - w);
-        // Only the lower triangle of the square block is ever read again:
-        // updating it alone halves the flops of a dense factorization.
-        let (square, below) = trailing.split_at_row_mut(t);
-        let (panel_square, panel_below) = panel.split_at_row(t);
-        triangular::matmul(
-            square,
-            BlockStructure::TriangularLower,
-            Accum::Add,
-            panel_square,
-            BlockStructure::Rectangular,
-            q.transpose(),
-            BlockStructure::Rectangular,
-            c64::new(-1.0, 0.0),
-            par,
-        );
-        matmul(
-            below,
-            Accum::Add,
-            panel_below,
-            q.transpose(),
-            c64::new(-1.0, 0.0),
+        update_trailing(
+            right.subrows_mut(w, nrows - w),
+            left.as_ref().subrows(w, nrows - w),
+            q,
             par,
         );
     }
@@ -70,6 +51,74 @@ pub(crate) fn factor_dense(mut a: MatMut<'_, c64>, d: &mut [c64], par: Par) -> R
         par,
     )
     .map_err(|k| k + w)
+}
+
+/// A trailing update of at most `SPLIT_UP_TO` columns and
+/// `SPLIT_ROWS_UP_TO` rows is split between threads by us, down to parts of
+/// `SPLIT_COLUMNS` columns; larger ones go to faer's threaded products,
+/// which share small products poorly but large ones well (alternating runs
+/// at orders 200–1000 set these bounds).
+const SPLIT_COLUMNS: usize = 48;
+const SPLIT_UP_TO: usize = 160;
+const SPLIT_ROWS_UP_TO: usize = 400;
+
+/// `trailing −= panel · qᵀ` on the lower triangle of its top square (the
+/// rest of the square is never read again) and on all rows below. A small
+/// update with several threads is split by columns in two: the first part
+/// updates its own square and every row below it, the second its square and
+/// the rows below that; the parts touch disjoint entries, so they run side
+/// by side, each with its share of the threads.
+fn update_trailing(
+    trailing: MatMut<'_, c64>,
+    panel: MatRef<'_, c64>,
+    q: MatRef<'_, c64>,
+    par: Par,
+) {
+    let t = trailing.ncols();
+    let small = t <= SPLIT_UP_TO && trailing.nrows() <= SPLIT_ROWS_UP_TO;
+    if par.degree() > 1 && small && t >= 2 * SPLIT_COLUMNS {
+        let h = t / 2;
+        let (first, second) = trailing.split_at_col_mut(h);
+        let sub = match par {
+            Par::Rayon(n) => Par::rayon((n.get() / 2).max(1)),
+            Par::Seq => Par::Seq,
+        };
+        let rows = panel.nrows();
+        rayon::join(
+            || update_trailing(first, panel, q.subrows(0, h), sub),
+            || {
+                update_trailing(
+                    second.subrows_mut(h, rows - h),
+                    panel.subrows(h, rows - h),
+                    q.subrows(h, t - h),
+                    sub,
+                )
+            },
+        );
+        return;
+    }
+    let leaf_par = if small { Par::Seq } else { par };
+    let (square, below) = trailing.split_at_row_mut(t);
+    let (panel_square, panel_below) = panel.split_at_row(t);
+    triangular::matmul(
+        square,
+        BlockStructure::TriangularLower,
+        Accum::Add,
+        panel_square,
+        BlockStructure::Rectangular,
+        q.transpose(),
+        BlockStructure::Rectangular,
+        c64::new(-1.0, 0.0),
+        leaf_par,
+    );
+    matmul(
+        below,
+        Accum::Add,
+        panel_below,
+        q.transpose(),
+        c64::new(-1.0, 0.0),
+        leaf_par,
+    );
 }
 
 /// Rows at which the rows below a narrow block are split between threads:
