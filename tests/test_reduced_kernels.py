@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from cre import _core
 from cre.reduced.blas import THREADED_LU_FROM
@@ -75,19 +76,24 @@ def test_each_dense_solver_solves_the_reduced_system_on_threads(solver):
 
 
 def test_the_ldlt_is_kept_for_a_damped_system_and_gives_the_lu_answer():
-    ops = _operators(57)
+    r = 57
+    ops = _operators(r)
     omega, c, rho = 2 * np.pi * 120.0, 343.0 + 2.0j, 1.2
     a = np.array([0.003 - 0.001j, 0.0, 0.0, 0.02j])
     factor = factor_system(ops, omega, a, c, rho)
     assert isinstance(factor, _core.SymmetricFactor)
-    assert factor.growth <= growth_limit(57)
+    assert factor.growth <= growth_limit(r)
     z = ops.system(omega, a, c, rho)
     b = np.hstack([ops.unit_loads, ops.sensors.T]).astype(complex)
     x_ldlt, x_lu = factor.solve(b), factor_system(ops, omega, a, c, rho, "lu").solve(b)
-    # Each solve is backward stable, so within κ(Z) times its backward error of
-    # the exact solution: r ε (1 + growth) for the LDLᵀ (|L||D||Lᵀ| ≤ growth·max|Z|),
-    # r ε for the pivoted LU (its growth factor here is one).
-    tol = 57 * EPS * np.linalg.cond(z) * ((1 + factor.growth) + 1)
+    # Each solve is backward stable: its backward error is at most about
+    # r ε (1 + g) max|Z|, with g = max(|L||D||Lᵀ|) / max|Z| for the LDLᵀ (the
+    # factor's growth) and g = max(|L||U|) / max|Z| for the pivoted LU (computed
+    # here). Each solution is then within κ(Z) times that of the exact one.
+    lu = sla.lu_factor(z)[0]
+    lower, upper = np.tril(lu, -1) + np.eye(r), np.triu(lu)
+    lu_growth = np.max(np.abs(lower) @ np.abs(upper)) / np.max(np.abs(z))
+    tol = r * EPS * np.linalg.cond(z) * ((1 + factor.growth) + (1 + lu_growth))
     assert np.linalg.norm(x_ldlt - x_lu) <= tol * np.linalg.norm(x_lu)
 
 

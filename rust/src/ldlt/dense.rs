@@ -79,10 +79,7 @@ fn update_trailing(
     if par.degree() > 1 && small && t >= 2 * SPLIT_COLUMNS {
         let h = t / 2;
         let (first, second) = trailing.split_at_col_mut(h);
-        let sub = match par {
-            Par::Rayon(n) => Par::rayon((n.get() / 2).max(1)),
-            Par::Seq => Par::Seq,
-        };
+        let sub = halved(par);
         let rows = panel.nrows();
         rayon::join(
             || update_trailing(first, panel, q.subrows(0, h), sub),
@@ -132,10 +129,7 @@ fn rows_below(square: MatRef<'_, c64>, mut below: MatMut<'_, c64>, inv: &[c64], 
     if threads > 1 && below.nrows() >= 2 * ROWS_PER_THREAD {
         let half = below.nrows() / 2;
         let (top, bottom) = below.split_at_row_mut(half);
-        let sub = match par {
-            Par::Rayon(n) => Par::rayon((n.get() / 2).max(1)),
-            Par::Seq => Par::Seq,
-        };
+        let sub = halved(par);
         rayon::join(
             || rows_below(square, top, inv, sub),
             || rows_below(square, bottom, inv, sub),
@@ -145,6 +139,14 @@ fn rows_below(square: MatRef<'_, c64>, mut below: MatMut<'_, c64>, inv: &[c64], 
     solve_unit_lower_triangular_in_place(square, below.as_mut().transpose_mut(), Par::Seq);
     for (j, &s) in inv.iter().enumerate() {
         below.as_mut().col_mut(j).iter_mut().for_each(|v| *v *= s);
+    }
+}
+
+/// The share of `par`'s threads each of two parallel halves gets.
+fn halved(par: Par) -> Par {
+    match par {
+        Par::Rayon(n) => Par::rayon((n.get() / 2).max(1)),
+        Par::Seq => Par::Seq,
     }
 }
 
