@@ -61,6 +61,28 @@ def test_gradients_match_finite_differences_of_the_reduced_e2(case, i):
     )
 
 
+def test_a_material_on_two_patches_has_the_gradient_of_its_one_admittance(case):
+    # The gradient of a material on several patches comes from one product with
+    # the sum of their boundary masses; it is the derivative of e² for the one
+    # admittance they share, and the sum of the patch gradients.
+    from cre.reduced import ReducedCreFunctional
+
+    rf = case.reduced
+    walls = ReducedCreFunctional(case.model, rf.sensors, LOADS, {"walls": ["z1", "x1"]},
+                                 basis=rf.basis)  # fmt: skip
+    f, meas = case.freqs[3], case.measured[3]
+    a = case.start["roof"]
+    base = walls.evaluate(f, meas, {"walls": a})
+    for k, unit in enumerate((1.0, 1j)):
+        h = 1e-5 * abs(a)
+        fd = _fd(lambda t, u=unit: walls.evaluate(f, meas, {"walls": a + t * u}).total, h)
+        assert fd == pytest.approx(base.grad_material["walls"][k], rel=1e-6)
+    by_patch = base.grad_patch["z1"] + base.grad_patch["x1"]
+    # Two sums of the same r² products in different orders.
+    tol = 4 * len(rf.basis.vectors.T) * np.finfo(float).eps
+    assert base.grad_material["walls"] == pytest.approx(by_patch, rel=tol)
+
+
 def test_gradients_agree_with_the_full_order_path(case):
     """e² within 1% gives gradients close to the full-order ones (same tolerance scale)."""
     for i in (0, 3, 7):

@@ -58,6 +58,26 @@ def test_real_times_equals_the_complex_product():
     assert np.all(np.abs(real_times(a, b) - a @ b) <= bound)
 
 
+def test_shared_terms_give_the_same_system_and_follow_the_frequency():
+    # Two patches with one admittance share one summed boundary mass, and
+    # K − k²M is one term at a real k²; both are kept for the next call, which
+    # must still follow a change of frequency.
+    ops = _operators(57)
+    ops.boundary_mass[3] = ops.boundary_mass[3] + ops.boundary_mass[0].T * 0.5
+    c, rho = 343.0, 1.2
+    a = np.array([0.003 - 0.001j, 0.0, 0.0, 0.003 - 0.001j])
+    for frequency in (120.0, 120.0, 75.0):
+        omega = 2 * np.pi * frequency
+        matrices, _ = ops.terms(omega, a, c, rho)
+        assert len(matrices) == 2
+        terms = [(1.0, ops.stiffness), (-((omega / c) ** 2), ops.mass)]
+        terms += [(1j * omega * rho * a[m], ops.boundary_mass[m]) for m in (0, 3)]
+        want = sum(coef * mat for coef, mat in terms)
+        # Each entry is a sum of four products, summed in another order here.
+        bound = 8 * EPS * sum(abs(coef) * np.abs(mat) for coef, mat in terms)
+        assert np.all(np.abs(ops.system(omega, a, c, rho) - want) <= bound)
+
+
 @pytest.mark.parametrize("solver", DENSE_SOLVERS)
 def test_each_dense_solver_solves_the_reduced_system_on_threads(solver):
     r = THREADED_LU_FROM + 10  # both factorizations run on the core's threads from here

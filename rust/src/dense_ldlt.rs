@@ -74,10 +74,22 @@ impl DenseLdlt {
 
     /// Solves `Z x = b` in place for every column of `rhs` (n × k).
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, c64>) {
+        // The columns are independent: from the order at which the factor
+        // takes threads, halves of them go to two threads. faer's threaded
+        // triangular solves were slower up to n = 1000 with the few
+        // right-hand sides of an evaluation (measured with 1, 9 and 25).
+        let k = rhs.ncols();
+        if k > 1 && self.n >= THREADED_FROM && faer::get_global_parallelism().degree() > 1 {
+            let (left, right) = rhs.as_mut().split_at_col_mut(k / 2);
+            rayon::join(|| self.solve_block(left), || self.solve_block(right));
+        } else {
+            self.solve_block(rhs);
+        }
+    }
+
+    /// `L D Lᵀ x = b` for the columns of `rhs` on one thread.
+    fn solve_block(&self, mut rhs: MatMut<'_, c64>) {
         let n = self.n;
-        // One thread: with the few right-hand sides of an evaluation, faer's
-        // threaded triangular solves were slower up to n = 1000 (measured
-        // with 1, 9 and 25 columns).
         let par = Par::Seq;
         let l = MatRef::from_column_major_slice(&self.ld, n, n);
         solve_unit_lower_triangular_in_place(l, rhs.as_mut(), par);

@@ -144,10 +144,11 @@ class ReducedCreFunctional(CreFunctional):
         resid = ops.sensors @ x - out["meas"].T
         meas_part = self.beta * np.real(np.einsum("il,i,il->l", resid.conj(), self.weights, resid))
         # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one product of B_p with x per patch, made
-        # only for the patches a caller asks for (a fit needs one or two of twelve).
+        # only for the patches a caller asks for (a fit needs one or two of twelve);
+        # a material's from the sum of its patches' B_p, which Z_r's terms share.
         grad_patch = PatchGradients(names, b, lam, x, omega * rho)
         grad_material = {
-            name: sum(grad_patch[p] for p in patches) for name, patches in self.materials.items()
+            name: grad_patch.summed(patches, ops) for name, patches in self.materials.items()
         }
         mass_form = _contract(b.mass_r, lam, x)
         dz = 2 * omega**2 / c**3 * mass_form
@@ -215,11 +216,22 @@ class PatchGradients(Mapping):
             if p not in self._names:
                 raise KeyError(p)
             if p in self._basis.patches:
-                s = _contract(self._basis.boundary_mass_r[p], self._lam, self._x)
-                self._done[p] = np.array([-2 * self._wr * s.imag, -2 * self._wr * s.real])
+                self._done[p] = self._gradient(self._basis.boundary_mass_r[p])
             else:
                 self._done[p] = np.full(2, np.nan)
         return self._done[p]
+
+    def summed(self, patches: Sequence[str], ops: ReducedOperators) -> np.ndarray:
+        """The gradient for one admittance on all of ``patches`` (a material):
+        the sum of theirs, from one product with the sum of their ``B_p``."""
+        if len(patches) == 1 or any(p not in self._basis.patches for p in patches):
+            return sum(self[p] for p in patches)
+        index = tuple(sorted(self._names.index(p) for p in patches))
+        return self._gradient(ops.summed_boundary_mass(index))
+
+    def _gradient(self, matrix: np.ndarray) -> np.ndarray:
+        s = _contract(matrix, self._lam, self._x)
+        return np.array([-2 * self._wr * s.imag, -2 * self._wr * s.real])
 
     def __iter__(self):
         return iter(self._names)
