@@ -80,7 +80,8 @@ def test_shared_terms_give_the_same_system_and_follow_the_frequency():
 
 @pytest.mark.parametrize("solver", DENSE_SOLVERS)
 def test_each_dense_solver_solves_the_reduced_system_on_threads(solver):
-    r = THREADED_LU_FROM + 10  # both factorizations run on the core's threads from here
+    # Both factorizations run on the core's threads from here.
+    r = max(THREADED_LU_FROM, _core.DENSE_THREADED_FROM) + 10
     ops = _operators(r)
     omega, c, rho = 2 * np.pi * 10.0, 343.0, 1.2
     a = np.array([0.01 - 0.004j, 0.0, 0.0, 0.0])

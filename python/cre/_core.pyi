@@ -101,6 +101,9 @@ def complex_combination(
     matrices: list[npt.NDArray[np.float64]], coefficients: npt.NDArray[np.complex128]
 ) -> npt.NDArray[np.complex128]: ...
 
+#: Order from which ``symmetric_factor`` runs on the core's threads.
+DENSE_THREADED_FROM: int
+
 class SymmetricFactor:
     """``Z = L D Lᵀ`` of a dense complex-symmetric matrix, without pivoting."""
 

@@ -17,9 +17,17 @@ use rayon::prelude::*;
 
 use crate::ldlt::dense::factor_dense;
 
-/// Order from which the factorization uses the core's
-/// threads: below it a second thread costs more than it saves.
-pub const THREADED_FROM: usize = 320;
+/// Order from which the factorization uses the core's threads: below it a
+/// second thread costs more than it saves. On this 2-core machine, one and
+/// two threads alternating: two were 1.6× slower at orders 300–600, equal
+/// at 640–700 (1.08×, 0.98×), 1.19× faster at 800 and 1.33× at 1000.
+pub const THREADED_FROM: usize = 640;
+
+/// Order from which the columns of a solve are shared between two threads:
+/// the halves are independent, so a second thread pays where it does not in
+/// the factorization (9 columns at order 400: minima 0.50–0.71 ms against
+/// 0.66–0.99 ms on one thread, three alternating runs).
+pub const SOLVE_THREADED_FROM: usize = 320;
 
 /// The factors of one dense complex-symmetric matrix of order `n`.
 pub struct DenseLdlt {
@@ -74,12 +82,11 @@ impl DenseLdlt {
 
     /// Solves `Z x = b` in place for every column of `rhs` (n × k).
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, c64>) {
-        // The columns are independent: from the order at which the factor
-        // takes threads, halves of them go to two threads. faer's threaded
-        // triangular solves were slower up to n = 1000 with the few
-        // right-hand sides of an evaluation (measured with 1, 9 and 25).
+        // The columns are independent: halves of them go to two threads.
+        // faer's threaded triangular solves were slower up to n = 1000 with
+        // the few right-hand sides of an evaluation (measured with 1, 9, 25).
         let k = rhs.ncols();
-        if k > 1 && self.n >= THREADED_FROM && faer::get_global_parallelism().degree() > 1 {
+        if k > 1 && self.n >= SOLVE_THREADED_FROM && faer::get_global_parallelism().degree() > 1 {
             let (left, right) = rhs.as_mut().split_at_col_mut(k / 2);
             rayon::join(|| self.solve_block(left), || self.solve_block(right));
         } else {

@@ -159,6 +159,7 @@ fn symmetric_factor(
 
 /// Adds the reduced-order bindings to the module.
 pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("DENSE_THREADED_FROM", crate::dense_ldlt::THREADED_FROM)?;
     m.add_function(wrap_pyfunction!(complex_combination, m)?)?;
     m.add_class::<SymmetricFactor>()?;
     m.add_function(wrap_pyfunction!(symmetric_factor, m)?)?;
