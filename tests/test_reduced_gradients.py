@@ -78,9 +78,16 @@ def test_a_material_on_two_patches_has_the_gradient_of_its_one_admittance(case):
         fd = _fd(lambda t, u=unit: walls.evaluate(f, meas, {"walls": a + t * u}).total, h)
         assert fd == pytest.approx(base.grad_material["walls"][k], rel=1e-6)
     by_patch = base.grad_patch["z1"] + base.grad_patch["x1"]
-    # Two sums of the same r² products in different orders.
-    tol = 4 * len(rf.basis.vectors.T) * np.finfo(float).eps
-    assert base.grad_material["walls"] == pytest.approx(by_patch, rel=tol)
+    # Both are 2ωρ λᴴ(B_z1 + B_x1)x summed in other orders: each within
+    # γ_2r of the sum of the products' moduli (λ and x, reduced, are the
+    # fields the gradients were formed from).
+    lam, x = np.abs(base.grad_patch._lam), np.abs(base.grad_patch._x)
+    b = rf.basis.boundary_mass_r
+    moduli = np.sum(lam * ((np.abs(b["z1"]) + np.abs(b["x1"])) @ x))
+    r = len(lam)
+    scale = 2 * (2 * np.pi * f) * case.model.fluid.density * moduli
+    tol = 2 * (2 * r * np.finfo(float).eps) * scale
+    assert np.all(np.abs(base.grad_material["walls"] - by_patch) <= tol)
 
 
 def test_gradients_agree_with_the_full_order_path(case):
