@@ -73,20 +73,34 @@ def test_a_material_on_two_patches_has_the_gradient_of_its_one_admittance(case):
     f, meas = case.freqs[3], case.measured[3]
     a = case.start["roof"]
     base = walls.evaluate(f, meas, {"walls": a})
+    # A central difference errs by c h² (truncation) while h is large against
+    # rounding: then D(2h) − D(h) ≈ 3 c h², so |D(h) − ∂e²| ≤ |D(2h) − D(h)|
+    # bounds its error with a factor 3 to spare. At h = 1e-4 |a| the rounding
+    # of e² (about 1e-14 relative here) moves D(h) by ~1e-9 of the gradient,
+    # a hundredth of that bound (measured: truncation 2e-7 and 5e-9 relative).
+    h = 1e-4 * abs(a)
     for k, unit in enumerate((1.0, 1j)):
-        h = 1e-5 * abs(a)
-        fd = _fd(lambda t, u=unit: walls.evaluate(f, meas, {"walls": a + t * u}).total, h)
-        assert fd == pytest.approx(base.grad_material["walls"][k], rel=1e-6)
+
+        def e2(t, u=unit):
+            return walls.evaluate(f, meas, {"walls": a + t * u}).total
+
+        d1, d2 = _fd(e2, h), _fd(e2, 2 * h)
+        assert abs(d1 - base.grad_material["walls"][k]) <= abs(d2 - d1)
     by_patch = base.grad_patch["z1"] + base.grad_patch["x1"]
-    # Both are 2ωρ λᴴ(B_z1 + B_x1)x summed in other orders: each within
-    # γ_2r of the sum of the products' moduli (λ and x, reduced, are the
-    # fields the gradients were formed from).
+    # Both are 2ωρ Σ_l λ_lᴴ (B_z1 + B_x1) x_l rounded along other paths: the
+    # sum of the two masses (1 rounding), the real products (dot products of
+    # length r), the complex products with λ (2), the sum over the r × n_loads
+    # entries and the factor 2ωρ (2); the sum of the patch gradients adds one.
+    # Each is within γ_n of the moduli of the products, n = r(1 + n_loads) + 5,
+    # so their difference within twice that.
     lam, x = np.abs(base.grad_patch._lam), np.abs(base.grad_patch._x)
     b = rf.basis.boundary_mass_r
     moduli = np.sum(lam * ((np.abs(b["z1"]) + np.abs(b["x1"])) @ x))
-    r = len(lam)
+    r, n_loads = lam.shape
+    n = r * (1 + n_loads) + 5
+    eps = np.finfo(float).eps
     scale = 2 * (2 * np.pi * f) * case.model.fluid.density * moduli
-    tol = 2 * (2 * r * np.finfo(float).eps) * scale
+    tol = 2 * (n * eps / (1 - n * eps)) * scale
     assert np.all(np.abs(base.grad_material["walls"] - by_patch) <= tol)
 
 

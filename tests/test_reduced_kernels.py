@@ -73,7 +73,10 @@ def test_shared_terms_give_the_same_system_and_follow_the_frequency():
         terms = [(1.0, ops.stiffness), (-((omega / c) ** 2), ops.mass)]
         terms += [(1j * omega * rho * a[m], ops.boundary_mass[m]) for m in (0, 3)]
         want = sum(coef * mat for coef, mat in terms)
-        # Each entry is a sum of four products, summed in another order here.
+        # numpy's entry: four products summed, four roundings of the magnitudes'
+        # sum (as above). The core's: K − k²M and B_0 + B_3 formed first (one
+        # rounding each), then two scaled terms summed (two): four as well, so
+        # the two differ by at most eight.
         bound = 8 * EPS * sum(abs(coef) * np.abs(mat) for coef, mat in terms)
         assert np.all(np.abs(ops.system(omega, a, c, rho) - want) <= bound)
 
