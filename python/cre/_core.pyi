@@ -88,6 +88,7 @@ class Discretization:
         path: str = "C",
         fields: bool = False,
         densities: bool = False,
+        hessian_groups: list[list[int]] | None = None,
     ) -> dict[str, object]: ...
 
 class ShiftedFactor:

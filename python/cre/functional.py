@@ -49,6 +49,10 @@ class CreResult:
     facet_density : dict of str to ndarray
         Constitutive error density per facet (per unit area, Pa²/m²-like
         units of ``e²`` per m² in 3D), for less reliable patches, when requested.
+    hessian : ndarray or None, shape (2 n_materials, 2 n_materials)
+        When requested: the exact second derivatives of ``Σ_l e²_l`` in
+        ``(Re a, Im a)`` of each material, in the order of ``materials``
+        ((m/(Pa·s))⁻² times the units of ``e²``).
     """
 
     frequency: float
@@ -63,6 +67,7 @@ class CreResult:
     pressure: np.ndarray | None = None
     multiplier: np.ndarray | None = None
     facet_density: dict[str, np.ndarray] = field(default_factory=dict)
+    hessian: np.ndarray | None = None
 
     @property
     def total(self) -> float:
@@ -225,6 +230,7 @@ class CreFunctional:
         path: str = "C",
         fields: bool = False,
         densities: bool = False,
+        hessian: bool = False,
     ) -> CreResult:
         """``e²`` and its gradients at one frequency.
 
@@ -247,9 +253,15 @@ class CreFunctional:
             system, or the paper's enlarged system.
         fields, densities : bool
             Also return ``P``, ``Λ`` / the facet error densities.
+        hessian : bool
+            Also return the exact Hessian in the materials' admittances, from
+            the factor of ``Z`` already made (path "C" only): a few solves per
+            material instead of four evaluations for central differences.
         """
         if path not in PATHS:
             raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+        if hessian and path != "C":
+            raise ValueError(f"the Hessian is computed on path 'C' only, got path {path!r}")
         meas = self._check_measured(frequency, measured)
         a = self.admittance_vector(admittance, fixed)
         velocities = self.velocities
@@ -271,6 +283,7 @@ class CreFunctional:
                 path=path,
                 fields=fields,
                 densities=densities,
+                hessian_groups=self._material_groups() if hessian else None,
             )
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None
@@ -295,7 +308,12 @@ class CreFunctional:
             pressure=out.get("pressure"),
             multiplier=out.get("multiplier"),
             facet_density=dens,
+            hessian=out.get("hessian"),
         )
+
+    def _material_groups(self) -> list[list[int]]:
+        """The patch indices of each material, in the order of ``materials``."""
+        return [sorted(self.model.patch_index(p) for p in ps) for ps in self.materials.values()]
 
 
 def _weights(sigma: float | np.ndarray | None, n_sensors: int) -> np.ndarray:

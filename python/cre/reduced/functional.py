@@ -20,6 +20,7 @@ from cre.functional import CreFunctional, CreResult
 from cre.model import AcousticModel
 from cre.reduced.basis import ReducedBasis
 from cre.reduced.blas import one_blas_thread
+from cre.reduced.curvature import reduced_hessian
 from cre.reduced.pathc import ReducedOperators, check_dense_solver, real_times, solve_path_c
 
 
@@ -109,6 +110,7 @@ class ReducedCreFunctional(CreFunctional):
         path: str = "C",
         fields: bool = False,
         densities: bool = False,
+        hessian: bool = False,
     ) -> CreResult:
         """``e²`` and its gradients at one frequency on the reduced basis.
 
@@ -121,10 +123,10 @@ class ReducedCreFunctional(CreFunctional):
             raise ValueError(f"the reduced CRE solves path 'C' only, got {path!r}")
         with one_blas_thread():
             return self._evaluate(frequency, measured, admittance, fixed, sound_speed,
-                                  load_gain, fields, densities)  # fmt: skip
+                                  load_gain, fields, densities, hessian)  # fmt: skip
 
     def _evaluate(self, frequency, measured, admittance, fixed, sound_speed, load_gain,
-                  fields, densities) -> CreResult:  # fmt: skip
+                  fields, densities, hessian) -> CreResult:  # fmt: skip
         meas = self._check_measured(frequency, measured)
         a = self.admittance_vector(admittance, fixed)
         self._check_patches(a)
@@ -133,7 +135,12 @@ class ReducedCreFunctional(CreFunctional):
         out = solve_path_c(self.operators, float(frequency), a, c, self.model.fluid.density,
                            gain, meas, self.beta, self.weights, self.dense_solver)  # fmt: skip
         out["meas"] = meas
-        return self._result(out, fields, densities)
+        res = self._result(out, fields, densities)
+        if hessian:
+            groups = [tuple(g) for g in self._material_groups()]
+            res.hessian = reduced_hessian(self.operators, out, groups,
+                                          self.model.fluid.density, self.beta)  # fmt: skip
+        return res
 
     def _result(self, out: dict, fields: bool, densities: bool) -> CreResult:
         b, names = self.basis, self.model.patch_names

@@ -213,7 +213,9 @@ def solve_path_c(
     ``x0``, the non-conjugated adjoint solve ``g_plain = Z_r⁻¹Π_rᵀ``, the
     sensor weights ``y`` of the multiplier (``lam = β G_r y``, n_sensors ×
     n_loads), the reduced loads ``f_r``, the forward sensor pressures ``p0``
-    (n_sensors × n_loads), ``e2`` per load, and the noise floor.
+    (n_sensors × n_loads), ``e2`` per load, and the noise floor; and for
+    :func:`cre.reduced.curvature.reduced_hessian` the factor of ``Z_r``, the
+    Cholesky factor of ``W⁻¹ + βS`` and ``blg = B_{L,r} G_r``.
     """
     omega = 2 * np.pi * frequency
     nl, ns = ops.unit_loads.shape[1], ops.sensors.shape[0]
@@ -248,7 +250,7 @@ def solve_path_c(
     return {
         "frequency": frequency, "omega": omega, "c": c,
         "x": x, "lam": lam, "bl_lam": bl_lam, "x0": x0, "g_plain": g_plain, "y": y,
-        "f_r": f_r, "p0": p0,
+        "f_r": f_r, "p0": p0, "factor": factor, "chol": chol, "blg": blg,
         "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
         "noise_floor": beta * float(np.sum(a_inv_diag / weights)),
     }  # fmt: skip

@@ -30,8 +30,8 @@ class Stage1Point:
         Identified admittance per material, m/(Pa·s).
     uncertainty : dict of str to complex
         Standard deviation of the real and imaginary parts (as ``σ_re + jσ_im``),
-        m/(Pa·s), from the local curvature of ``e²``; NaN when it could not be
-        estimated (singular curvature).
+        m/(Pa·s), from the exact curvature of ``e²`` at the solution; NaN when
+        it could not be estimated (singular curvature).
     e2 : float
         ``e²`` at the solution (summed over load cases).
     e2_start : float
@@ -219,10 +219,10 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     def unpack(x):
         return {m: (x[2 * k] + 1j * x[2 * k + 1]) / rho_c for k, m in enumerate(materials)}
 
-    def evaluate(x):
+    def evaluate(x, hessian=False):
         count["n"] += 1
         return functional.evaluate(
-            frequency, measured, unpack(x), fixed=fixed, sound_speed=sound_speed
+            frequency, measured, unpack(x), fixed=fixed, sound_speed=sound_speed, hessian=hessian
         )
 
     x0 = np.ravel([[start[m].real * rho_c, start[m].imag * rho_c] for m in materials])
@@ -249,9 +249,11 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
         bounds=bounds,
         options={"gtol": options.gtol, "ftol": options.ftol, "maxiter": options.max_iterations},
     )
-    final = evaluate(sol.x)
+    final = evaluate(sol.x, hessian=options.uncertainty)
     sigma = (
-        _curvature_uncertainty(fun, sol.x, final, functional, scale)
+        _curvature_uncertainty(
+            _in_order(final.hessian, materials, functional) / rho_c**2, final, functional
+        )  # fmt: skip
         if options.uncertainty
         else np.full(sol.x.shape, np.nan)
     )
@@ -272,22 +274,26 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     )
 
 
-def _curvature_uncertainty(fun, x, final, functional, scale):
-    """Standard deviations of ``x`` from the Hessian of ``e²`` at the minimum.
+def _in_order(hess: np.ndarray, materials: list, functional) -> np.ndarray:
+    """The Hessian of ``functional`` (its materials' order) in the order of ``materials``."""
+    where = {m: k for k, m in enumerate(functional.materials)}
+    index = np.ravel([[2 * where[m], 2 * where[m] + 1] for m in materials])
+    return hess[np.ix_(index, index)]
+
+
+def _curvature_uncertainty(hess, final, functional):
+    """Standard deviations of ``x = ρc·a`` from the Hessian of ``e²`` in ``x``
+    at the minimum.
 
     With ``W = 1/σ²`` (σ² the variance of the complex noise), ``e²/β`` is a
     generalized least-squares misfit whose curvature gives the covariance
     ``β H⁻¹``. Without known noise (``W = I``) the covariance is scaled by the
     noise variance estimated from the residual, ``(e²/β) / (n_data − n_x/2)``.
+    The Hessian is the exact one of the evaluation (symmetric to rounding);
+    it was the central differences of the gradient, four evaluations per
+    material, before 2026-12-16.
     """
-    n = len(x)
-    hess = np.zeros((n, n))
-    for k in range(n):
-        h = 1e-6 * max(1.0, abs(x[k]))
-        xp, xm = x.copy(), x.copy()
-        xp[k] += h
-        xm[k] -= h
-        hess[:, k] = (fun(xp)[1] - fun(xm)[1]) * scale / (2 * h)
+    n = len(hess)
     hess = 0.5 * (hess + hess.T)
     beta = functional.beta
     try:

@@ -7,6 +7,7 @@
 //! return the fields `P`, `Λ`; [`finish`] turns them into `e²`, its parts,
 //! the gradients (envelope theorem, §5) and the error densities (§6).
 
+pub mod curvature;
 pub mod eliminated;
 pub mod enlarged;
 pub mod sensor_space;

@@ -6,12 +6,24 @@
 use faer::{c64, Mat};
 use nalgebra::{DMatrix, DVector};
 
+use super::curvature::{hessian, PathCFields};
 use super::{column, finish, CreEvaluation, CreProblem};
 use crate::error::{CreError, Result};
 use crate::forward::{load_vectors, system_values};
 use crate::solve::{Op, SystemSolver};
 
 pub fn evaluate(pb: &CreProblem, solver: &SystemSolver) -> Result<CreEvaluation> {
+    evaluate_with_hessian(pb, solver, &[]).map(|(eval, _)| eval)
+}
+
+/// [`evaluate`], and the Hessian of `e²` in one admittance per group of
+/// patches (see [`super::curvature`]; empty without groups) from the same
+/// factor.
+pub fn evaluate_with_hessian(
+    pb: &CreProblem,
+    solver: &SystemSolver,
+    groups: &[Vec<usize>],
+) -> Result<(CreEvaluation, Vec<f64>)> {
     pb.validate()?;
     let (f, omega) = (pb.frequency, pb.omega());
     let n = pb.ops.pattern.n;
@@ -59,6 +71,7 @@ pub fn evaluate(pb: &CreProblem, solver: &SystemSolver) -> Result<CreEvaluation>
 
     let nl = pb.n_loads();
     let mut lam = Mat::<c64>::zeros(n, nl);
+    let mut ys = Vec::with_capacity(nl);
     for l in 0..nl {
         let pp = pb.sensors.apply(p0.col(l));
         let d = DVector::from_fn(ns, |i, _| pb.measured[l][i] - pp[i]);
@@ -69,6 +82,7 @@ pub fn evaluate(pb: &CreProblem, solver: &SystemSolver) -> Result<CreEvaluation>
                 lam[(i, l)] += g[(i, s)] * coef;
             }
         }
+        ys.push(y);
     }
 
     // P = Z⁻¹ (F + B_L Λ): one more solve with the same factor.
@@ -81,7 +95,22 @@ pub fn evaluate(pb: &CreProblem, solver: &SystemSolver) -> Result<CreEvaluation>
         }
     }
     factor.solve_in_place(Op::Plain, p.as_mut(), f)?;
+    let h = if groups.is_empty() {
+        Vec::new()
+    } else {
+        let fields = PathCFields {
+            factor: &factor,
+            g: &g,
+            bg: &bg,
+            a_inv: &a_inv,
+            p0: &p0,
+            y: &ys,
+            lam: &lam,
+            p: &p,
+        };
+        hessian(pb, &fields, groups)?
+    };
     let mut eval = finish(pb, p, lam, &loads);
     eval.noise_floor = noise_floor;
-    Ok(eval)
+    Ok((eval, h))
 }

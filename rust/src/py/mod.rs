@@ -397,10 +397,12 @@ impl Discretization {
 
     /// One CRE evaluation at one frequency by path "C" (sensor space), "B"
     /// (eliminated 2N system) or "A" (the paper's enlarged system). Returns a
-    /// dict of arrays; fields and densities on request.
+    /// dict of arrays; fields and densities on request, and with
+    /// `hessian_groups` (lists of patch indices, one admittance each; path
+    /// "C" only) the exact Hessian of `e²` in their real and imaginary parts.
     #[pyo3(signature = (frequency, density, sound_speed, admittances, less_reliable, velocities,
                         measured, weights, beta, indptr, indices, data, path = "C",
-                        fields = false, densities = false))]
+                        fields = false, densities = false, hessian_groups = None))]
     fn cre_evaluate<'py>(
         &self,
         py: Python<'py>,
@@ -419,8 +421,21 @@ impl Discretization {
         path: &str,
         fields: bool,
         densities: bool,
+        hessian_groups: Option<Vec<Vec<usize>>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let a = admittances.as_array().to_vec();
+        let groups = hessian_groups.unwrap_or_default();
+        if !groups.is_empty() && path != "C" {
+            return Err(CoreError::new_err(format!(
+                "the Hessian is computed on path 'C' only, got path {path:?}"
+            )));
+        }
+        if let Some(m) = groups.iter().flatten().find(|&&m| m >= a.len()) {
+            return Err(CoreError::new_err(format!(
+                "patch index {m} in hessian_groups is out of range 0..{}",
+                a.len()
+            )));
+        }
         let u = complex_rows(&velocities);
         let meas = complex_rows(&measured);
         let w = weights.as_array().to_vec();
@@ -434,7 +449,7 @@ impl Discretization {
                 "path must be 'A', 'B' or 'C', got {path:?}"
             )));
         }
-        let (eval, dens) = py.detach(|| -> PyResult<_> {
+        let (eval, hess, dens) = py.detach(|| -> PyResult<_> {
             let pb = CreProblem {
                 mesh: &self.mesh,
                 ops: &self.ops,
@@ -448,10 +463,10 @@ impl Discretization {
                 weights: &w,
                 beta,
             };
-            let eval = match path {
-                "A" => cre::enlarged::evaluate(&pb)?,
-                "B" => cre::eliminated::evaluate(&pb)?,
-                _ => cre::sensor_space::evaluate(&pb, self.solver()?)?,
+            let (eval, hess) = match path {
+                "A" => (cre::enlarged::evaluate(&pb)?, Vec::new()),
+                "B" => (cre::eliminated::evaluate(&pb)?, Vec::new()),
+                _ => cre::sensor_space::evaluate_with_hessian(&pb, self.solver()?, &groups)?,
             };
             let dens: Vec<Vec<f64>> = if densities {
                 (0..a.len())
@@ -466,7 +481,7 @@ impl Discretization {
             } else {
                 Vec::new()
             };
-            Ok((eval, dens))
+            Ok((eval, hess, dens))
         })?;
         let out = PyDict::new(py);
         out.set_item("e2", eval.e2.clone().into_pyarray(py))?;
@@ -495,6 +510,13 @@ impl Discretization {
                 |m: &Mat<c64>| Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]);
             out.set_item("pressure", to_np(&eval.pressure).into_pyarray(py))?;
             out.set_item("multiplier", to_np(&eval.multiplier).into_pyarray(py))?;
+        }
+        if !groups.is_empty() {
+            let k = 2 * groups.len();
+            out.set_item(
+                "hessian",
+                Array2::from_shape_fn((k, k), |(i, j)| hess[i * k + j]).into_pyarray(py),
+            )?;
         }
         if densities {
             let list: Vec<Bound<'py, PyArray1<f64>>> =
