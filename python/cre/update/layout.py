@@ -187,10 +187,10 @@ class ParameterLayout:
         model = self.models[material]
         a, jm = model.admittance_and_gradient(freqs, fluid, **self.member_values(x, material))
         jac = np.zeros((len(np.atleast_1d(freqs)), self.size), dtype=complex)
+        names = model.parameter_names  # built on each access: once per call, not per entry
+        jm = jm.reshape(-1, len(names))
         for i, p in enumerate(self.parameters):
             for m, name in p.targets:
                 if m == material:
-                    jac[:, i] += jm.reshape(-1, len(model.parameter_names))[
-                        :, model.parameter_names.index(name)
-                    ]
+                    jac[:, i] += jm[:, names.index(name)]
         return np.atleast_1d(a), jac

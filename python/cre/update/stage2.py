@@ -143,6 +143,17 @@ def fit_stage2(
         weights[m] = (1 / sig.real, 1 / sig.imag) if ok else (np.ones(len(freqs)),) * 2
         known_noise = known_noise and ok
 
+    def residual(u):
+        # Plain arithmetic: the optimizer asks for residuals at trial points
+        # more often than for Jacobians, which only the dual numbers give.
+        x = layout.to_physical(u)
+        res = []
+        for m in models:
+            wr, wi = weights[m]
+            d = (layout.admittance(x, m, freqs, fluid) - targets[m]) * rho_c
+            res += [wr * d.real, wi * d.imag]
+        return np.concatenate(res)
+
     def residual_and_jac(u):
         x = layout.to_physical(u)
         res, jac = [], []
@@ -166,7 +177,7 @@ def fit_stage2(
     # record the warning once for the fit instead.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ValidityRangeWarning)
-        best = _best_start(starts, lo, hi, residual_and_jac)
+        best = _best_start(starts, lo, hi, residual, lambda u: residual_and_jac(u)[1])
     x = layout.to_physical(best.x)
     r, jac = residual_and_jac(best.x)
     n, p = len(r), layout.size
@@ -180,15 +191,15 @@ def fit_stage2(
     return fit
 
 
-def _best_start(starts, lo, hi, residual_and_jac):
+def _best_start(starts, lo, hi, residual, jacobian):
     """The least-squares solution with the lowest cost over the starting points."""
     best = None
     for u0 in starts:
         u0 = np.clip(u0, lo, hi)
         sol = so.least_squares(
-            lambda u: residual_and_jac(u)[0],
+            residual,
             u0,
-            jac=lambda u: residual_and_jac(u)[1],
+            jac=jacobian,
             bounds=(lo, hi),
             method="trf",
             x_scale="jac",
