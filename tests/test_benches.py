@@ -48,3 +48,17 @@ def test_update_speedup_quick_compares_both_paths():
     # full-order one within 0.1 % (the reduced-order issue's requirement).
     assert float(rows["reduced, tol 0.01/0.001"][8]) < 1e-3
     assert float(rows["full order"][8]) == 0.0
+
+
+def test_curvature_perf_runs_on_a_coarse_mesh_and_agrees_with_the_differences():
+    script = SCRIPT.parent / "curvature_perf.py"
+    done = subprocess.run([sys.executable, str(script), "--mesh-size", "0.3", "--rounds", "1",
+                           "--stage1-freqs", "1"], capture_output=True, text=True, timeout=300,
+                          check=False)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = [line.split("|") for line in done.stdout.splitlines()
+            if line.startswith("| full order") or line.startswith("| reduced")]  # fmt: skip
+    assert len(rows) == 2
+    # Exact against central differences at h = 1e-4|a|: the differences' own
+    # truncation (≈ 1e-9 here, measured), far below any missing term.
+    assert all(float(row[6]) < 1e-6 for row in rows)
