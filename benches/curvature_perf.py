@@ -31,22 +31,11 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from cabin_study import EXCITATION, MATERIALS, cabin_study  # noqa: E402
 
-from cre.forward import frequency_response  # noqa: E402
 from cre.functional import CreFunctional  # noqa: E402
-from cre.geometry import cabin_3d, cabin_3d_microphones  # noqa: E402
-from cre.model import AcousticModel  # noqa: E402
 from cre.reduced import ReducedCreFunctional, build_basis, enrich  # noqa: E402
 from cre.update import stage1  # noqa: E402
-
-RHO_C = 1.204 * 343.2
-MATERIALS = {"roof": ["roof"], "floor": ["floor"], "seat": ["seat_cushion", "seat_backrest"]}
-TRUTH = {
-    "roof": 1 / (RHO_C * (4 - 3j)),
-    "floor": 1 / (RHO_C * (3 + 1j)),
-    "seat": 1 / (RHO_C * (1.5 - 0.5j)),
-}
-EXCITATION = {"dashboard": 1.0}
 
 
 def differences(fn, f, meas, adm, h_rel=1e-4) -> np.ndarray:
@@ -94,14 +83,9 @@ def main() -> None:
     args = parser.parse_args()
     band = tuple(float(v) for v in args.band.split(","))
 
-    model = AcousticModel(cabin_3d(args.mesh_size), order=2)
-    mics = cabin_3d_microphones(8, seed=1)
-    freqs = np.linspace(*band, 13)
-    adm_truth = {p: TRUTH[m] for m, ps in MATERIALS.items() for p in ps}
-    clean = frequency_response(model, freqs, mics, EXCITATION, adm_truth).values
-    rng = np.random.default_rng(0)
-    meas = clean + 0.02 * np.sqrt(np.mean(np.abs(clean) ** 2)) * rng.standard_normal(clean.shape)
-    start = {k: v * (1.2 - 0.1j) for k, v in TRUTH.items()}
+    study = cabin_study(args.mesh_size, band, 13, 8)
+    model, mics, freqs, meas, start = (study.model, study.mics, study.freqs, study.measured,
+                                       study.start)  # fmt: skip
     full = CreFunctional(model, mics, EXCITATION, MATERIALS)
     basis = build_basis(model, band, sensors=mics)
     reduced = ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis)

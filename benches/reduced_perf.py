@@ -24,24 +24,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import scipy.linalg as sla  # noqa: E402
+from cabin_study import EXCITATION, MATERIALS, cabin_study  # noqa: E402
 
-from cre.forward import frequency_response  # noqa: E402
 from cre.functional import CreFunctional  # noqa: E402
-from cre.geometry import cabin_3d, cabin_3d_microphones  # noqa: E402
-from cre.model import AcousticModel  # noqa: E402
 from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify  # noqa: E402
 from cre.reduced.pathc import DENSE_SOLVERS  # noqa: E402
 
 DEFAULT_SIZES = (0.105, 0.072)
 QUICK_SIZES = (0.3,)
-RHO_C = 1.204 * 343.2
-MATERIALS = {"roof": ["roof"], "floor": ["floor"], "seat": ["seat_cushion", "seat_backrest"]}
-TRUTH = {
-    "roof": 1 / (RHO_C * (4 - 3j)),
-    "floor": 1 / (RHO_C * (3 + 1j)),
-    "seat": 1 / (RHO_C * (1.5 - 0.5j)),
-}
-EXCITATION = {"dashboard": 1.0}
 
 
 def _time(fun, repeat):
@@ -54,14 +44,9 @@ def _time(fun, repeat):
 
 
 def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) -> dict:
-    model = AcousticModel(cabin_3d(mesh_size), order=2)
-    mics = cabin_3d_microphones(n_mics, seed=1)
-    freqs = np.linspace(band[0], band[1], n_freqs)
-    adm = {p: TRUTH[m] for m, ps in MATERIALS.items() for p in ps}
-    clean = frequency_response(model, freqs, mics, EXCITATION, adm).values
-    rng = np.random.default_rng(0)
-    meas = clean + 0.02 * np.sqrt(np.mean(np.abs(clean) ** 2)) * rng.standard_normal(clean.shape)
-    start = {k: v * (1.2 - 0.1j) for k, v in TRUTH.items()}
+    study = cabin_study(mesh_size, band, n_freqs, n_mics)
+    model, mics, freqs, meas, start = (study.model, study.mics, study.freqs, study.measured,
+                                       study.start)  # fmt: skip
 
     t0 = time.perf_counter()
     basis = build_basis(model, band, sensors=mics)

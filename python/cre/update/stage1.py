@@ -212,7 +212,8 @@ def stage1(
 
 def _solve_one(functional, frequency, measured, start, fixed, options, sound_speed):
     rho_c = functional.model.fluid.density * functional.model.fluid.sound_speed
-    materials = list(start)
+    # The functional's order: that of its gradients and Hessian.
+    materials = list(functional.materials)
     t0 = time.perf_counter()
     count = {"n": 0}
 
@@ -251,9 +252,7 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     )
     final = evaluate(sol.x, hessian=options.uncertainty)
     sigma = (
-        _curvature_uncertainty(
-            _in_order(final.hessian, materials, functional) / rho_c**2, final, functional
-        )  # fmt: skip
+        _curvature_uncertainty(final.hessian / rho_c**2, final, functional)
         if options.uncertainty
         else np.full(sol.x.shape, np.nan)
     )
@@ -272,13 +271,6 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
         converged=bool(sol.success),
         message=str(sol.message),
     )
-
-
-def _in_order(hess: np.ndarray, materials: list, functional) -> np.ndarray:
-    """The Hessian of ``functional`` (its materials' order) in the order of ``materials``."""
-    where = {m: k for k, m in enumerate(functional.materials)}
-    index = np.ravel([[2 * where[m], 2 * where[m] + 1] for m in materials])
-    return hess[np.ix_(index, index)]
 
 
 def _curvature_uncertainty(hess, final, functional):
