@@ -62,3 +62,13 @@ def test_curvature_perf_runs_on_a_coarse_mesh_and_agrees_with_the_differences():
     # Exact against central differences at h = 1e-4|a|: the differences' own
     # truncation (≈ 1e-9 here, measured), far below any missing term.
     assert all(float(row[6]) < 1e-6 for row in rows)
+
+
+def test_product_perf_runs_on_a_coarse_mesh():
+    # The script raises if the core's block product and scipy's differ.
+    script = SCRIPT.parent / "product_perf.py"
+    done = subprocess.run([sys.executable, str(script), "--sizes", "0.3", "--rounds", "2"],
+                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = [line for line in done.stdout.splitlines() if line.startswith("| 0.3 |")]
+    assert len(rows) == 1 and rows[0].count("×]") == 5

@@ -16,6 +16,7 @@ pub mod forward;
 pub mod gather;
 pub mod ldlt;
 pub mod mesh;
+pub mod ordering;
 pub mod product;
 pub mod reduced;
 pub mod sensors;

@@ -72,6 +72,8 @@ pub struct Discretization {
     mesh: Mesh,
     ops: Operators,
     solver: OnceLock<SystemSolver>,
+    /// Order in which block products compute their rows (see `ordering`).
+    product_order: OnceLock<crate::product::Renumbering>,
 }
 
 impl Discretization {
@@ -81,6 +83,14 @@ impl Discretization {
         }
         let s = SystemSolver::new(&self.ops.pattern)?;
         Ok(self.solver.get_or_init(|| s))
+    }
+
+    fn product_order(&self) -> crate::error::Result<&crate::product::Renumbering> {
+        if let Some(r) = self.product_order.get() {
+            return Ok(r);
+        }
+        let r = crate::product::Renumbering::new(&self.ops.pattern)?;
+        Ok(self.product_order.get_or_init(|| r))
     }
 }
 
@@ -169,6 +179,7 @@ impl Discretization {
             mesh,
             ops,
             solver: OnceLock::new(),
+            product_order: OnceLock::new(),
         })
     }
 
@@ -618,7 +629,10 @@ impl Discretization {
     {
         let (v, xs) = (values.as_slice()?, x.as_slice()?);
         let k = x.shape()[1];
-        let y = py.detach(|| crate::product::symmetric_product(&self.ops.pattern, v, xs, k))?;
+        let y = py.detach(|| {
+            let order = self.product_order()?;
+            crate::product::symmetric_product(&self.ops.pattern, order, v, xs, k)
+        })?;
         Ok(Array2::from_shape_vec((x.shape()[0], k), y)
             .unwrap()
             .into_pyarray(py))
