@@ -72,3 +72,14 @@ def test_product_perf_runs_on_a_coarse_mesh():
     assert done.returncode == 0, done.stderr
     rows = [line for line in done.stdout.splitlines() if line.startswith("| 0.3 |")]
     assert len(rows) == 1 and rows[0].count("×]") == 5
+
+
+def test_ordering_perf_runs_on_a_coarse_mesh():
+    script = SCRIPT.parent / "ordering_perf.py"
+    done = subprocess.run([sys.executable, str(script), "--sizes", "0.3", "--rounds", "1"],
+                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = [line.split("|") for line in done.stdout.splitlines() if line.startswith("| 0.3 |")]
+    assert len(rows) == 1
+    nd, amd = (int(v.replace(",", "")) for v in rows[0][5].split("[")[0].split("/"))
+    assert 0 < nd < amd  # less fill, as tests/test_fill_ordering.py checks on the same mesh

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from cre import _core
+from cre.fill_ordering import nested_dissection, wants_nested_dissection
 from cre.fluid import Fluid
 from cre.mesh_data import MeshData
 from cre.pattern_operator import PatternOperator
@@ -36,9 +37,20 @@ class AcousticModel:
         nodes; on a quadratic (curved) mesh it follows the curved cells.
     fluid : Fluid
         The fluid in the cavity (density and sound speed are used here).
+    fill_ordering : {"auto", "nested-dissection", "amd"}
+        The fill-reducing order of the sparse factorizations: METIS's nested
+        dissection (computed once, about 2 s at 59k dofs) or the core's AMD.
+        ``"auto"`` takes the nested dissection from
+        :data:`cre.fill_ordering.NESTED_DISSECTION_FROM` dofs on.
     """
 
-    def __init__(self, mesh: MeshData, order: int = 2, fluid: Fluid | None = None):
+    def __init__(
+        self,
+        mesh: MeshData,
+        order: int = 2,
+        fluid: Fluid | None = None,
+        fill_ordering: str = "auto",
+    ):
         if order not in (1, 2):
             raise ValueError(f"element order must be 1 or 2, got {order!r}")
         self.mesh = mesh
@@ -56,6 +68,8 @@ class AcousticModel:
             raise ValueError(_mesh_message(mesh, self.patch_names, err)) from None
         indptr, indices = self._core.pattern()
         self._indptr, self._indices = indptr, indices
+        if wants_nested_dissection(fill_ordering, self.n_dofs):
+            self._core.set_fill_ordering(nested_dissection(indptr, indices))
 
     # -- sizes -------------------------------------------------------------
     @property

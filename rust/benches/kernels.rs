@@ -162,7 +162,7 @@ fn system_matrix(bencher: Bencher, size: Cubes) {
 #[divan::bench(args = SIZES, sample_count = 10, max_time = 10)]
 fn symbolic_ldlt(bencher: Bencher, size: Cubes) {
     let ops = Operators::assemble(&mesh(size.0)).unwrap();
-    bencher.bench(|| SystemSolver::new(&ops.pattern).unwrap());
+    bencher.bench(|| SystemSolver::new(&ops.pattern, None).unwrap());
 }
 
 /// Numeric `LDLᵀ` of `Z` (the default): once per frequency, the dominant cost
@@ -180,7 +180,7 @@ fn numeric_lu(bencher: Bencher, size: Cubes) {
 
 fn numeric(bencher: Bencher, size: Cubes, kind: Kind) {
     let ops = Operators::assemble(&mesh(size.0)).unwrap();
-    let solver = SystemSolver::new(&ops.pattern).unwrap();
+    let solver = SystemSolver::new(&ops.pattern, None).unwrap();
     let z = z_values(&ops);
     // The LU's symbolic analysis is made on first use: not part of the timing.
     solver.factor_as(&z, FREQUENCY, Kind::Lu).unwrap();
@@ -195,7 +195,7 @@ fn numeric(bencher: Bencher, size: Cubes, kind: Kind) {
 #[divan::bench(args = SIZES, sample_count = 20, max_time = 5)]
 fn solve_one_rhs(bencher: Bencher, size: Cubes) {
     let ops = Operators::assemble(&mesh(size.0)).unwrap();
-    let solver = SystemSolver::new(&ops.pattern).unwrap();
+    let solver = SystemSolver::new(&ops.pattern, None).unwrap();
     let z = z_values(&ops);
     let factor = solver.factor(&z, FREQUENCY).unwrap();
     let n = ops.pattern.n;

@@ -9,9 +9,7 @@
 //! no pivoting. It is factorized once per basis.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
-};
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, MatRef, Par, Side};
 
@@ -35,7 +33,8 @@ pub struct ShiftedFactor {
 
 impl ShiftedFactor {
     /// Factorizes `K − σ M₀`; `sigma` (1/m², a squared wavenumber) must be < 0.
-    pub fn try_new(ops: &Operators, sigma: f64) -> Result<Self> {
+    /// `fill`: the fill-reducing order (position → dof), or AMD's if `None`.
+    pub fn try_new(ops: &Operators, sigma: f64, fill: Option<&[usize]>) -> Result<Self> {
         if !(sigma.is_finite() && sigma < 0.0) {
             return Err(CreError::InvalidInput(format!(
                 "the shift of K - sigma M0 must be finite and < 0 (positive definite), got {sigma}"
@@ -49,13 +48,8 @@ impl ShiftedFactor {
             .map(|(&k, &m)| k - sigma * m)
             .collect();
         let sym = SymbolicSparseColMatRef::new_checked(p.n, p.n, &p.col_ptr, None, &p.row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .map_err(|e| CreError::Factorization(format!("{e:?}")))?;
+        let symbolic = crate::ordering::symbolic_cholesky(p, fill, Default::default())
+            .map_err(CreError::Factorization)?;
         let mut factor = Vec::new();
         factor
             .try_reserve_exact(symbolic.len_val())
@@ -195,7 +189,7 @@ mod tests {
     fn solves_shifted_system() {
         let ops = square();
         let sigma = -2.0;
-        let f = ShiftedFactor::try_new(&ops, sigma).unwrap();
+        let f = ShiftedFactor::try_new(&ops, sigma, None).unwrap();
         let n = f.n();
         let b = Mat::from_fn(n, 2, |i, j| (i + 3 * j) as f64 - 1.5);
         let mut x = b.clone();
@@ -218,8 +212,8 @@ mod tests {
     #[test]
     fn rejects_a_non_negative_shift() {
         let ops = square();
-        assert!(ShiftedFactor::try_new(&ops, 0.0).is_err());
-        assert!(ShiftedFactor::try_new(&ops, 1.0).is_err());
-        assert!(ShiftedFactor::try_new(&ops, f64::NAN).is_err());
+        assert!(ShiftedFactor::try_new(&ops, 0.0, None).is_err());
+        assert!(ShiftedFactor::try_new(&ops, 1.0, None).is_err());
+        assert!(ShiftedFactor::try_new(&ops, f64::NAN, None).is_err());
     }
 }

@@ -74,9 +74,11 @@ pub struct Factor<'a> {
 }
 
 impl SystemSolver {
-    pub fn new(pattern: &Pattern) -> Result<Self> {
+    /// The analysis of `pattern`; `fill` is the fill-reducing order of the
+    /// symmetric `LDLᵀ` (position → dof), AMD's if `None`.
+    pub fn new(pattern: &Pattern, fill: Option<&[usize]>) -> Result<Self> {
         let symmetric = if is_symmetric(pattern) {
-            Some(SymmetricSymbolic::new(pattern).map_err(CreError::Factorization)?)
+            Some(SymmetricSymbolic::new(pattern, fill).map_err(CreError::Factorization)?)
         } else {
             None
         };

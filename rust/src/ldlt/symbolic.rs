@@ -1,14 +1,10 @@
-//! The analysis of one symmetric pattern: AMD ordering and supernodes from
+//! The analysis of one symmetric pattern: the fill-reducing ordering and supernodes from
 //! faer's symbolic Cholesky, the permuted lower triangle, which supernodes
 //! update which, and the subtrees that can be factorized in parallel.
 
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering,
-};
+use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymbolicCholeskyRaw};
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::SymbolicSparseColMatRef;
-use faer::Side;
 
 use super::SymmetricSymbolic;
 use crate::assemble::Pattern;
@@ -46,16 +42,15 @@ pub fn is_symmetric(p: &Pattern) -> bool {
 }
 
 impl SymmetricSymbolic {
-    /// AMD ordering and supernodal analysis of a structurally symmetric pattern.
-    pub fn new(p: &Pattern) -> Result<Self, String> {
+    /// Ordering and supernodal analysis of a structurally symmetric pattern:
+    /// `fill` is the fill-reducing order (position → dof), AMD's if `None`.
+    pub fn new(p: &Pattern, fill: Option<&[usize]>) -> Result<Self, String> {
         let n = p.n;
-        let a = SymbolicSparseColMatRef::new_checked(n, n, &p.col_ptr, None, &p.row_idx);
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
             ..Default::default()
         };
-        let symbolic = factorize_symbolic_cholesky(a, Side::Lower, SymmetricOrdering::Amd, params)
-            .map_err(|e| format!("{e:?}"))?;
+        let symbolic = crate::ordering::symbolic_cholesky(p, fill, params)?;
         let (perm_fwd, perm_inv) = match symbolic.perm() {
             Some(perm) => {
                 let (fwd, inv) = perm.arrays();

@@ -92,7 +92,7 @@ fn relative_error(x: MatRef<'_, c64>, y: MatRef<'_, c64>) -> f64 {
 fn solves_like_a_dense_lu() {
     let (p, values, dense) = symmetric_matrix(&grid_mask(14, 90), 7);
     assert!(is_symmetric(&p));
-    let sym = SymmetricSymbolic::new(&p).unwrap();
+    let sym = SymmetricSymbolic::new(&p, None).unwrap();
     let factor = sym.factor(&values).unwrap();
     let b = Mat::<c64>::from_fn(p.n, 3, |i, j| c64::new((i + j) as f64, 1.0 - j as f64));
     let mut x = b.clone();
@@ -104,7 +104,7 @@ fn solves_like_a_dense_lu() {
 #[test]
 fn the_parallel_schedule_gives_the_sequential_factors_exactly() {
     let (p, values, _) = symmetric_matrix(&grid_mask(16, 40), 11);
-    let mut sym = SymmetricSymbolic::new(&p).unwrap();
+    let mut sym = SymmetricSymbolic::new(&p, None).unwrap();
     assert!(
         sym.subtrees.len() > 1,
         "the grid's tree splits into subtrees"
@@ -121,7 +121,7 @@ fn the_parallel_schedule_gives_the_sequential_factors_exactly() {
 #[test]
 fn every_operation_through_the_system_solver() {
     let (p, values, dense) = symmetric_matrix(&grid_mask(9, 40), 3);
-    let solver = SystemSolver::new(&p).unwrap();
+    let solver = SystemSolver::new(&p, None).unwrap();
     let factor = solver.factor(&values, 1.0).unwrap();
     assert!(factor.is_ldlt());
     let b = Mat::<c64>::from_fn(p.n, 2, |i, j| c64::new(1.0, (i * (j + 1)) as f64 * 0.1));
@@ -151,8 +151,11 @@ fn a_zero_pivot_falls_back_to_the_pivoting_lu() {
     let one = c64::new(1.0, 0.0);
     let zero = c64::new(0.0, 0.0);
     let values = vec![zero, one, one, zero];
-    assert!(SymmetricSymbolic::new(&p).unwrap().factor(&values).is_err());
-    let solver = SystemSolver::new(&p).unwrap();
+    assert!(SymmetricSymbolic::new(&p, None)
+        .unwrap()
+        .factor(&values)
+        .is_err());
+    let solver = SystemSolver::new(&p, None).unwrap();
     let factor = solver.factor(&values, 1.0).unwrap();
     assert!(!factor.is_ldlt());
     let mut x = Mat::<c64>::from_fn(2, 1, |i, _| c64::new(i as f64 + 1.0, 0.0));

@@ -74,6 +74,9 @@ pub struct Discretization {
     solver: OnceLock<SystemSolver>,
     /// Order in which block products compute their rows (see `ordering`).
     product_order: OnceLock<crate::product::Renumbering>,
+    /// Fill-reducing order of every factorization on the pattern (position →
+    /// dof), when one was given; AMD's otherwise.
+    fill_ordering: OnceLock<Vec<usize>>,
 }
 
 impl Discretization {
@@ -81,8 +84,12 @@ impl Discretization {
         if let Some(s) = self.solver.get() {
             return Ok(s);
         }
-        let s = SystemSolver::new(&self.ops.pattern)?;
+        let s = SystemSolver::new(&self.ops.pattern, self.fill_ordering())?;
         Ok(self.solver.get_or_init(|| s))
+    }
+
+    pub(crate) fn fill_ordering(&self) -> Option<&[usize]> {
+        self.fill_ordering.get().map(|v| v.as_slice())
     }
 
     fn product_order(&self) -> crate::error::Result<&crate::product::Renumbering> {
@@ -180,6 +187,7 @@ impl Discretization {
             ops,
             solver: OnceLock::new(),
             product_order: OnceLock::new(),
+            fill_ordering: OnceLock::new(),
         })
     }
 
@@ -336,6 +344,41 @@ impl Discretization {
     /// Makes the symbolic LU analysis now (otherwise done on first solve).
     fn analyze(&self, py: Python<'_>) -> PyResult<()> {
         py.detach(|| self.solver().map(|_| ()))
+    }
+
+    /// Sets the fill-reducing order of every later factorization on the
+    /// pattern (`order[p]` is the dof eliminated at position `p`), a
+    /// nested dissection computed outside the core. Refused once a
+    /// factorization's analysis has been made, or if `order` is not a
+    /// permutation of the dofs.
+    fn set_fill_ordering(&self, order: PyReadonlyArray1<'_, i64>) -> PyResult<()> {
+        let n = self.mesh.n_dofs();
+        let order: Vec<usize> = order
+            .as_array()
+            .iter()
+            .map(|&i| usize::try_from(i).unwrap_or(usize::MAX))
+            .collect();
+        crate::ordering::check_permutation(&order, n)
+            .map_err(|e| PyValueError::new_err(e.replace(&usize::MAX.to_string(), "negative")))?;
+        if self.fill_ordering.get().is_some() {
+            return Err(PyValueError::new_err(
+                "the fill ordering of this model is already set",
+            ));
+        }
+        if self.solver.get().is_some() {
+            return Err(PyValueError::new_err(
+                "the fill ordering must be set before the first factorization of this model",
+            ));
+        }
+        self.fill_ordering
+            .set(order)
+            .map_err(|_| PyValueError::new_err("the fill ordering of this model is already set"))
+    }
+
+    /// Whether a fill ordering was set (else factorizations use AMD's).
+    #[getter]
+    fn has_fill_ordering(&self) -> bool {
+        self.fill_ordering.get().is_some()
     }
 
     /// Pressure at the sensors, shape (n_freqs, n_loads, n_sensors).

@@ -42,7 +42,8 @@ impl ShiftedFactor {
 /// Factorizes `K − σ M₀` of a discretization (σ in 1/m², < 0).
 #[pyfunction]
 fn factor_shifted(py: Python<'_>, disc: &Discretization, sigma: f64) -> PyResult<ShiftedFactor> {
-    let inner = py.detach(|| crate::reduced::ShiftedFactor::try_new(&disc.ops, sigma))?;
+    let fill = disc.fill_ordering();
+    let inner = py.detach(|| crate::reduced::ShiftedFactor::try_new(&disc.ops, sigma, fill))?;
     Ok(ShiftedFactor { inner })
 }
 
