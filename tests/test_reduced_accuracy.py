@@ -139,7 +139,8 @@ def test_residual_directions_solve_the_full_order_residual_of_every_field():
     shifted = model.stiffness() - fn.basis.solver.sigma * model.unit_mass()
     # Two roundings separate the core's residual from this one: the products with Z
     # (at most one rounding per stored entry of a row, on the magnitudes) and the
-    # shifted solve, whose own residual check allows 1e-8 of the right-hand side.
+    # shifted solve, a stable Cholesky solve whose residual (about 1e-13 of the
+    # right-hand side) the core's check holds to its tolerance of 1e-8.
     nnz_row = int(np.diff(sp.csr_matrix(z).indptr).max())
     rounding = nnz_row * EPS * (abs(z) @ np.abs(fields) + np.abs(rhs))
     bound = np.linalg.norm(np.hstack([rounding, rounding]), axis=0) + 1e-8 * np.linalg.norm(

@@ -13,18 +13,26 @@ use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, MatRef, Par, Side};
 
-use crate::assemble::Operators;
+use crate::assemble::{Operators, Pattern};
 use crate::error::{CreError, Result};
+use crate::product::{symmetric_product, Renumbering};
 
 /// Relative residual above which a solve is declared failed. An SPD solve
 /// gives about 1e-13; a larger residual means a broken factorization.
 const RESIDUAL_TOL: f64 = 1e-8;
 
+/// Rows per parallel task of the residual check.
+const CHECK_ROWS: usize = 1024;
+
+/// Random combinations of a solve's columns whose residuals are checked.
+const PROBES: usize = 2;
+
 /// A Cholesky factorization of `K − σ M₀` with its values (for residual checks).
 pub struct ShiftedFactor {
     sigma: f64,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    pattern: Pattern,
+    /// The pattern's product order: the residual check is a block product.
+    renumbering: Renumbering,
     values: Vec<f64>,
     symbolic: SymbolicCholesky<usize>,
     /// The values of `L` on the symbolic structure.
@@ -33,8 +41,14 @@ pub struct ShiftedFactor {
 
 impl ShiftedFactor {
     /// Factorizes `K − σ M₀`; `sigma` (1/m², a squared wavenumber) must be < 0.
-    /// `fill`: the fill-reducing order (position → dof), or AMD's if `None`.
-    pub fn try_new(ops: &Operators, sigma: f64, fill: Option<&[usize]>) -> Result<Self> {
+    /// `fill`: the fill-reducing order (position → dof), or AMD's if `None`;
+    /// `renumbering`: the product order of `ops.pattern`.
+    pub fn try_new(
+        ops: &Operators,
+        sigma: f64,
+        fill: Option<&[usize]>,
+        renumbering: &Renumbering,
+    ) -> Result<Self> {
         if !(sigma.is_finite() && sigma < 0.0) {
             return Err(CreError::InvalidInput(format!(
                 "the shift of K - sigma M0 must be finite and < 0 (positive definite), got {sigma}"
@@ -72,8 +86,8 @@ impl ShiftedFactor {
             })?;
         Ok(ShiftedFactor {
             sigma,
-            col_ptr: p.col_ptr.clone(),
-            row_idx: p.row_idx.clone(),
+            pattern: p.clone(),
+            renumbering: renumbering.clone(),
             values,
             symbolic,
             factor,
@@ -85,7 +99,7 @@ impl ShiftedFactor {
     }
 
     pub fn n(&self) -> usize {
-        self.col_ptr.len() - 1
+        self.pattern.n
     }
 
     /// Solves `(K − σ M₀) x = b` in place for every column, then checks each
@@ -121,54 +135,109 @@ impl ShiftedFactor {
         );
     }
 
-    /// Checks every column's residual, columns in parallel (a block solve of
-    /// shift-invert Lanczos has tens of columns; a serial check costs a fifth
-    /// of the solve).
+    /// Checks the solve through the residuals of random combinations of
+    /// its columns (Freivalds' check of a product, here of `A X = B`).
+    ///
+    /// With `ρ_j = ‖r_j‖/‖b_j‖` and weights `c_j = g_j/‖b_j‖`, `|g_j| ∈ [1, 2)`
+    /// of random sign, `‖R c‖ ≤ Σ_j |g_j| ρ_j ≤ ‖g‖₁ max_j ρ_j`: the estimate
+    /// `‖R c‖/‖g‖₁` never exceeds the worst column's residual, so a good solve
+    /// always passes, and a column whose residual exceeds the others' by more
+    /// than `4k` times the tolerance fails it whatever the signs. A stable
+    /// Cholesky solve leaves about 1e-13, so the margin is wide. It costs a
+    /// product of two columns: checking each column (a product of all of
+    /// them) cost a fifth to a third of a 16-column solve at 59k dofs.
     fn check(&self, x: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<()> {
         use rayon::prelude::*;
-        let worst = (0..x.ncols())
+        let (n, k) = (x.nrows(), x.ncols());
+        let finite = (0..k)
             .into_par_iter()
-            .map(|col| self.relative_residual(x, b, col))
-            .reduce(
-                || 0.0,
-                |p, q| {
-                    if p.is_nan() || q.is_nan() {
-                        f64::NAN
-                    } else {
-                        p.max(q)
-                    }
-                },
-            );
-        if worst.is_nan() {
+            .all(|j| (0..n).all(|i| x[(i, j)].is_finite()));
+        if !finite {
             return Err(CreError::Factorization(
                 "the shifted solve gave a non-finite solution".into(),
             ));
         }
-        if worst > RESIDUAL_TOL {
+        let b_norms: Vec<f64> = (0..k)
+            .into_par_iter()
+            .map(|j| (0..n).map(|i| b[(i, j)].powi(2)).sum::<f64>().sqrt())
+            .collect();
+        let g = probe_signs(k);
+        // A zero right-hand side has the zero solution exactly: its column
+        // gets no weight (1/‖b_j‖ would overflow) and is compared directly.
+        if (0..k).any(|j| b_norms[j] == 0.0 && (0..n).any(|i| x[(i, j)] != 0.0)) {
+            return Err(CreError::Factorization(
+                "the shifted solve of a zero right-hand side is not zero".into(),
+            ));
+        }
+        let c: Vec<f64> = (0..PROBES * k)
+            .map(|t| {
+                let bn = b_norms[t % k];
+                if bn > 0.0 {
+                    g[t] / bn
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let combine = |m: MatRef<'_, f64>| {
+            let mut out = vec![0.0; n * PROBES];
+            out.par_chunks_mut(CHECK_ROWS * PROBES)
+                .enumerate()
+                .for_each(|(chunk, rows)| {
+                    for (l, row) in rows.chunks_mut(PROBES).enumerate() {
+                        let i = chunk * CHECK_ROWS + l;
+                        for (p, v) in row.iter_mut().enumerate() {
+                            *v = (0..k).map(|j| c[p * k + j] * m[(i, j)]).sum();
+                        }
+                    }
+                });
+            out
+        };
+        let (xc, bc) = (combine(x), combine(b));
+        let axc = symmetric_product(&self.pattern, &self.renumbering, &self.values, &xc, PROBES)?;
+        let mut worst: f64 = 0.0;
+        for p in 0..PROBES {
+            let rn = (0..n)
+                .map(|i| (axc[i * PROBES + p] - bc[i * PROBES + p]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let g1: f64 = g[p * k..(p + 1) * k].iter().map(|v| v.abs()).sum();
+            let est = rn / g1.max(f64::MIN_POSITIVE);
+            // NaN (a right-hand side that was not finite) must fail.
+            worst = if est.is_nan() || worst.is_nan() {
+                f64::NAN
+            } else {
+                worst.max(est)
+            };
+        }
+        if worst.is_nan() || worst > RESIDUAL_TOL {
             return Err(CreError::Factorization(format!(
                 "relative residual {worst:.1e} after the shifted solve"
             )));
         }
         Ok(())
     }
+}
 
-    /// `‖(K − σM₀) x − b‖ / ‖b‖` of one column; NaN when `x` is not finite.
-    fn relative_residual(&self, x: MatRef<'_, f64>, b: MatRef<'_, f64>, col: usize) -> f64 {
-        let n = self.n();
-        let xc = x.col(col);
-        if (0..n).any(|i| !xc[i].is_finite()) {
-            return f64::NAN;
-        }
-        let mut r: Vec<f64> = (0..n).map(|i| -b[(i, col)]).collect();
-        for j in 0..n {
-            for k in self.col_ptr[j]..self.col_ptr[j + 1] {
-                r[self.row_idx[k]] += self.values[k] * xc[j];
+/// `PROBES × k` weights of magnitude in `[1, 2)` and random sign, the same
+/// at every call (a fixed-seed SplitMix64), probe-major.
+fn probe_signs(k: usize) -> Vec<f64> {
+    let mut state: u64 = 0x5eed_cafe_f00d_0001;
+    (0..PROBES * k)
+        .map(|_| {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^= z >> 31;
+            let magnitude = 1.0 + (z >> 11) as f64 / (1u64 << 53) as f64;
+            if z & 1 == 0 {
+                magnitude
+            } else {
+                -magnitude
             }
-        }
-        let rn = r.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let bn = (0..n).map(|i| b[(i, col)].powi(2)).sum::<f64>().sqrt();
-        rn / bn.max(f64::MIN_POSITIVE)
-    }
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -185,11 +254,15 @@ mod tests {
         Operators::assemble(&mesh).unwrap()
     }
 
+    fn order(ops: &Operators) -> Renumbering {
+        Renumbering::new(&ops.pattern).unwrap()
+    }
+
     #[test]
     fn solves_shifted_system() {
         let ops = square();
         let sigma = -2.0;
-        let f = ShiftedFactor::try_new(&ops, sigma, None).unwrap();
+        let f = ShiftedFactor::try_new(&ops, sigma, None, &order(&ops)).unwrap();
         let n = f.n();
         let b = Mat::from_fn(n, 2, |i, j| (i + 3 * j) as f64 - 1.5);
         let mut x = b.clone();
@@ -210,10 +283,35 @@ mod tests {
     }
 
     #[test]
+    fn check_finds_the_one_bad_column() {
+        let ops = square();
+        let f = ShiftedFactor::try_new(&ops, -2.0, None, &order(&ops)).unwrap();
+        let n = f.n();
+        let b = Mat::from_fn(n, 9, |i, j| ((i * 7 + j * 3) % 5) as f64 - 2.0 + j as f64);
+        let mut x = b.clone();
+        f.solve_in_place(x.as_mut()).unwrap();
+        assert!(f.check(x.as_ref(), b.as_ref()).is_ok());
+        // One entry of the last column off by a part in a thousand: that
+        // column's residual is about 1e-4 of its right-hand side, above the
+        // 4k × 1e-8 that the check is sure to catch whatever its signs.
+        x[(n - 1, 8)] *= 1.0 + 1e-3;
+        assert!(f.check(x.as_ref(), b.as_ref()).is_err());
+        x[(n - 1, 8)] = f64::NAN;
+        assert!(f.check(x.as_ref(), b.as_ref()).is_err());
+        // A zero right-hand side: its exact solution passes, anything else fails.
+        let mut b0 = b.clone();
+        b0.col_mut(3).fill(0.0);
+        let mut x0 = b0.clone();
+        f.solve_in_place(x0.as_mut()).unwrap();
+        x0[(0, 3)] = 1e-300;
+        assert!(f.check(x0.as_ref(), b0.as_ref()).is_err());
+    }
+
+    #[test]
     fn rejects_a_non_negative_shift() {
         let ops = square();
-        assert!(ShiftedFactor::try_new(&ops, 0.0, None).is_err());
-        assert!(ShiftedFactor::try_new(&ops, 1.0, None).is_err());
-        assert!(ShiftedFactor::try_new(&ops, f64::NAN, None).is_err());
+        assert!(ShiftedFactor::try_new(&ops, 0.0, None, &order(&ops)).is_err());
+        assert!(ShiftedFactor::try_new(&ops, 1.0, None, &order(&ops)).is_err());
+        assert!(ShiftedFactor::try_new(&ops, f64::NAN, None, &order(&ops)).is_err());
     }
 }
