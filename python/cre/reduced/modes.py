@@ -68,7 +68,7 @@ def cavity_modes(
 
 def block_lanczos(
     mass, solver: ShiftedSolver, lam_cut: float, min_modes: int, tol: float, block: int,
-    seed: int = 0,
+    seed: int = 0, segment: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Shift-invert block Lanczos with full M₀-reorthogonalization.
 
@@ -88,28 +88,27 @@ def block_lanczos(
     a block of random starts resolves multiplicities up to the block size,
     so a converged pair above the cut-off leaves no mode below it missing
     except by an extraordinarily unlucky start.
+
+    ``segment``: columns per storage segment of ``Q`` (default ``16 × block``).
     """
     n = mass.shape[0]
     sigma = solver.sigma
     rng = np.random.default_rng(seed)
-    # Q and M₀Q preallocated (doubled when full): appending by hstack would
-    # copy the whole space at every block.
-    cap = min(n - 1, 16 * block)
-    q_all, mq_all = np.empty((n, cap)), np.empty((n, cap))
+    space = _Space(n, segment or 16 * block)
     x = m_orthonormalize(None, rng.standard_normal((n, block)), mass)
+    mx = mass @ x
+    space.append(x, mx)
     m = x.shape[1]
-    q_all[:, :m], mq_all[:, :m] = x, mass @ x
     first = 0  # first column of the newest block
     h = np.zeros((0, 0))
     while True:
-        q, mq = q_all[:, :m], mq_all[:, :m]
-        y = solver.solve(mq_all[:, first:m])
-        coef = mq.T @ y
-        y -= q @ coef
-        again = mq.T @ y
-        y -= q @ again
+        y = solver.solve(mx)
+        coef = space.inner(y)
+        y -= space.combine(coef)
+        again = space.inner(y)
+        y -= space.combine(again)
         coef += again
-        x_new, mx_new, r_new = _normalize_block(q, mq, y, mass)
+        x_new, mx_new, r_new = _normalize_block(space, y, mass)
         b = m - first
         h = np.pad(h, ((0, b), (0, b)))
         # Column block j of H, and by symmetry its row block (the coefficient
@@ -126,30 +125,67 @@ def block_lanczos(
         n_need = max(len(below) + 1, min_modes)
         if n_need <= m and converged[:n_need].all():
             keep = max(len(below), min_modes)
-            return lam[:keep], q @ vecs[:, :keep]
+            return lam[:keep], space.combine(vecs[:, :keep])
         k = x_new.shape[1]
-        if m + k > cap and cap < n - 1:
-            cap = min(n - 1, 2 * cap)
-            q_all, mq_all = _grown(q_all, cap), _grown(mq_all, cap)
-        if k == 0 or m + k > cap:
+        if k == 0 or m + k > n - 1:
             raise RuntimeError(
                 f"block Lanczos stopped at {m} vectors with {int(converged.sum())} converged "
                 f"Ritz pairs, short of the modes below the cut-off ({len(below)} so far)"
             )
-        q_all[:, m : m + k], mq_all[:, m : m + k] = x_new, mx_new
+        space.append(x_new, mx_new)
+        x, mx = x_new, mx_new
         first, m = m, m + k
 
 
-def _grown(a: np.ndarray, cols: int) -> np.ndarray:
-    out = np.empty((a.shape[0], cols))
-    out[:, : a.shape[1]] = a
-    return out
+class _Space:
+    """The Lanczos vectors ``Q`` and ``M₀Q``, stored in segments of ``width`` columns.
+
+    A full space gets a new segment: one preallocated array grown by copying
+    cost 1.1 s of page faults and copies at 59k dofs (two doublings), and
+    appending by ``hstack`` would copy the whole space at every block.
+    """
+
+    def __init__(self, n: int, width: int):
+        self.n, self.width, self.size = n, width, 0
+        self._q: list[np.ndarray] = []
+        self._mq: list[np.ndarray] = []
+
+    def append(self, x: np.ndarray, mx: np.ndarray) -> None:
+        done = 0
+        while done < x.shape[1]:
+            at = self.size - self.width * (len(self._q) - 1)
+            if not self._q or at == self.width:
+                self._q.append(np.empty((self.n, self.width)))
+                self._mq.append(np.empty((self.n, self.width)))
+                at = 0
+            take = min(x.shape[1] - done, self.width - at)
+            self._q[-1][:, at : at + take] = x[:, done : done + take]
+            self._mq[-1][:, at : at + take] = mx[:, done : done + take]
+            done += take
+            self.size += take
+
+    def _segments(self):
+        for i, (q, mq) in enumerate(zip(self._q, self._mq, strict=True)):
+            used = min(self.width, self.size - i * self.width)
+            yield slice(i * self.width, i * self.width + used), q[:, :used], mq[:, :used]
+
+    def inner(self, y: np.ndarray) -> np.ndarray:
+        """``(M₀Q)ᵀ y``."""
+        return np.vstack([mq.T @ y for _, _, mq in self._segments()])
+
+    def combine(self, c: np.ndarray) -> np.ndarray:
+        """``Q c``."""
+        parts = (q @ c[rows] for rows, q, _ in self._segments())
+        out = next(parts)
+        for part in parts:
+            out += part
+        return out
 
 
-def _normalize_block(q, mq, y, mass):
+def _normalize_block(space: _Space, y, mass):
     """M₀-orthonormal ``X`` with ``y ≈ XR``, and ``M₀X`` and ``R``.
 
-    ``y`` is already M₀-orthogonal to ``q``. The Gram matrix's eigenvectors
+    ``y`` is already M₀-orthogonal to the space. The Gram matrix's eigenvectors
     give ``X`` (directions with a relative M₀-norm under 1e-10 are deflated);
     when a direction was much shortened by the projection, rounding left in
     it is amplified, so it is projected once more.
@@ -161,7 +197,7 @@ def _normalize_block(q, mq, y, mass):
     scale = max(float(vals[-1]), 1e-300)
     good = vals > 1e-20 * scale
     if np.any(vals[good] < 1e-8 * scale):
-        y = y - q @ (mq.T @ y)
+        y = y - space.combine(space.inner(y))
         my = mass @ y
     t = vecs[:, good] / np.sqrt(vals[good])
     x, mx = y @ t, my @ t
