@@ -102,8 +102,8 @@ impl ShiftedFactor {
         self.pattern.n
     }
 
-    /// Solves `(K − σ M₀) x = b` in place for every column, then checks each
-    /// column's residual against the right-hand side it replaced.
+    /// Solves `(K − σ M₀) x = b` in place for every column, then checks the
+    /// residuals against the right-hand sides it replaced (see `check`).
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, f64>) -> Result<()> {
         let b = rhs.as_ref().to_owned();
         let k = rhs.ncols();
@@ -141,8 +141,9 @@ impl ShiftedFactor {
     /// With `ρ_j = ‖r_j‖/‖b_j‖` and weights `c_j = g_j/‖b_j‖`, `|g_j| ∈ [1, 2)`
     /// of random sign, `‖R c‖ ≤ Σ_j |g_j| ρ_j ≤ ‖g‖₁ max_j ρ_j`: the estimate
     /// `‖R c‖/‖g‖₁` never exceeds the worst column's residual, so a good solve
-    /// always passes, and a column whose residual exceeds the others' by more
-    /// than `4k` times the tolerance fails it whatever the signs. A stable
+    /// always passes; and when the other columns are within the tolerance, a
+    /// column with `ρ_j > 4k` times it fails whatever the signs
+    /// (`‖R c‖ ≥ ρ_j − 2k·tol` and `‖g‖₁ < 2k`). A stable
     /// Cholesky solve leaves about 1e-13, so the margin is wide. It costs a
     /// product of two columns: checking each column (a product of all of
     /// them) cost a fifth to a third of a 16-column solve at 59k dofs.
