@@ -143,7 +143,7 @@ where
 /// the copy into the new order costs more than it saves (59k-dof cabin: 1
 /// column 10 ms in this order, 15 ms renumbered; from 8 columns renumbering
 /// is 1.4–2× faster).
-fn narrow_product<T>(pattern: &Pattern, values: &[T], x: &[T], k: usize) -> Vec<T>
+pub(crate) fn narrow_product<T>(pattern: &Pattern, values: &[T], x: &[T], k: usize) -> Vec<T>
 where
     T: Copy + Default + Send + Sync + Mul<Output = T> + AddAssign,
 {

@@ -15,7 +15,7 @@ use faer::{Conj, MatMut, MatRef, Par, Side};
 
 use crate::assemble::{Operators, Pattern};
 use crate::error::{CreError, Result};
-use crate::product::{symmetric_product, Renumbering};
+use crate::product::narrow_product;
 
 /// Relative residual above which a solve is declared failed. An SPD solve
 /// gives about 1e-13; a larger residual means a broken factorization.
@@ -31,8 +31,6 @@ const PROBES: usize = 2;
 pub struct ShiftedFactor {
     sigma: f64,
     pattern: Pattern,
-    /// The pattern's product order: the residual check is a block product.
-    renumbering: Renumbering,
     values: Vec<f64>,
     symbolic: SymbolicCholesky<usize>,
     /// The values of `L` on the symbolic structure.
@@ -41,14 +39,8 @@ pub struct ShiftedFactor {
 
 impl ShiftedFactor {
     /// Factorizes `K − σ M₀`; `sigma` (1/m², a squared wavenumber) must be < 0.
-    /// `fill`: the fill-reducing order (position → dof), or AMD's if `None`;
-    /// `renumbering`: the product order of `ops.pattern`.
-    pub fn try_new(
-        ops: &Operators,
-        sigma: f64,
-        fill: Option<&[usize]>,
-        renumbering: &Renumbering,
-    ) -> Result<Self> {
+    /// `fill`: the fill-reducing order (position → dof), or AMD's if `None`.
+    pub fn try_new(ops: &Operators, sigma: f64, fill: Option<&[usize]>) -> Result<Self> {
         if !(sigma.is_finite() && sigma < 0.0) {
             return Err(CreError::InvalidInput(format!(
                 "the shift of K - sigma M0 must be finite and < 0 (positive definite), got {sigma}"
@@ -87,7 +79,6 @@ impl ShiftedFactor {
         Ok(ShiftedFactor {
             sigma,
             pattern: p.clone(),
-            renumbering: renumbering.clone(),
             values,
             symbolic,
             factor,
@@ -195,7 +186,8 @@ impl ShiftedFactor {
             out
         };
         let (xc, bc) = (combine(x), combine(b));
-        let axc = symmetric_product(&self.pattern, &self.renumbering, &self.values, &xc, PROBES)?;
+        // Two columns: rows in their own order (no renumbering pays below eight).
+        let axc = narrow_product(&self.pattern, &self.values, &xc, PROBES);
         let mut worst: f64 = 0.0;
         for p in 0..PROBES {
             let rn = (0..n)
@@ -255,15 +247,11 @@ mod tests {
         Operators::assemble(&mesh).unwrap()
     }
 
-    fn order(ops: &Operators) -> Renumbering {
-        Renumbering::new(&ops.pattern).unwrap()
-    }
-
     #[test]
     fn solves_shifted_system() {
         let ops = square();
         let sigma = -2.0;
-        let f = ShiftedFactor::try_new(&ops, sigma, None, &order(&ops)).unwrap();
+        let f = ShiftedFactor::try_new(&ops, sigma, None).unwrap();
         let n = f.n();
         let b = Mat::from_fn(n, 2, |i, j| (i + 3 * j) as f64 - 1.5);
         let mut x = b.clone();
@@ -286,7 +274,7 @@ mod tests {
     #[test]
     fn check_finds_the_one_bad_column() {
         let ops = square();
-        let f = ShiftedFactor::try_new(&ops, -2.0, None, &order(&ops)).unwrap();
+        let f = ShiftedFactor::try_new(&ops, -2.0, None).unwrap();
         let n = f.n();
         let b = Mat::from_fn(n, 9, |i, j| ((i * 7 + j * 3) % 5) as f64 - 2.0 + j as f64);
         let mut x = b.clone();
@@ -311,8 +299,8 @@ mod tests {
     #[test]
     fn rejects_a_non_negative_shift() {
         let ops = square();
-        assert!(ShiftedFactor::try_new(&ops, 0.0, None, &order(&ops)).is_err());
-        assert!(ShiftedFactor::try_new(&ops, 1.0, None, &order(&ops)).is_err());
-        assert!(ShiftedFactor::try_new(&ops, f64::NAN, None, &order(&ops)).is_err());
+        assert!(ShiftedFactor::try_new(&ops, 0.0, None).is_err());
+        assert!(ShiftedFactor::try_new(&ops, 1.0, None).is_err());
+        assert!(ShiftedFactor::try_new(&ops, f64::NAN, None).is_err());
     }
 }

@@ -96,12 +96,12 @@ def block_lanczos(
     rng = np.random.default_rng(seed)
     space = _Space(n, segment or 16 * block)
     x = m_orthonormalize(None, rng.standard_normal((n, block)), mass)
-    mx = mass @ x
+    mx = mass @ x  # M₀ times the newest block
     space.append(x, mx)
-    m = x.shape[1]
     first = 0  # first column of the newest block
     h = np.zeros((0, 0))
     while True:
+        m = space.size
         y = solver.solve(mx)
         coef = space.inner(y)
         y -= space.combine(coef)
@@ -132,9 +132,8 @@ def block_lanczos(
                 f"block Lanczos stopped at {m} vectors with {int(converged.sum())} converged "
                 f"Ritz pairs, short of the modes below the cut-off ({len(below)} so far)"
             )
+        first, mx = m, mx_new
         space.append(x_new, mx_new)
-        x, mx = x_new, mx_new
-        first, m = m, m + k
 
 
 class _Space:

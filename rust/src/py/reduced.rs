@@ -43,10 +43,7 @@ impl ShiftedFactor {
 #[pyfunction]
 fn factor_shifted(py: Python<'_>, disc: &Discretization, sigma: f64) -> PyResult<ShiftedFactor> {
     let fill = disc.fill_ordering();
-    let inner = py.detach(|| {
-        let order = disc.product_order()?;
-        crate::reduced::ShiftedFactor::try_new(&disc.ops, sigma, fill, order)
-    })?;
+    let inner = py.detach(|| crate::reduced::ShiftedFactor::try_new(&disc.ops, sigma, fill))?;
     Ok(ShiftedFactor { inner })
 }
 
