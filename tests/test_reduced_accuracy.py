@@ -102,7 +102,9 @@ def test_certified_stage1_holds_at_its_own_result():
     assert enrich(case.reduced, case.freqs, case.measured, far).converged
     r_start = case.reduced.basis.size
     result, rounds = certified_stage1(case.reduced, case.freqs, case.measured, far)
-    assert len(rounds) >= 2 and rounds[0].rounds > 1  # enriched at the first result
+    # Enriched at the first result, and not certified again at that state.
+    assert len(rounds) >= 2 and not rounds[0].converged and rounds[0].rounds == 1
+    assert rounds[0].history[0][3]  # the frequencies it was enriched at
     assert case.reduced.basis.size > r_start
     assert rounds[-1].rounds == 1 and rounds[-1].converged
     found = {p.frequency: p.admittance for p in result.points}

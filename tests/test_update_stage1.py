@@ -50,6 +50,23 @@ def test_stage1_reuses_done_points_and_reports_each_new_one(sweep):
     assert Stage1Point.from_dict(record).to_dict() == record  # NaN travels as null
 
 
+def test_stage1_starts_where_it_is_told_and_still_converges(sweep):
+    functional, freqs, measured, cases = sweep
+    # At 160 Hz a given start (an earlier run's result, say) replaces the
+    # neighbour's solution; the other frequencies keep the chain.
+    given = {m: a * (1.05 + 0.02j) for m, a in cases[1].truth.items()}
+    res = stage1(functional, freqs, measured, cases[0].start, starts={160.0: given})
+    at_given = functional.evaluate(160.0, measured[1], given).total
+    assert res.points[1].e2_start == pytest.approx(at_given, rel=1e-12)
+    chained = stage1(functional, freqs, measured, cases[0].start)
+    assert res.points[1].e2_start != pytest.approx(chained.points[1].e2_start, rel=1e-3)
+    assert res.all_converged
+    for m, a in cases[0].truth.items():
+        assert np.allclose(res.admittance(m), a, rtol=1e-6)
+    with pytest.raises(ValueError, match="start at 160 Hz has no admittance for material.*m1"):
+        stage1(functional, freqs, measured, cases[0].start, starts={160.0: {"m0": 1e-3}})
+
+
 def test_non_convergence_is_reported_not_hidden(sweep):
     functional, freqs, measured, cases = sweep
     res = stage1(

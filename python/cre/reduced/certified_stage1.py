@@ -2,9 +2,15 @@
 
 A basis enriched at the starting admittances can be less accurate at the
 admittances stage 1 finds: the certificate holds for a state, not for every
-state. So the basis is certified again at the stage-1 result; if that needed
-new columns, stage 1 runs again on the enriched basis, until the certificate
-holds at the result without enrichment.
+state. So the basis is certified again at the stage-1 result; where it fails
+there, the residual directions of that state are added and stage 1 runs again
+on the enriched basis, each frequency started from its previous solution,
+until the certificate holds at the result without new columns.
+
+The enriched basis is not certified again at the state it was enriched at:
+stage 1 moves away from that state, and only the certificate at the new
+result decides: one certification, the costliest step after the modes, is
+saved per re-run, and a warm-started re-run costs a fraction of a cold one.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ def certified_stage1(
     start: Mapping[str, complex],
     fixed: Mapping[str, complex] | None = None,
     options: Stage1Options | None = None,
-    max_rounds: int = 3,
+    max_rounds: int = 8,
     tol_e2: float = E2_TOLERANCE,
     tol_pressure: float = PRESSURE_TOLERANCE,
 ) -> tuple[Stage1Result, list[Enrichment]]:
@@ -39,7 +45,7 @@ def certified_stage1(
     freqs, measured, start, fixed, options
         As in :func:`cre.update.stage1`.
     max_rounds : int
-        Stage-1 runs allowed after the first.
+        Stage-1 runs allowed after the first (each follows one enrichment round).
     tol_e2, tol_pressure : float
         Tolerances of the certificate (see :func:`cre.reduced.enrich`).
 
@@ -57,15 +63,17 @@ def certified_stage1(
         found = {p.frequency: p.admittance for p in result.points}
         at_result = {m: (lambda f, m=m, found=found: found[float(f)][m])
                      for m in functional.materials}  # fmt: skip
-        done = enrich(functional, freqs, measured, at_result, fixed=fixed,
-                      tol_e2=tol_e2, tol_pressure=tol_pressure)  # fmt: skip
+        size = functional.basis.size
+        done = enrich(functional, freqs, measured, at_result, fixed=fixed, tol_e2=tol_e2,
+                      tol_pressure=tol_pressure, max_rounds=1, strict=False)  # fmt: skip
         history.append(done)
-        if done.rounds == 1:  # the certificate held without new columns
+        if done.converged:
             return result, history
-        if len(history) > max_rounds:
-            break
-        result = stage1(functional, freqs, measured, start, fixed, options)
+        if functional.basis.size == size or len(history) > max_rounds:
+            break  # nothing new to add, or out of re-runs
+        result = stage1(functional, freqs, measured, start, fixed, options, starts=found)
     raise EnrichmentError(
-        f"stage 1 did not settle on a certified basis after {max_rounds} re-runs "
-        f"(r = {functional.basis.size})"
+        f"stage 1 did not settle on a certified basis after {len(history) - 1} re-runs "
+        f"(r = {functional.basis.size}; worst estimated errors of the last certification: "
+        f"e2 {history[-1].history[-1][1]:.2e}, pressures {history[-1].history[-1][2]:.2e})"
     )

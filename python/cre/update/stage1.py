@@ -159,6 +159,7 @@ def stage1(
     sound_speed: complex | None = None,
     done: Mapping[float, Stage1Point] | None = None,
     on_point: Callable[[Stage1Point], None] | None = None,
+    starts: Mapping[float, Mapping[str, complex]] | None = None,
 ) -> Stage1Result:
     """Identify one complex admittance per material at every frequency.
 
@@ -183,6 +184,10 @@ def stage1(
         Points already computed (from checkpoints): reused, not recomputed.
     on_point : callable, optional
         Called with each new point (to checkpoint it, or to drive a progress bar).
+    starts : mapping of float to mapping of str to complex, optional
+        Starting admittances per frequency (Hz), e.g. an earlier run's result
+        on a slightly different model; they replace the neighbour's solution
+        at the frequencies they cover.
     """
     options = options or Stage1Options()
     freqs = np.asarray(freqs, dtype=float)
@@ -196,12 +201,20 @@ def stage1(
     missing = [m for m in materials if m not in start]
     if missing:
         raise ValueError(f"no starting admittance for material(s) {', '.join(missing)}")
+    for f, given in (starts or {}).items():
+        missing = [m for m in materials if m not in given]
+        if missing:
+            raise ValueError(
+                f"the start at {f:g} Hz has no admittance for material(s) {', '.join(missing)}"
+            )
     current = {m: complex(start[m]) for m in materials}
     points = []
     for i, f in enumerate(freqs):
         if done and float(f) in done:
             point = done[float(f)]
         else:
+            if starts and float(f) in starts:
+                current = {m: complex(starts[float(f)][m]) for m in materials}
             point = _solve_one(functional, f, measured[i], current, fixed, options, sound_speed)
             if on_point is not None:
                 on_point(point)
