@@ -8,10 +8,12 @@ reduced basis (basis, enrichment and certification included), once per
 certificate tolerance asked for, then on the full-order CRE. It reports the
 times with their split, the largest relative difference of the stage-1
 admittances (every frequency and material) and of the two-layer Wilson
-parameters of stage 2 from the full-order answer.
+parameters of stage 2 from the full-order answer, and beside the latter the
+difference each reduced run estimates without the full order (the
+certificate's admittance shift carried through the fit).
 
     python benches/update_speedup.py --mesh-size 0.072    # 59k P2 dofs, about 40 minutes
-    python benches/update_speedup.py --tolerances 0.01:1e-3,1e-3:1e-4
+    python benches/update_speedup.py --tolerances 0.01:1e-3:1e-3,0.01:1e-3:1,1e-3:1e-4:1
     python benches/update_speedup.py --quick              # coarse P1 mesh, seconds
 
 Nothing here asserts a time.
@@ -47,26 +49,38 @@ def compare(reduced: dict, full: dict) -> dict:
     """Largest relative differences between the two runs' answers."""
     ar, af = _admittances(reduced), _admittances(full)
     wr, wf = reduced["fits"]["wilson"]["values"], full["fits"]["wilson"]["values"]
-    return {
+    out = {
         "stage1_admittance": float(np.max(np.abs(ar - af) / np.abs(af))),
         "wilson_parameters": {k: abs(wr[k] - wf[k]) / abs(wf[k]) for k in wf},
+        # Signed, full minus reduced: what the reduced run's own estimate predicts.
+        "wilson_full_minus_reduced": {k: (wf[k] - wr[k]) / abs(wr[k]) for k in wf},
     }
+    estimate = reduced["fits"]["wilson"].get("basis_error")
+    if estimate is not None:
+        out["wilson_estimated"] = {k: estimate[k] / abs(wr[k]) for k in wf}
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mesh-size", type=float, default=0.072, help="element size, m")
     parser.add_argument("--quick", action="store_true", help="coarse P1 mesh, 50 Hz steps")
-    parser.add_argument("--tolerances", default="0.01:1e-3",
-                        help="certificate tolerances of the reduced runs, e²:pressure, "
-                             "comma-separated (default: the library's 0.01:1e-3)")  # fmt: skip
+    parser.add_argument("--tolerances", default="0.01:1e-3:1e-3",
+                        help="certificate tolerances of the reduced runs, "
+                             "e²:pressure:parameters, comma-separated (default: the "
+                             "library's 0.01:1e-3:1e-3; 1 as the last turns the parameters' "
+                             "certificate off)")  # fmt: skip
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args()
     example = _example()
     kwargs = dict(example.QUICK) if args.quick else {"mesh_size": args.mesh_size}
-    tolerances = [tuple(float(t) for t in pair.split(":")) for pair in args.tolerances.split(",")]
-    plan = [(f"reduced, tol {e:g}/{p:g}", dict(reduced=True, tol_e2=e, tol_pressure=p))
-            for e, p in tolerances] + [("full order", dict(reduced=False))]  # fmt: skip
+    tolerances = [tuple(float(t) for t in group.split(":")) for group in args.tolerances.split(",")]
+    bad = [t for t in tolerances if len(t) != 3]
+    if bad:
+        parser.error(f"--tolerances takes e²:pressure:parameters groups, got {args.tolerances!r}")
+    plan = [(f"reduced, tol {t[0]:g}/{t[1]:g}/{t[2]:g}",
+             dict(reduced=True, tol_e2=t[0], tol_pressure=t[1], tol_parameters=t[2]))
+            for t in tolerances] + [("full order", dict(reduced=False))]  # fmt: skip
     runs, wall = {}, {}
     for name, options in plan:
         t = time.perf_counter()
@@ -93,9 +107,12 @@ def main() -> None:
     print("\nLast two columns: largest relative difference from the full-order answer.")
     for name, diff in diffs.items():
         if name != "full order":
-            print(f"\n{name}, relative differences of the two-layer Wilson parameters:")
-            for k, v in diff["wilson_parameters"].items():
-                print(f"  {k:38s} {v:.2e}")
+            print(
+                f"\n{name}, two-layer Wilson parameters, (full − reduced) / reduced, "
+                "measured and as the reduced run estimates it from its certificate:"
+            )
+            for k, v in diff["wilson_full_minus_reduced"].items():
+                print(f"  {k:40s} {v: .2e}  {diff['wilson_estimated'][k]: .2e}")
     print("\nscript wall time including the synthetic measurements: "
           + ", ".join(f"{name} {t:.0f} s" for name, t in wall.items()))  # fmt: skip
     if args.json:

@@ -31,7 +31,14 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.model import AcousticModel
-from cre.reduced import ReducedCreFunctional, build_basis, certified_stage1, enrich, verify
+from cre.reduced import (
+    PARAMETER_TOLERANCE,
+    ReducedCreFunctional,
+    build_basis,
+    certified_fit,
+    enrich,
+    verify,
+)
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.update import (
     accumulated_error,
@@ -86,6 +93,7 @@ def run(
     one_stage_baseline: bool = False,
     tol_e2: float = E2_TOLERANCE,
     tol_pressure: float = PRESSURE_TOLERANCE,
+    tol_parameters: float = PARAMETER_TOLERANCE,
 ) -> dict:
     """Synthetic measurements, the two-stage update, the comparison and the figures.
 
@@ -97,7 +105,8 @@ def run(
     frequencies on the same functional, from the same start, and both are
     timed (``result["one_stage"]``). ``tol_e2`` and ``tol_pressure`` are the
     certificate's tolerances (relative error of ``e²`` and of the forward
-    sensor pressures) for the reduced path.
+    sensor pressures) for the reduced path, and ``tol_parameters`` the
+    relative error its fitted parameters are certified to.
     """
     freqs = np.arange(50.0, 351.0, 25.0) if freqs is None else np.asarray(freqs, dtype=float)
     model = AcousticModel(cabin_3d(mesh_size=mesh_size), order=order)
@@ -149,40 +158,39 @@ def run(
         }
     else:
         functional = CreFunctional(*args, sigma=sigma, sensor_names=names)
+    seconds: dict[str, float] = {}
+
+    def fit_models(result, previous=None):
+        out = {}
+        for name in ("delany-bazley", "wilson"):
+            ts = time.perf_counter()
+            out[name] = fit_seat(name, result, fluid, None if previous is None else previous[name])
+            seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - ts
+        return out
+
+    basis_error = {}
     if reduced:
-        # Certified at the result too: the basis was enriched at the start.
-        s1, rounds = certified_stage1(functional, freqs, measured, start, tol_e2=tol_e2,
-                                      tol_pressure=tol_pressure)  # fmt: skip
+        # Certified at the stage-1 result (the basis was enriched at the start)
+        # and enriched further until the fitted parameters are certified.
+        done = certified_fit(functional, freqs, measured, start, fit_models, tol_e2=tol_e2,
+                             tol_pressure=tol_pressure, tol_parameters=tol_parameters)  # fmt: skip
+        s1, fits, basis_error = done.stage1, done.fits, done.basis_error
+        t1 = time.perf_counter() - sum(seconds.values())
         basis_info["size"] = basis.size
-        basis_info["stage1_runs"] = len(rounds)
-        basis_info["enrichment_at_result"] = [r.history for r in rounds]
-    else:
-        s1 = stage1(functional, freqs, measured, start)
-    t1 = time.perf_counter()
-    check = None
-    if reduced:
+        basis_info["stage1_runs"] = len(done.certifications)
+        basis_info["enrichment_at_result"] = [r.history for r in done.certifications]
+        # Per fit of the models: (r, worst estimated parameter error, Hz enriched at).
+        basis_info["parameter_enrichment"] = done.history
         found = {p.frequency: p.admittance for p in s1.points}
         final = {m: (lambda f, m=m: found[float(f)][m]) for m in MATERIALS}
-        # The last certification of certified_stage1 was made at this state.
-        check = verify(functional, freqs, measured, final, certificate=rounds[-1].certificate)
-    fits, seconds = {}, {}
-    for name in ("delany-bazley", "wilson"):
-        ts = time.perf_counter()
-        models = seat_models(name)
-        key_start = {
-            f"{GROUP}.{k}": v
-            for k, v in INITIAL.items()
-            if f"{GROUP}.{k}" in [f"{GROUP}.{p}" for p in models["cushion"].parameter_names]
-        }
-        fits[name] = fit_stage2(
-            s1,
-            models,
-            tie=[list(MATERIALS)],
-            fluid=fluid,
-            start=key_start,
-            label=f"two-layer {name}",
-        )
-        seconds[name] = time.perf_counter() - ts
+        # The last certification was made at this state.
+        check = verify(functional, freqs, measured, final,
+                       certificate=done.certifications[-1].certificate)  # fmt: skip
+    else:
+        s1 = stage1(functional, freqs, measured, start)
+        t1 = time.perf_counter()
+        fits = fit_models(s1)
+        check = None
     stage1_time = t1 - t0
     total = stage1_time + sum(seconds.values())
     baseline = None
@@ -223,7 +231,10 @@ def run(
         "n_dofs": model.n_dofs,
         "freqs": freqs.tolist(),
         "stage1": [p.to_dict() for p in s1.points],
-        "fits": {k: f.to_dict() for k, f in fits.items()},
+        "fits": {
+            k: f.to_dict() | ({"basis_error": basis_error[k]} if reduced else {})
+            for k, f in fits.items()
+        },  # fmt: skip
         "best_model": best.label,
         "table2_time_share_percent": {
             "stage 1": 100 * stage1_time / total,
@@ -281,6 +292,20 @@ def run(
             plot_comparison(s1, list(fits.values()), m, out / f"stage2_{m}.png")
         (out / "tricarmo_3d.json").write_text(json.dumps(result, indent=2, default=float))
     return result
+
+
+def fit_seat(name: str, s1, fluid, previous=None):
+    """The two-layer seat model ``name`` fitted to the tied cushion and backrest:
+    from the initial values and random starts, or from ``previous`` alone (a fit
+    to stage-1 values that have moved little since)."""
+    models = seat_models(name)
+    own = [f"{GROUP}.{p}" for p in models["cushion"].parameter_names]
+    key_start = {f"{GROUP}.{k}": v for k, v in INITIAL.items() if f"{GROUP}.{k}" in own}
+    if previous is not None:
+        return fit_stage2(s1, models, tie=[list(MATERIALS)], fluid=fluid, n_starts=1,
+                          start=previous.values, label=f"two-layer {name}")  # fmt: skip
+    return fit_stage2(s1, models, tie=[list(MATERIALS)], fluid=fluid, start=key_start,
+                      label=f"two-layer {name}")  # fmt: skip
 
 
 def plot_figures(dense, frf, s1, wilson, best, fluid, out: Path) -> None:
@@ -351,6 +376,8 @@ def main() -> None:
                         help="certified relative error of e² on the reduced path")  # fmt: skip
     parser.add_argument("--tol-pressure", type=float, default=PRESSURE_TOLERANCE,
                         help="certified relative error of the sensor pressures")  # fmt: skip
+    parser.add_argument("--tol-parameters", type=float, default=PARAMETER_TOLERANCE,
+                        help="certified relative error of the fitted parameters")  # fmt: skip
     parser.add_argument(
         "--no-figures",
         action="store_true",
@@ -362,7 +389,8 @@ def main() -> None:
         kwargs["mesh_size"] = args.mesh_size
     out = None if args.no_figures else args.out
     result = run(out=out, reduced=not args.full_order, one_stage_baseline=args.one_stage,
-                 tol_e2=args.tol_e2, tol_pressure=args.tol_pressure, **kwargs)  # fmt: skip
+                 tol_e2=args.tol_e2, tol_pressure=args.tol_pressure,
+                 tol_parameters=args.tol_parameters, **kwargs)  # fmt: skip
     print(result["comparison"])
     for k, v in result["table3"].items():
         print(

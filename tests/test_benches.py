@@ -43,11 +43,14 @@ def test_update_speedup_quick_compares_both_paths():
     out = done.stdout
     rows = {line.split("|")[1].strip(): line.split("|") for line in out.splitlines()
             if line.startswith("| reduced") or line.startswith("| full order")}  # fmt: skip
-    assert set(rows) == {"reduced, tol 0.01/0.001", "full order"}
-    # The same update on both paths: the reduced stage-1 answer must equal the
-    # full-order one within 0.1 % (the reduced-order issue's requirement).
-    assert float(rows["reduced, tol 0.01/0.001"][8]) < 1e-3
+    reduced = "reduced, tol 0.01/0.001/0.001"
+    assert set(rows) == {reduced, "full order"}
+    # The same update on both paths: the reduced stage-1 answer and the Wilson
+    # parameters (certified to 0.1 %) must equal the full-order ones within 0.1 %
+    # (the reduced-order issue's requirement).
+    assert float(rows[reduced][8]) < 1e-3 and float(rows[reduced][9]) < 1e-3
     assert float(rows["full order"][8]) == 0.0
+    assert "as the reduced run estimates it from its certificate" in out
 
 
 def test_curvature_perf_runs_on_a_coarse_mesh_and_agrees_with_the_differences():

@@ -38,6 +38,9 @@ def test_tricarmo_3d_runs_and_ranks_models(tmp_path):
     # The reduced stage 1 is checked against the full-order CRE (issue 8).
     check = res["full_order_check"]
     assert len(check["freqs"]) >= 2 and max(check["e2_error"]) < 0.01
+    # ... and its fitted parameters are certified to 0.1 %.
+    assert res["reduced_basis"]["parameter_enrichment"][-1][1] <= 1e-3
+    assert set(res["fits"]["wilson"]["basis_error"]) == set(res["fits"]["wilson"]["values"])
     assert res["best_model"] == "two-layer wilson"
     assert set(res["table3"]) == set(ex.TRUTH)
     assert abs(sum(res["table2_time_share_percent"].values()) - 100) < 1e-9

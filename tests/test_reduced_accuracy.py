@@ -79,6 +79,29 @@ def _stage1(functional, f, meas, x0):
     return out.x
 
 
+def test_admittance_shift_estimates_the_stage1_error_within_2x():
+    """At a stage-1 result on a basis that is not yet enriched, the certificate's
+    admittance shift is the full-order minimizer minus the reduced one, within
+    a factor 2 (measured: within 8 % wherever the error exceeds the optimizer's
+    1e-7 floor)."""
+    case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=9)
+    rc = 1.204 * 343.2
+    x0 = np.array([rc * case.start["roof"].real, rc * case.start["roof"].imag,
+                   rc * case.start["floor"].real, rc * case.start["floor"].imag])  # fmt: skip
+    checked = 0
+    for i in (2, 4, 6, 8):
+        f, meas = case.freqs[i], case.measured[i]
+        xf, xr = _stage1(case.full, f, meas, x0), _stage1(case.reduced, f, meas, x0)
+        a_full = np.array([xf[0] + 1j * xf[1], xf[2] + 1j * xf[3]]) / rc
+        a_red = np.array([xr[0] + 1j * xr[1], xr[2] + 1j * xr[3]]) / rc
+        cert = certify(case.reduced, [f], meas[None], {"roof": a_red[0], "floor": a_red[1]})
+        true, est = a_full - a_red, cert.admittance_shift[0]
+        big = np.abs(true) > 1e-5 * np.abs(a_full)
+        assert np.all(np.abs(est[big] - true[big]) <= 0.5 * np.abs(true[big]))
+        checked += big.sum()
+    assert checked >= 6
+
+
 def test_stage1_parameters_match_the_full_model(enriched):
     case, _ = enriched
     rc = 1.204 * 343.2

@@ -67,6 +67,50 @@ def test_tied_seat_group_shares_parameters():
         assert np.allclose(fit.admittance(f, m), exact, rtol=1e-5)
 
 
+def test_parameter_shift_predicts_the_refit():
+    """The first-order move of a two-layer tied fit to noisy values equals the
+    move of a refit to slightly moved values. At a relative move of 1e-5 the
+    parameters move by up to 5e-4 of their value, and the second-order part
+    measured at 1e-4 and 1e-3 (2 % and 10 %) puts it near 0.5 % here: 5 % leaves
+    a factor ten."""
+    import dataclasses
+
+    from cre.update import parameter_shift
+
+    models = {"backrest": seat_model(0.060), "cushion": seat_model(0.055)}
+    truth = {"top_flow_resistivity": 7282.0, "bottom_flow_resistivity": 9053.0,
+             "top_tortuosity": 1.16, "bottom_tortuosity": 1.28,
+             "top_porosity": 0.98, "bottom_porosity": 0.98}  # fmt: skip
+    s1 = synthetic_stage1(models, {"backrest": truth, "cushion": truth}, noise=0.02)
+    tie = [["backrest", "cushion"]]
+    fit = fit_stage2(s1, models, tie=tie, n_starts=4)
+    rng = np.random.default_rng(1)
+    n = len(FREQS)
+    shift = {m: 1e-5 * s1.admittance(m) * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+             for m in models}  # fmt: skip
+    points = [dataclasses.replace(p, admittance={m: p.admittance[m] + shift[m][i] for m in models})
+              for i, p in enumerate(s1.points)]  # fmt: skip
+    refit = fit_stage2(Stage1Result(points, s1.materials), models, tie=tie, n_starts=1,
+                       start=fit.values)  # fmt: skip
+    predicted = parameter_shift(fit, s1, shift)
+    moved = {k: refit.values[k] - v for k, v in fit.values.items()}
+    scale = max(abs(v) / abs(fit.values[k]) for k, v in predicted.items())
+    assert scale > 1e-5  # the fit amplifies the move: not a trivial check
+    for k, v in fit.values.items():
+        assert abs(moved[k] - predicted[k]) <= 0.05 * scale * abs(v), k
+    # Parameters held at a bound (here top porosity and bottom tortuosity, 1) do not move.
+    held = [k for k, v in fit.values.items() if abs(v - 1.0) < 1e-12]
+    assert len(held) == 2 and all(predicted[k] == 0.0 for k in held)
+    parts = parameter_shift(fit, s1, shift, by_frequency=True)
+    for k, v in predicted.items():
+        assert parts[k].shape == (n,) and parts[k].sum() == pytest.approx(v, rel=1e-12, abs=1e-300)
+    one = {m: np.where(np.arange(n) == 3, shift[m], 0.0) for m in models}
+    alone = parameter_shift(fit, s1, one)
+    assert all(alone[k] == pytest.approx(parts[k][3], rel=1e-12, abs=1e-300) for k in alone)
+    with pytest.raises(ValueError, match="no admittance shift for material.*cushion"):
+        parameter_shift(fit, s1, {"backrest": shift["backrest"]})
+
+
 def test_confidence_intervals_cover_the_truth_under_noise():
     """With stage-1 uncertainties as weights, 95 % intervals cover the truth in
     about 95 % of repetitions (checked over 40 seeds: at least 80 %)."""

@@ -30,7 +30,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from cre.reduced.basis import extended, grown
-from cre.reduced.functional import ReducedCreFunctional
+from cre.reduced.curvature import reduced_hessian
+from cre.reduced.functional import ReducedCreFunctional, admittance_gradient
 from cre.reduced.orthonormal import m_orthonormalize_blocks
 from cre.reduced.pathc import ReducedOperators, solve_path_c
 
@@ -65,6 +66,14 @@ class Certificate:
     adjoint_residual : ndarray, shape (n_freqs,)
         ``max_l ‖Zᴴ V λ_l − βΠᵀ y_l‖ / ‖βΠᵀ y_l‖`` for the multiplier
         ``λ_l = βG_r y_l`` of each load (the adjoint combination ``e²`` sees).
+    admittance_shift : ndarray, shape (n_freqs, n_materials), complex
+        Estimated move of the admittances that minimize ``e²`` (m/(Pa·s)), per
+        material in the functional's order, when the basis is completed:
+        ``δa = −H₊⁻¹ (g₊ − g)`` with ``g`` and ``g₊`` the gradients of ``e²``
+        in ``(Re a, Im a)`` on ``V`` and on ``[V, W]``, and ``H₊`` the Hessian
+        on ``[V, W]``. At a stage-1 result (``g = 0``) it estimates the error
+        the basis leaves in the stage-1 admittances. NaN where a material
+        carries no admittance or the Hessian is singular.
     """
 
     freqs: np.ndarray
@@ -74,6 +83,7 @@ class Certificate:
     pressure_error: np.ndarray
     forward_residual: np.ndarray
     adjoint_residual: np.ndarray
+    admittance_shift: np.ndarray
 
     def ratio(
         self, tol_e2: float = E2_TOLERANCE, tol_pressure: float = PRESSURE_TOLERANCE
@@ -140,6 +150,7 @@ def certify(
         pressure_error=np.array([r[2] for r in rows]),
         forward_residual=np.array([r[3] for r in rows]),
         adjoint_residual=np.array([r[4] for r in rows]),
+        admittance_shift=np.array([r[5] for r in rows]).reshape(len(freqs), -1),
     )
 
 
@@ -305,7 +316,38 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
     dp = np.linalg.norm(out_p["p0"] - out["p0"], axis=0)
     p_err = float(np.max(dp / np.maximum(np.linalg.norm(out_p["p0"], axis=0), 1e-300)))
     rel = state.relative_residual
-    return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max())
+    shift = _minimizer_shift(fn, out, fn.operators, out_p, ops)
+    return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max()), shift
+
+
+def _minimizer_shift(fn, out, ops, out_p, ops_p) -> np.ndarray:
+    """``δa = −H₊⁻¹ (g₊ − g)`` per material (see :class:`Certificate`).
+
+    One Newton step on the completed basis from the state: the first-order
+    move of the minimizer of ``e²`` that the missing directions cause. The
+    difference of the gradients, not ``g₊`` alone, so that the estimate
+    measures the basis and not the distance of the state from a minimum.
+    """
+    groups = [tuple(g) for g in fn._material_groups()]
+    if any(m not in ops_p.boundary_mass for g in groups for m in g):
+        return np.full(len(groups), np.nan + 0j)
+    rho = fn.model.fluid.density
+    hess = reduced_hessian(ops_p, out_p, groups, rho, fn.beta)
+    delta = _material_gradient(out_p, ops_p, groups, rho) - _material_gradient(
+        out, ops, groups, rho
+    )
+    try:
+        step = -np.linalg.solve(hess, delta)
+    except np.linalg.LinAlgError:
+        return np.full(len(groups), np.nan + 0j)
+    return step[0::2] + 1j * step[1::2]
+
+
+def _material_gradient(out, ops, groups, rho) -> np.ndarray:
+    """``∂e²/∂(Re a, Im a)`` of every material, side by side."""
+    wr = out["omega"] * rho
+    return np.concatenate([admittance_gradient(ops.summed_boundary_mass(g), out["lam"],
+                                               out["x"], wr) for g in groups])  # fmt: skip
 
 
 def _projected(

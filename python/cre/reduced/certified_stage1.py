@@ -35,6 +35,7 @@ def certified_stage1(
     max_rounds: int = 8,
     tol_e2: float = E2_TOLERANCE,
     tol_pressure: float = PRESSURE_TOLERANCE,
+    starts: Mapping[float, Mapping[str, complex]] | None = None,
 ) -> tuple[Stage1Result, list[Enrichment]]:
     """:func:`cre.update.stage1` on ``functional``, with its basis certified at the result.
 
@@ -48,6 +49,8 @@ def certified_stage1(
         Stage-1 runs allowed after the first (each follows one enrichment round).
     tol_e2, tol_pressure : float
         Tolerances of the certificate (see :func:`cre.reduced.enrich`).
+    starts : mapping, optional
+        Per-frequency starts of the first run, as in :func:`cre.update.stage1`.
 
     Returns
     -------
@@ -58,7 +61,7 @@ def certified_stage1(
         adding columns.
     """
     history = []
-    result = stage1(functional, freqs, measured, start, fixed, options)
+    result = stage1(functional, freqs, measured, start, fixed, options, starts=starts)
     for _ in range(max_rounds + 1):
         found = {p.frequency: p.admittance for p in result.points}
         at_result = {m: (lambda f, m=m, found=found: found[float(f)][m])

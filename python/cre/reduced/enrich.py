@@ -44,6 +44,39 @@ class Enrichment:
     history: list[tuple[int, float, float, list[float]]] = field(default_factory=list)
 
 
+def worst_frequencies(ratio: np.ndarray, freqs: np.ndarray, per_round: int) -> list[int]:
+    """Indices of up to ``per_round`` frequencies where ``ratio`` exceeds 1 most,
+    at least a fifth of the band apart, so that one resonance does not take
+    every slot."""
+    span = max(float(np.ptp(freqs)), 1e-12)
+    picked: list[int] = []
+    for i in np.argsort(-np.asarray(ratio), kind="stable"):
+        if ratio[i] <= 1.0 or len(picked) == per_round:
+            break
+        if all(abs(freqs[i] - freqs[j]) >= span / 5 for j in picked):
+            picked.append(int(i))
+    return picked
+
+
+def add_directions(
+    functional: ReducedCreFunctional,
+    freqs: np.ndarray,
+    measured: np.ndarray,
+    picked: list[int],
+    admittance: Mapping[str, Parameter],
+    fixed: Mapping[str, Parameter] | None = None,
+    sound_speed: complex | None = None,
+    load_gain: np.ndarray | None = None,
+) -> int:
+    """Add the residual directions of the state at ``freqs[picked]`` to the basis;
+    returns the number of columns added (arguments as in :func:`enrich`)."""
+    chosen = [float(freqs[i]) for i in picked]
+    meas = np.asarray(measured).reshape(len(freqs), functional.n_loads, -1)[picked]
+    directions = residual_directions(functional, chosen, meas, admittance, fixed,
+                                     sound_speed, load_gain)  # fmt: skip
+    return sum(functional.basis.add(directions[f], f"residual@{f:g}Hz") for f in chosen)
+
+
 def enrich(
     functional: ReducedCreFunctional,
     freqs: np.ndarray,
@@ -89,7 +122,6 @@ def enrich(
     """
     freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
     basis = functional.basis
-    span = max(float(np.ptp(freqs)), 1e-12)
     history = []
     cert = None
     for rounds in range(1, max_rounds + 1):
@@ -101,17 +133,10 @@ def enrich(
             return Enrichment(cert, True, rounds, history)
         if max_size is not None and basis.size >= max_size:
             break
-        picked: list[int] = []
-        for i in np.argsort(-ratio, kind="stable"):
-            if ratio[i] <= 1.0 or len(picked) == per_round:
-                break
-            if all(abs(freqs[i] - freqs[j]) >= span / 5 for j in picked):
-                picked.append(int(i))
+        picked = worst_frequencies(ratio, freqs, per_round)
         chosen = [float(freqs[i]) for i in picked]
-        meas = np.asarray(measured).reshape(len(freqs), functional.n_loads, -1)[picked]
-        directions = residual_directions(functional, chosen, meas, admittance, fixed,
-                                         sound_speed, load_gain)  # fmt: skip
-        added = sum(basis.add(directions[f], f"residual@{f:g}Hz") for f in chosen)
+        added = add_directions(functional, freqs, measured, picked, admittance, fixed,
+                               sound_speed, load_gain)  # fmt: skip
         history.append((basis.size, worst_e2, worst_p, chosen))
         if added == 0:
             break

@@ -157,7 +157,7 @@ class ReducedCreFunctional(CreFunctional):
         grad_material = {
             name: grad_patch.summed(patches, ops) for name, patches in self.materials.items()
         }
-        mass_form = _contract(b.mass_r, lam, x)
+        mass_form = contract(b.mass_r, lam, x)
         dz = 2 * omega**2 / c**3 * mass_form
         lf = np.sum(lam.conj() * out["f_r"], axis=0)
         grad_load = np.stack([-2 * lf.real, -2 * (1j * lf).real], axis=1)
@@ -201,9 +201,18 @@ class ReducedCreFunctional(CreFunctional):
             )
 
 
-def _contract(matrix: np.ndarray, lam: np.ndarray, x: np.ndarray) -> complex:
+def contract(matrix: np.ndarray, lam: np.ndarray, x: np.ndarray) -> complex:
     """``Σ_l λ_lᴴ B x_l`` for a real ``B`` (r × r) and complex ``λ``, ``x`` (r × n_loads)."""
     return complex(np.sum(lam.conj() * real_times(matrix, x)))
+
+
+def admittance_gradient(
+    matrix: np.ndarray, lam: np.ndarray, x: np.ndarray, omega_rho: float
+) -> np.ndarray:
+    """``[∂e²/∂Re a, ∂e²/∂Im a]`` for one admittance on the boundary mass ``matrix``:
+    ``∂e²/∂a = −2ωρ λᴴ B x`` split into its real and imaginary directions."""
+    s = contract(matrix, lam, x)
+    return np.array([-2 * omega_rho * s.imag, -2 * omega_rho * s.real])
 
 
 class PatchGradients(Mapping):
@@ -237,8 +246,7 @@ class PatchGradients(Mapping):
         return self._gradient(ops.summed_boundary_mass(index))
 
     def _gradient(self, matrix: np.ndarray) -> np.ndarray:
-        s = _contract(matrix, self._lam, self._x)
-        return np.array([-2 * self._wr * s.imag, -2 * self._wr * s.real])
+        return admittance_gradient(matrix, self._lam, self._x, self._wr)
 
     def __iter__(self):
         return iter(self._names)

@@ -3,6 +3,7 @@
 - :func:`stage1`: one complex admittance per material per frequency;
 - :func:`fit_stage2`: an admittance model's physical parameters fitted to them
   (single materials or tied groups), with confidence intervals and AIC/BIC;
+- :func:`parameter_shift`: how far those parameters move when the stage-1 values do;
 - :func:`compare_models`: several models on the same stage-1 data, ranked;
 - :func:`one_stage`: the paper's former method, for comparison;
 - :func:`accumulated_error`: the frequency-accumulated FRF error.
@@ -13,7 +14,7 @@ from cre.update.forward_check import accumulated_error
 from cre.update.layout import ParameterLayout
 from cre.update.one_stage import OneStageResult, one_stage
 from cre.update.stage1 import Stage1Options, Stage1Point, Stage1Result, stage1
-from cre.update.stage2 import ModelFit, fit_stage2
+from cre.update.stage2 import ModelFit, fit_stage2, parameter_shift
 
 __all__ = [
     "ModelFit",
@@ -26,6 +27,7 @@ __all__ = [
     "compare_models",
     "comparison_table",
     "fit_stage2",
+    "parameter_shift",
     "one_stage",
     "plot_comparison",
     "stage1",

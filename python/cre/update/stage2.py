@@ -132,39 +132,8 @@ def fit_stage2(
             f"stage 1 has no values for material(s) {', '.join(unknown)}; "
             f"it identified {', '.join(stage1.materials)}"
         )
-    freqs = stage1.freqs
-    rho_c = fluid.density * fluid.sound_speed
-    targets, weights = {}, {}
-    known_noise = weighted
-    for m in models:
-        targets[m] = stage1.admittance(m)
-        sig = stage1.uncertainty(m) * rho_c
-        ok = weighted and np.all(np.isfinite(sig)) and np.all(np.abs(sig) > 0)
-        weights[m] = (1 / sig.real, 1 / sig.imag) if ok else (np.ones(len(freqs)),) * 2
-        known_noise = known_noise and ok
-
-    def residual(u):
-        # Plain arithmetic: the optimizer asks for residuals at trial points
-        # more often than for Jacobians, which only the dual numbers give.
-        x = layout.to_physical(u)
-        res = []
-        for m in models:
-            wr, wi = weights[m]
-            d = (layout.admittance(x, m, freqs, fluid) - targets[m]) * rho_c
-            res += [wr * d.real, wi * d.imag]
-        return np.concatenate(res)
-
-    def residual_and_jac(u):
-        x = layout.to_physical(u)
-        res, jac = [], []
-        dx = layout.dphys_dinternal(x)
-        for m in models:
-            a, j = layout.admittance_and_jacobian(x, m, freqs, fluid)
-            wr, wi = weights[m]
-            d = (a - targets[m]) * rho_c
-            res += [wr * d.real, wi * d.imag]
-            jac += [wr[:, None] * j.real * rho_c * dx, wi[:, None] * j.imag * rho_c * dx]
-        return np.concatenate(res), np.vstack(jac)
+    problem = _Residuals(layout, stage1, fluid, weighted)
+    residual, residual_and_jac = problem.residual, problem.residual_and_jac
 
     lo, hi = layout.internal_bounds()
     starts = [layout.to_internal(layout.vector(start or {}))]
@@ -183,12 +152,141 @@ def fit_stage2(
     n, p = len(r), layout.size
     rss = float(r @ r)
     fit = _summarize(
-        label or _label(models, tie), layout, x, best, jac, rss, n, p, known_noise, fluid
+        label or _label(models, tie), layout, x, best, jac, rss, n, p, problem.known_noise, fluid
     )
     validity = [w for w in caught if issubclass(w.category, ValidityRangeWarning)]
     if validity:
         fit.message += f"; note: {validity[-1].message}"
     return fit
+
+
+class _Residuals:
+    """The weighted residuals ``ρc·(A_model − A_stage1)`` of a fit and their Jacobian
+    in the internal variables, real and imaginary parts per material in turn."""
+
+    def __init__(self, layout: ParameterLayout, stage1: Stage1Result, fluid: Fluid,
+                 weighted: bool):  # fmt: skip
+        self.layout, self.fluid = layout, fluid
+        self.freqs = stage1.freqs
+        self.rho_c = fluid.density * fluid.sound_speed
+        self.targets, self.weights = {}, {}
+        self.known_noise = weighted
+        for m in layout.models:
+            self.targets[m] = stage1.admittance(m)
+            sig = stage1.uncertainty(m) * self.rho_c
+            ok = weighted and np.all(np.isfinite(sig)) and np.all(np.abs(sig) > 0)
+            ones = np.ones(len(self.freqs))
+            self.weights[m] = (1 / sig.real, 1 / sig.imag) if ok else (ones, ones)
+            self.known_noise = self.known_noise and ok
+
+    def residual(self, u: np.ndarray) -> np.ndarray:
+        # Plain arithmetic: the optimizer asks for residuals at trial points
+        # more often than for Jacobians, which only the dual numbers give.
+        x = self.layout.to_physical(u)
+        res = []
+        for m in self.layout.models:
+            wr, wi = self.weights[m]
+            d = (
+                self.layout.admittance(x, m, self.freqs, self.fluid) - self.targets[m]
+            ) * self.rho_c
+            res += [wr * d.real, wi * d.imag]
+        return np.concatenate(res)
+
+    def residual_and_jac(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = self.layout.to_physical(u)
+        res, jac = [], []
+        dx = self.layout.dphys_dinternal(x)
+        for m in self.layout.models:
+            a, j = self.layout.admittance_and_jacobian(x, m, self.freqs, self.fluid)
+            wr, wi = self.weights[m]
+            d = (a - self.targets[m]) * self.rho_c
+            res += [wr * d.real, wi * d.imag]
+            rc = self.rho_c
+            jac += [wr[:, None] * j.real * rc * dx, wi[:, None] * j.imag * rc * dx]
+        return np.concatenate(res), np.vstack(jac)
+
+    def target_change(self, shift: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The change of the residuals when the stage-1 admittances move by ``shift``."""
+        out = []
+        for m in self.layout.models:
+            wr, wi = self.weights[m]
+            d = -np.asarray(shift[m], dtype=complex) * self.rho_c
+            out += [wr * d.real, wi * d.imag]
+        return np.concatenate(out)
+
+
+def parameter_shift(
+    fit: ModelFit,
+    stage1: Stage1Result,
+    shift: Mapping[str, np.ndarray],
+    weighted: bool = True,
+    by_frequency: bool = False,
+) -> dict[str, float] | dict[str, np.ndarray]:
+    """First-order change of fitted parameters when the stage-1 admittances move.
+
+    At the fit the gradient ``Jᵀr`` of ``½‖r‖²`` is zero. Moving the targets
+    changes the residuals by ``δr`` (``J`` does not depend on them), so the
+    parameters move by ``δu = −H⁻¹Jᵀδr`` with ``H`` the Hessian of ``½‖r‖²``,
+    over the parameters not held at a bound. ``H`` is the central difference
+    of the analytic gradient, not Gauss–Newton's ``JᵀJ``: a fit to noisy
+    values has residuals whose curvature term is not negligible. This is how
+    an error that the reduced basis leaves in the stage-1 admittances
+    (:attr:`cre.reduced.Certificate.admittance_shift`) reaches the parameters.
+
+    Parameters
+    ----------
+    fit : ModelFit
+        A fit made by :func:`fit_stage2` on ``stage1``.
+    stage1 : Stage1Result
+        The stage-1 values it was fitted to.
+    shift : mapping of str to ndarray, shape (n_freqs,)
+        Move of each fitted material's admittance, m/(Pa·s), at the stage-1 frequencies.
+    weighted : bool
+        As given to :func:`fit_stage2`.
+    by_frequency : bool
+        Return each frequency's part of the change instead of their sum (the
+        change is linear in the shift): where a basis must improve.
+
+    Returns
+    -------
+    dict of str to float, or of str to ndarray, shape (n_freqs,)
+        Change of each parameter, in its unit (keys ``material.parameter``).
+    """
+    layout = fit.layout
+    missing = [m for m in layout.models if m not in shift]
+    if missing:
+        raise ValueError(f"no admittance shift for material(s) {', '.join(missing)}")
+    problem = _Residuals(layout, stage1, fit.fluid, weighted)
+    x = layout.vector(fit.values)
+    u = layout.to_internal(x)
+    lo, hi = layout.internal_bounds()
+    free = ~(np.isclose(u, lo, rtol=0, atol=1e-10) | np.isclose(u, hi, rtol=0, atol=1e-10))
+
+    def gradient(v):
+        r, jac = problem.residual_and_jac(v)
+        return jac[:, free].T @ r
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ValidityRangeWarning)  # the fit reported it
+        _, jac = problem.residual_and_jac(u)
+        steps = 1e-6 * np.maximum(1.0, np.abs(u[free]))
+        hess = np.empty((free.sum(), free.sum()))
+        for k, (j, h) in enumerate(zip(np.flatnonzero(free), steps, strict=True)):
+            e = np.zeros_like(u)
+            e[j] = h
+            hess[:, k] = (gradient(u + e) - gradient(u - e)) / (2 * h)
+    # One column per frequency: each block of the residuals (a material's real
+    # or imaginary parts) runs over the frequencies in order.
+    change = problem.target_change(shift)
+    n = len(problem.freqs)
+    parts = np.zeros((len(change), n))
+    parts[np.arange(len(change)), np.arange(len(change)) % n] = change
+    du = np.zeros((layout.size, n))
+    du[free] = -np.linalg.lstsq(0.5 * (hess + hess.T), jac[:, free].T @ parts, rcond=None)[0]
+    dx = layout.dphys_dinternal(x)[:, None] * du
+    if by_frequency:
+        return {p.key: dx[i] for i, p in enumerate(layout.parameters)}
+    return layout.as_dict(dx.sum(axis=1))
 
 
 def _best_start(starts, lo, hi, residual, jacobian):

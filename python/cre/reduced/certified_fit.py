@@ -1,0 +1,148 @@
+"""Both stages on a reduced basis, enriched until the fitted parameters are certified.
+
+The certificate of :func:`certified_stage1` bounds ``e²`` and the sensor
+pressures, not the parameters stage 2 fits to the stage-1 admittances, and a
+fit with several parameters can amplify a small admittance error a hundred
+times or more (at 59k dofs, admittances within 7e-5 gave a two-layer Wilson
+flow resistivity 2.4 % off). So the error is carried to the parameters: the
+certificate's admittance shift (the move of the minimizer of ``e²`` that the
+directions missing from the basis cause) through the fit's first-order
+sensitivity (:func:`cre.update.parameter_shift`). Where the estimated
+parameter error exceeds its tolerance, the basis is enriched at the
+frequencies that contribute most to it, stage 1 runs again from its previous
+solution and certifies at its result, and the models are fitted again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
+from cre.reduced.certified_stage1 import certified_stage1
+from cre.reduced.enrich import Enrichment, EnrichmentError, add_directions, worst_frequencies
+from cre.reduced.functional import ReducedCreFunctional
+from cre.update import ModelFit, Stage1Options, Stage1Result, parameter_shift
+
+#: Default relative error allowed on every fitted parameter (0.1 %).
+PARAMETER_TOLERANCE = 1e-3
+
+
+@dataclass
+class CertifiedFit:
+    """Outcome of :func:`certified_fit`.
+
+    Attributes
+    ----------
+    stage1 : Stage1Result
+        Stage 1 on the final basis.
+    fits : dict of str to ModelFit
+        The models fitted to it.
+    basis_error : dict of str to dict of str to float
+        Per fit and parameter, the estimated full-order minus reduced value, in
+        the parameter's unit.
+    converged : bool
+        Every estimated relative parameter error is within the tolerance.
+    certifications : list of Enrichment
+        Every certification at a stage-1 result, in order.
+    history : list of tuple
+        Per fit of the models: ``(basis size, worst estimated relative parameter
+        error, frequencies enriched at)``.
+    """
+
+    stage1: Stage1Result
+    fits: dict[str, ModelFit]
+    basis_error: dict[str, dict[str, float]]
+    converged: bool
+    certifications: list[Enrichment] = field(default_factory=list)
+    history: list[tuple[int, float, list[float]]] = field(default_factory=list)
+
+
+def certified_fit(
+    functional: ReducedCreFunctional,
+    freqs: np.ndarray,
+    measured: np.ndarray,
+    start: Mapping[str, complex],
+    fit: Callable[[Stage1Result, Mapping[str, ModelFit] | None], Mapping[str, ModelFit]],
+    fixed: Mapping[str, complex] | None = None,
+    options: Stage1Options | None = None,
+    tol_e2: float = E2_TOLERANCE,
+    tol_pressure: float = PRESSURE_TOLERANCE,
+    tol_parameters: float = PARAMETER_TOLERANCE,
+    per_round: int = 2,
+    max_rounds: int = 8,
+    strict: bool = True,
+) -> CertifiedFit:
+    """Certified stage 1, then the fits of ``fit``, until their parameters are certified.
+
+    Parameters
+    ----------
+    functional : ReducedCreFunctional
+        Its basis is enriched in place.
+    freqs, measured, start, fixed, options
+        As in :func:`cre.update.stage1`.
+    fit : callable
+        ``fit(stage1, previous)`` fits the models to a stage-1 result and
+        returns them by name (each a :func:`cre.update.fit_stage2` result,
+        fitted with ``weighted=True``). ``previous`` is None at the first call,
+        then the fits of the previous round, on stage-1 values that moved
+        little: a refit can start from them instead of searching again.
+    tol_e2, tol_pressure : float
+        Tolerances of the certificate at every stage-1 result.
+    tol_parameters : float
+        Relative error allowed on every fitted parameter (a parameter of value
+        zero is compared in its own unit).
+    per_round : int
+        Frequencies enriched per round.
+    max_rounds : int
+        Enrichments for the parameters allowed.
+    strict : bool
+        Raise :class:`cre.reduced.EnrichmentError` if the tolerance is not met.
+    """
+    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
+    result, certifications = certified_stage1(functional, freqs, measured, start, fixed, options,
+                                              tol_e2=tol_e2, tol_pressure=tol_pressure)  # fmt: skip
+    history: list[tuple[int, float, list[float]]] = []
+    fits: dict[str, ModelFit] | None = None
+    for rounds in range(max_rounds + 1):
+        fits = dict(fit(result, fits))
+        cert = certifications[-1].certificate
+        shift = {m: cert.admittance_shift[:, k] for k, m in enumerate(functional.materials)}
+        parts = {name: parameter_shift(f, result, shift, by_frequency=True)
+                 for name, f in fits.items()}  # fmt: skip
+        # Each frequency is allowed an equal share of the tolerance: a parameter
+        # whose whole error exceeds it has a part above its share somewhere.
+        ratio = np.zeros(len(freqs))
+        worst = 0.0
+        for name, f in fits.items():
+            for key, part in parts[name].items():
+                scale = abs(f.values[key]) or 1.0
+                ratio = np.maximum(ratio, np.abs(part) * len(freqs) / (tol_parameters * scale))
+                worst = max(worst, abs(part.sum()) / scale)
+        error = {name: {k: float(v.sum()) for k, v in p.items()} for name, p in parts.items()}
+        if worst <= tol_parameters:
+            history.append((functional.basis.size, worst, []))
+            return CertifiedFit(result, fits, error, True, certifications, history)
+        picked = worst_frequencies(ratio, freqs, per_round) if rounds < max_rounds else []
+        chosen = [float(freqs[i]) for i in picked]
+        history.append((functional.basis.size, worst, chosen))
+        if not picked:
+            break
+        found = {p.frequency: p.admittance for p in result.points}
+        at_result = {m: (lambda f, m=m, found=found: found[float(f)][m])
+                     for m in functional.materials}  # fmt: skip
+        if add_directions(functional, freqs, measured, picked, at_result, fixed) == 0:
+            break
+        result, more = certified_stage1(functional, freqs, measured, start, fixed, options,
+                                        tol_e2=tol_e2, tol_pressure=tol_pressure,
+                                        starts=found)  # fmt: skip
+        certifications += more
+    if strict:
+        raise EnrichmentError(
+            f"the fitted parameters did not reach a relative error within {tol_parameters:g} "
+            f"after {len(history)} fits (r = {functional.basis.size}; worst estimated relative "
+            f"error {history[-1][1]:.2e})"
+        )
+    return CertifiedFit(result, fits, error, False, certifications, history)

@@ -1,0 +1,70 @@
+"""Both stages on a reduced basis, enriched until the fitted parameters are certified."""
+
+import numpy as np
+import pytest
+from reduced_cases import band_case
+
+from cre.admittance import get_model
+from cre.reduced import EnrichmentError, certified_fit, enrich
+from cre.update import fit_stage2, stage1
+
+MODELS = {
+    "roof": get_model("delany-bazley").fix(thickness=0.03),
+    "floor": get_model("miki").fix(thickness=0.05),
+}
+
+
+def _fit(s1, previous=None):
+    if previous is None:
+        return {"walls": fit_stage2(s1, MODELS, n_starts=4)}
+    return {"walls": fit_stage2(s1, MODELS, n_starts=1, start=previous["walls"].values)}
+
+
+@pytest.fixture(scope="module")
+def full_order_fit():
+    case = band_case("cabin_2d", n_freqs=6)
+    return _fit(stage1(case.full, case.freqs, case.measured, case.start))["walls"]
+
+
+def _relative(full, reduced):
+    return {k: (full.values[k] - v) / v for k, v in reduced.values.items()}
+
+
+def test_estimated_parameter_error_tracks_the_full_order_within_2x(full_order_fit):
+    """With the certificate's default tolerances the parameters are 1e-4 off;
+    the largest error is estimated within a factor 2 without the full order."""
+    case = band_case("cabin_2d", n_freqs=6)
+    enrich(case.reduced, case.freqs, case.measured, case.start)
+    done = certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
+                         tol_parameters=1.0)  # fmt: skip
+    fit = done.fits["walls"]
+    true = _relative(full_order_fit, fit)
+    est = {k: v / fit.values[k] for k, v in done.basis_error["walls"].items()}
+    worst = max(true, key=lambda k: abs(true[k]))
+    assert abs(true[worst]) > 1e-5  # above the optimizers' floor
+    assert 0.5 <= est[worst] / true[worst] <= 2.0
+
+
+def test_parameters_are_enriched_to_their_tolerance(full_order_fit):
+    case = band_case("cabin_2d", n_freqs=6)
+    enrich(case.reduced, case.freqs, case.measured, case.start)
+    r_start = case.reduced.basis.size
+    done = certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
+                         tol_parameters=1e-5)  # fmt: skip
+    assert done.converged and len(done.history) >= 2  # it had to enrich for them
+    assert done.history[0][1] > 1e-5 >= done.history[-1][1]
+    assert case.reduced.basis.size > r_start
+    assert done.certifications[-1].converged  # e² and pressures still certified
+    true = _relative(full_order_fit, done.fits["walls"])
+    assert max(abs(v) for v in true.values()) <= 1e-5  # and it holds in truth
+
+
+def test_unreachable_parameter_tolerance_is_an_error():
+    case = band_case("cabin_2d", n_freqs=6)
+    enrich(case.reduced, case.freqs, case.measured, case.start)
+    with pytest.raises(EnrichmentError, match="fitted parameters did not reach .* within 1e-15"):
+        certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
+                      tol_parameters=1e-15, max_rounds=1)  # fmt: skip
+    out = certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
+                        tol_parameters=1e-15, max_rounds=1, strict=False)  # fmt: skip
+    assert not out.converged and np.isfinite(out.history[-1][1])
