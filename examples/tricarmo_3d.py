@@ -97,12 +97,14 @@ def run(
 ) -> dict:
     """Synthetic measurements, the two-stage update, the comparison and the figures.
 
-    With ``reduced=True`` stage 1 runs on a certified reduced basis (built
-    and enriched for the band at the starting point), and the result is
-    checked against the full-order CRE at the frequencies where the
-    certificate is weakest. With ``one_stage_baseline=True`` the paper's
-    former one-stage method fits the same two-layer Wilson model to the same
-    frequencies on the same functional, from the same start, and both are
+    With ``reduced=True`` both stages run on a reduced basis (built for the
+    band, enriched once at the starting point), certified at every stage-1
+    result and enriched until the fitted parameters are certified too
+    (:func:`cre.reduced.certified_fit`); the result is checked against the
+    full-order CRE at the frequencies where the certificate is weakest. With
+    ``one_stage_baseline=True`` the paper's former one-stage method fits the
+    same two-layer Wilson model to the same frequencies on the same
+    functional, from the same start, and both are
     timed (``result["one_stage"]``). ``tol_e2`` and ``tol_pressure`` are the
     certificate's tolerances (relative error of ``e²`` and of the forward
     sensor pressures) for the reduced path, and ``tol_parameters`` the
@@ -146,8 +148,12 @@ def run(
             m: (lambda f, m=m: wilson[m].admittance(np.array([f]), fluid, **INITIAL)[0])
             for m in MATERIALS
         }
+        # One round at the starting state, so that stage 1 begins on a basis
+        # that has seen the band's residuals. Whether it holds there is not
+        # checked: the certificates that decide are those at the stage-1
+        # results (certified_fit), and one confirmation here cost 3 s at 59k.
         enriched = enrich(functional, freqs, measured, initial, tol_e2=tol_e2,
-                          tol_pressure=tol_pressure)  # fmt: skip
+                          tol_pressure=tol_pressure, max_rounds=1, strict=False)  # fmt: skip
         basis_info = {
             "size": basis.size,
             "modes": basis.n_modes,
