@@ -102,6 +102,15 @@ def test_admittance_shift_estimates_the_stage1_error_within_2x():
     assert checked >= 6
 
 
+def test_admittance_shift_is_nan_for_a_material_without_admittance():
+    # A rigid material has no boundary term in Z: the shifts, coupled through
+    # the Hessian, cannot be estimated, and say so instead of giving numbers.
+    case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=3)
+    state = {"roof": 0.0, "floor": case.start["floor"]}
+    shift = certify(case.reduced, case.freqs, case.measured, state).admittance_shift
+    assert shift.shape == (3, 2) and np.all(np.isnan(shift))
+
+
 def test_stage1_parameters_match_the_full_model(enriched):
     case, _ = enriched
     rc = 1.204 * 343.2

@@ -72,8 +72,9 @@ class Certificate:
         ``δa = −H₊⁻¹ (g₊ − g)`` with ``g`` and ``g₊`` the gradients of ``e²``
         in ``(Re a, Im a)`` on ``V`` and on ``[V, W]``, and ``H₊`` the Hessian
         on ``[V, W]``. At a stage-1 result (``g = 0``) it estimates the error
-        the basis leaves in the stage-1 admittances. NaN where a material
-        carries no admittance or the Hessian is singular.
+        the basis leaves in the stage-1 admittances. NaN for every material
+        at a frequency where one carries no admittance (the Hessian couples
+        them) or the Hessian is singular.
     """
 
     freqs: np.ndarray

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.reduced.certified_stage1 import certified_stage1
+from cre.reduced.certified_stage1 import certified_stage1, state_at
 from cre.reduced.enrich import Enrichment, EnrichmentError, add_directions, worst_frequencies
 from cre.reduced.functional import ReducedCreFunctional
 from cre.update import ModelFit, Stage1Options, Stage1Result, parameter_shift
@@ -118,6 +118,13 @@ def certified_fit(
         worst = 0.0
         for name, f in fits.items():
             for key, part in parts[name].items():
+                if not np.all(np.isfinite(part)):
+                    bad = [float(x) for x in freqs[~np.isfinite(part)]]
+                    raise EnrichmentError(
+                        f"the basis error of {key} ({name}) cannot be estimated at "
+                        f"{', '.join(f'{x:g}' for x in bad)} Hz: a material there carries no "
+                        "admittance or e² has a singular curvature in the admittances"
+                    )
                 scale = abs(f.values[key]) or 1.0
                 ratio = np.maximum(ratio, np.abs(part) * len(freqs) / (tol_parameters * scale))
                 worst = max(worst, abs(part.sum()) / scale)
@@ -130,9 +137,7 @@ def certified_fit(
         history.append((functional.basis.size, worst, chosen))
         if not picked:
             break
-        found = {p.frequency: p.admittance for p in result.points}
-        at_result = {m: (lambda f, m=m, found=found: found[float(f)][m])
-                     for m in functional.materials}  # fmt: skip
+        found, at_result = state_at(result)
         if add_directions(functional, freqs, measured, picked, at_result, fixed) == 0:
             break
         result, more = certified_stage1(functional, freqs, measured, start, fixed, options,

@@ -25,6 +25,14 @@ from cre.reduced.functional import ReducedCreFunctional
 from cre.update import Stage1Options, Stage1Result, stage1
 
 
+def state_at(result: Stage1Result):
+    """A stage-1 result as the admittances per frequency (Hz) and as the
+    per-material functions of frequency that the certificate takes."""
+    found = {p.frequency: p.admittance for p in result.points}
+    at_result = {m: (lambda f, m=m: found[float(f)][m]) for m in result.materials}
+    return found, at_result
+
+
 def certified_stage1(
     functional: ReducedCreFunctional,
     freqs: np.ndarray,
@@ -63,9 +71,7 @@ def certified_stage1(
     history = []
     result = stage1(functional, freqs, measured, start, fixed, options, starts=starts)
     for _ in range(max_rounds + 1):
-        found = {p.frequency: p.admittance for p in result.points}
-        at_result = {m: (lambda f, m=m, found=found: found[float(f)][m])
-                     for m in functional.materials}  # fmt: skip
+        found, at_result = state_at(result)
         size = functional.basis.size
         done = enrich(functional, freqs, measured, at_result, fixed=fixed, tol_e2=tol_e2,
                       tol_pressure=tol_pressure, max_rounds=1, strict=False)  # fmt: skip
