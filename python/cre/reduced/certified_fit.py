@@ -79,10 +79,8 @@ def certified_fit(
 
     Parameters
     ----------
-    functional : ReducedCreFunctional
-        Its basis is enriched in place.
-    freqs, measured, start, fixed, options
-        As in :func:`cre.update.stage1`.
+    functional, freqs, measured, start, fixed, options
+        As in :func:`cre.reduced.certified_stage1`.
     fit : callable
         ``fit(stage1, previous)`` fits the models to a stage-1 result and
         returns them by name (each a :func:`cre.update.fit_stage2` result,

@@ -179,29 +179,32 @@ class _Residuals:
             self.weights[m] = (1 / sig.real, 1 / sig.imag) if ok else (ones, ones)
             self.known_noise = self.known_noise and ok
 
+    def _weighted(self, m: str, difference: np.ndarray) -> list[np.ndarray]:
+        """``ρc`` times an admittance difference of material ``m``, split into
+        weighted real and imaginary parts: the residuals' layout."""
+        wr, wi = self.weights[m]
+        d = difference * self.rho_c
+        return [wr * d.real, wi * d.imag]
+
     def residual(self, u: np.ndarray) -> np.ndarray:
         # Plain arithmetic: the optimizer asks for residuals at trial points
         # more often than for Jacobians, which only the dual numbers give.
         x = self.layout.to_physical(u)
         res = []
         for m in self.layout.models:
-            wr, wi = self.weights[m]
-            d = (
-                self.layout.admittance(x, m, self.freqs, self.fluid) - self.targets[m]
-            ) * self.rho_c
-            res += [wr * d.real, wi * d.imag]
+            a = self.layout.admittance(x, m, self.freqs, self.fluid)
+            res += self._weighted(m, a - self.targets[m])
         return np.concatenate(res)
 
     def residual_and_jac(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = self.layout.to_physical(u)
         res, jac = [], []
         dx = self.layout.dphys_dinternal(x)
+        rc = self.rho_c
         for m in self.layout.models:
             a, j = self.layout.admittance_and_jacobian(x, m, self.freqs, self.fluid)
+            res += self._weighted(m, a - self.targets[m])
             wr, wi = self.weights[m]
-            d = (a - self.targets[m]) * self.rho_c
-            res += [wr * d.real, wi * d.imag]
-            rc = self.rho_c
             jac += [wr[:, None] * j.real * rc * dx, wi[:, None] * j.imag * rc * dx]
         return np.concatenate(res), np.vstack(jac)
 
@@ -209,9 +212,7 @@ class _Residuals:
         """The change of the residuals when the stage-1 admittances move by ``shift``."""
         out = []
         for m in self.layout.models:
-            wr, wi = self.weights[m]
-            d = -np.asarray(shift[m], dtype=complex) * self.rho_c
-            out += [wr * d.real, wi * d.imag]
+            out += self._weighted(m, -np.asarray(shift[m], dtype=complex))
         return np.concatenate(out)
 
 
