@@ -6,6 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from cre.reduced import PARAMETER_TOLERANCE
+from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benches" / "forward_perf.py"
 
 pytest.importorskip("skfem", reason="the benchmark compares against scikit-fem")
@@ -43,12 +46,13 @@ def test_update_speedup_quick_compares_both_paths():
     out = done.stdout
     rows = {line.split("|")[1].strip(): line.split("|") for line in out.splitlines()
             if line.startswith("| reduced") or line.startswith("| full order")}  # fmt: skip
-    reduced = "reduced, tol 0.01/0.001/0.001"
+    # The bench's default row: the library's own tolerances.
+    reduced = f"reduced, tol {E2_TOLERANCE:g}/{PRESSURE_TOLERANCE:g}/{PARAMETER_TOLERANCE:g}"
     assert set(rows) == {reduced, "full order"}
     # The same update on both paths: the reduced stage-1 answer and the Wilson
     # parameters (certified to 0.1 %) must equal the full-order ones within 0.1 %
     # (the reduced-order issue's requirement).
-    assert float(rows[reduced][8]) < 1e-3 and float(rows[reduced][9]) < 1e-3
+    assert float(rows[reduced][8]) < 1e-3 and float(rows[reduced][9]) < PARAMETER_TOLERANCE
     assert float(rows["full order"][8]) == 0.0
     assert "as the reduced run estimates it from its certificate" in out
 

@@ -57,11 +57,17 @@ def test_stage1_starts_where_it_is_told_and_still_converges(sweep):
     given = {m: a * (1.05 + 0.02j) for m, a in cases[1].truth.items()}
     res = stage1(functional, freqs, measured, cases[0].start, starts={160.0: given})
     at_given = functional.evaluate(160.0, measured[1], given).total
-    assert res.points[1].e2_start == pytest.approx(at_given, rel=1e-12)
+    # The start goes through ρc·a and back: at most 2 ulps on each part of a,
+    # and 5 % from the minimum e² moves about 2/0.05 = 40 times as much as a
+    # does in relative terms, so 100 ε covers the round trip.
+    assert res.points[1].e2_start == pytest.approx(at_given, rel=100 * np.finfo(float).eps)
+    # The chain would have started at 120 Hz's answer, the truth of these
+    # noise-free constant admittances, where e² is at the optimizer's floor
+    # (the 1e-6 of the warm-start check above): the given start was used.
     chained = stage1(functional, freqs, measured, cases[0].start)
-    assert res.points[1].e2_start != pytest.approx(chained.points[1].e2_start, rel=1e-3)
+    assert chained.points[1].e2_start < 1e-6 * at_given
     assert res.all_converged
-    for m, a in cases[0].truth.items():
+    for m, a in cases[0].truth.items():  # the recovery bound of the test above, same options
         assert np.allclose(res.admittance(m), a, rtol=1e-6)
     with pytest.raises(ValueError, match="start at 160 Hz has no admittance for material.*m1"):
         stage1(functional, freqs, measured, cases[0].start, starts={160.0: {"m0": 1e-3}})

@@ -102,11 +102,18 @@ def test_parameter_shift_predicts_the_refit():
     held = [k for k, v in fit.values.items() if abs(v - 1.0) < 1e-12]
     assert len(held) == 2 and all(predicted[k] == 0.0 for k in held)
     parts = parameter_shift(fit, s1, shift, by_frequency=True)
+    eps = np.finfo(float).eps
     for k, v in predicted.items():
-        assert parts[k].shape == (n,) and parts[k].sum() == pytest.approx(v, rel=1e-12, abs=1e-300)
+        # The same parts summed in another order: within n ε of their absolute sum.
+        assert parts[k].shape == (n,)
+        assert abs(parts[k].sum() - v) <= n * eps * np.abs(parts[k]).sum()
+    # A shift at one frequency has a part there only, and the map is linear:
+    # twice the shift gives exactly twice the change (scaling by 2 is exact).
     one = {m: np.where(np.arange(n) == 3, shift[m], 0.0) for m in models}
-    alone = parameter_shift(fit, s1, one)
-    assert all(alone[k] == pytest.approx(parts[k][3], rel=1e-12, abs=1e-300) for k in alone)
+    alone = parameter_shift(fit, s1, one, by_frequency=True)
+    assert all(np.all(np.delete(v, 3) == 0.0) for v in alone.values())
+    doubled = parameter_shift(fit, s1, {m: 2 * v for m, v in shift.items()})
+    assert all(doubled[k] == 2 * v for k, v in predicted.items())
     with pytest.raises(ValueError, match="no admittance shift for material.*cushion"):
         parameter_shift(fit, s1, {"backrest": shift["backrest"]})
 
