@@ -11,6 +11,13 @@ sensitivity (:func:`cre.update.parameter_shift`). Where the estimated
 parameter error exceeds its tolerance, the basis is enriched at the
 frequencies that contribute most to it, stage 1 runs again from its previous
 solution and certifies at its result, and the models are fitted again.
+
+Enrichment at a frequency removes, to first order, that frequency's part of the
+estimate, and the parts of one parameter can have either sign. So each round
+picks, greedily by the largest part, frequencies until the parts left over
+could not exceed any parameter's tolerance even if they all added up
+(the triangle inequality); picking only the largest few can leave parts that
+cancelled a removed one to stand alone, and waste the round.
 """
 
 from __future__ import annotations
@@ -22,12 +29,43 @@ import numpy as np
 
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.reduced.certified_stage1 import certified_stage1, state_at
-from cre.reduced.enrich import Enrichment, EnrichmentError, add_directions, worst_frequencies
+from cre.reduced.enrich import Enrichment, EnrichmentError, add_directions
 from cre.reduced.functional import ReducedCreFunctional
 from cre.update import ModelFit, Stage1Options, Stage1Result, parameter_shift
 
 #: Default relative error allowed on every fitted parameter (0.1 %).
 PARAMETER_TOLERANCE = 1e-3
+
+
+def covering_frequencies(parts: np.ndarray, limit: int | None = None) -> list[int]:
+    """Frequencies to enrich at, so that what is left of every estimate is within tolerance.
+
+    Parameters
+    ----------
+    parts : ndarray, shape (n_parameters, n_freqs)
+        Each frequency's part of each parameter's estimated error, in units of
+        the parameter's tolerance (absolute values are taken).
+    limit : int, optional
+        Most frequencies picked.
+
+    Returns
+    -------
+    list of int
+        Frequency indices, largest part first, until for every parameter the
+        sum of the absolute parts not picked is at most 1: then the error left,
+        if enrichment removes the picked parts, is within tolerance whatever the
+        signs of the rest.
+    """
+    left = np.abs(np.atleast_2d(parts)).astype(float)
+    picked: list[int] = []
+    while limit is None or len(picked) < limit:
+        over = left.sum(axis=1) > 1.0
+        if not over.any():
+            break
+        i = int(np.argmax(left[over].max(axis=0)))
+        picked.append(i)
+        left[:, i] = 0.0
+    return picked
 
 
 @dataclass
@@ -71,7 +109,7 @@ def certified_fit(
     tol_e2: float = E2_TOLERANCE,
     tol_pressure: float = PRESSURE_TOLERANCE,
     tol_parameters: float = PARAMETER_TOLERANCE,
-    per_round: int = 2,
+    per_round: int | None = None,
     max_rounds: int = 8,
     strict: bool = True,
 ) -> CertifiedFit:
@@ -92,8 +130,9 @@ def certified_fit(
     tol_parameters : float
         Relative error allowed on every fitted parameter (a parameter of value
         zero is compared in its own unit).
-    per_round : int
-        Frequencies enriched per round.
+    per_round : int, optional
+        Most frequencies enriched per round (default: as many as the rule
+        above picks).
     max_rounds : int
         Enrichments for the parameters allowed.
     strict : bool
@@ -110,9 +149,8 @@ def certified_fit(
         shift = {m: cert.admittance_shift[:, k] for k, m in enumerate(functional.materials)}
         parts = {name: parameter_shift(f, result, shift, by_frequency=True)
                  for name, f in fits.items()}  # fmt: skip
-        # Each frequency is allowed an equal share of the tolerance: a parameter
-        # whose whole error exceeds it has a part above its share somewhere.
-        ratio = np.zeros(len(freqs))
+        # Per parameter, each frequency's part in units of the parameter's tolerance.
+        scaled = []
         worst = 0.0
         for name, f in fits.items():
             for key, part in parts[name].items():
@@ -124,13 +162,13 @@ def certified_fit(
                         "admittance or e² has a singular curvature in the admittances"
                     )
                 scale = abs(f.values[key]) or 1.0
-                ratio = np.maximum(ratio, np.abs(part) * len(freqs) / (tol_parameters * scale))
+                scaled.append(np.abs(part) / (tol_parameters * scale))
                 worst = max(worst, abs(part.sum()) / scale)
         error = {name: {k: float(v.sum()) for k, v in p.items()} for name, p in parts.items()}
         if worst <= tol_parameters:
             history.append((functional.basis.size, worst, []))
             return CertifiedFit(result, fits, error, True, certifications, history)
-        picked = worst_frequencies(ratio, freqs, per_round) if rounds < max_rounds else []
+        picked = covering_frequencies(np.array(scaled), per_round) if rounds < max_rounds else []
         chosen = [float(freqs[i]) for i in picked]
         history.append((functional.basis.size, worst, chosen))
         if not picked:
