@@ -6,6 +6,7 @@ from reduced_cases import band_case
 
 from cre.admittance import get_model
 from cre.reduced import EnrichmentError, certified_fit, enrich
+from cre.reduced.certified_fit import covering_frequencies
 from cre.update import fit_stage2, stage1
 
 MODELS = {
@@ -68,3 +69,35 @@ def test_unreachable_parameter_tolerance_is_an_error():
     out = certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
                         tol_parameters=1e-15, max_rounds=1, strict=False)  # fmt: skip
     assert not out.converged and np.isfinite(out.history[-1][1])
+
+
+def test_covering_frequencies_leaves_no_room_for_cancelling_parts():
+    """The 59k seat fit's parts (units of the tolerance): the two largest picks
+    leave 300 and 325 Hz, which 350 Hz had cancelled, above the tolerance."""
+    parts = np.array([[0.05, 0.05, 0.05, 0.2, 0.2, 0.2, 0.2, 1.7, 1.6, 1.3, -1.7]])
+    picked = covering_frequencies(parts)
+    assert sorted(picked) == [7, 8, 9, 10]
+    assert picked[0] in (7, 10)  # largest first
+    assert covering_frequencies(parts, limit=2) == picked[:2]
+    assert covering_frequencies(0.1 * parts) == []  # Σ|parts| = 0.73: nothing to do
+
+
+def test_covering_frequencies_is_the_fewest_for_one_parameter_and_covers_each():
+    """Against every subset: for one parameter, no fewer frequencies leave the
+    rest's absolute sum within 1; for several, every row is covered."""
+    from itertools import combinations
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        parts = rng.standard_normal((1, 7)) * rng.uniform(0.05, 1.5)
+        picked = covering_frequencies(parts)
+        left = np.delete(np.abs(parts), picked, axis=1)
+        assert left.sum() <= 1.0
+        fewest = next(k for k in range(8) if any(
+            np.delete(np.abs(parts), list(c), axis=1).sum() <= 1.0
+            for c in combinations(range(7), k)))  # fmt: skip
+        assert len(picked) == fewest
+        several = rng.standard_normal((3, 7))
+        picked = covering_frequencies(several)
+        assert len(set(picked)) == len(picked)
+        assert np.all(np.delete(np.abs(several), picked, axis=1).sum(axis=1) <= 1.0)
