@@ -8,6 +8,7 @@ from scipy.optimize import minimize
 
 from cre.reduced import certify, enrich, verify
 from cre.reduced.certificate import E2_TOLERANCE
+from cre.update import Stage1Options, stage1
 
 TOL_E2, TOL_P = 0.01, 1e-3
 EPS = np.finfo(float).eps
@@ -102,13 +103,40 @@ def test_admittance_shift_estimates_the_stage1_error_within_2x():
     assert checked >= 6
 
 
+def test_uncertainty_shift_estimates_the_change_of_the_stage1_uncertainties_within_2x():
+    """At every frequency's stage-1 result on a basis that is not yet enriched, the
+    change of the stage-1 uncertainties (stage 2's weights) that completing the
+    basis causes is estimated within a factor 2 for the material whose
+    uncertainty moves most (measured: 0.64–1.31 of the truth, for changes from
+    1.2e-6 to 3.2e-2 of the value). The other material's can be worse where its
+    change is several times smaller (268.8 Hz: the roof's moved 2.4e-4 against
+    the floor's 1.2e-3, and its real part came out -2.2 times the truth) and at
+    the band's top edge (400 Hz, admittances 1.4 % off, the floor's at 0.36)."""
+    case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=9)
+    tight = Stage1Options(gtol=1e-12, ftol=1e-15, max_iterations=500)
+    for i, f in enumerate(case.freqs):
+        meas = case.measured[i][None]
+        full = stage1(case.full, [f], meas, case.start, options=tight).points[0]
+        red = stage1(case.reduced, [f], meas, case.start, options=tight).points[0]
+        cert = certify(case.reduced, [f], meas, red.admittance)
+        materials = list(case.reduced.materials)
+        true = np.array([full.uncertainty[m] - red.uncertainty[m] for m in materials])
+        rel = np.abs(true) / np.array([abs(full.uncertainty[m]) for m in materials])
+        k = int(np.argmax(rel))
+        assert rel[k] > 1e-6  # above the optimizer's floor
+        est = cert.uncertainty_shift[0, k]
+        assert 0.5 <= est.real / true[k].real <= 2.0 and 0.5 <= est.imag / true[k].imag <= 2.0, f
+
+
 def test_admittance_shift_is_nan_for_a_material_without_admittance():
     # A rigid material has no boundary term in Z: the shifts, coupled through
     # the Hessian, cannot be estimated, and say so instead of giving numbers.
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=3)
     state = {"roof": 0.0, "floor": case.start["floor"]}
-    shift = certify(case.reduced, case.freqs, case.measured, state).admittance_shift
+    cert = certify(case.reduced, case.freqs, case.measured, state)
+    shift = cert.admittance_shift
     assert shift.shape == (3, 2) and np.all(np.isnan(shift))
+    assert cert.uncertainty_shift.shape == (3, 2) and np.all(np.isnan(cert.uncertainty_shift))
 
 
 def test_stage1_parameters_match_the_full_model(enriched):

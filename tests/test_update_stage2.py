@@ -118,6 +118,48 @@ def test_parameter_shift_predicts_the_refit():
         parameter_shift(fit, s1, {"backrest": shift["backrest"]})
 
 
+def test_parameter_shift_predicts_the_refit_when_the_uncertainties_move():
+    """A weighted fit moves when the stage-1 uncertainties (its weights) move: the
+    first-order change from ``uncertainty_shift`` equals a refit's, and is zero
+    for a fit without weights. At a relative move of 1e-4 the parameters move
+    by up to 5.4e-4 of their value and the refit differs by 0.4 % of that (2e-6
+    of the values: the fit's own stopping floor; at 1e-5 that floor is 4 % of the
+    move, at 1e-3 the second-order part 1.4 %): 5 % leaves a factor ten."""
+    import dataclasses
+
+    from cre.update import parameter_shift
+
+    models = {"backrest": seat_model(0.060), "cushion": seat_model(0.055)}
+    truth = {"top_flow_resistivity": 7282.0, "bottom_flow_resistivity": 9053.0,
+             "top_tortuosity": 1.16, "bottom_tortuosity": 1.28,
+             "top_porosity": 0.98, "bottom_porosity": 0.98}  # fmt: skip
+    s1 = synthetic_stage1(models, {"backrest": truth, "cushion": truth}, noise=0.02)
+    tie = [["backrest", "cushion"]]
+    fit = fit_stage2(s1, models, tie=tie, n_starts=4)
+    rng = np.random.default_rng(2)
+    n = len(FREQS)
+    sigma = {m: s1.uncertainty(m) for m in models}
+    dsig = {m: 1e-4 * (sigma[m].real * rng.standard_normal(n)
+                       + 1j * sigma[m].imag * rng.standard_normal(n)) for m in models}  # fmt: skip
+    points = [dataclasses.replace(p, uncertainty={m: p.uncertainty[m] + dsig[m][i]
+                                                  for m in models})
+              for i, p in enumerate(s1.points)]  # fmt: skip
+    refit = fit_stage2(Stage1Result(points, s1.materials), models, tie=tie, n_starts=1,
+                       start=fit.values)  # fmt: skip
+    zero = {m: np.zeros(n, dtype=complex) for m in models}
+    predicted = parameter_shift(fit, s1, zero, uncertainty_shift=dsig)
+    moved = {k: refit.values[k] - v for k, v in fit.values.items()}
+    scale = max(abs(v) / abs(fit.values[k]) for k, v in predicted.items())
+    assert scale > 1e-4  # reweighting a fit to noisy values moves it: not a trivial check
+    for k, v in fit.values.items():
+        assert abs(moved[k] - predicted[k]) <= 0.05 * scale * abs(v), k
+    unweighted = fit_stage2(s1, models, tie=tie, n_starts=1, start=fit.values, weighted=False)
+    still = parameter_shift(unweighted, s1, zero, weighted=False, uncertainty_shift=dsig)
+    assert all(v == 0.0 for v in still.values())
+    with pytest.raises(ValueError, match="no uncertainty shift for material.*cushion"):
+        parameter_shift(fit, s1, zero, uncertainty_shift={"backrest": dsig["backrest"]})
+
+
 def test_confidence_intervals_cover_the_truth_under_noise():
     """With stage-1 uncertainties as weights, 95 % intervals cover the truth in
     about 95 % of repetitions (checked over 40 seeds: at least 80 %)."""

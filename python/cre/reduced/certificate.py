@@ -34,6 +34,7 @@ from cre.reduced.curvature import reduced_hessian
 from cre.reduced.functional import ReducedCreFunctional, admittance_gradient
 from cre.reduced.orthonormal import m_orthonormalize_blocks
 from cre.reduced.pathc import ReducedOperators, solve_path_c
+from cre.update.stage1 import curvature_uncertainty
 
 #: Default accuracy a certified basis must reach: relative error of ``e²`` and
 #: of the forward sensor pressures. ``e²`` is compared with the noise floor, so
@@ -75,6 +76,13 @@ class Certificate:
         the basis leaves in the stage-1 admittances. NaN for every material
         at a frequency where one carries no admittance (the Hessian couples
         them) or the Hessian is singular.
+    uncertainty_shift : ndarray, shape (n_freqs, n_materials), complex
+        Estimated change of the stage-1 uncertainties (m/(Pa·s), real and
+        imaginary parts as in :attr:`cre.update.Stage1Point.uncertainty`) when
+        the basis is completed: the uncertainty from ``H₊`` and ``e²₊`` minus
+        that from the Hessian and ``e²`` on ``V``, at the same state. Stage 2
+        weights its residuals by these, so their error moves the fitted
+        parameters too. NaN where ``admittance_shift`` is.
     """
 
     freqs: np.ndarray
@@ -85,6 +93,7 @@ class Certificate:
     forward_residual: np.ndarray
     adjoint_residual: np.ndarray
     admittance_shift: np.ndarray
+    uncertainty_shift: np.ndarray
 
     def ratio(
         self, tol_e2: float = E2_TOLERANCE, tol_pressure: float = PRESSURE_TOLERANCE
@@ -152,6 +161,7 @@ def certify(
         forward_residual=np.array([r[3] for r in rows]),
         adjoint_residual=np.array([r[4] for r in rows]),
         admittance_shift=np.array([r[5] for r in rows]).reshape(len(freqs), -1),
+        uncertainty_shift=np.array([r[6] for r in rows]).reshape(len(freqs), -1),
     )
 
 
@@ -318,7 +328,8 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
     p_err = float(np.max(dp / np.maximum(np.linalg.norm(out_p["p0"], axis=0), 1e-300)))
     rel = state.relative_residual
     shift = _minimizer_shift(fn, out, fn.operators, out_p, ops)
-    return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max()), shift
+    sigma_shift = _uncertainty_shift(fn, state, ops, shift)
+    return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max()), shift, sigma_shift
 
 
 def _minimizer_shift(fn, out, ops, out_p, ops_p) -> np.ndarray:
@@ -342,6 +353,39 @@ def _minimizer_shift(fn, out, ops, out_p, ops_p) -> np.ndarray:
     except np.linalg.LinAlgError:
         return np.full(len(groups), np.nan + 0j)
     return step[0::2] + 1j * step[1::2]
+
+
+def _uncertainty_shift(fn, state: _ReducedState, ops_p: ReducedOperators, shift) -> np.ndarray:
+    """The stage-1 uncertainties on ``[V, W]`` at the estimated full-order minimizer
+    ``a + δa``, minus those on ``V`` at the state (see :class:`Certificate`).
+
+    At ``a + δa``, not at ``a``: the curvature of ``e²`` changes with the
+    admittance, and on the 2D cabin that change was as large as the basis'
+    own (estimates within 0.35–2.8 of the measured change at ``a``).
+    """
+    groups = [list(g) for g in fn._material_groups()]
+    if not np.all(np.isfinite(shift)):
+        return np.full(len(groups), np.nan + 0j)
+    rho = fn.model.fluid.density
+    moved = np.array(state.admittance, dtype=complex)
+    for g, da in zip(groups, shift, strict=True):
+        moved[g] += da
+    out_q = solve_path_c(ops_p, state.frequency, moved, state.sound_speed, rho, state.gain,
+                         state.meas, fn.beta, fn.weights, fn.dense_solver)  # fmt: skip
+    sigma = [_stage1_uncertainty(fn, o, out) for o, out in ((ops_p, out_q),
+                                                            (fn.operators, state.solution))]  # fmt: skip
+    d = sigma[0] - sigma[1]
+    return d[0::2] + 1j * d[1::2]
+
+
+def _stage1_uncertainty(fn, ops: ReducedOperators, out: dict) -> np.ndarray:
+    """Stage 1's uncertainties (m/(Pa·s), ``Re, Im`` per material in turn) from the
+    Hessian of ``e²`` on ``ops`` at the solution ``out``, as stage 1 computes them."""
+    groups = [tuple(g) for g in fn._material_groups()]
+    rho = fn.model.fluid.density
+    rho_c = rho * fn.model.fluid.sound_speed
+    hess = reduced_hessian(ops, out, groups, rho, fn.beta)
+    return curvature_uncertainty(hess / rho_c**2, float(out["e2"].sum()), fn) / rho_c
 
 
 def _material_gradient(out, ops, groups, rho) -> np.ndarray:

@@ -6,7 +6,8 @@ fit with several parameters can amplify a small admittance error a hundred
 times or more (at 59k dofs, admittances within 7e-5 gave a two-layer Wilson
 flow resistivity 2.4 % off). So the error is carried to the parameters: the
 certificate's admittance shift (the move of the minimizer of ``e²`` that the
-directions missing from the basis cause) through the fit's first-order
+directions missing from the basis cause) and its change of the stage-1
+uncertainties (which weight the fit) through the fit's first-order
 sensitivity (:func:`cre.update.parameter_shift`). Where the estimated
 parameter error exceeds its tolerance, the basis is enriched at the
 frequencies that contribute most to it, stage 1 runs again from its previous
@@ -112,13 +113,15 @@ def certified_fit(
     per_round: int | None = None,
     max_rounds: int = 8,
     strict: bool = True,
+    starts: Mapping[float, Mapping[str, complex]] | None = None,
 ) -> CertifiedFit:
     """Certified stage 1, then the fits of ``fit``, until their parameters are certified.
 
     Parameters
     ----------
-    functional, freqs, measured, start, fixed, options
-        As in :func:`cre.reduced.certified_stage1`.
+    functional, freqs, measured, start, fixed, options, starts
+        As in :func:`cre.reduced.certified_stage1` (``starts`` serves the first
+        stage-1 run; later runs start from the previous solution).
     fit : callable
         ``fit(stage1, previous)`` fits the models to a stage-1 result and
         returns them by name (each a :func:`cre.update.fit_stage2` result,
@@ -140,14 +143,17 @@ def certified_fit(
     """
     freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
     result, certifications = certified_stage1(functional, freqs, measured, start, fixed, options,
-                                              tol_e2=tol_e2, tol_pressure=tol_pressure)  # fmt: skip
+                                              tol_e2=tol_e2, tol_pressure=tol_pressure,
+                                              starts=starts)  # fmt: skip
     history: list[tuple[int, float, list[float]]] = []
     fits: dict[str, ModelFit] | None = None
     for rounds in range(max_rounds + 1):
         fits = dict(fit(result, fits))
         cert = certifications[-1].certificate
         shift = {m: cert.admittance_shift[:, k] for k, m in enumerate(functional.materials)}
-        parts = {name: parameter_shift(f, result, shift, by_frequency=True)
+        sigma = {m: cert.uncertainty_shift[:, k] for k, m in enumerate(functional.materials)}
+        parts = {name: parameter_shift(f, result, shift, by_frequency=True,
+                                       uncertainty_shift=sigma)
                  for name, f in fits.items()}  # fmt: skip
         # Per parameter, each frequency's part in units of the parameter's tolerance.
         scaled = []

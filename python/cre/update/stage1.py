@@ -265,7 +265,7 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     )
     final = evaluate(sol.x, hessian=options.uncertainty)
     sigma = (
-        _curvature_uncertainty(final.hessian / rho_c**2, final, functional)
+        curvature_uncertainty(final.hessian / rho_c**2, final.total, functional)
         if options.uncertainty
         else np.full(sol.x.shape, np.nan)
     )
@@ -286,9 +286,9 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     )
 
 
-def _curvature_uncertainty(hess, final, functional):
+def curvature_uncertainty(hess: np.ndarray, total: float, functional) -> np.ndarray:
     """Standard deviations of ``x = ρc·a`` from the Hessian of ``e²`` in ``x``
-    at the minimum.
+    at the minimum, where ``e² = total`` (Pa², summed over the loads).
 
     With ``W = 1/σ²`` (σ² the variance of the complex noise), ``e²/β`` is a
     generalized least-squares misfit whose curvature gives the covariance
@@ -308,6 +308,6 @@ def _curvature_uncertainty(hess, final, functional):
     if np.all(functional.weights == 1.0):
         n_data = functional.n_loads * functional.n_sensors
         dof = max(n_data - n / 2, 1.0)
-        cov *= (final.total / max(beta, 1e-300)) / dof
+        cov *= (total / max(beta, 1e-300)) / dof
     diag = np.diag(cov)
     return np.where(diag > 0, np.sqrt(np.abs(diag)), np.nan)

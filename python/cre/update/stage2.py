@@ -169,7 +169,7 @@ class _Residuals:
         self.layout, self.fluid = layout, fluid
         self.freqs = stage1.freqs
         self.rho_c = fluid.density * fluid.sound_speed
-        self.targets, self.weights = {}, {}
+        self.targets, self.weights, self.sigma = {}, {}, {}
         self.known_noise = weighted
         for m in layout.models:
             self.targets[m] = stage1.admittance(m)
@@ -177,6 +177,8 @@ class _Residuals:
             ok = weighted and np.all(np.isfinite(sig)) and np.all(np.abs(sig) > 0)
             ones = np.ones(len(self.freqs))
             self.weights[m] = (1 / sig.real, 1 / sig.imag) if ok else (ones, ones)
+            # The uncertainties the weights come from (m/(Pa·s)), None if unweighted.
+            self.sigma[m] = sig / self.rho_c if ok else None
             self.known_noise = self.known_noise and ok
 
     def _weighted(self, m: str, difference: np.ndarray) -> list[np.ndarray]:
@@ -215,6 +217,26 @@ class _Residuals:
             out += self._weighted(m, -np.asarray(shift[m], dtype=complex))
         return np.concatenate(out)
 
+    def weight_change(self, u: np.ndarray, sigma_shift: Mapping[str, np.ndarray]) -> np.ndarray:
+        """What moves the gradient ``Jᵀr`` as the residuals' change would, when the
+        stage-1 uncertainties the weights come from change by ``sigma_shift``.
+
+        ``r = w·d`` and ``J = w·∂d``, so relative weight changes ``ε = δw/w``
+        change ``Jᵀr`` by ``Jᵀ(2ε·r)`` to first order; ``ε = −δσ/σ`` per part.
+        Zero for a material fitted without weights.
+        """
+        r = self.residual(u)
+        eps = []
+        n = len(self.freqs)
+        for m in self.layout.models:
+            sig = self.sigma[m]
+            if sig is None:
+                eps += [np.zeros(n), np.zeros(n)]
+            else:
+                ds = np.asarray(sigma_shift[m], dtype=complex)
+                eps += [-ds.real / sig.real, -ds.imag / sig.imag]
+        return 2.0 * np.concatenate(eps) * r
+
 
 def parameter_shift(
     fit: ModelFit,
@@ -222,6 +244,7 @@ def parameter_shift(
     shift: Mapping[str, np.ndarray],
     weighted: bool = True,
     by_frequency: bool = False,
+    uncertainty_shift: Mapping[str, np.ndarray] | None = None,
 ) -> dict[str, float] | dict[str, np.ndarray]:
     """First-order change of fitted parameters when the stage-1 admittances move.
 
@@ -233,6 +256,10 @@ def parameter_shift(
     values has residuals whose curvature term is not negligible. This is how
     an error that the reduced basis leaves in the stage-1 admittances
     (:attr:`cre.reduced.Certificate.admittance_shift`) reaches the parameters.
+    The basis also changes the stage-1 uncertainties, which weight a fit's
+    residuals; changed weights change ``J`` too, and move the gradient as
+    ``Jᵀ(2ε·r)`` does, with ``ε`` the relative weight changes
+    (``uncertainty_shift``).
 
     Parameters
     ----------
@@ -247,6 +274,11 @@ def parameter_shift(
     by_frequency : bool
         Return each frequency's part of the change instead of their sum (the
         change is linear in the shift): where a basis must improve.
+    uncertainty_shift : mapping of str to ndarray, shape (n_freqs,), optional
+        Change of each material's stage-1 uncertainties (complex, real and
+        imaginary parts as in :attr:`Stage1Point.uncertainty`), which a
+        weighted fit's weights come from
+        (:attr:`cre.reduced.Certificate.uncertainty_shift`).
 
     Returns
     -------
@@ -279,6 +311,11 @@ def parameter_shift(
     # One column per frequency: each block of the residuals (a material's real
     # or imaginary parts) runs over the frequencies in order.
     change = problem.target_change(shift)
+    if uncertainty_shift is not None:
+        missing = [m for m in layout.models if m not in uncertainty_shift]
+        if missing:
+            raise ValueError(f"no uncertainty shift for material(s) {', '.join(missing)}")
+        change = change + problem.weight_change(u, uncertainty_shift)
     n = len(problem.freqs)
     parts = np.zeros((len(change), n))
     parts[np.arange(len(change)), np.arange(len(change)) % n] = change
