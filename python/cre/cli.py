@@ -141,7 +141,7 @@ def cmd_update(args: argparse.Namespace) -> None:
 
     update(args.study, UpdateOptions(output=args.output, force=args.force, resume=args.resume,
                                      workers=args.workers, scheduler=args.scheduler,
-                                     chain=args.chain))  # fmt: skip
+                                     chain=args.chain, reduced=args.reduced))  # fmt: skip
 
 
 def cmd_diagnose(args: argparse.Namespace) -> None:
@@ -193,6 +193,8 @@ def _add_executor(p, what: str = "solve frequencies") -> None:
 
 
 def _add_update(sub, common) -> None:
+    from cre.commands import REDUCED_ABOVE
+
     p = sub.add_parser("update", parents=[common], help="two-stage CRE updating of the study's "
                        "materials", description=cmd_update.__doc__)  # fmt: skip
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
@@ -211,6 +213,21 @@ def _add_update(sub, common) -> None:
                    "from the previous one, the first of each chain from the nominal model "
                    "(default 1: every frequency from the nominal model). The result does "
                    "not depend on --workers or --scheduler.")  # fmt: skip
+    path = p.add_mutually_exclusive_group()
+    path.add_argument("--reduced", action="store_true", default=None,
+                      help="both stages on a reduced basis (modes and static corrections), "
+                      "certified at every stage-1 result and enriched until e² (1 %%), the "
+                      "sensor pressures (0.1 %%) and every fitted parameter (0.1 %%) hold, "
+                      "then checked against the full order at the two frequencies where the "
+                      f"certificate is weakest (default above {REDUCED_ABOVE:,} unknowns); "
+                      "stage 1 then runs in this process")  # fmt: skip
+    path.add_argument(
+        "--full-order",
+        dest="reduced",
+        action="store_false",
+        default=None,
+        help="both stages on the full-order model, whatever its size",
+    )
     p.set_defaults(run=cmd_update)
 
 

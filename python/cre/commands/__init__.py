@@ -7,3 +7,8 @@
 - :mod:`cre.commands.update`, :mod:`cre.commands.report`,
   :mod:`cre.commands.diagnose`: the commands themselves.
 """
+
+#: Above this many unknowns ``cre update`` and ``cre diagnose`` run on a
+#: certified reduced basis: each of their many CRE evaluations then costs
+#: milliseconds instead of seconds.
+REDUCED_ABOVE = 20_000

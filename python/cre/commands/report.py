@@ -125,7 +125,28 @@ def section_stage1(update: dict) -> str:
     return (
         "<h2>Stage 1: one admittance per frequency</h2><p>The admittance of each material "
         "that minimizes the CRE at each frequency, without an admittance model. "
-        f"Start rule: {esc(rule)}.</p>" + table(header, rows)
+        f"Start rule: {esc(rule)}.</p>" + reduced_note(update) + table(header, rows)
+    )
+
+
+def reduced_note(update: dict) -> str:
+    """What a run on a reduced basis says of its accuracy (nothing for the full order)."""
+    info = update.get("reduced")
+    if not info:
+        return ""
+    tol, check = info["tolerances"], info["full_order_check"]
+    basis = info["basis"]
+    status = "certified" if info["certified"] else "<b>not certified</b>"
+    worst = max(check["e2_error"])
+    cls = "key" if info["certified"] else "key warn"
+    return (
+        f'<div class="{cls}">Both stages ran on a reduced basis of {basis["final_size"]} '
+        f"vectors ({basis['modes']} modes and static corrections), {status} to e² within "
+        f"{num(tol['e2'], 2)}, sensor pressures within {num(tol['pressure'], 2)} and every "
+        f"fitted parameter within {num(tol['parameters'], 2)} (relative; estimated worst "
+        f"e² error {num(info['estimated_e2_error'], 2)}). Checked against the full-order "
+        f"CRE at {', '.join(f'{f:g}' for f in check['freqs'])} Hz: e² within "
+        f"{num(worst, 2)}.</div>"
     )
 
 

@@ -43,6 +43,9 @@ class UpdateOptions:
     scheduler: str | None = None
     chain: int = 1
     progress: bool | None = None
+    #: Both stages on a certified reduced basis (True), on the full order
+    #: (False), or on the reduced basis above ``REDUCED_ABOVE`` unknowns (None).
+    reduced: bool | None = None
 
 
 def point_record(p: Stage1Point) -> dict:
@@ -61,19 +64,23 @@ def point_from_record(d: dict) -> Stage1Point:
     return Stage1Point.from_dict(d)
 
 
-def fingerprint(ctx: UpdateContext, chain: int) -> dict:
-    """What decides the numbers of a run: the inputs' contents and the start rule."""
+def fingerprint(ctx: UpdateContext, chain: int, reduced: bool = False) -> dict:
+    """What decides the numbers of a run: the inputs' contents, the start rule and
+    whether it runs on a reduced basis."""
     digest = hashlib.sha256()
     for path in ctx.study.inputs:
         digest.update(Path(path).read_bytes())
     return {"inputs_sha256": digest.hexdigest(), "chain": chain,
-            "frequencies_hz": [float(f) for f in ctx.freqs]}  # fmt: skip
+            "frequencies_hz": [float(f) for f in ctx.freqs],
+            "reduced_basis": reduced}  # fmt: skip
 
 
-def _checkpoints(folder: ResultsFolder, ctx: UpdateContext, chain: int, resume: bool) -> dict:
+def _checkpoints(
+    folder: ResultsFolder, ctx: UpdateContext, chain: int, resume: bool, reduced: bool = False
+) -> dict:
     """The stage-1 points saved by an earlier run (when resuming), after checking that
     they belong to the same inputs and start rule; records the run otherwise."""
-    now = fingerprint(ctx, chain)
+    now = fingerprint(ctx, chain, reduced)
     if resume and folder.has_checkpoint(RUN_KEY):
         before = folder.load_checkpoints(RUN_KEY)[RUN_KEY]
         if before != now:
@@ -109,19 +116,31 @@ def run_stage1(ctx, folder, loops, chain, done, progress=None) -> Stage1Result:
     return Stage1Result([points[float(f)] for f in ctx.freqs], list(ctx.unknowns))
 
 
-def run_stage2(ctx: UpdateContext, s1: Stage1Result) -> dict[str, list[ModelFit]]:
-    """Every listed model of every material fitted to stage 1, best (lowest AIC) first."""
+def run_stage2(
+    ctx: UpdateContext, s1: Stage1Result, previous: dict[str, list[ModelFit]] | None = None
+) -> dict[str, list[ModelFit]]:
+    """Every listed model of every material fitted to stage 1, best (lowest AIC) first.
+
+    With ``previous`` (fits to stage-1 values that have moved little since, as
+    in a certified reduced update's rounds) each model is refitted from its
+    previous values alone instead of searching from several starts.
+    """
     out = {}
     for material in ctx.study.materials:
         names = [u.name for u in ctx.unknowns.values() if u.material == material.name]
         tie = [names] if len(names) > 1 else []
+        before = {f.label: f for f in (previous or {}).get(material.name, [])}
         fits = []
         for i, model_name in enumerate(material.models):
             models = {u: material.model(model_name, ctx.unknowns[u].patches[0]) for u in names}
+            kw = dict(tie=tie, fluid=ctx.study.fluid, label=model_name)
+            if model_name in before:
+                fits.append(fit_stage2(s1, models, start=before[model_name].values, n_starts=1,
+                                       **kw))  # fmt: skip
+                continue
             # The study's nominal values belong to its first model only.
             start = {u: dict(material.parameters) for u in names} if i == 0 else None
-            fits.append(fit_stage2(s1, models, tie=tie, fluid=ctx.study.fluid,
-                                   start=start or None, label=model_name))  # fmt: skip
+            fits.append(fit_stage2(s1, models, start=start or None, **kw))
         out[material.name] = sorted(fits, key=lambda f: f.aic)
     return out
 
@@ -190,6 +209,11 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
         raise ValueError(f"--workers must be at least 1, got {options.workers}")
     ctx = build_context(study_path)
     study = ctx.study
+    reduced = options.reduced
+    if reduced is None:
+        from cre.commands import REDUCED_ABOVE
+
+        reduced = ctx.model.n_dofs > REDUCED_ABOVE
     # The nominal models must be usable at every frequency before the folder is made.
     for table in (nominal_admittance(ctx, ctx.freqs),):
         ctx.model.admittance_table(ctx.freqs, table)
@@ -198,16 +222,23 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
     with open_loops(study, ctx.model, options.workers, options.scheduler, ctx=ctx) as loops:
         folder = ResultsFolder(options.output or study.output, force=options.force,
                                resume=options.resume, protected=study.inputs)  # fmt: skip
-        done = _checkpoints(folder, ctx, options.chain, options.resume)
+        done = _checkpoints(folder, ctx, options.chain, options.resume, reduced)
         resuming = f"; resuming with {len(done)} point(s) done" if options.resume else ""
+        path = "on a certified reduced basis" if reduced else "on the full order"
         echo(f"cre update: {study.path.name}: {ctx.model.n_dofs} unknowns (P{study.order}), "
              f"{len(ctx.freqs)} frequencies {ctx.freqs[0]:g}-{ctx.freqs[-1]:g} Hz, "
              f"{len(ctx.unknowns)} stage-1 unknown(s), {ctx.functional.n_sensors} "
-             f"sensors{resuming}")  # fmt: skip
-        s1 = run_stage1(ctx, folder, loops, options.chain, done, options.progress)
-        t1 = time.perf_counter()
-        fits = run_stage2(ctx, s1)
-        t2 = time.perf_counter()
+             f"sensors, {path}{resuming}")  # fmt: skip
+        reduced_info = None
+        if reduced:
+            s1, fits, reduced_info, fit_seconds = _reduced(ctx, options.chain, echo)
+            t2 = time.perf_counter()
+            t1 = t2 - fit_seconds
+        else:
+            s1 = run_stage1(ctx, folder, loops, options.chain, done, options.progress)
+            t1 = time.perf_counter()
+            fits = run_stage2(ctx, s1)
+            t2 = time.perf_counter()
         check = forward_check(ctx, loops, fits, options.progress)
         label = loops.label
     misfit = {
@@ -217,11 +248,29 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
     t3 = time.perf_counter()
     timing = {"executor": label, "stage1_seconds": t1 - t0, "stage2_seconds": t2 - t1,
               "forward_check_seconds": t3 - t2, "resumed_points": len(done)}  # fmt: skip
-    summary, files = write_outputs(folder, ctx, s1, fits, check, misfit, options.chain, timing)
+    summary, files = write_outputs(folder, ctx, s1, fits, check, misfit, options.chain, timing,
+                                   reduced_info)  # fmt: skip
     echo(f"wrote into {folder.path}/:")
     for kind, path in files.items():
         echo(f"  {kind}: {path.name}")
     return summary
+
+
+def _reduced(ctx: UpdateContext, chain: int, echo):
+    """The reduced update (:func:`cre.commands.update_reduced.reduced_update`) and
+    the seconds its stage-2 fits took."""
+    from cre.commands.update_reduced import reduced_update
+
+    spent = [0.0]
+
+    def fit_all(s1, previous):
+        t = time.perf_counter()
+        out = run_stage2(ctx, s1, previous)
+        spent[0] += time.perf_counter() - t
+        return out
+
+    s1, fits, info = reduced_update(ctx, chain, fit_all, echo=echo)
+    return s1, fits, info, spent[0]
 
 
 def updated_at(ctx: UpdateContext, fits, frequency: float) -> dict[str, complex]:

@@ -210,9 +210,10 @@ def write_frf_files(folder: ResultsFolder, ctx, check) -> dict:
     return files
 
 
-def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing):
+def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing, reduced=None):
     """Write every file of ``cre update``; ``update.json`` last, so that its presence
-    means the run finished. Returns the summary and the files by kind."""
+    means the run finished. ``reduced``: what a run on a reduced basis reports
+    (None on the full order). Returns the summary and the files by kind."""
     files = {}
     files.update(write_tables(folder, ctx, s1, fits, check, misfit))
     files.update(write_frf_files(folder, ctx, check))
@@ -220,6 +221,7 @@ def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing):
     summary = summary_of(ctx, s1, fits, check, misfit, chain)
     summary["files"] = {kind: path.name for kind, path in files.items()}
     summary["timing"] = timing
+    summary["reduced"] = reduced
     summary = finite(summary)
     files["summary"] = folder.write_json("update.json", summary)
     return summary, files

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cre.commands import REDUCED_ABOVE
 from cre.commands.updated_materials import UpdatedMaterials
 from cre.diagnosis.joint import current_materials
 from cre.diagnosis.localize import localize
@@ -21,10 +22,6 @@ from cre.reduced import ReducedCreFunctional, certified_functional
 from cre.reduced.projected import ProjectedBasis
 from cre.results import ResultsFolder
 from cre.study import Study, StudyError, load_study
-
-#: Above this many unknowns the diagnosis runs on a certified reduced basis:
-#: its thousands of candidate-fit evaluations then cost milliseconds each.
-REDUCED_ABOVE = 20_000
 
 
 def problem_from_study(
