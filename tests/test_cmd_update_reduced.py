@@ -107,3 +107,14 @@ def test_report_says_the_run_was_reduced_and_checked(runs, folders, capsys):
     assert f"{', '.join(f'{f:g}' for f in check['freqs'])} Hz" in text
     code, _, _ = run_cli(capsys, "report", folders / "full")
     assert "reduced basis" not in (folders / "full" / "report.html").read_text()
+
+
+def test_resume_runs_the_reduced_update_again_with_the_same_numbers(example, runs, tmp_path):
+    """A run killed after stage 1 (no update.json) resumes: the reduced stage 1 is
+    not checkpointed, so it runs again, and the numbers are those of an
+    uninterrupted run."""
+    folder = tmp_path / "killed"
+    _run(example, folder, "--reduced")
+    (folder / "update.json").unlink()
+    resumed = _run(example, folder, "--reduced", "--resume")
+    assert numbers(resumed) == numbers(runs[1])

@@ -36,7 +36,7 @@ from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.update import ModelFit, Stage1Result
 
 #: Key separating a material from a model's label in the flat names of the fits.
-_SEP = "\x1f"
+_SEP = " / "
 
 Fits = dict[str, list[ModelFit]]
 

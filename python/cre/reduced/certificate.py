@@ -372,9 +372,8 @@ def _uncertainty_shift(fn, state: _ReducedState, ops_p: ReducedOperators, shift)
         moved[g] += da
     out_q = solve_path_c(ops_p, state.frequency, moved, state.sound_speed, rho, state.gain,
                          state.meas, fn.beta, fn.weights, fn.dense_solver)  # fmt: skip
-    sigma = [_stage1_uncertainty(fn, o, out) for o, out in ((ops_p, out_q),
-                                                            (fn.operators, state.solution))]  # fmt: skip
-    d = sigma[0] - sigma[1]
+    d = _stage1_uncertainty(fn, ops_p, out_q) - _stage1_uncertainty(fn, fn.operators,
+                                                                    state.solution)  # fmt: skip
     return d[0::2] + 1j * d[1::2]
 
 
