@@ -12,7 +12,7 @@ parameters of stage 2 from the full-order answer, and beside the latter the
 difference each reduced run estimates without the full order (the
 certificate's admittance shift carried through the fit).
 
-    python benches/update_speedup.py --mesh-size 0.072    # 59k P2 dofs, about 40 minutes
+    python benches/update_speedup.py --mesh-size 0.072    # 59k P2 dofs, 15-40 minutes
     python benches/update_speedup.py --tolerances 0.01:1e-3:1e-3,0.01:1e-3:1,1e-3:1e-4:1
     python benches/update_speedup.py --quick              # coarse P1 mesh, seconds
 

@@ -118,3 +118,19 @@ def test_resume_runs_the_reduced_update_again_with_the_same_numbers(example, run
     (folder / "update.json").unlink()
     resumed = _run(example, folder, "--reduced", "--resume")
     assert numbers(resumed) == numbers(runs[1])
+
+
+def test_an_estimate_that_cannot_be_made_is_one_line_that_points_to_the_full_order(
+    example, tmp_path, capsys, monkeypatch
+):
+    import cre.commands.update_reduced as command
+    from cre.reduced import EnrichmentError
+
+    def cannot(*args, **kwargs):
+        raise EnrichmentError("the basis error of x cannot be estimated at 60 Hz")
+
+    monkeypatch.setattr(command, "certified_fit", cannot)
+    code, _, err = run_cli(capsys, "update", example, "-o", tmp_path / "x", "--reduced")
+    assert code == 1 and err.count("\n") == 1
+    assert "cannot be certified" in err and "60 Hz" in err and "--full-order" in err
+    assert not (tmp_path / "x" / "update.json").exists()

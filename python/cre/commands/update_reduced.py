@@ -26,6 +26,7 @@ from cre.commands.context import UpdateContext
 from cre.commands.executor import chains
 from cre.reduced import (
     PARAMETER_TOLERANCE,
+    EnrichmentError,
     ReducedCreFunctional,
     build_basis,
     certified_fit,
@@ -112,11 +113,17 @@ def reduced_update(
         by_material = fit_all(s1, None if previous is None else _unflatten(previous))
         return {f"{m}{_SEP}{f.label}": f for m, fs in by_material.items() for f in fs}
 
-    done = certified_fit(functional, freqs, measured, ctx.nominal_start(freqs[0]), fit_flat,
-                         tol_e2=tol_e2, tol_pressure=tol_pressure,
-                         tol_parameters=tol_parameters,
-                         starts={float(f): ctx.nominal_start(f) for f in firsts},
-                         strict=False)  # fmt: skip
+    try:
+        done = certified_fit(functional, freqs, measured, ctx.nominal_start(freqs[0]), fit_flat,
+                             tol_e2=tol_e2, tol_pressure=tol_pressure,
+                             tol_parameters=tol_parameters,
+                             starts={float(f): ctx.nominal_start(f) for f in firsts},
+                             strict=False)  # fmt: skip
+    except EnrichmentError as exc:
+        # Not a tolerance missed (that is reported, strict=False) but an
+        # estimate that cannot be made: the full order is the way on.
+        raise ValueError(f"{ctx.study.path}: the reduced update cannot be certified ({exc}); "
+                         "run cre update with --full-order") from None  # fmt: skip
     s1 = done.stage1
     found = {p.frequency: p.admittance for p in s1.points}
     final = {u: (lambda f, u=u: found[float(f)][u]) for u in ctx.unknowns}
