@@ -15,3 +15,20 @@ def box_coarse():
 def rectangle_coarse():
     """Rectangle 1.0 × 0.5 m, coarse linear triangles."""
     return rectangle(lx=1.0, ly=0.5, mesh_size=0.15)
+
+
+@pytest.fixture
+def local_cluster():
+    """A two-worker Dask cluster on this machine, for the ``--scheduler`` tests.
+
+    Its workers run in their own processes, as on a real cluster. With the
+    workers in this process (``processes=False``), a worker whose close fails
+    after the scheduler has gone ends the interpreter with ``os._exit(1)``
+    (distributed's ``worker._force_close``), and once took the whole test
+    session with it without a word.
+    """
+    why = 'needs dask.distributed: pip install "dask[distributed]" (in the test extras)'
+    distributed = pytest.importorskip("distributed", reason=why)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:  # fmt: skip
+        yield cluster

@@ -112,17 +112,12 @@ def test_forward_on_workers_gives_the_serial_numbers(capsys, example, tmp_path):
         assert (tmp_path / "w2" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes()
 
 
-def test_forward_on_a_dask_cluster_gives_the_serial_numbers(capsys, example, tmp_path):
-    pytest.importorskip("distributed", reason='needs dask.distributed: pip install '
-                        '"dask[distributed]" (in the test extras)')  # fmt: skip
-    from distributed import LocalCluster
-
+def test_forward_on_a_dask_cluster_gives_the_serial_numbers(capsys, example, tmp_path,
+                                                           local_cluster):  # fmt: skip
     code, _, err = run(capsys, "forward", example, "-o", tmp_path / "serial")
     assert code == 0, err
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:  # fmt: skip
-        code, out, err = run(capsys, "forward", example, "-o", tmp_path / "dask", "--scheduler",
-                             cluster.scheduler_address)  # fmt: skip
+    code, out, err = run(capsys, "forward", example, "-o", tmp_path / "dask", "--scheduler",
+                         local_cluster.scheduler_address)  # fmt: skip
     assert code == 0, err
     assert "Dask cluster" in out
     for name in ("model_frf.csv", "model_frf.uff"):

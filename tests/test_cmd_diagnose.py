@@ -62,15 +62,10 @@ def test_two_workers_give_the_serial_diagnosis(serial, hidden_carpet, tmp_path, 
     assert data == serial[1]
 
 
-def test_dask_cluster_gives_the_serial_diagnosis(serial, hidden_carpet, tmp_path, capsys):
-    pytest.importorskip("distributed", reason='needs dask.distributed: pip install '
-                        '"dask[distributed]" (in the test extras)')  # fmt: skip
-    from distributed import LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:  # fmt: skip
-        run(capsys, "diagnose", hidden_carpet, "-o", tmp_path / "dask", "--scheduler",
-            cluster.scheduler_address)  # fmt: skip
+def test_dask_cluster_gives_the_serial_diagnosis(serial, hidden_carpet, tmp_path, capsys,
+                                                 local_cluster):  # fmt: skip
+    run(capsys, "diagnose", hidden_carpet, "-o", tmp_path / "dask", "--scheduler",
+        local_cluster.scheduler_address)  # fmt: skip
     timing, data = diagnosis(tmp_path / "dask")
     assert timing["executor"].startswith("Dask cluster")
     assert data == serial[1]

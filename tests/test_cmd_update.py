@@ -134,15 +134,9 @@ def test_two_workers_give_the_serial_numbers(serial, example, tmp_path, capsys):
     assert numbers(update) == numbers(serial[1])
 
 
-def test_dask_cluster_gives_the_serial_numbers(serial, example, tmp_path, capsys):
-    pytest.importorskip("distributed", reason='needs dask.distributed: pip install '
-                        '"dask[distributed]" (in the test extras)')  # fmt: skip
-    from distributed import LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:  # fmt: skip
-        code, _, err = run_cli(capsys, "update", example, "-o", tmp_path / "dask", "--chain",
-                               CHAIN, "--scheduler", cluster.scheduler_address)  # fmt: skip
+def test_dask_cluster_gives_the_serial_numbers(serial, example, tmp_path, capsys, local_cluster):
+    code, _, err = run_cli(capsys, "update", example, "-o", tmp_path / "dask", "--chain",
+                           CHAIN, "--scheduler", local_cluster.scheduler_address)  # fmt: skip
     assert code == 0, err
     update = json.loads((tmp_path / "dask" / "update.json").read_text())
     assert update["timing"]["executor"].startswith("Dask cluster")
