@@ -64,6 +64,14 @@ def test_verify_reports_the_weakest_frequencies(enriched):
     assert "| f (Hz) |" in v.table()
 
 
+#: Stage 1 run well below the changes these tests compare. From two starts 3 %
+#: apart, the full-order minimizers of the 2D cabin agree to 2.0e-7 in the
+#: admittances and 3.2e-8 in their uncertainties with these options (8.3e-7
+#: and 1.3e-7 with the defaults): 30 times below the smallest uncertainty
+#: change checked (1e-6), so the floor is at most 3 % of it.
+TIGHT = {"ftol": 1e-15, "gtol": 1e-12, "maxiter": 500}
+
+
 def _stage1(functional, f, meas, x0):
     """Stage 1 at one frequency in normalized units ρc·a, with the CRE gradient."""
     scale = 1 / (1.204 * 343.2)
@@ -76,7 +84,7 @@ def _stage1(functional, f, meas, x0):
 
     bounds = [(0, None), (None, None)] * 2
     out = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                   options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 500})  # fmt: skip
+                   options=TIGHT)  # fmt: skip
     return out.x
 
 
@@ -113,7 +121,7 @@ def test_uncertainty_shift_estimates_the_change_of_the_stage1_uncertainties_with
     the floor's 1.2e-3, and its real part came out -2.2 times the truth) and at
     the band's top edge (400 Hz, admittances 1.4 % off, the floor's at 0.36)."""
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=9)
-    tight = Stage1Options(gtol=1e-12, ftol=1e-15, max_iterations=500)
+    tight = Stage1Options(gtol=TIGHT["gtol"], ftol=TIGHT["ftol"], max_iterations=TIGHT["maxiter"])
     for i, f in enumerate(case.freqs):
         meas = case.measured[i][None]
         full = stage1(case.full, [f], meas, case.start, options=tight).points[0]
@@ -123,7 +131,7 @@ def test_uncertainty_shift_estimates_the_change_of_the_stage1_uncertainties_with
         true = np.array([full.uncertainty[m] - red.uncertainty[m] for m in materials])
         rel = np.abs(true) / np.array([abs(full.uncertainty[m]) for m in materials])
         k = int(np.argmax(rel))
-        assert rel[k] > 1e-6  # above the optimizer's floor
+        assert rel[k] > 1e-6  # 30 times the optimizer's floor (TIGHT)
         est = cert.uncertainty_shift[0, k]
         assert 0.5 <= est.real / true[k].real <= 2.0 and 0.5 <= est.imag / true[k].imag <= 2.0, f
 

@@ -67,7 +67,21 @@ def test_tied_seat_group_shares_parameters():
         assert np.allclose(fit.admittance(f, m), exact, rtol=1e-5)
 
 
-def test_parameter_shift_predicts_the_refit():
+@pytest.fixture(scope="module")
+def seat_fit():
+    """The tied two-layer Wilson seat fitted to noisy stage-1 values: models,
+    stage 1, tie and fit, which the parameter-shift tests move."""
+    models = {"backrest": seat_model(0.060), "cushion": seat_model(0.055)}
+    truth = {"top_flow_resistivity": 7282.0, "bottom_flow_resistivity": 9053.0,
+             "top_tortuosity": 1.16, "bottom_tortuosity": 1.28,
+             "top_porosity": 0.98, "bottom_porosity": 0.98}  # fmt: skip
+    s1 = synthetic_stage1(models, {"backrest": truth, "cushion": truth}, noise=0.02)
+    tie = [["backrest", "cushion"]]
+    fit = fit_stage2(s1, models, tie=tie, n_starts=4)
+    return models, s1, tie, fit
+
+
+def test_parameter_shift_predicts_the_refit(seat_fit):
     """The first-order move of a two-layer tied fit to noisy values equals the
     move of a refit to slightly moved values. At a relative move of 1e-5 the
     parameters move by up to 5e-4 of their value, and the second-order part
@@ -77,13 +91,7 @@ def test_parameter_shift_predicts_the_refit():
 
     from cre.update import parameter_shift
 
-    models = {"backrest": seat_model(0.060), "cushion": seat_model(0.055)}
-    truth = {"top_flow_resistivity": 7282.0, "bottom_flow_resistivity": 9053.0,
-             "top_tortuosity": 1.16, "bottom_tortuosity": 1.28,
-             "top_porosity": 0.98, "bottom_porosity": 0.98}  # fmt: skip
-    s1 = synthetic_stage1(models, {"backrest": truth, "cushion": truth}, noise=0.02)
-    tie = [["backrest", "cushion"]]
-    fit = fit_stage2(s1, models, tie=tie, n_starts=4)
+    models, s1, tie, fit = seat_fit
     rng = np.random.default_rng(1)
     n = len(FREQS)
     shift = {m: 1e-5 * s1.admittance(m) * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
@@ -118,7 +126,7 @@ def test_parameter_shift_predicts_the_refit():
         parameter_shift(fit, s1, {"backrest": shift["backrest"]})
 
 
-def test_parameter_shift_predicts_the_refit_when_the_uncertainties_move():
+def test_parameter_shift_predicts_the_refit_when_the_uncertainties_move(seat_fit):
     """A weighted fit moves when the stage-1 uncertainties (its weights) move: the
     first-order change from ``uncertainty_shift`` equals a refit's, and is zero
     for a fit without weights. At a relative move of 1e-4 the parameters move
@@ -129,13 +137,7 @@ def test_parameter_shift_predicts_the_refit_when_the_uncertainties_move():
 
     from cre.update import parameter_shift
 
-    models = {"backrest": seat_model(0.060), "cushion": seat_model(0.055)}
-    truth = {"top_flow_resistivity": 7282.0, "bottom_flow_resistivity": 9053.0,
-             "top_tortuosity": 1.16, "bottom_tortuosity": 1.28,
-             "top_porosity": 0.98, "bottom_porosity": 0.98}  # fmt: skip
-    s1 = synthetic_stage1(models, {"backrest": truth, "cushion": truth}, noise=0.02)
-    tie = [["backrest", "cushion"]]
-    fit = fit_stage2(s1, models, tie=tie, n_starts=4)
+    models, s1, tie, fit = seat_fit
     rng = np.random.default_rng(2)
     n = len(FREQS)
     sigma = {m: s1.uncertainty(m) for m in models}

@@ -224,11 +224,11 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
                                resume=options.resume, protected=study.inputs)  # fmt: skip
         done = _checkpoints(folder, ctx, options.chain, options.resume, reduced)
         resuming = f"; resuming with {len(done)} point(s) done" if options.resume else ""
-        path = "on a certified reduced basis" if reduced else "on the full order"
+        basis_note = "on a certified reduced basis" if reduced else "on the full order"
         echo(f"cre update: {study.path.name}: {ctx.model.n_dofs} unknowns (P{study.order}), "
              f"{len(ctx.freqs)} frequencies {ctx.freqs[0]:g}-{ctx.freqs[-1]:g} Hz, "
              f"{len(ctx.unknowns)} stage-1 unknown(s), {ctx.functional.n_sensors} "
-             f"sensors, {path}{resuming}")  # fmt: skip
+             f"sensors, {basis_note}{resuming}")  # fmt: skip
         reduced_info = None
         if reduced:
             s1, fits, reduced_info, fit_seconds = _reduced(ctx, options.chain, echo)

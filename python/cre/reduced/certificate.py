@@ -34,7 +34,7 @@ from cre.reduced.curvature import reduced_hessian
 from cre.reduced.functional import ReducedCreFunctional, admittance_gradient
 from cre.reduced.orthonormal import m_orthonormalize_blocks
 from cre.reduced.pathc import ReducedOperators, solve_path_c
-from cre.update.stage1 import curvature_uncertainty
+from cre.update.stage1 import admittance_uncertainty
 
 #: Default accuracy a certified basis must reach: relative error of ``e²`` and
 #: of the forward sensor pressures. ``e²`` is compared with the noise floor, so
@@ -79,8 +79,9 @@ class Certificate:
     uncertainty_shift : ndarray, shape (n_freqs, n_materials), complex
         Estimated change of the stage-1 uncertainties (m/(Pa·s), real and
         imaginary parts as in :attr:`cre.update.Stage1Point.uncertainty`) when
-        the basis is completed: the uncertainty from ``H₊`` and ``e²₊`` minus
-        that from the Hessian and ``e²`` on ``V``, at the same state. Stage 2
+        the basis is completed: the uncertainty from the Hessian and ``e²`` on
+        ``[V, W]`` at the estimated full-order minimizer ``a + δa``, minus that
+        on ``V`` at the state. Stage 2
         weights its residuals by these, so their error moves the fitted
         parameters too. NaN where ``admittance_shift`` is.
     """
@@ -381,10 +382,8 @@ def _stage1_uncertainty(fn, ops: ReducedOperators, out: dict) -> np.ndarray:
     """Stage 1's uncertainties (m/(Pa·s), ``Re, Im`` per material in turn) from the
     Hessian of ``e²`` on ``ops`` at the solution ``out``, as stage 1 computes them."""
     groups = [tuple(g) for g in fn._material_groups()]
-    rho = fn.model.fluid.density
-    rho_c = rho * fn.model.fluid.sound_speed
-    hess = reduced_hessian(ops, out, groups, rho, fn.beta)
-    return curvature_uncertainty(hess / rho_c**2, float(out["e2"].sum()), fn) / rho_c
+    hess = reduced_hessian(ops, out, groups, fn.model.fluid.density, fn.beta)
+    return admittance_uncertainty(hess, float(out["e2"].sum()), fn)
 
 
 def _material_gradient(out, ops, groups, rho) -> np.ndarray:

@@ -265,16 +265,14 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     )
     final = evaluate(sol.x, hessian=options.uncertainty)
     sigma = (
-        curvature_uncertainty(final.hessian / rho_c**2, final.total, functional)
+        admittance_uncertainty(final.hessian, final.total, functional)
         if options.uncertainty
         else np.full(sol.x.shape, np.nan)
     )
     return Stage1Point(
         frequency=float(frequency),
         admittance=unpack(sol.x),
-        uncertainty={
-            m: complex(sigma[2 * k], sigma[2 * k + 1]) / rho_c for k, m in enumerate(materials)
-        },
+        uncertainty={m: complex(sigma[2 * k], sigma[2 * k + 1]) for k, m in enumerate(materials)},
         e2=final.total,
         e2_start=first.total,
         noise_floor=float(final.noise_floor * functional.n_loads),
@@ -284,6 +282,15 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
         converged=bool(sol.success),
         message=str(sol.message),
     )
+
+
+def admittance_uncertainty(hess: np.ndarray, total: float, functional) -> np.ndarray:
+    """Stage 1's standard deviations of ``Re a, Im a`` per material in turn
+    (m/(Pa·s)) from the Hessian of ``e²`` in them at the minimum, where
+    ``e² = total``: :func:`curvature_uncertainty` in ``x = ρc·a`` and back."""
+    fluid = functional.model.fluid
+    rho_c = fluid.density * fluid.sound_speed
+    return curvature_uncertainty(hess / rho_c**2, total, functional) / rho_c
 
 
 def curvature_uncertainty(hess: np.ndarray, total: float, functional) -> np.ndarray:

@@ -217,15 +217,14 @@ class _Residuals:
             out += self._weighted(m, -np.asarray(shift[m], dtype=complex))
         return np.concatenate(out)
 
-    def weight_change(self, u: np.ndarray, sigma_shift: Mapping[str, np.ndarray]) -> np.ndarray:
+    def weight_change(self, r: np.ndarray, sigma_shift: Mapping[str, np.ndarray]) -> np.ndarray:
         """What moves the gradient ``Jᵀr`` as the residuals' change would, when the
         stage-1 uncertainties the weights come from change by ``sigma_shift``.
 
         ``r = w·d`` and ``J = w·∂d``, so relative weight changes ``ε = δw/w``
         change ``Jᵀr`` by ``Jᵀ(2ε·r)`` to first order; ``ε = −δσ/σ`` per part.
-        Zero for a material fitted without weights.
+        Zero for a material fitted without weights. ``r``: the residuals at the fit.
         """
-        r = self.residual(u)
         eps = []
         n = len(self.freqs)
         for m in self.layout.models:
@@ -301,7 +300,7 @@ def parameter_shift(
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ValidityRangeWarning)  # the fit reported it
-        _, jac = problem.residual_and_jac(u)
+        residual, jac = problem.residual_and_jac(u)
         steps = 1e-6 * np.maximum(1.0, np.abs(u[free]))
         hess = np.empty((free.sum(), free.sum()))
         for k, (j, h) in enumerate(zip(np.flatnonzero(free), steps, strict=True)):
@@ -315,7 +314,7 @@ def parameter_shift(
         missing = [m for m in layout.models if m not in uncertainty_shift]
         if missing:
             raise ValueError(f"no uncertainty shift for material(s) {', '.join(missing)}")
-        change = change + problem.weight_change(u, uncertainty_shift)
+        change = change + problem.weight_change(residual, uncertainty_shift)
     n = len(problem.freqs)
     parts = np.zeros((len(change), n))
     parts[np.arange(len(change)), np.arange(len(change)) % n] = change
