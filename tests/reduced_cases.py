@@ -12,6 +12,7 @@ from cre.functional import CreFunctional
 from cre.geometry import box, cabin_2d
 from cre.model import AcousticModel
 from cre.reduced import ReducedCreFunctional, build_basis
+from cre.reduced.pathc import ReducedOperators
 
 RHO_C = 1.204 * 343.2
 
@@ -44,6 +45,23 @@ class BandCase:
     measured: np.ndarray
     truth: dict
     start: dict
+
+
+def random_operators(r, n_sensors=6, seed=0, n_loads=1):
+    """Well-conditioned reduced operators of order r (stiffness eigenvalues in [1, 2])."""
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.standard_normal((r, r)))
+    stiffness = (q * rng.uniform(1.0, 2.0, r)) @ q.T
+    half = rng.standard_normal((r, r // 4)) / np.sqrt(r)
+    boundary = {0: half @ half.T, 3: np.abs(rng.standard_normal()) * np.eye(r) * 1e-2}
+    return ReducedOperators(
+        stiffness=stiffness,
+        mass=np.eye(r),
+        boundary_mass=boundary,
+        less_reliable=boundary[0],
+        unit_loads=rng.standard_normal((r, n_loads)),
+        sensors=rng.standard_normal((n_sensors, r)),
+    )
 
 
 def _inside_points(model, n, rng, lo, hi):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from reduced_cases import random_operators
 
 from cre import _core
 from cre.reduced.blas import THREADED_LU_FROM
@@ -18,25 +19,8 @@ from cre.reduced.pathc import (
 EPS = np.finfo(float).eps
 
 
-def _operators(r, n_sensors=6, seed=0):
-    """Well-conditioned reduced operators of order r (stiffness eigenvalues in [1, 2])."""
-    rng = np.random.default_rng(seed)
-    q, _ = np.linalg.qr(rng.standard_normal((r, r)))
-    stiffness = (q * rng.uniform(1.0, 2.0, r)) @ q.T
-    half = rng.standard_normal((r, r // 4)) / np.sqrt(r)
-    boundary = {0: half @ half.T, 3: np.abs(rng.standard_normal()) * np.eye(r) * 1e-2}
-    return ReducedOperators(
-        stiffness=stiffness,
-        mass=np.eye(r),
-        boundary_mass=boundary,
-        less_reliable=boundary[0],
-        unit_loads=rng.standard_normal((r, 1)),
-        sensors=rng.standard_normal((n_sensors, r)),
-    )
-
-
-def test_system_is_the_complex_sum_of_the_real_operators():
-    ops = _operators(57)
+def test_system_is_the_complex_sum_of_the_realrandom_operators():
+    ops = random_operators(57)
     omega, c, rho = 2 * np.pi * 120.0, 343.0 + 2.0j, 1.2
     a = np.array([0.003 - 0.001j, 0.0, 0.0, 0.02j])
     terms = [(1.0, ops.stiffness), (-((omega / c) ** 2), ops.mass)]
@@ -62,7 +46,7 @@ def test_shared_terms_give_the_same_system_and_follow_the_frequency():
     # Two patches with one admittance share one summed boundary mass, and
     # K − k²M is one term at a real k²; both are kept for the next call, which
     # must still follow a change of frequency.
-    ops = _operators(57)
+    ops = random_operators(57)
     ops.boundary_mass[3] = ops.boundary_mass[3] + ops.boundary_mass[0].T * 0.5
     c, rho = 343.0, 1.2
     a = np.array([0.003 - 0.001j, 0.0, 0.0, 0.003 - 0.001j])
@@ -85,7 +69,7 @@ def test_shared_terms_give_the_same_system_and_follow_the_frequency():
 def test_each_dense_solver_solves_the_reduced_system_on_threads(solver):
     # Both factorizations run on the core's threads from here.
     r = max(THREADED_LU_FROM, _core.DENSE_THREADED_FROM) + 10
-    ops = _operators(r)
+    ops = random_operators(r)
     omega, c, rho = 2 * np.pi * 10.0, 343.0, 1.2
     a = np.array([0.01 - 0.004j, 0.0, 0.0, 0.0])
     z = ops.system(omega, a, c, rho)
@@ -101,7 +85,7 @@ def test_each_dense_solver_solves_the_reduced_system_on_threads(solver):
 
 def test_the_ldlt_is_kept_for_a_damped_system_and_gives_the_lu_answer():
     r = 57
-    ops = _operators(r)
+    ops = random_operators(r)
     omega, c, rho = 2 * np.pi * 120.0, 343.0 + 2.0j, 1.2
     a = np.array([0.003 - 0.001j, 0.0, 0.0, 0.02j])
     factor = factor_system(ops, omega, a, c, rho)
@@ -148,7 +132,7 @@ def test_a_system_that_needs_pivoting_goes_to_the_lu(first_pivot):
 
 
 def test_an_unknown_dense_solver_is_refused_by_name():
-    ops = _operators(8)
+    ops = random_operators(8)
     with pytest.raises(ValueError, match=r"dense solver must be one of \('ldlt', 'lu'\), got 'qr'"):
         solve_path_c(ops, 10.0, np.zeros(4), 343.0, 1.2, np.ones(1), np.ones((1, 6)), 0.5,
                      np.ones(6), "qr")  # fmt: skip

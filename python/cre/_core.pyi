@@ -1,5 +1,7 @@
 """Type stubs of the compiled core (``rust/src/py.rs``)."""
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -121,6 +123,30 @@ def symmetric_factor(
 ) -> SymmetricFactor | None:
     """``LDLᵀ`` of ``Σ c_t A_t`` for real symmetric ``A_t`` (lower triangles
     read); ``None`` if a pivot is zero or not finite."""
+
+def reduced_path_c(
+    matrices: list[npt.NDArray[np.float64]],
+    coefficients: npt.NDArray[np.complex128],
+    loads: npt.NDArray[np.complex128],
+    sensors: npt.NDArray[np.float64],
+    less_reliable: npt.NDArray[np.float64],
+    measured: npt.NDArray[np.complex128],
+    weights: npt.NDArray[np.float64],
+    beta: float,
+    forms: list[npt.NDArray[np.float64]],
+    growth_limit: float,
+    frequency: float,
+) -> dict[str, Any] | None:
+    """Path (C) on dense reduced operators in one call: ``Z_r = Σ c_t A_t``
+    factorized (``LDLᵀ``), ``loads`` ``F_r`` (r × n_loads), ``sensors`` ``Π_r``
+    (n_sensors × r), ``less_reliable`` ``B_{L,r}`` and the ``forms`` matrices
+    symmetric r × r, ``measured`` (n_loads × n_sensors, Pa), ``weights`` the
+    diagonal of ``W`` (1/Pa²); all C-contiguous. ``None`` when the ``LDLᵀ`` has a
+    zero pivot or a growth above ``growth_limit``; else a dict with ``x0``,
+    ``g_plain``, ``blg``, ``chol_lower``, ``p0``, ``y``, ``lam``, ``bl_lam``,
+    ``x``, ``e2``, ``noise_floor``, ``forms`` (``Σ_l λ_lᴴ B x_l`` per matrix) and
+    ``factor`` (a :class:`SymmetricFactor`). Raises ``SingularSystemError``
+    (message, frequency in Hz) when ``Z_r`` or ``W⁻¹ + βS`` is singular."""
 
 def factor_shifted(disc: Discretization, sigma: float) -> ShiftedFactor: ...
 def facet_densities(

@@ -6,6 +6,8 @@
 //! into a complex array a third; at r = 400 that took longer than half the
 //! LU. Here every output entry is written once, from one read of each term.
 
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par};
 use num_complex::Complex64;
 use rayon::prelude::*;
 
@@ -48,6 +50,25 @@ pub fn complex_combination(matrices: &[&[f64]], coefficients: &[Complex64]) -> V
     out
 }
 
+/// `a · x` for a real `a` (m × n) and a complex `x` (n × k), as one real
+/// product with `[Re x, Im x]`: a complex product would need `a` copied to
+/// complex and four times the flops.
+pub fn real_times(a: MatRef<'_, f64>, x: MatRef<'_, Complex64>, par: Par) -> Mat<Complex64> {
+    let k = x.ncols();
+    let parts = Mat::from_fn(x.nrows(), 2 * k, |i, j| {
+        if j < k {
+            x[(i, j)].re
+        } else {
+            x[(i, j - k)].im
+        }
+    });
+    let mut out = Mat::<f64>::zeros(a.nrows(), 2 * k);
+    matmul(out.as_mut(), Accum::Replace, a, parts.as_ref(), 1.0, par);
+    Mat::from_fn(a.nrows(), k, |i, j| {
+        Complex64::new(out[(i, j)], out[(i, j + k)])
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -64,5 +85,21 @@ mod tests {
             assert!((out[i] - want).norm() <= 4.0 * f64::EPSILON * (ca.norm() + cb.norm()));
         }
         assert!(complex_combination(&[], &[]).is_empty());
+    }
+
+    #[test]
+    fn real_times_equals_the_complex_product() {
+        let a = Mat::from_fn(5, 4, |i, j| (i as f64 * 0.7 + j as f64 * 1.3).sin());
+        let x = Mat::from_fn(4, 3, |i, j| {
+            Complex64::new((i + j) as f64 - 2.5, (i * j) as f64 * 0.5)
+        });
+        let ac = Mat::from_fn(5, 4, |i, j| Complex64::new(a[(i, j)], 0.0));
+        let want = &ac * &x;
+        let got = real_times(a.as_ref(), x.as_ref(), Par::Seq);
+        for i in 0..5 {
+            for j in 0..3 {
+                assert!((got[(i, j)] - want[(i, j)]).norm() <= 1e-14 * (1.0 + want[(i, j)].norm()));
+            }
+        }
     }
 }

@@ -132,9 +132,13 @@ class ReducedCreFunctional(CreFunctional):
         self._check_patches(a)
         c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
         gain = np.ones(self.n_loads) if load_gain is None else np.asarray(load_gain, complex)
-        out = solve_path_c(self.operators, float(frequency), a, c, self.model.fluid.density,
-                           gain, meas, self.beta, self.weights, self.dense_solver)  # fmt: skip
+        ops = self.operators
+        summed = self._summed_materials()
+        forms = [ops.mass] + [ops.summed_boundary_mass(index) for index in summed.values()]
+        out = solve_path_c(ops, float(frequency), a, c, self.model.fluid.density, gain, meas,
+                           self.beta, self.weights, self.dense_solver, forms)  # fmt: skip
         out["meas"] = meas
+        out["material_forms"] = dict(zip(summed, out["forms"][1:], strict=True))
         res = self._result(out, fields, densities)
         if hessian:
             groups = [tuple(g) for g in self._material_groups()]
@@ -154,10 +158,14 @@ class ReducedCreFunctional(CreFunctional):
         # only for the patches a caller asks for (a fit needs one or two of twelve);
         # a material's from the sum of its patches' B_p, which Z_r's terms share.
         grad_patch = PatchGradients(names, b, lam, x, omega * rho)
+        forms = out["material_forms"]
         grad_material = {
-            name: grad_patch.summed(patches, ops) for name, patches in self.materials.items()
+            name: form_gradient(forms[name], omega * rho)
+            if name in forms
+            else sum(grad_patch[p] for p in patches)
+            for name, patches in self.materials.items()
         }
-        mass_form = contract(b.mass_r, lam, x)
+        mass_form = out["forms"][0]
         dz = 2 * omega**2 / c**3 * mass_form
         lf = np.sum(lam.conj() * out["f_r"], axis=0)
         grad_load = np.stack([-2 * lf.real, -2 * (1j * lf).real], axis=1)
@@ -188,6 +196,16 @@ class ReducedCreFunctional(CreFunctional):
                 }
         return res
 
+    def _summed_materials(self) -> dict[str, tuple[int, ...]]:
+        """The sorted patch indices of each material whose patches all have
+        static corrections (the others' gradients are NaN, patch by patch)."""
+        names, patches = self.model.patch_names, self.basis.patches
+        return {
+            name: tuple(sorted(names.index(p) for p in ps))
+            for name, ps in self.materials.items()
+            if all(p in patches for p in ps)
+        }
+
     # -- input checks ----------------------------------------------------------
     def _check_patches(self, a: np.ndarray) -> None:
         names = self.model.patch_names
@@ -211,8 +229,12 @@ def admittance_gradient(
 ) -> np.ndarray:
     """``[∂e²/∂Re a, ∂e²/∂Im a]`` for one admittance on the boundary mass ``matrix``:
     ``∂e²/∂a = −2ωρ λᴴ B x`` split into its real and imaginary directions."""
-    s = contract(matrix, lam, x)
-    return np.array([-2 * omega_rho * s.imag, -2 * omega_rho * s.real])
+    return form_gradient(contract(matrix, lam, x), omega_rho)
+
+
+def form_gradient(form: complex, omega_rho: float) -> np.ndarray:
+    """:func:`admittance_gradient` from the form ``λᴴ B x`` (summed over loads)."""
+    return np.array([-2 * omega_rho * form.imag, -2 * omega_rho * form.real])
 
 
 class PatchGradients(Mapping):
@@ -236,14 +258,6 @@ class PatchGradients(Mapping):
             else:
                 self._done[p] = np.full(2, np.nan)
         return self._done[p]
-
-    def summed(self, patches: Sequence[str], ops: ReducedOperators) -> np.ndarray:
-        """The gradient for one admittance on all of ``patches`` (a material):
-        the sum of theirs, from one product with the sum of their ``B_p``."""
-        if len(patches) == 1 or any(p not in self._basis.patches for p in patches):
-            return sum(self[p] for p in patches)
-        index = tuple(sorted(self._names.index(p) for p in patches))
-        return self._gradient(ops.summed_boundary_mass(index))
 
     def _gradient(self, matrix: np.ndarray) -> np.ndarray:
         return admittance_gradient(matrix, self._lam, self._x, self._wr)

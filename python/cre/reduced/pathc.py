@@ -14,6 +14,7 @@ asked, an LU with partial pivoting.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,6 +66,8 @@ class ReducedOperators:
         self.boundary_mass = {
             m: np.ascontiguousarray(b, dtype=float) for m, b in self.boundary_mass.items()
         }
+        self.less_reliable = np.ascontiguousarray(self.less_reliable, dtype=float)
+        self.sensors = np.ascontiguousarray(self.sensors, dtype=float)
 
     def summed_boundary_mass(self, patches: tuple[int, ...]) -> np.ndarray:
         """``Σ_{m ∈ patches} B_{m,r}``, kept for the next call with the same patches
@@ -204,6 +207,7 @@ def solve_path_c(
     beta: float,
     weights: np.ndarray,
     solver: str = "ldlt",
+    forms: Sequence[np.ndarray] = (),
 ) -> dict:
     """Reduced path (C) at one frequency (Hz), ``Z_r`` factorized by ``solver``
     (see :func:`factor_system`).
@@ -213,17 +217,45 @@ def solve_path_c(
     ``x0``, the non-conjugated adjoint solve ``g_plain = Z_r⁻¹Π_rᵀ``, the
     sensor weights ``y`` of the multiplier (``lam = β G_r y``, n_sensors ×
     n_loads), the reduced loads ``f_r``, the forward sensor pressures ``p0``
-    (n_sensors × n_loads), ``e2`` per load, and the noise floor; and for
+    (n_sensors × n_loads), ``e2`` per load, the noise floor, and ``forms``,
+    ``Σ_l λ_lᴴ B x_l`` for each symmetric ``B`` (r × r) of ``forms``; and for
     :func:`cre.reduced.curvature.reduced_hessian` the factor of ``Z_r``, the
-    Cholesky factor of ``W⁻¹ + βS`` and ``blg = B_{L,r} G_r``.
+    Cholesky factor of ``W⁻¹ + βS`` (as :func:`scipy.linalg.cho_factor` gives
+    it) and ``blg = B_{L,r} G_r``.
+
+    With the LDLᵀ, everything runs in one call into the core
+    (``_core.reduced_path_c``); where the LDLᵀ is refused, and with the LU,
+    the same algebra runs here.
     """
     omega = 2 * np.pi * frequency
-    nl, ns = ops.unit_loads.shape[1], ops.sensors.shape[0]
     check_dense_solver(solver)  # before the singular-system handling below
     r = len(ops.stiffness)
     f_r = (1j * omega * density) * ops.unit_loads * gain
+    measured = np.ascontiguousarray(measured, dtype=complex)
+    weights = np.ascontiguousarray(weights, dtype=float)
+    forms = [np.ascontiguousarray(b, dtype=float) for b in forms]
+    out = None
+    if solver == "ldlt":
+        try:
+            out = _core.reduced_path_c(*ops.terms(omega, a, c, density), f_r, ops.sensors,
+                                       ops.less_reliable, measured, weights, beta, forms,
+                                       growth_limit(r), frequency)  # fmt: skip
+        except _core.SingularSystemError as err:
+            raise SingularSystemError(err.args[0], err.args[1]) from None
+    if out is None:
+        out = _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms)
+    else:
+        out["chol"] = (out.pop("chol_lower"), True)
+    out.update(frequency=frequency, omega=omega, c=c, f_r=f_r)
+    return out
+
+
+def _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms) -> dict:
+    """:func:`solve_path_c` on the pivoted LU of ``Z_r``, step by step."""
+    frequency = omega / (2 * np.pi)
+    nl, ns, r = f_r.shape[1], ops.sensors.shape[0], len(ops.stiffness)
     try:
-        factor = factor_system(ops, omega, a, c, density, solver)
+        factor = _LuFactor(_core.complex_combination(*ops.terms(omega, a, c, density)))
         sol = factor.solve(np.hstack([f_r, ops.sensors.T]))
     except (ValueError, np.linalg.LinAlgError):
         sol = np.full((r, nl + ns), np.nan)
@@ -248,9 +280,9 @@ def solve_path_c(
     x = factor.solve(f_r + bl_lam)
     a_inv_diag = np.real(np.diag(sla.cho_solve(chol, np.eye(ns), check_finite=False)))
     return {
-        "frequency": frequency, "omega": omega, "c": c,
         "x": x, "lam": lam, "bl_lam": bl_lam, "x0": x0, "g_plain": g_plain, "y": y,
-        "f_r": f_r, "p0": p0, "factor": factor, "chol": chol, "blg": blg,
+        "p0": p0, "factor": factor, "chol": chol, "blg": blg,
         "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
         "noise_floor": beta * float(np.sum(a_inv_diag / weights)),
+        "forms": np.array([np.sum(lam.conj() * real_times(b, x)) for b in forms], dtype=complex),
     }  # fmt: skip

@@ -10,6 +10,7 @@
 pub mod curvature;
 pub mod eliminated;
 pub mod enlarged;
+pub mod reduced_path_c;
 pub mod sensor_space;
 
 use faer::{c64, Mat};

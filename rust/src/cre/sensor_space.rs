@@ -3,8 +3,8 @@
 //! `S = Gᴴ B_L G`, the CRE is `e² = β dᴴ (W⁻¹ + βS)⁻¹ d` with `d = P̃ − Π Z⁻¹ F`:
 //! a generalized least-squares misfit of the plain forward model.
 
-use faer::{c64, Mat};
-use nalgebra::{DMatrix, DVector};
+use faer::{c64, Mat, MatRef};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use super::curvature::{hessian, PathCFields};
 use super::{column, finish, CreEvaluation, CreProblem};
@@ -54,20 +54,11 @@ pub fn evaluate_with_hessian(
         }
     }
     let s_mat = g.adjoint() * &bg;
-    let a = DMatrix::from_fn(ns, ns, |i, j| {
-        let w_inv = if i == j { 1.0 / pb.weights[i] } else { 0.0 };
-        // Symmetrize: rounding leaves S Hermitian only to ~1e-16.
-        c64::new(w_inv, 0.0) + (s_mat[(i, j)] + s_mat[(j, i)].conj()) * (0.5 * pb.beta)
-    });
-    let chol = a.clone().cholesky().ok_or_else(|| CreError::Singular {
-        frequency: f,
-        detail: "W⁻¹ + βS is not positive definite".into(),
-    })?;
-    let a_inv = chol.inverse();
-    let noise_floor = pb.beta
-        * (0..ns)
-            .map(|i| a_inv[(i, i)].re / pb.weights[i])
-            .sum::<f64>();
+    let SensorSystem {
+        chol,
+        a_inv,
+        noise_floor,
+    } = sensor_system(s_mat.as_ref(), pb.weights, pb.beta, f)?;
 
     let nl = pb.n_loads();
     let mut lam = Mat::<c64>::zeros(n, nl);
@@ -113,4 +104,44 @@ pub fn evaluate_with_hessian(
     let mut eval = finish(pb, p, lam, &loads);
     eval.noise_floor = noise_floor;
     Ok((eval, h))
+}
+
+/// `A = W⁻¹ + βS` of the sensor space, factorized: what turns the misfit
+/// `d` of the plain forward model into the multiplier's sensor weights
+/// `y = A⁻¹ d`, `e² = β dᴴ y`.
+pub(crate) struct SensorSystem {
+    /// The Cholesky factor of `A` (Hermitian positive definite).
+    pub chol: Cholesky<c64, Dyn>,
+    pub a_inv: DMatrix<c64>,
+    /// `β Σ_i (A⁻¹)_ii / w_i`: the expected `e²` of a correct model under
+    /// noise of covariance `W⁻¹`.
+    pub noise_floor: f64,
+}
+
+/// Factorizes `W⁻¹ + βS` for `S = Gᴴ B_L G` (ns × ns) and the diagonal of
+/// `W` in `weights`; an error at `frequency` (Hz) if it is not positive
+/// definite.
+pub(crate) fn sensor_system(
+    s_mat: MatRef<'_, c64>,
+    weights: &[f64],
+    beta: f64,
+    frequency: f64,
+) -> Result<SensorSystem> {
+    let ns = weights.len();
+    let a = DMatrix::from_fn(ns, ns, |i, j| {
+        let w_inv = if i == j { 1.0 / weights[i] } else { 0.0 };
+        // Symmetrize: rounding leaves S Hermitian only to ~1e-16.
+        c64::new(w_inv, 0.0) + (s_mat[(i, j)] + s_mat[(j, i)].conj()) * (0.5 * beta)
+    });
+    let chol = a.cholesky().ok_or_else(|| CreError::Singular {
+        frequency,
+        detail: "W⁻¹ + βS is not positive definite".into(),
+    })?;
+    let a_inv = chol.inverse();
+    let noise_floor = beta * (0..ns).map(|i| a_inv[(i, i)].re / weights[i]).sum::<f64>();
+    Ok(SensorSystem {
+        chol,
+        a_inv,
+        noise_floor,
+    })
 }

@@ -3,7 +3,7 @@
 //! elsewhere, and the dense kernels of a reduced evaluation (`Z_r` and its
 //! complex-symmetric `LDLᵀ`).
 
-use faer::{c64, Mat};
+use faer::{c64, Mat, MatRef};
 use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
@@ -158,12 +158,108 @@ fn symmetric_factor(
     Ok(inner.map(|inner| SymmetricFactor { inner }))
 }
 
+/// A complex matrix as a numpy array.
+fn to_numpy<'py>(py: Python<'py>, m: &Mat<c64>) -> Bound<'py, PyArray2<c64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+/// A C-contiguous 2-D array as a row-major slice with its shape, or an error
+/// naming it.
+fn row_major<'a, T: numpy::Element>(
+    what: &str,
+    a: &'a PyReadonlyArray2<'_, T>,
+) -> PyResult<(&'a [T], usize, usize)> {
+    let [rows, cols] = [a.shape()[0], a.shape()[1]];
+    // `as_slice` also takes Fortran order, which would read the transpose.
+    let s = a
+        .as_slice()
+        .ok()
+        .filter(|_| a.is_c_contiguous())
+        .ok_or_else(|| CoreError::new_err(format!("{what} must be a C-contiguous array")))?;
+    Ok((s, rows, cols))
+}
+
+/// Path (C) on dense reduced operators in one call (see
+/// `cre::reduced_path_c`). `loads` is r × n_loads, `sensors` n_sensors × r,
+/// `measured` n_loads × n_sensors; `less_reliable` and every form matrix are
+/// symmetric r × r. Returns `None` when the `LDLᵀ` is refused, else a dict of
+/// the fields, `e2`, `noise_floor`, `forms` and the factor.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn reduced_path_c<'py>(
+    py: Python<'py>,
+    matrices: Vec<PyReadonlyArray2<'py, f64>>,
+    coefficients: PyReadonlyArray1<'py, c64>,
+    loads: PyReadonlyArray2<'py, c64>,
+    sensors: PyReadonlyArray2<'py, f64>,
+    less_reliable: PyReadonlyArray2<'py, f64>,
+    measured: PyReadonlyArray2<'py, c64>,
+    weights: PyReadonlyArray1<'py, f64>,
+    beta: f64,
+    forms: Vec<PyReadonlyArray2<'py, f64>>,
+    growth_limit: f64,
+    frequency: f64,
+) -> PyResult<Option<Bound<'py, pyo3::types::PyDict>>> {
+    let c = coefficients.as_slice()?;
+    let (slices, _) = combination_terms("reduced_path_c", &matrices, c)?;
+    let (f, r, nl) = row_major("the reduced loads", &loads)?;
+    let (p, ns, pc) = row_major("the reduced sensor operator", &sensors)?;
+    let (bl, br, bc) = row_major("the less reliable boundary mass", &less_reliable)?;
+    let (m, ml, ms) = row_major("the measured pressures", &measured)?;
+    let form_slices = forms
+        .iter()
+        .map(|b| row_major("a form matrix", b))
+        .collect::<PyResult<Vec<_>>>()?;
+    // The symmetric matrices are read column by column (faster products):
+    // for them the two storage orders are the same matrix.
+    let form_refs: Vec<MatRef<'_, f64>> = form_slices
+        .iter()
+        .map(|&(s, rows, cols)| MatRef::from_column_major_slice(s, rows, cols))
+        .collect();
+    let pb = cre::reduced_path_c::DenseProblem {
+        terms: &slices,
+        coefficients: c,
+        loads: MatRef::from_row_major_slice(f, r, nl),
+        sensors: MatRef::from_row_major_slice(p, ns, pc),
+        less_reliable: MatRef::from_column_major_slice(bl, br, bc),
+        measured: MatRef::from_row_major_slice(m, ml, ms).transpose(),
+        weights: weights.as_slice()?,
+        beta,
+        forms: &form_refs,
+        growth_limit,
+        frequency,
+    };
+    let Some(sol) = py.detach(|| cre::reduced_path_c::solve(&pb))? else {
+        return Ok(None);
+    };
+    let out = pyo3::types::PyDict::new(py);
+    for (key, m) in [
+        ("x0", &sol.x0),
+        ("g_plain", &sol.g_plain),
+        ("blg", &sol.blg),
+        ("chol_lower", &sol.chol_lower),
+        ("p0", &sol.p0),
+        ("y", &sol.y),
+        ("lam", &sol.lam),
+        ("bl_lam", &sol.bl_lam),
+        ("x", &sol.x),
+    ] {
+        out.set_item(key, to_numpy(py, m))?;
+    }
+    out.set_item("e2", sol.e2.into_pyarray(py))?;
+    out.set_item("noise_floor", sol.noise_floor)?;
+    out.set_item("forms", sol.forms.into_pyarray(py))?;
+    out.set_item("factor", SymmetricFactor { inner: sol.factor })?;
+    Ok(Some(out))
+}
+
 /// Adds the reduced-order bindings to the module.
 pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DENSE_THREADED_FROM", crate::dense_ldlt::THREADED_FROM)?;
     m.add_function(wrap_pyfunction!(complex_combination, m)?)?;
     m.add_class::<SymmetricFactor>()?;
     m.add_function(wrap_pyfunction!(symmetric_factor, m)?)?;
+    m.add_function(wrap_pyfunction!(reduced_path_c, m)?)?;
     m.add_class::<ShiftedFactor>()?;
     m.add_function(wrap_pyfunction!(factor_shifted, m)?)?;
     m.add_function(wrap_pyfunction!(facet_densities, m)?)?;
