@@ -15,13 +15,14 @@ use faer::linalg::triangular_solve::{
 use faer::{c64, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
-use crate::ldlt::dense::factor_dense;
+use crate::ldlt::dense::{factor_dense, factor_look_ahead};
 
-/// Order from which the factorization uses the core's threads: below it a
-/// second thread costs more than it saves. On this 2-core machine, one and
-/// two threads alternating: two were 1.6× slower at orders 300–600, equal
-/// at 640–700 (1.08×, 0.98×), 1.19× faster at 800 and 1.33× at 1000.
-pub const THREADED_FROM: usize = 640;
+/// Order from which the factorization uses the core's threads (the
+/// look-ahead kernel) when it has more than one: below it a second thread
+/// saves nothing. On this 2-core machine, one and two threads alternating
+/// (medians of 90): equal at 150 and 200, 1.16× faster at 300, 1.5× at
+/// 400, 1.6× at 600 and 1.75× at 1000.
+pub const THREADED_FROM: usize = 256;
 
 /// Order from which the columns of a solve are shared between two threads:
 /// the halves are independent, so a second thread pays where it does not in
@@ -48,25 +49,22 @@ impl DenseLdlt {
     pub fn factor(matrices: &[&[f64]], coefficients: &[c64], n: usize) -> Option<Self> {
         assert_eq!(matrices.len(), coefficients.len());
         assert!(matrices.iter().all(|m| m.len() == n * n));
-        let par = Self::par(n);
         let (mut ld, z_max) = assemble_lower(matrices, coefficients, n);
         let mut d = vec![c64::new(0.0, 0.0); n];
-        factor_dense(
-            MatMut::from_column_major_slice_mut(&mut ld, n, n),
-            &mut d,
-            par,
-        )
-        .ok()?;
+        let z = MatMut::from_column_major_slice_mut(&mut ld, n, n);
+        if Self::threaded(n) {
+            // Inside the pool: every fork from outside it would hand its job
+            // to a worker and wait (a join took 30–60 µs instead of ~20).
+            rayon::scope(|_| factor_look_ahead(z, &mut d)).ok()?;
+        } else {
+            factor_dense(z, &mut d, Par::Seq).ok()?;
+        }
         let growth = growth(&ld, &d, n) / z_max;
         Some(DenseLdlt { n, ld, growth })
     }
 
-    fn par(n: usize) -> Par {
-        if n >= THREADED_FROM {
-            faer::get_global_parallelism()
-        } else {
-            Par::Seq
-        }
+    fn threaded(n: usize) -> bool {
+        n >= THREADED_FROM && faer::get_global_parallelism().degree() > 1
     }
 
     pub fn n(&self) -> usize {
@@ -88,7 +86,8 @@ impl DenseLdlt {
         let k = rhs.ncols();
         if k > 1 && self.n >= SOLVE_THREADED_FROM && faer::get_global_parallelism().degree() > 1 {
             let (left, right) = rhs.as_mut().split_at_col_mut(k / 2);
-            rayon::join(|| self.solve_block(left), || self.solve_block(right));
+            // In the pool (a no-op when called from it): see `factor`.
+            rayon::scope(|_| rayon::join(|| self.solve_block(left), || self.solve_block(right)));
         } else {
             self.solve_block(rhs);
         }
@@ -163,6 +162,7 @@ fn growth(ld: &[c64], d: &[c64], n: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ldlt::dense::factor_look_ahead;
     use faer::Mat;
 
     /// A deterministic pseudo-random number in [−1, 1).
@@ -237,6 +237,84 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The lower triangle of `Σ c_t A_t`, column-major, zeros above.
+    fn lower(m: &[Vec<f64>], c: &[c64], n: usize) -> Vec<c64> {
+        let z = dense(m, c, n);
+        (0..n * n)
+            .map(|k| {
+                let (i, j) = (k % n, k / n);
+                if i >= j {
+                    z[(i, j)]
+                } else {
+                    c64::new(0.0, 0.0)
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn look_ahead_factors_meet_the_ldlt_backward_error_bound() {
+        // Orders within one panel, at and across its edge, several panels
+        // and a ragged last one. Whatever the order of its operations, an
+        // LDLᵀ computed in floating point satisfies |Z − L̂D̂L̂ᵀ| ≤ γ_n |L̂||D̂||L̂ᵀ|
+        // entry by entry, with γ_n = nε/(1 − nε) for real arithmetic; in complex
+        // arithmetic √2 γ_(n+2), which 2nε/(1 − 2nε) covers from n = 5 (n = 1
+        // is exact: d = z).
+        for n in [1, 47, 48, 49, 97, 150, 301] {
+            let (m, c) = terms(n);
+            let mut ld = lower(&m, &c, n);
+            let mut d = vec![c64::new(0.0, 0.0); n];
+            rayon::scope(|_| {
+                factor_look_ahead(MatMut::from_column_major_slice_mut(&mut ld, n, n), &mut d)
+            })
+            .expect("nonzero pivots");
+            let l = Mat::from_fn(n, n, |i, j| match i.cmp(&j) {
+                std::cmp::Ordering::Greater => ld[j * n + i],
+                std::cmp::Ordering::Equal => c64::new(1.0, 0.0),
+                std::cmp::Ordering::Less => c64::new(0.0, 0.0),
+            });
+            let ldl = Mat::from_fn(n, n, |i, j| {
+                (0..=i.min(j))
+                    .map(|k| l[(i, k)] * d[k] * l[(j, k)])
+                    .sum::<c64>()
+            });
+            let abs = Mat::from_fn(n, n, |i, j| {
+                (0..=i.min(j))
+                    .map(|k| l[(i, k)].norm() * d[k].norm() * l[(j, k)].norm())
+                    .sum::<f64>()
+            });
+            let z = dense(&m, &c, n);
+            let gamma = 2.0 * n as f64 * f64::EPSILON / (1.0 - 2.0 * n as f64 * f64::EPSILON);
+            for j in 0..n {
+                for i in j..n {
+                    let err = (z[(i, j)] - ldl[(i, j)]).norm();
+                    assert!(
+                        err <= gamma * abs[(i, j)],
+                        "n = {n}, ({i}, {j}): {err:e} > {:e}",
+                        gamma * abs[(i, j)]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn look_ahead_reports_a_zero_pivot_in_a_later_panel() {
+        // A diagonal matrix with a zero at 60 (the second panel): no other
+        // pivot is zero, so the factorization must stop exactly there.
+        let n = 130;
+        let mut ld = vec![c64::new(0.0, 0.0); n * n];
+        for i in 0..n {
+            ld[i * n + i] = c64::new(if i == 60 { 0.0 } else { 1.0 + i as f64 }, 0.5);
+        }
+        ld[60 * n + 60] = c64::new(0.0, 0.0);
+        let mut d = vec![c64::new(0.0, 0.0); n];
+        let got = rayon::scope(|_| {
+            factor_look_ahead(MatMut::from_column_major_slice_mut(&mut ld, n, n), &mut d)
+        });
+        assert_eq!(got, Err(60));
     }
 
     #[test]

@@ -53,6 +53,92 @@ pub(crate) fn factor_dense(mut a: MatMut<'_, c64>, d: &mut [c64], par: Par) -> R
     .map_err(|k| k + w)
 }
 
+/// Columns per panel of [`factor_look_ahead`]: narrower panels make the
+/// updates rank-`k` products too thin to run at speed, wider ones lengthen
+/// the chain of panel factorizations that one thread must run in order
+/// (alternating runs at orders 150–1000: 48 against 24, 32 and 64).
+pub(crate) const PANEL: usize = 48;
+
+/// Narrowest column block of a trailing update shared between threads.
+const SHARED_COLUMNS: usize = 32;
+
+/// `A = L D Lᵀ` of a whole dense matrix on several threads, right-looking
+/// over panels of [`PANEL`] columns with a look-ahead of one: while one
+/// thread updates the next panel and factorizes it, the others update the
+/// rest of the matrix with the current panel, and the first joins them when
+/// it is done (the update is split by columns into blocks of equal work
+/// that idle threads take). Each panel costs one fork and one join, where
+/// the recursive [`factor_dense`] forks in every trailing update, waits for
+/// the narrow factorizations between them and runs them on one thread: at
+/// order 400 this took 1.6 ms against 2.5 ms on one thread, where the
+/// recursive kernel on two threads saved 0–20 %. Same arithmetic as
+/// [`factor_dense`] (the panels are factorized by it); `a` must be square.
+pub(crate) fn factor_look_ahead(mut a: MatMut<'_, c64>, d: &mut [c64]) -> Result<(), usize> {
+    let n = a.nrows();
+    assert_eq!(
+        n,
+        a.ncols(),
+        "the look-ahead factorization is of a square matrix"
+    );
+    let first = PANEL.min(n);
+    factor_dense(a.as_mut().subcols_mut(0, first), &mut d[..first], Par::Seq)?;
+    let mut k0 = 0;
+    while k0 + PANEL < n {
+        // Panel [k0, k1) is factorized; panel [k1, k2) is next.
+        let (k1, k2) = (k0 + PANEL, (k0 + 2 * PANEL).min(n));
+        let (done, rest) = a.as_mut().split_at_col_mut(k1);
+        let panel = done.as_ref().subcols(k0, PANEL).subrows(k1, n - k1);
+        let mut scaled = Vec::new();
+        let q = times_pivots(&mut scaled, panel, &d[k0..k1]);
+        let (next, later) = rest.split_at_col_mut(k2 - k1);
+        let d_next = &mut d[k1..k2];
+        let (factored, ()) = rayon::join(
+            || {
+                let mut next = next.subrows_mut(k1, n - k1);
+                update_trailing(next.as_mut(), panel, q.subrows(0, k2 - k1), Par::Seq);
+                factor_dense(next, d_next, Par::Seq).map_err(|j| j + k1)
+            },
+            || {
+                if k2 < n {
+                    let (later_panel, later_q) =
+                        (panel.subrows(k2 - k1, n - k2), q.subrows(k2 - k1, n - k2));
+                    update_shared(later.subrows_mut(k2, n - k2), later_panel, later_q);
+                }
+            },
+        );
+        factored?;
+        k0 = k1;
+    }
+    Ok(())
+}
+
+/// [`update_trailing`] split by columns into two parts of equal work (the
+/// top square is a triangle, so the left part is narrower) down to
+/// [`SHARED_COLUMNS`], each part on whichever thread takes it.
+fn update_shared(trailing: MatMut<'_, c64>, panel: MatRef<'_, c64>, q: MatRef<'_, c64>) {
+    let (m, t) = (trailing.nrows(), trailing.ncols());
+    if t < 2 * SHARED_COLUMNS {
+        update_trailing(trailing, panel, q, Par::Seq);
+        return;
+    }
+    // Columns [0, h) hold Σ_{c<h} (m − c) ≈ h m − h²/2 entries: half of all at
+    // h = m − √(m² − W), W = t m − t²/2.
+    let (mf, tf) = (m as f64, t as f64);
+    let half = mf - (mf * mf - (tf * mf - tf * tf / 2.0)).max(0.0).sqrt();
+    let h = (half.round() as usize).clamp(1, t - 1);
+    let (first, second) = trailing.split_at_col_mut(h);
+    rayon::join(
+        || update_shared(first, panel, q.subrows(0, h)),
+        || {
+            update_shared(
+                second.subrows_mut(h, m - h),
+                panel.subrows(h, m - h),
+                q.subrows(h, t - h),
+            )
+        },
+    );
+}
+
 /// A trailing update of at most `SPLIT_UP_TO` columns and
 /// `SPLIT_ROWS_UP_TO` rows is split between threads by us, down to parts of
 /// `SPLIT_COLUMNS` columns; larger ones go to faer's threaded products,
