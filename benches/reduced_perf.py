@@ -95,7 +95,8 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
 def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)) -> list:
     """Median time of one reduced e² + gradient as the basis grows to each size,
     with each dense factorization of ``Z_r`` (LDLᵀ, LU), interleaved so that
-    both see the same machine.
+    both see the same machine; and with the LDLᵀ in sequence (blocks of
+    consecutive evaluations, as a fit makes them).
 
     The basis is padded with M₀-orthonormalized random directions (last, so
     the accuracy figures above are those of the certified basis): the cost
@@ -109,12 +110,22 @@ def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)
             basis.add(rng.standard_normal((model.n_dofs, r - basis.size)), "padding")
         fns = {s: ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis,
                                        dense_solver=s) for s in DENSE_SOLVERS}  # fmt: skip
-        times = {s: [] for s in (*DENSE_SOLVERS, "gauge")}
+        times = {s: [] for s in (*DENSE_SOLVERS, "gauge", "sequence", "sequence_gauge")}
         for _ in range(50):
             for s, fn in fns.items():
                 t, _ = _time(lambda fn=fn: fn.evaluate(f, meas, start), 1)
                 times[s].append(t)
             times["gauge"].append(_time(lambda: _gauge(gauge), 1)[0])
+        # In sequence, as stage 1 calls it: blocks of consecutive evaluations,
+        # the gauge timed in blocks between them. Above, each evaluation
+        # follows other dense work that has flushed the caches and let the
+        # core's second thread fall asleep.
+        ldlt = fns["ldlt"]
+        for _ in range(10):
+            for _ in range(20):
+                times["sequence"].append(_time(lambda fn=ldlt: fn.evaluate(f, meas, start), 1)[0])
+            for _ in range(20):
+                times["sequence_gauge"].append(_time(lambda: _gauge(gauge), 1)[0])
         out.append((basis.size, {s: statistics.median(v) for s, v in times.items()}))
     return out
 
@@ -171,12 +182,14 @@ def main() -> None:
               f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
               f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |")  # fmt: skip
     print("\n#### One reduced evaluation (e² + gradients) by basis size: LDLᵀ (LU, LU/LDLᵀ) "
-          "[zgetrf of order 400 on one thread in the same rounds]\n")  # fmt: skip
+          "[zgetrf of order 400 on one thread in the same rounds]; then the LDLᵀ in "
+          "sequence [its gauge]\n")  # fmt: skip
     print("| h (m) | N | " + " | ".join(f"r = {r}" for r, _ in rows[0]["by_size"]) + " |")
     print("|---:|---:|" + "---:|" * len(rows[0]["by_size"]))
     for r in rows:
         cells = [f"{1e3 * t['ldlt']:.2f} ms ({1e3 * t['lu']:.2f}, {t['lu'] / t['ldlt']:.2f}×) "
-                 f"[{1e3 * t['gauge']:.2f}]" for _, t in r["by_size"]]  # fmt: skip
+                 f"[{1e3 * t['gauge']:.2f}]; {1e3 * t['sequence']:.2f} ms "
+                 f"[{1e3 * t['sequence_gauge']:.2f}]" for _, t in r["by_size"]]  # fmt: skip
         print(f"| {r['h']:g} | {r['n']} | " + " | ".join(cells) + " |")
     print("\n#### Accuracy over the sweep (reduced vs full-order path C)\n")
     print("| h (m) | N | converged | max e² error | certified e² | max ΠP error "
