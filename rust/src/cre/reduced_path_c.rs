@@ -41,8 +41,7 @@ pub struct DenseProblem<'a> {
     pub weights: &'a [f64],
     /// `β = r/(1 − r)`.
     pub beta: f64,
-    /// Symmetric r × r matrices `B` whose forms `Σ_l λ_lᴴ B x_l` are wanted,
-    /// stored by columns (only their lower triangles are read).
+    /// Symmetric r × r matrices `B` whose forms `Σ_l λ_lᴴ B x_l` are wanted.
     pub forms: &'a [MatRef<'a, f64>],
     /// Largest growth of the `LDLᵀ` accepted (see `DenseLdlt::growth`).
     pub growth_limit: f64,
@@ -225,13 +224,27 @@ fn all_finite(m: MatRef<'_, c64>) -> bool {
 /// `Σ_l λ_lᴴ B x_l` for each `B`, the matrices shared between two threads
 /// when there are two (each form streams its `B` once, so they run side by
 /// side rather than split).
+///
+/// Each `B x` is one real product (faer's vectorized kernels) over the whole
+/// of `B`: a loop over its lower triangle alone read half as much but ran
+/// at the compiler's scalar speed, 0.28 ms for the four forms at r = 400
+/// against about 0.1 ms this way.
 fn bilinear_forms(
     matrices: &[MatRef<'_, f64>],
     lam: MatRef<'_, c64>,
     x: MatRef<'_, c64>,
     par: Par,
 ) -> Vec<c64> {
-    let form = |b: &MatRef<'_, f64>| symmetric_form(*b, lam, x);
+    let form = |b: &MatRef<'_, f64>| {
+        let bx = real_times(*b, x, Par::Seq);
+        let mut total = c64::new(0.0, 0.0);
+        for l in 0..x.ncols() {
+            for i in 0..x.nrows() {
+                total += lam[(i, l)].conj() * bx[(i, l)];
+            }
+        }
+        total
+    };
     if par.degree() > 1 && matrices.len() > 1 {
         let h = matrices.len() / 2;
         let (a, b) = rayon::join(
@@ -241,72 +254,5 @@ fn bilinear_forms(
         a.into_iter().chain(b).collect()
     } else {
         matrices.iter().map(form).collect()
-    }
-}
-
-/// `Σ_l λ_lᴴ B x_l` for a symmetric `B` from its lower triangle only: the
-/// forms are memory-bound (at r = 400 the four of an evaluation streamed
-/// 5 MB, a tenth of the evaluation), so half the reads is nearly half the
-/// time. Column `j` of the lower triangle gives `(B x)_i += b_ij x_j` for
-/// `i > j` and, by symmetry, `(B x)_j += Σ_{i>j} b_ij x_i`.
-fn symmetric_form(b: MatRef<'_, f64>, lam: MatRef<'_, c64>, x: MatRef<'_, c64>) -> c64 {
-    let n = b.nrows();
-    let mut total = c64::new(0.0, 0.0);
-    let mut bx = vec![c64::new(0.0, 0.0); n];
-    for l in 0..x.ncols() {
-        let xl: Vec<c64> = (0..n).map(|i| x[(i, l)]).collect();
-        bx.iter_mut().for_each(|v| *v = c64::new(0.0, 0.0));
-        for j in 0..n {
-            let col = b
-                .col(j)
-                .try_as_col_major()
-                .expect("form matrices are stored by columns")
-                .as_slice();
-            let xj = xl[j];
-            let (mut re, mut im) = (col[j] * xj.re, col[j] * xj.im);
-            for ((&bij, v), xi) in col[j + 1..].iter().zip(&mut bx[j + 1..]).zip(&xl[j + 1..]) {
-                v.re += bij * xj.re;
-                v.im += bij * xj.im;
-                re += bij * xi.re;
-                im += bij * xi.im;
-            }
-            bx[j].re += re;
-            bx[j].im += im;
-        }
-        for i in 0..n {
-            total += lam[(i, l)].conj() * bx[i];
-        }
-    }
-    total
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_symmetric_form_equals_the_full_product() {
-        let n = 37;
-        let b = Mat::from_fn(n, n, |i, j| ((i + 1) as f64 * (j + 1) as f64 * 0.013).sin());
-        let b = &b + b.transpose();
-        let lam = Mat::from_fn(n, 2, |i, l| {
-            c64::new(i as f64 - 3.0 * l as f64, 0.5 * i as f64)
-        });
-        let x = Mat::from_fn(n, 2, |i, l| c64::new((i * l) as f64 * 0.1, 1.0 - i as f64));
-        let bx = real_times(b.as_ref(), x.as_ref(), Par::Seq);
-        let mut want = c64::new(0.0, 0.0);
-        let mut scale = 0.0;
-        for l in 0..2 {
-            for i in 0..n {
-                want += lam[(i, l)].conj() * bx[(i, l)];
-                scale += lam[(i, l)].norm()
-                    * (0..n)
-                        .map(|j| b[(i, j)].abs() * x[(j, l)].norm())
-                        .sum::<f64>();
-            }
-        }
-        let got = symmetric_form(b.as_ref(), lam.as_ref(), x.as_ref());
-        // Two summation orders of n² products: each within n ε of the sum of magnitudes.
-        assert!((got - want).norm() <= 2.0 * n as f64 * f64::EPSILON * scale);
     }
 }
