@@ -113,13 +113,24 @@ def test_the_core_path_gives_the_factor_and_cholesky_factor_the_curvature_uses()
     z = ops.system(OMEGA, A, C, RHO)
     b = np.hstack([out["f_r"], ops.sensors.T])
     x = out["factor"].solve(b)
-    assert np.linalg.norm(z @ x - b) <= 1e-12 * np.linalg.norm(b)
+    # The LDLᵀ solve's backward error, row by row (as in test_reduced_kernels):
+    # |b − Z x̂| ≤ 3rε max|Z| (1 + growth) Σ|x̂| for each column.
+    r = len(z)
+    bound = 3 * r * EPS * np.max(np.abs(z)) * (1 + out["factor"].growth) * np.abs(x).sum(axis=0)
+    assert np.all(np.abs(z @ x - b) <= bound)
     # chol: the lower factor of W⁻¹ + βS, usable by scipy's cho_solve.
     g = np.conj(out["g_plain"])
     s_mat = g.conj().T @ ops.less_reliable @ g
     amat = np.diag(1 / weights) + 0.5 * BETA * (s_mat + s_mat.conj().T)
-    rhs = np.eye(len(weights))
-    assert np.allclose(sla.cho_solve(out["chol"], rhs) @ amat, rhs, rtol=0, atol=1e-12)
+    ns = len(weights)
+    inv = sla.cho_solve(out["chol"], np.eye(ns))
+    # Each column of the inverse solves (A + ΔA) x̂ = e with |ΔA| ≤ γ_(3n+1) |L̂||L̂ᴴ|
+    # (Cholesky and two triangular solves), and ‖|L̂||L̂ᴴ|‖₂ ≤ n‖A‖₂; forming A X̂
+    # adds γ_n |A||X̂|. Complex arithmetic: at most twice the real γ.
+    resid = np.linalg.norm(amat @ inv - np.eye(ns))
+    bound = 2 * EPS * ((3 * ns + 1) * ns * np.linalg.norm(amat, 2) * np.linalg.norm(inv)
+                       + ns * np.linalg.norm(np.abs(amat) @ np.abs(inv)))  # fmt: skip
+    assert resid <= bound
 
 
 def test_a_refused_ldlt_falls_back_to_the_lu_path():

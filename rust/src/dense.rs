@@ -96,9 +96,14 @@ mod tests {
         let ac = Mat::from_fn(5, 4, |i, j| Complex64::new(a[(i, j)], 0.0));
         let want = &ac * &x;
         let got = real_times(a.as_ref(), x.as_ref(), Par::Seq);
+        // Both are dot products of length 4 (real times complex: each part a
+        // real dot product; the complex product adds zero terms exactly), so
+        // each is within γ_4 Σ|a||x| of the exact value: twice that apart.
+        let gamma = 4.0 * f64::EPSILON / (1.0 - 4.0 * f64::EPSILON);
         for i in 0..5 {
             for j in 0..3 {
-                assert!((got[(i, j)] - want[(i, j)]).norm() <= 1e-14 * (1.0 + want[(i, j)].norm()));
+                let scale: f64 = (0..4).map(|k| a[(i, k)].abs() * x[(k, j)].norm()).sum();
+                assert!((got[(i, j)] - want[(i, j)]).norm() <= 2.0 * gamma * scale);
             }
         }
     }

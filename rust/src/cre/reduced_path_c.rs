@@ -119,28 +119,23 @@ fn check(pb: &DenseProblem<'_>) -> Result<()> {
         return bad("sensor operator", format!("{} columns", pb.sensors.ncols()));
     }
     if pb.less_reliable.nrows() != n || pb.less_reliable.ncols() != n {
-        return bad(
-            "less reliable boundary mass",
-            format!(
-                "{} × {}",
-                pb.less_reliable.nrows(),
-                pb.less_reliable.ncols()
-            ),
-        );
+        return bad("less reliable boundary mass", shape(pb.less_reliable));
     }
     if pb.measured.nrows() != ns || pb.measured.ncols() != nl {
-        return bad(
-            "measured pressures",
-            format!("{} × {}", pb.measured.nrows(), pb.measured.ncols()),
-        );
+        return bad("measured pressures", shape(pb.measured));
     }
     if pb.weights.len() != ns {
         return bad("weights", format!("{} weights", pb.weights.len()));
     }
     if let Some(b) = pb.forms.iter().find(|b| b.nrows() != n || b.ncols() != n) {
-        return bad("form matrices", format!("{} × {}", b.nrows(), b.ncols()));
+        return bad("form matrices", shape(*b));
     }
     Ok(())
+}
+
+/// `rows × columns`, for the messages.
+fn shape<T>(m: MatRef<'_, T>) -> String {
+    format!("{} × {}", m.nrows(), m.ncols())
 }
 
 fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {

@@ -83,12 +83,13 @@ pub(crate) fn factor_look_ahead(mut a: MatMut<'_, c64>, d: &mut [c64]) -> Result
     let first = PANEL.min(n);
     factor_dense(a.as_mut().subcols_mut(0, first), &mut d[..first], Par::Seq)?;
     let mut k0 = 0;
+    // The scaled panel, one buffer for all of them (the first is the largest).
+    let mut scaled = Vec::new();
     while k0 + PANEL < n {
         // Panel [k0, k1) is factorized; panel [k1, k2) is next.
         let (k1, k2) = (k0 + PANEL, (k0 + 2 * PANEL).min(n));
         let (done, rest) = a.as_mut().split_at_col_mut(k1);
         let panel = done.as_ref().subcols(k0, PANEL).subrows(k1, n - k1);
-        let mut scaled = Vec::new();
         let q = times_pivots(&mut scaled, panel, &d[k0..k1]);
         let (next, later) = rest.split_at_col_mut(k2 - k1);
         let d_next = &mut d[k1..k2];
