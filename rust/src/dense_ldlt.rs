@@ -33,8 +33,12 @@ pub const SOLVE_THREADED_FROM: usize = 320;
 /// The factors of one dense complex-symmetric matrix of order `n`.
 pub struct DenseLdlt {
     n: usize,
-    /// Column-major: `D` on the diagonal, `L` (unit) strictly below, zeros above.
+    /// Column-major: `D` on the diagonal, `L` (unit) strictly below; above
+    /// the diagonal whatever the buffer held before (never read).
     ld: Vec<c64>,
+    /// `1 / D`: the solves multiply by it (a complex division per entry of
+    /// the right-hand sides cost more than the rest of the scaling).
+    inv_pivots: Vec<c64>,
     growth: f64,
 }
 
@@ -49,18 +53,43 @@ impl DenseLdlt {
     pub fn factor(matrices: &[&[f64]], coefficients: &[c64], n: usize) -> Option<Self> {
         assert_eq!(matrices.len(), coefficients.len());
         assert!(matrices.iter().all(|m| m.len() == n * n));
-        let (mut ld, z_max) = assemble_lower(matrices, coefficients, n);
-        let mut d = vec![c64::new(0.0, 0.0); n];
-        let z = MatMut::from_column_major_slice_mut(&mut ld, n, n);
         if Self::threaded(n) {
             // Inside the pool: every fork from outside it would hand its job
             // to a worker and wait (a join took 30–60 µs instead of ~20).
-            rayon::scope(|_| factor_look_ahead(z, &mut d)).ok()?;
+            rayon::scope(|_| Self::factor_in(spare::take(n * n), matrices, coefficients, true))
         } else {
-            factor_dense(z, &mut d, Par::Seq).ok()?;
+            Self::factor_in(spare::take(n * n), matrices, coefficients, false)
         }
-        let growth = growth(&ld, &d, n) / z_max;
-        Some(DenseLdlt { n, ld, growth })
+    }
+
+    /// [`Self::factor`] in `ld` (n² entries, whatever they hold).
+    fn factor_in(
+        mut ld: Vec<c64>,
+        matrices: &[&[f64]],
+        coefficients: &[c64],
+        threaded: bool,
+    ) -> Option<Self> {
+        let n = ld.len().isqrt();
+        let z_max = assemble_lower(&mut ld, matrices, coefficients, n);
+        let mut d = vec![c64::new(0.0, 0.0); n];
+        let z = MatMut::from_column_major_slice_mut(&mut ld, n, n);
+        let factored = if threaded {
+            factor_look_ahead(z, &mut d)
+        } else {
+            factor_dense(z, &mut d, Par::Seq)
+        };
+        if factored.is_err() {
+            spare::give(ld);
+            return None;
+        }
+        let growth = growth(&ld, &d, n, threaded) / z_max;
+        let inv_pivots = d.iter().map(|&dk| c64::new(1.0, 0.0) / dk).collect();
+        Some(DenseLdlt {
+            n,
+            ld,
+            inv_pivots,
+            growth,
+        })
     }
 
     fn threaded(n: usize) -> bool {
@@ -100,38 +129,29 @@ impl DenseLdlt {
         let l = MatRef::from_column_major_slice(&self.ld, n, n);
         solve_unit_lower_triangular_in_place(l, rhs.as_mut(), par);
         for j in 0..rhs.ncols() {
-            for i in 0..n {
-                let v = rhs[(i, j)] / l[(i, i)];
-                rhs[(i, j)] = v;
+            for (i, &inv) in self.inv_pivots.iter().enumerate() {
+                rhs[(i, j)] *= inv;
             }
         }
         solve_unit_upper_triangular_in_place(l.transpose(), rhs, par);
     }
 }
 
-/// The lower triangle of `Σ_t c_t A_t` column by column (zeros above) and the
-/// largest modulus of its entries. For symmetric `A_t` the lower part of
+/// The lower triangle of `Σ_t c_t A_t` column by column into `out` (above
+/// the diagonal is left as it was); returns the largest modulus of its
+/// entries. For symmetric `A_t` the lower part of
 /// column `j` is the contiguous run `A_t[j·n + j .. j·n + n]` in either order.
-fn assemble_lower(matrices: &[&[f64]], coefficients: &[c64], n: usize) -> (Vec<c64>, f64) {
-    let zero = c64::new(0.0, 0.0);
-    // Every entry written once, in parallel: a zero-filled allocation first
-    // would be a second pass over fresh pages.
-    let mut out: Vec<c64> = Vec::with_capacity(n * n);
-    let z_max = out.spare_capacity_mut()[..n * n]
+fn assemble_lower(out: &mut [c64], matrices: &[&[f64]], coefficients: &[c64], n: usize) -> f64 {
+    let z_max = out
         .par_chunks_mut(n.max(1))
         .enumerate()
         .with_min_len(16)
         .map(|(j, col)| {
-            let (above, col) = col.split_at_mut(j);
-            above.iter_mut().for_each(|o| {
-                o.write(zero);
-            });
+            let col = &mut col[j..];
             let (c0, first) = (coefficients[0], &matrices[0][j * n + j..(j + 1) * n]);
             for (o, &v) in col.iter_mut().zip(first) {
-                o.write(c64::new(c0.re * v, c0.im * v));
+                *o = c64::new(c0.re * v, c0.im * v);
             }
-            // SAFETY: every entry of `col` was written just above.
-            let col = unsafe { &mut *(col as *mut [_] as *mut [c64]) };
             for (m, &c) in matrices.iter().zip(coefficients).skip(1) {
                 for (o, &v) in col.iter_mut().zip(&m[j * n + j..(j + 1) * n]) {
                     o.re += c.re * v;
@@ -141,22 +161,78 @@ fn assemble_lower(matrices: &[&[f64]], coefficients: &[c64], n: usize) -> (Vec<c
             col.iter().map(|v| v.norm_sqr()).fold(0.0, f64::max)
         })
         .reduce(|| 0.0, f64::max);
-    // SAFETY: the columns cover the n² entries and each was initialized.
-    unsafe { out.set_len(n * n) };
-    (out, z_max.sqrt())
+    z_max.sqrt()
+}
+
+/// The buffers of dropped factors, for the next factorization of the same
+/// order. The assembly then writes the lower triangle alone into memory the
+/// process already holds, where a fresh buffer is either new pages from the
+/// kernel (a fault per page on the first write) or a pass of zeros first;
+/// paired blocks of evaluations at r = 400 ran 6 % faster. Nothing reads
+/// above the diagonal, so what earlier factors left there does not matter.
+mod spare {
+    use faer::c64;
+    use std::sync::Mutex;
+
+    /// Buffers kept: a fit holds one factor at a time, and an enrichment
+    /// that grows the basis leaves a buffer of each old order behind.
+    const KEPT: usize = 2;
+
+    static SPARE: Mutex<Vec<Vec<c64>>> = Mutex::new(Vec::new());
+
+    /// A buffer of `len` entries, reused if one was given back.
+    pub(super) fn take(len: usize) -> Vec<c64> {
+        let mut spare = SPARE.lock().unwrap_or_else(|e| e.into_inner());
+        match spare.iter().position(|b| b.len() == len) {
+            Some(k) => spare.swap_remove(k),
+            None => vec![c64::new(0.0, 0.0); len],
+        }
+    }
+
+    /// Keeps `buf` for a later [`take`], dropping the oldest beyond [`KEPT`].
+    pub(super) fn give(buf: Vec<c64>) {
+        let mut spare = SPARE.lock().unwrap_or_else(|e| e.into_inner());
+        if spare.len() >= KEPT {
+            spare.remove(0);
+        }
+        spare.push(buf);
+    }
+}
+
+impl Drop for DenseLdlt {
+    fn drop(&mut self) {
+        spare::give(std::mem::take(&mut self.ld));
+    }
 }
 
 /// `max_i (|d_i| + Σ_{k<i} |l_ik|² |d_k|)`, the largest diagonal entry of
-/// `|L||D||Lᵀ|` (also its largest entry).
-fn growth(ld: &[c64], d: &[c64], n: usize) -> f64 {
-    let mut s: Vec<f64> = d.iter().map(|v| v.norm()).collect();
-    for k in 0..n {
-        let dk = d[k].norm();
-        for i in k + 1..n {
-            s[i] += ld[k * n + i].norm_sqr() * dk;
+/// `|L||D||Lᵀ|` (also its largest entry); on two threads when `threaded`,
+/// each summing the columns of half the entries.
+fn growth(ld: &[c64], d: &[c64], n: usize, threaded: bool) -> f64 {
+    // Σ over columns [from, to) of |l_ik|² |d_k| into s.
+    let columns = |from: usize, to: usize| {
+        let mut s = vec![0.0; n];
+        for k in from..to {
+            let dk = d[k].norm();
+            for (s, l) in s[k + 1..].iter_mut().zip(&ld[k * n + k + 1..(k + 1) * n]) {
+                *s += l.norm_sqr() * dk;
+            }
         }
-    }
-    s.into_iter().fold(0.0, f64::max)
+        s
+    };
+    let s = if threaded {
+        // Columns [0, h) hold half the entries below the diagonal at
+        // h ≈ n (1 − 1/√2).
+        let h = ((n as f64) * (1.0 - std::f64::consts::FRAC_1_SQRT_2)) as usize;
+        let (a, b) = rayon::join(|| columns(0, h), || columns(h, n));
+        a.iter().zip(&b).map(|(a, b)| a + b).collect()
+    } else {
+        columns(0, n)
+    };
+    s.iter()
+        .zip(d)
+        .map(|(s, dk)| s + dk.norm())
+        .fold(0.0, f64::max)
 }
 
 #[cfg(test)]
@@ -315,6 +391,55 @@ mod tests {
             factor_look_ahead(MatMut::from_column_major_slice_mut(&mut ld, n, n), &mut d)
         });
         assert_eq!(got, Err(60));
+    }
+
+    #[test]
+    fn what_a_reused_buffer_holds_does_not_reach_the_factor() {
+        // Buffers of huge values and of NaNs against one of zeros, on one
+        // thread and on two: the solves and the growth agree to the bit.
+        for n in [70, THREADED_FROM + 10] {
+            let (m, c) = terms(n);
+            let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
+            let b = Mat::from_fn(n, 2, |i, j| c64::new(i as f64 + 1.0, j as f64 - 0.5));
+            for threaded in [false, true] {
+                let factor = |fill: f64| {
+                    let buffer = vec![c64::new(fill, fill); n * n];
+                    let f = rayon::scope(|_| DenseLdlt::factor_in(buffer, &slices, &c, threaded));
+                    let f = f.expect("nonzero pivots");
+                    let mut x = b.clone();
+                    f.solve_in_place(x.as_mut());
+                    (x, f.growth())
+                };
+                let zeros = factor(0.0);
+                for fill in [1e30, f64::NAN] {
+                    assert!(
+                        zeros == factor(fill),
+                        "n = {n}, threaded: {threaded}, {fill}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn growth_on_two_threads_equals_growth_on_one() {
+        let n = 300;
+        let (m, c) = terms(n);
+        let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
+        let f = DenseLdlt::factor(&slices, &c, n).unwrap();
+        let d: Vec<c64> = (0..n).map(|i| f.ld[i * n + i]).collect();
+        let (one, two) = (
+            growth(&f.ld, &d, n, false),
+            rayon::scope(|_| growth(&f.ld, &d, n, true)),
+        );
+        // The same n-term sums of non-negative terms split in two: within
+        // γ_n of each other relative to either.
+        let k = n as f64 * f64::EPSILON;
+        assert!((one - two).abs() <= k / (1.0 - k) * one, "{one} {two}");
+        assert!(
+            one > 1.0,
+            "a test with no growth would not compare the sums"
+        );
     }
 
     #[test]

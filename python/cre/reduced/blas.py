@@ -1,14 +1,16 @@
 """One BLAS thread for the small dense algebra of a reduced evaluation.
 
-A reduced evaluation is an LU of a few hundred unknowns and some products of
-that size. Measured on this 2-core machine, OpenBLAS's threads make such work
+Where a reduced evaluation runs in numpy (the pivoted LU path and the
+Hessian), it is an LU of a few hundred unknowns and some products of that
+size. Measured on this 2-core machine, OpenBLAS's threads make such work
 several times slower (the reduced ``suggest`` of benches/diagnosis_perf.py
 on the 2.2k-dof cabin: 109 s with two threads, 24 s with this limit), and
 more so when other processes share the cores. Only the LU of a large basis
 gains from a second thread (at r = 400: 3.3 ms against 4.2 ms; no gain below
 r ≈ 300), and it gets the core's threads, which the executors set per worker
 so that workers do not oversubscribe. The N × r products of the basis and
-the certificate keep their threads.
+the certificate keep their threads, and so does the core's path (C), which
+does not call BLAS (entering the limit cost about 20 µs per evaluation).
 """
 
 from __future__ import annotations

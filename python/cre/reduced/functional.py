@@ -96,6 +96,12 @@ class ReducedCreFunctional(CreFunctional):
                 unit_loads=loads @ self.velocities.T,
                 sensors=b.sensor_operator_r(self.sensors),
             )
+            # The matrices of the gradients' forms: the mass (sound speed) and
+            # each material's summed boundary mass.
+            summed = self._summed_materials()
+            forms = [self._ops.mass]
+            forms += [self._ops.summed_boundary_mass(index) for index in summed.values()]
+            self._forms = (summed, forms)
             self._cache_size = b.size
         return self._ops
 
@@ -121,20 +127,13 @@ class ReducedCreFunctional(CreFunctional):
         """
         if path != "C":
             raise ValueError(f"the reduced CRE solves path 'C' only, got {path!r}")
-        with one_blas_thread():
-            return self._evaluate(frequency, measured, admittance, fixed, sound_speed,
-                                  load_gain, fields, densities, hessian)  # fmt: skip
-
-    def _evaluate(self, frequency, measured, admittance, fixed, sound_speed, load_gain,
-                  fields, densities, hessian) -> CreResult:  # fmt: skip
         meas = self._check_measured(frequency, measured)
         a = self.admittance_vector(admittance, fixed)
         self._check_patches(a)
         c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
         gain = np.ones(self.n_loads) if load_gain is None else np.asarray(load_gain, complex)
         ops = self.operators
-        summed = self._summed_materials()
-        forms = [ops.mass] + [ops.summed_boundary_mass(index) for index in summed.values()]
+        summed, forms = self._forms
         out = solve_path_c(ops, float(frequency), a, c, self.model.fluid.density, gain, meas,
                            self.beta, self.weights, self.dense_solver, forms)  # fmt: skip
         out["meas"] = meas
@@ -142,8 +141,9 @@ class ReducedCreFunctional(CreFunctional):
         res = self._result(out, fields, densities)
         if hessian:
             groups = [tuple(g) for g in self._material_groups()]
-            res.hessian = reduced_hessian(self.operators, out, groups,
-                                          self.model.fluid.density, self.beta)  # fmt: skip
+            with one_blas_thread():
+                res.hessian = reduced_hessian(self.operators, out, groups,
+                                              self.model.fluid.density, self.beta)  # fmt: skip
         return res
 
     def _result(self, out: dict, fields: bool, densities: bool) -> CreResult:

@@ -22,7 +22,7 @@ import scipy.linalg as sla
 
 from cre import _core
 from cre.model import SingularSystemError
-from cre.reduced.blas import lu_threads
+from cre.reduced.blas import lu_threads, one_blas_thread
 
 #: Most sums of boundary masses kept by :class:`ReducedOperators` (one per
 #: material of a fit; more would mean a caller varies the groups).
@@ -243,7 +243,9 @@ def solve_path_c(
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None
     if out is None:
-        out = _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms)
+        # Small dense products, which OpenBLAS's threads slow down (see cre.reduced.blas).
+        with one_blas_thread():
+            out = _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms)
     else:
         out["chol"] = (out.pop("chol_lower"), True)
     out.update(frequency=frequency, omega=omega, c=c, f_r=f_r)

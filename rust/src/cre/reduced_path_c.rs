@@ -19,7 +19,7 @@ use faer::{c64, Mat, MatRef, Par};
 use nalgebra::DVector;
 
 use super::sensor_space::{sensor_system, SensorSystem};
-use crate::dense::real_times;
+use crate::dense::{real_times, symmetric_form, SplitColumns};
 use crate::dense_ldlt::DenseLdlt;
 use crate::error::{CreError, Result};
 
@@ -41,7 +41,9 @@ pub struct DenseProblem<'a> {
     pub weights: &'a [f64],
     /// `β = r/(1 − r)`.
     pub beta: f64,
-    /// Symmetric r × r matrices `B` whose forms `Σ_l λ_lᴴ B x_l` are wanted.
+    /// Symmetric r × r matrices `B` whose forms `Σ_l λ_lᴴ B x_l` are wanted
+    /// (their lower triangles are read, column by column: the columns must
+    /// be contiguous).
     pub forms: &'a [MatRef<'a, f64>],
     /// Largest growth of the `LDLᵀ` accepted (see `DenseLdlt::growth`).
     pub growth_limit: f64,
@@ -171,7 +173,6 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
     let SensorSystem {
         chol, noise_floor, ..
     } = sensor_system(s_mat.as_ref(), pb.weights, pb.beta, pb.frequency)?;
-
     let p0 = real_times(pb.sensors, x0.as_ref(), par);
     let mut y = Mat::<c64>::zeros(ns, nl);
     let mut e2 = Vec::with_capacity(nl);
@@ -220,26 +221,19 @@ fn all_finite(m: MatRef<'_, c64>) -> bool {
 /// when there are two (each form streams its `B` once, so they run side by
 /// side rather than split).
 ///
-/// Each `B x` is one real product (faer's vectorized kernels) over the whole
-/// of `B`: a loop over its lower triangle alone read half as much but ran
-/// at the compiler's scalar speed, 0.28 ms for the four forms at r = 400
-/// against about 0.1 ms this way.
+/// Each form reads the lower triangle of its `B` once ([`symmetric_form`]):
+/// at r = 400 these reads, 1.3 MB per matrix in full, come from beyond the
+/// core's own caches. One real product `B x` over the whole of `B` (faer's
+/// kernels) read twice as much: paired blocks of evaluations at r = 400 ran
+/// 3.6 % faster this way.
 fn bilinear_forms(
     matrices: &[MatRef<'_, f64>],
     lam: MatRef<'_, c64>,
     x: MatRef<'_, c64>,
     par: Par,
 ) -> Vec<c64> {
-    let form = |b: &MatRef<'_, f64>| {
-        let bx = real_times(*b, x, Par::Seq);
-        let mut total = c64::new(0.0, 0.0);
-        for l in 0..x.ncols() {
-            for i in 0..x.nrows() {
-                total += lam[(i, l)].conj() * bx[(i, l)];
-            }
-        }
-        total
-    };
+    let (lam, x) = (SplitColumns::new(lam), SplitColumns::new(x));
+    let form = |b: &MatRef<'_, f64>| symmetric_form(*b, &lam, &x);
     if par.degree() > 1 && matrices.len() > 1 {
         let h = matrices.len() / 2;
         let (a, b) = rayon::join(
