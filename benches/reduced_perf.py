@@ -29,6 +29,7 @@ from cabin_study import EXCITATION, MATERIALS, cabin_study  # noqa: E402
 from cre.functional import CreFunctional  # noqa: E402
 from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify  # noqa: E402
 from cre.reduced.pathc import DENSE_SOLVERS  # noqa: E402
+from cre.update.stage1 import Stage1Options, stage1  # noqa: E402
 
 DEFAULT_SIZES = (0.105, 0.072)
 QUICK_SIZES = (0.3,)
@@ -78,7 +79,7 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
         g_err.append(np.linalg.norm(gr - gf) / np.linalg.norm(gf))
     check = verify(reduced, freqs, meas, start, certificate=done.certificate)
     size = basis.size  # before the padding of evaluation_by_size
-    by_size = evaluation_by_size(model, mics, basis, freqs[mid], meas[mid], start)
+    by_size = evaluation_by_size(model, mics, basis, study)
     return {
         "h": mesh_size, "n": model.n_dofs, "modes": basis.n_modes, "r0": size0,
         "r": size, "rounds": done.rounds, "converged": done.converged,
@@ -92,16 +93,20 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
     }  # fmt: skip
 
 
-def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)) -> list:
+def evaluation_by_size(model, mics, basis, study, sizes=(200, 300, 400)) -> list:
     """Median time of one reduced e² + gradient as the basis grows to each size,
     with each dense factorization of ``Z_r`` (LDLᵀ, LU), interleaved so that
-    both see the same machine; and with the LDLᵀ in sequence (blocks of
-    consecutive evaluations, as a fit makes them).
+    both see the same machine; with the LDLᵀ in sequence (blocks of
+    consecutive evaluations, as a fit makes them); and inside stage 1 on ten
+    frequencies of the band (each evaluation timed as the fit calls it, and
+    the fit's time per evaluation, the optimizer's included).
 
     The basis is padded with M₀-orthonormalized random directions (last, so
     the accuracy figures above are those of the certified basis): the cost
     of an evaluation depends on ``r`` and not on what the columns are.
     """
+    mid = len(study.freqs) // 2
+    f, meas, start = study.freqs[mid], study.measured[mid], study.start
     rng = np.random.default_rng(5)
     gauge = _gauge_matrix()
     out = []
@@ -126,8 +131,37 @@ def evaluation_by_size(model, mics, basis, f, meas, start, sizes=(200, 300, 400)
                 times["sequence"].append(_time(lambda fn=ldlt: fn.evaluate(f, meas, start), 1)[0])
             for _ in range(20):
                 times["sequence_gauge"].append(_time(lambda: _gauge(gauge), 1)[0])
-        out.append((basis.size, {s: statistics.median(v) for s, v in times.items()}))
+        summary = {s: statistics.median(v) for s, v in times.items()}
+        summary.update(_in_fit(ldlt, study))
+        out.append((basis.size, summary))
     return out
+
+
+def _in_fit(functional, study) -> dict:
+    """Stage 1 on ten frequencies of the band, twice (the second run is
+    timed): the median time of the evaluations it calls and its wall time per
+    evaluation."""
+    times = []
+    evaluate = functional.evaluate
+
+    def timed(*args, **kwargs):
+        t = time.perf_counter()
+        res = evaluate(*args, **kwargs)
+        times.append(time.perf_counter() - t)
+        return res
+
+    functional.evaluate = timed
+    picked = slice(len(study.freqs) // 5, len(study.freqs) // 5 + 10)
+    try:
+        for _ in range(2):
+            times.clear()
+            t = time.perf_counter()
+            stage1(functional, study.freqs[picked], study.measured[picked], study.start,
+                   options=Stage1Options(uncertainty=False))  # fmt: skip
+            wall = time.perf_counter() - t
+    finally:
+        del functional.evaluate
+    return {"fit": statistics.median(times), "fit_wall": wall / len(times), "fit_n": len(times)}
 
 
 def _gauge_matrix() -> np.ndarray:
@@ -182,14 +216,17 @@ def main() -> None:
               f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
               f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |")  # fmt: skip
     print("\n#### One reduced evaluation (e² + gradients) by basis size: LDLᵀ (LU, LU/LDLᵀ) "
-          "[zgetrf of order 400 on one thread in the same rounds]; then the LDLᵀ in "
-          "sequence [its gauge]\n")  # fmt: skip
+          "[zgetrf of order 400 on one thread in the same rounds]; the LDLᵀ in "
+          "sequence [its gauge]; in stage 1 on ten frequencies: median per evaluation "
+          "(the fit's time per evaluation) {evaluations}\n")  # fmt: skip
     print("| h (m) | N | " + " | ".join(f"r = {r}" for r, _ in rows[0]["by_size"]) + " |")
     print("|---:|---:|" + "---:|" * len(rows[0]["by_size"]))
     for r in rows:
         cells = [f"{1e3 * t['ldlt']:.2f} ms ({1e3 * t['lu']:.2f}, {t['lu'] / t['ldlt']:.2f}×) "
                  f"[{1e3 * t['gauge']:.2f}]; {1e3 * t['sequence']:.2f} ms "
-                 f"[{1e3 * t['sequence_gauge']:.2f}]" for _, t in r["by_size"]]  # fmt: skip
+                 f"[{1e3 * t['sequence_gauge']:.2f}]; {1e3 * t['fit']:.2f} ms "
+                 f"({1e3 * t['fit_wall']:.2f}) {{{t['fit_n']}}}"
+                 for _, t in r["by_size"]]  # fmt: skip
         print(f"| {r['h']:g} | {r['n']} | " + " | ".join(cells) + " |")
     print("\n#### Accuracy over the sweep (reduced vs full-order path C)\n")
     print("| h (m) | N | converged | max e² error | certified e² | max ΠP error "
