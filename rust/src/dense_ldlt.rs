@@ -82,7 +82,7 @@ impl DenseLdlt {
             spare::give(ld);
             return None;
         }
-        let growth = growth(&ld, &d, n, threaded) / z_max;
+        let growth = growth(&ld, &d, n) / z_max;
         let inv_pivots = d.iter().map(|&dk| c64::new(1.0, 0.0) / dk).collect();
         Some(DenseLdlt {
             n,
@@ -206,33 +206,16 @@ impl Drop for DenseLdlt {
 }
 
 /// `max_i (|d_i| + Σ_{k<i} |l_ik|² |d_k|)`, the largest diagonal entry of
-/// `|L||D||Lᵀ|` (also its largest entry); on two threads when `threaded`,
-/// each summing the columns of half the entries.
-fn growth(ld: &[c64], d: &[c64], n: usize, threaded: bool) -> f64 {
-    // Σ over columns [from, to) of |l_ik|² |d_k| into s.
-    let columns = |from: usize, to: usize| {
-        let mut s = vec![0.0; n];
-        for k in from..to {
-            let dk = d[k].norm();
-            for (s, l) in s[k + 1..].iter_mut().zip(&ld[k * n + k + 1..(k + 1) * n]) {
-                *s += l.norm_sqr() * dk;
-            }
+/// `|L||D||Lᵀ|` (also its largest entry).
+fn growth(ld: &[c64], d: &[c64], n: usize) -> f64 {
+    let mut s: Vec<f64> = d.iter().map(|v| v.norm()).collect();
+    for k in 0..n {
+        let dk = d[k].norm();
+        for (s, l) in s[k + 1..].iter_mut().zip(&ld[k * n + k + 1..(k + 1) * n]) {
+            *s += l.norm_sqr() * dk;
         }
-        s
-    };
-    let s = if threaded {
-        // Columns [0, h) hold half the entries below the diagonal at
-        // h ≈ n (1 − 1/√2).
-        let h = ((n as f64) * (1.0 - std::f64::consts::FRAC_1_SQRT_2)) as usize;
-        let (a, b) = rayon::join(|| columns(0, h), || columns(h, n));
-        a.iter().zip(&b).map(|(a, b)| a + b).collect()
-    } else {
-        columns(0, n)
-    };
-    s.iter()
-        .zip(d)
-        .map(|(s, dk)| s + dk.norm())
-        .fold(0.0, f64::max)
+    }
+    s.into_iter().fold(0.0, f64::max)
 }
 
 #[cfg(test)]
@@ -419,27 +402,6 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn growth_on_two_threads_equals_growth_on_one() {
-        let n = 300;
-        let (m, c) = terms(n);
-        let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
-        let f = DenseLdlt::factor(&slices, &c, n).unwrap();
-        let d: Vec<c64> = (0..n).map(|i| f.ld[i * n + i]).collect();
-        let (one, two) = (
-            growth(&f.ld, &d, n, false),
-            rayon::scope(|_| growth(&f.ld, &d, n, true)),
-        );
-        // The same n-term sums of non-negative terms split in two: within
-        // γ_n of each other relative to either.
-        let k = n as f64 * f64::EPSILON;
-        assert!((one - two).abs() <= k / (1.0 - k) * one, "{one} {two}");
-        assert!(
-            one > 1.0,
-            "a test with no growth would not compare the sums"
-        );
     }
 
     #[test]
