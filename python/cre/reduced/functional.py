@@ -153,7 +153,7 @@ class ReducedCreFunctional(CreFunctional):
         ops = self.operators
         wall = np.real(np.einsum("il,il->l", lam.conj(), out["bl_lam"]))
         resid = ops.sensors @ x - out["meas"].T
-        meas_part = self.beta * np.real(np.einsum("il,i,il->l", resid.conj(), self.weights, resid))
+        meas_part = self.beta * (self.weights @ (resid.real**2 + resid.imag**2))
         # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one product of B_p with x per patch, made
         # only for the patches a caller asks for (a fit needs one or two of twelve);
         # a material's from the sum of its patches' B_p, which Z_r's terms share.
@@ -168,7 +168,8 @@ class ReducedCreFunctional(CreFunctional):
         mass_form = out["forms"][0]
         dz = 2 * omega**2 / c**3 * mass_form
         lf = np.sum(lam.conj() * out["f_r"], axis=0)
-        grad_load = np.stack([-2 * lf.real, -2 * (1j * lf).real], axis=1)
+        grad_load = np.empty((len(lf), 2))  # [−2 Re(λᴴf), −2 Re(j λᴴf)] per load
+        grad_load[:, 0], grad_load[:, 1] = -2 * lf.real, 2 * lf.imag
         res = CreResult(
             frequency=out["frequency"],
             e2=wall + meas_part,
