@@ -56,58 +56,67 @@ pub fn complex_combination(matrices: &[&[f64]], coefficients: &[Complex64]) -> V
 /// complex and four times the flops.
 pub fn real_times(a: MatRef<'_, f64>, x: MatRef<'_, Complex64>, par: Par) -> Mat<Complex64> {
     let k = x.ncols();
-    let parts = Mat::from_fn(x.nrows(), 2 * k, |i, j| {
-        if j < k {
-            x[(i, j)].re
-        } else {
-            x[(i, j - k)].im
-        }
-    });
+    let parts = SplitColumns::new(x);
     let mut out = Mat::<f64>::zeros(a.nrows(), 2 * k);
-    matmul(out.as_mut(), Accum::Replace, a, parts.as_ref(), 1.0, par);
+    matmul(out.as_mut(), Accum::Replace, a, parts.as_real(), 1.0, par);
     Mat::from_fn(a.nrows(), k, |i, j| {
         Complex64::new(out[(i, j)], out[(i, j + k)])
     })
 }
 
-/// Complex columns held as their real and imaginary parts, each part
-/// column-major and contiguous: the layout in which real dot products with
-/// them run on vector registers.
+/// Complex columns (n × k) held as the real matrix `[Re x, Im x]` (n × 2k),
+/// column-major and contiguous: the layout of a real product with them, and
+/// that in which real dot products with them run on vector registers.
 pub struct SplitColumns {
     nrows: usize,
     ncols: usize,
-    re: Vec<f64>,
-    im: Vec<f64>,
+    parts: Vec<f64>,
 }
 
 impl SplitColumns {
     pub fn new(x: MatRef<'_, Complex64>) -> Self {
-        let (nrows, k) = (x.nrows(), x.ncols());
-        let part = |f: fn(Complex64) -> f64| {
-            (0..k)
-                .flat_map(|j| (0..nrows).map(move |i| f(x[(i, j)])))
-                .collect()
-        };
+        let (nrows, ncols) = (x.nrows(), x.ncols());
+        let parts = (0..2 * ncols)
+            .flat_map(|j| {
+                (0..nrows).map(move |i| {
+                    if j < ncols {
+                        x[(i, j)].re
+                    } else {
+                        x[(i, j - ncols)].im
+                    }
+                })
+            })
+            .collect();
         SplitColumns {
             nrows,
-            ncols: k,
-            re: part(|v| v.re),
-            im: part(|v| v.im),
+            ncols,
+            parts,
         }
-    }
-
-    pub fn nrows(&self) -> usize {
-        self.nrows
     }
 
     pub fn ncols(&self) -> usize {
         self.ncols
     }
 
+    /// `[Re x, Im x]`, n × 2k.
+    pub fn as_real(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.parts, self.nrows, 2 * self.ncols)
+    }
+
     /// Rows `from..` of column `j`: its real and imaginary parts.
     fn tail(&self, j: usize, from: usize) -> (&[f64], &[f64]) {
-        let range = j * self.nrows + from..(j + 1) * self.nrows;
-        (&self.re[range.clone()], &self.im[range])
+        let n = self.nrows;
+        let (re, im) = (j * n, (self.ncols + j) * n);
+        (
+            &self.parts[re + from..re + n],
+            &self.parts[im + from..im + n],
+        )
+    }
+
+    /// Entry `i` of column `j`.
+    fn at(&self, i: usize, j: usize) -> Complex64 {
+        let n = self.nrows;
+        Complex64::new(self.parts[j * n + i], self.parts[(self.ncols + j) * n + i])
     }
 }
 
@@ -193,9 +202,8 @@ fn symmetric_form_body(
             let (ur, ui) = u.tail(l, j + 1);
             let (vr, vi) = v.tail(l, j + 1);
             let [sur, sui, svr, svi] = dots4(below, [ur, ui, vr, vi]);
-            let uj = Complex64::new(u.re[l * n + j], -u.im[l * n + j]); // ū_j
-            let vj = Complex64::new(v.re[l * n + j], v.im[l * n + j]);
-            // Σ B_ij ū_i = conj(Σ B_ij u_i) for a real B.
+            let (uj, vj) = (u.at(j, l).conj(), v.at(j, l)); // ū_j, v_j
+                                                            // Σ B_ij ū_i = conj(Σ B_ij u_i) for a real B.
             total +=
                 uj * vj * diag + vj * Complex64::new(sur, -sui) + uj * Complex64::new(svr, svi);
         }

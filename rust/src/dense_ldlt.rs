@@ -167,8 +167,9 @@ fn assemble_lower(out: &mut [c64], matrices: &[&[f64]], coefficients: &[c64], n:
 /// The buffers of dropped factors, for the next factorization of the same
 /// order. The assembly then writes the lower triangle alone into memory the
 /// process already holds, where a fresh buffer is either new pages from the
-/// kernel (a fault per page on the first write) or a pass of zeros first;
-/// paired blocks of evaluations at r = 400 ran 6 % faster. Nothing reads
+/// kernel (a fault per page on the first write) or a pass of zeros first.
+/// Paired blocks of evaluations at r = 400 ran 6 % faster back to back, 2 %
+/// with other dense work between the blocks. Nothing reads
 /// above the diagonal, so what earlier factors left there does not matter.
 mod spare {
     use faer::c64;
