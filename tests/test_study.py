@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cre._examples import write_example_study
+from cre.sources import PatchVelocity
 from cre.study import StudyError, load_study
 
 BASE = """\
@@ -77,7 +78,8 @@ def test_example_study_loads(example):
     study = load_study(example)
     assert study.mesh_file == example.parent / "cabin.msh" and study.order == 1
     assert study.update.frequencies == tuple(np.arange(50.0, 351, 25)) and study.update.r == 0.5
-    assert study.references == ("1",) and study.load_cases() == [{"dashboard": 1.0}]
+    assert study.references == ("1",)
+    assert study.load_cases() == [(PatchVelocity("dashboard", 1.0),)]
     assert [m.name for m in study.materials] == ["headliner", "carpet"]
     assert dict(study.materials[1].thickness) == {"floor": 0.015}
     assert study.output == example.parent / "study-results"

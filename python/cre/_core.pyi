@@ -62,11 +62,14 @@ class Discretization:
         density: float,
         sound_speed: complex,
         admittances: npt.NDArray[np.complex128],
-        velocities: npt.NDArray[np.complex128],
+        loads: npt.NDArray[np.complex128],
         indptr: npt.NDArray[np.int64],
         indices: npt.NDArray[np.int64],
         data: npt.NDArray[np.float64],
-    ) -> npt.NDArray[np.complex128]: ...
+    ) -> npt.NDArray[np.complex128]:
+        """Sensor pressures (n_freqs, n_loads, n_sensors) for ``loads``, the
+        volume-velocity distribution of each load case (n_loads × n_dofs, m³/s
+        per shape function; the load vector is ``jωρ`` times a row)."""
     def solve(
         self,
         frequency: float,
@@ -83,7 +86,7 @@ class Discretization:
         sound_speed: complex,
         admittances: npt.NDArray[np.complex128],
         less_reliable: list[bool],
-        velocities: npt.NDArray[np.complex128],
+        loads: npt.NDArray[np.complex128],
         measured: npt.NDArray[np.complex128],
         weights: npt.NDArray[np.float64],
         beta: float,
@@ -94,7 +97,10 @@ class Discretization:
         fields: bool = False,
         densities: bool = False,
         hessian_groups: list[list[int]] | None = None,
-    ) -> dict[str, object]: ...
+        free_gain: list[bool] | None = None,
+    ) -> dict[str, object]:
+        """One CRE evaluation; ``free_gain`` flags loads whose gain is fitted
+        (path "C" only; the dict's ``gain`` holds the factor applied to each)."""
 
 class ShiftedFactor:
     """Sparse Cholesky of ``K − σ M₀`` (σ < 0), for the reduced basis."""
@@ -136,6 +142,7 @@ def reduced_path_c(
     forms: list[npt.NDArray[np.float64]],
     growth_limit: float,
     frequency: float,
+    free_gain: list[bool] | None = None,
 ) -> dict[str, Any] | None:
     """Path (C) on dense reduced operators in one call: ``Z_r = Σ c_t A_t``
     factorized (``LDLᵀ``), ``loads`` ``F_r`` (r × n_loads), ``sensors`` ``Π_r``
@@ -144,7 +151,8 @@ def reduced_path_c(
     diagonal of ``W`` (1/Pa²); all C-contiguous. ``None`` when the ``LDLᵀ`` has a
     zero pivot or a growth above ``growth_limit``; else a dict with ``x0``,
     ``g_plain``, ``blg``, ``chol_lower``, ``p0``, ``y``, ``lam``, ``bl_lam``,
-    ``x``, ``e2``, ``noise_floor``, ``forms`` (``Σ_l λ_lᴴ B x_l`` per matrix) and
+    ``x``, ``e2``, ``noise_floor``, ``gain`` (the factor applied to each load:
+    the best one for the loads of ``free_gain``, else 1), ``forms`` (``Σ_l λ_lᴴ B x_l`` per matrix) and
     ``factor`` (a :class:`SymmetricFactor`). Raises ``SingularSystemError``
     (message, frequency in Hz) when ``Z_r`` or ``W⁻¹ + βS`` is singular."""
 

@@ -82,6 +82,7 @@ def cmd_forward(args: argparse.Namespace) -> None:
     from cre.forward import FrequencyResponse
     from cre.progress import progress_bar
     from cre.results import ResultsFolder
+    from cre.sources import case_label
     from cre.study import load_study
     from cre.sweep import as_measurements, plot_levels, write_frfs
 
@@ -103,7 +104,7 @@ def cmd_forward(args: argparse.Namespace) -> None:
               f"{len(study.references)} reference(s), {loops.label}")  # fmt: skip
         with progress_bar("forward sweep", len(freqs)) as advance:
             frf = loops.forward(freqs, values, positions, names, advance=advance)
-    loads = ["+".join(case) for case in study.load_cases()]
+    loads = [case_label(case) for case in study.load_cases()]
     response = FrequencyResponse(freqs, frf, list(names), loads)
     frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}")
     files = write_frfs(folder, frfs, "model_frf")

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from cre.model import AcousticModel
+from cre.sources import as_load_case, load_distribution
 
 _VTK_CELL = {(2, 1): "triangle", (2, 2): "triangle6", (3, 1): "tetra", (3, 2): "tetra10"}
 
@@ -20,15 +21,17 @@ _VTK_CELL = {(2, 1): "triangle", (2, 2): "triangle6", (3, 1): "tetra", (3, 2): "
 def pressure_field(
     model: AcousticModel,
     frequency: float,
-    excitation: Mapping[str, complex],
+    excitation,
     admittance: Mapping | None = None,
     sound_speed: complex | None = None,
 ) -> np.ndarray:
-    """Nodal pressure (Pa per unit panel velocity) of one load case at one frequency."""
+    """Nodal pressure (Pa for the sources as given) of one load case at one frequency.
+
+    ``excitation`` is one load case (see :func:`cre.sources.as_load_case`).
+    """
+    case = as_load_case(excitation)
     omega = 2 * np.pi * frequency
-    load = np.zeros(model.n_dofs, dtype=complex)
-    for patch, u in excitation.items():
-        load += 1j * omega * model.fluid.density * u * model.boundary_load(patch)
+    load = 1j * omega * model.fluid.density * load_distribution(model, [case])[0]
     return model.solve(frequency, load, admittance, sound_speed=sound_speed)
 
 

@@ -9,22 +9,25 @@ import numpy as np
 
 from cre import _core
 from cre.model import AcousticModel, AdmittanceSpec, SingularSystemError, _check_frequencies
+from cre.sources import case_label, load_cases, load_distribution
 
 
 @dataclass
 class FrequencyResponse:
-    """Frequency response functions ``H = p/u_s`` at sensors.
+    """Frequency response functions at sensors: the pressure of each load case.
 
     Attributes
     ----------
     freqs : ndarray, shape (n_freqs,)
         Frequencies, Hz.
     values : ndarray of complex, shape (n_freqs, n_loads, n_sensors)
-        Pressure per unit normal velocity of the driving panel, Pa·s/m.
+        Pressure of each load case as given (per unit normal velocity of a
+        driving panel with ``u_s = 1`` m/s: Pa·s/m; per unit volume velocity
+        of a point source with ``Q = 1`` m³/s: Pa·s/m³).
     sensors : list of str
         Sensor names.
     loads : list of str
-        Load-case names (the driven patches).
+        Load-case names (the driven patches and point sources).
     """
 
     freqs: np.ndarray
@@ -33,7 +36,7 @@ class FrequencyResponse:
     loads: list[str]
 
     def level_db(self) -> np.ndarray:
-        """``20 log10 |H|`` in dB re 1 Pa·s/m."""
+        """``20 log10 |H|`` in dB re 1 (Pa·s/m for patch loads, Pa·s/m³ for point sources)."""
         return 20 * np.log10(np.maximum(np.abs(self.values), 1e-300))
 
 
@@ -41,7 +44,7 @@ def frequency_response(
     model: AcousticModel,
     freqs: Sequence[float] | np.ndarray,
     sensors: np.ndarray,
-    excitation: Mapping[str, complex] | Sequence[Mapping[str, complex]],
+    excitation,
     admittance: Mapping[str, AdmittanceSpec] | None = None,
     sensor_names: Sequence[str] | None = None,
     sound_speed: complex | None = None,
@@ -56,9 +59,10 @@ def frequency_response(
         Frequencies, Hz (> 0).
     sensors : array_like, shape (n_sensors, dim)
         Microphone positions, m.
-    excitation : mapping or sequence of mappings
-        Per load case, the normal velocity (m/s, into the cavity) of each driven
-        patch, e.g. ``{"dashboard": 1.0}``.
+    excitation : mapping, source or sequence of those
+        The load cases (see :func:`cre.sources.load_cases`): e.g.
+        ``{"dashboard": 1.0}`` (normal velocity, m/s, into the cavity) or
+        ``PointSource((1.2, 0.4, 0.9), 1e-3)`` (volume velocity, m³/s).
     admittance : mapping, optional
         Wall admittance (m/(Pa·s)) per patch: constants or functions of
         frequency. Patches not named are rigid.
@@ -69,13 +73,8 @@ def frequency_response(
     """
     freqs = np.asarray(freqs, dtype=float).ravel()
     _check_frequencies(freqs)
-    cases = [excitation] if isinstance(excitation, Mapping) else list(excitation)
-    if not cases:
-        raise ValueError("at least one load case (excitation) is needed")
-    velocities = np.zeros((len(cases), len(model.patch_names)), dtype=complex)
-    for row, case in enumerate(cases):
-        for name, u in case.items():
-            velocities[row, model.patch_index(name)] = u
+    cases = load_cases(excitation)
+    loads = load_distribution(model, cases)
     names = (
         list(sensor_names) if sensor_names is not None else [f"s{i}" for i in range(len(sensors))]
     )
@@ -88,12 +87,11 @@ def frequency_response(
             model.fluid.density,
             c,
             table,
-            velocities,
+            loads,
             pi.indptr.astype(np.int64),
             pi.indices.astype(np.int64),
             pi.data,
         )
     except _core.SingularSystemError as err:
         raise SingularSystemError(err.args[0], err.args[1]) from None
-    loads = ["+".join(case) for case in cases]
-    return FrequencyResponse(freqs, values, names, loads)
+    return FrequencyResponse(freqs, values, names, [case_label(c) for c in cases])

@@ -15,6 +15,7 @@ import numpy as np
 
 from cre import _core
 from cre.model import AcousticModel, SingularSystemError
+from cre.sources import driven_patches, load_cases, load_distribution, warn_near_sources
 
 PATHS = ("A", "B", "C")
 
@@ -44,6 +45,11 @@ class CreResult:
     grad_load : ndarray, shape (n_loads, 2)
         Derivative with respect to ``Re ε, Im ε`` when load ``l`` is scaled by
         ``1 + ε``.
+    gain : ndarray of complex, shape (n_loads,)
+        The factor applied to each load on top of ``load_gain``: for a load
+        of unknown gain (``free_gain``) the one that minimizes its ``e²``,
+        else 1. The gradients are those at that gain, so they are the
+        gradients of ``e²`` minimized over the free gains.
     pressure, multiplier : ndarray or None, shape (n_dofs, n_loads)
         The fields ``P`` and ``Λ`` when requested.
     facet_density : dict of str to ndarray
@@ -68,6 +74,7 @@ class CreResult:
     multiplier: np.ndarray | None = None
     facet_density: dict[str, np.ndarray] = field(default_factory=dict)
     hessian: np.ndarray | None = None
+    gain: np.ndarray | None = None
 
     @property
     def total(self) -> float:
@@ -92,9 +99,10 @@ class CreFunctional:
         The discretized cavity.
     sensors : array_like, shape (n_sensors, dim)
         Microphone positions, m.
-    excitation : mapping or sequence of mappings
-        Per load case, the normal velocity (m/s, into the cavity) of the driven
-        patches, e.g. ``{"dashboard": 1.0}``.
+    excitation : mapping, source or sequence of those
+        The load cases (see :func:`cre.sources.load_cases`), e.g.
+        ``{"dashboard": 1.0}`` (a patch's normal velocity, m/s, into the
+        cavity) or a :class:`cre.sources.PointSource` (volume velocity, m³/s).
     materials : mapping of str to sequence of str
         The patches that share one unknown admittance, by material name.
     sigma : array_like or float, optional
@@ -109,18 +117,24 @@ class CreFunctional:
         default), every patch (for error localization), or a list.
     sensor_names : sequence of str, optional
         Names used in error messages.
+    free_gain : sequence of bool, optional
+        Per load case, whether its gain is unknown (a loudspeaker of unknown
+        sensitivity, FRFs per volt): every evaluation then fits it. ``e²``
+        is a quadratic form in a load's gain, so the best gain is exact and
+        costs no extra solve (see ``CreResult.gain``). Default: all known.
     """
 
     def __init__(
         self,
         model: AcousticModel,
         sensors: np.ndarray,
-        excitation: Mapping[str, complex] | Sequence[Mapping[str, complex]],
+        excitation,
         materials: Mapping[str, Sequence[str]],
         sigma: float | np.ndarray | None = None,
         r: float = 0.5,
         less_reliable: Sequence[str] | str = "materials",
         sensor_names: Sequence[str] | None = None,
+        free_gain: Sequence[bool] | None = None,
     ):
         if not (np.isfinite(r) and 0.0 <= r < 1.0):
             raise ValueError(f"r (confidence in the measurements) must be in [0, 1), got {r!r}")
@@ -138,13 +152,20 @@ class CreFunctional:
             self._pi.indices.astype(np.int64),
             self._pi.data,
         )
-        cases = [excitation] if isinstance(excitation, Mapping) else list(excitation)
-        if not cases:
-            raise ValueError("at least one load case (excitation) is needed")
-        self.velocities = np.zeros((len(cases), len(model.patch_names)), dtype=complex)
-        for row, case in enumerate(cases):
-            for name, u in case.items():
-                self.velocities[row, model.patch_index(name)] = u
+        #: The load cases, as sources (:mod:`cre.sources`).
+        self.load_cases = load_cases(excitation)
+        #: Their volume-velocity distributions on the dofs, (n_loads, n_dofs), m³/s.
+        self.loads = load_distribution(model, self.load_cases)
+        warn_near_sources(model, self.load_cases, self.sensors, self.sensor_names)
+        free = [False] * len(self.load_cases) if free_gain is None else [bool(g) for g in free_gain]
+        if len(free) != len(self.load_cases):
+            raise ValueError(
+                f"free_gain has {len(free)} flags for {len(self.load_cases)} load cases"
+            )
+        #: Which load cases have an unknown gain, fitted at every evaluation.
+        self.free_gain = free
+        #: Per frequency (Hz), the level of the measurements (see :meth:`set_data_level`).
+        self.data_level: dict[float, float] = {}
         self.materials = {name: list(patches) for name, patches in materials.items()}
         for name, patches in self.materials.items():
             if not patches:
@@ -173,11 +194,57 @@ class CreFunctional:
 
     @property
     def n_loads(self) -> int:
-        return len(self.velocities)
+        return len(self.load_cases)
+
+    @property
+    def driven_patches(self) -> list[str]:
+        """The patches that move in some load case."""
+        return driven_patches(self.load_cases)
 
     @property
     def n_sensors(self) -> int:
         return len(self.sensors)
+
+    def set_data_level(self, frequency: float, measured: np.ndarray, admittance, fixed=None,
+                       sound_speed: complex | None = None) -> float:  # fmt: skip
+        """Express the measurements at ``frequency`` per unit of the model's sources.
+
+        When every load case has an unknown gain (FRFs per volt), the data's
+        level is set by the loudspeakers' sensitivity, not by the model's unit
+        sources; and the balance of the CRE's two terms is not unit-free (the
+        wall term scales with the loads squared, the weighted measurement
+        term does not). So the measurements are divided by the level
+        ``s = (Π_l |g_l|)^(1/n)`` of the gains that fit this state, and their
+        weights multiplied by ``s²``: the data are then per unit source, as
+        calibrated FRFs per volume velocity would be, and the CRE weighs them
+        the same way. Gains, gradients and ``e²`` of later evaluations at this
+        frequency are of the data so expressed.
+
+        Returns the level (1 when some gain is known: nothing is changed).
+        """
+        level = 1.0
+        if self.free_gain and all(self.free_gain):
+            self.data_level.pop(float(frequency), None)
+            res = self.evaluate(frequency, measured, admittance, fixed=fixed,
+                                sound_speed=sound_speed)  # fmt: skip
+            mags = np.abs(res.gain)
+            if np.all(np.isfinite(mags) & (mags > 0)):
+                level = float(np.exp(np.mean(np.log(mags))))
+            self.data_level[float(frequency)] = level
+        return level
+
+    def measurement_weights(self, frequency: float) -> np.ndarray:
+        """The diagonal of ``W`` at ``frequency``: ``1/σ²`` times the data level squared."""
+        s = self.data_level.get(float(frequency), 1.0)
+        return self.weights if s == 1.0 else self.weights * s**2
+
+    def _levelled(self, frequency: float, meas: np.ndarray, load_gain):
+        """The measurements and load gains of an evaluation in the units of the data level."""
+        s = self.data_level.get(float(frequency), 1.0)
+        gain = None if load_gain is None else np.asarray(load_gain, dtype=complex)
+        if s == 1.0:
+            return meas, gain
+        return meas / s, (np.ones(self.n_loads, dtype=complex) if gain is None else gain) / s
 
     def admittance_vector(
         self,
@@ -231,6 +298,7 @@ class CreFunctional:
         fields: bool = False,
         densities: bool = False,
         hessian: bool = False,
+        fit_gain: bool = True,
     ) -> CreResult:
         """``e²`` and its gradients at one frequency.
 
@@ -247,7 +315,7 @@ class CreFunctional:
         sound_speed : complex, optional
             Overrides the fluid's (complex: bulk damping).
         load_gain : array_like, shape (n_loads,), optional
-            Complex gain on each load case's velocities (source calibration).
+            Complex gain on each load case's sources (source calibration).
         path : {"C", "B", "A"}
             Solution path of cre-math §4: sensor space (fast), eliminated 2N
             system, or the paper's enlarged system.
@@ -257,16 +325,21 @@ class CreFunctional:
             Also return the exact Hessian in the materials' admittances, from
             the factor of ``Z`` already made (path "C" only): a few solves per
             material instead of four evaluations for central differences.
+            With free gains it is the Hessian at the fitted gains held fixed.
+        fit_gain : bool
+            Fit the free gains (default); False keeps every load as given
+            (``load_gain``), e.g. to differentiate with respect to the gains.
         """
         if path not in PATHS:
             raise ValueError(f"path must be one of {PATHS}, got {path!r}")
         if hessian and path != "C":
             raise ValueError(f"the Hessian is computed on path 'C' only, got path {path!r}")
         meas = self._check_measured(frequency, measured)
+        meas, load_gain = self._levelled(frequency, meas, load_gain)
         a = self.admittance_vector(admittance, fixed)
-        velocities = self.velocities
+        loads = self.loads
         if load_gain is not None:
-            velocities = velocities * np.asarray(load_gain, dtype=complex).reshape(-1, 1)
+            loads = loads * np.asarray(load_gain, dtype=complex).reshape(-1, 1)
         c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
         try:
             out = self.model._core.cre_evaluate(
@@ -275,18 +348,21 @@ class CreFunctional:
                 c,
                 a,
                 self.less_reliable,
-                np.ascontiguousarray(velocities),
+                np.ascontiguousarray(loads),
                 np.ascontiguousarray(meas),
-                self.weights,
+                self.measurement_weights(frequency),
                 self.beta,
                 *self._pi_arrays,
                 path=path,
                 fields=fields,
                 densities=densities,
                 hessian_groups=self._material_groups() if hessian else None,
+                free_gain=self.free_gain if fit_gain and any(self.free_gain) else None,
             )
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None
+        except _core.CoreError as err:
+            raise ValueError(str(err)) from None
         names = self.model.patch_names
         grad_patch = {p: out["grad_admittance"][m] for m, p in enumerate(names)}
         grad_material = {
@@ -309,6 +385,7 @@ class CreFunctional:
             multiplier=out.get("multiplier"),
             facet_density=dens,
             hessian=out.get("hessian"),
+            gain=out["gain"],
         )
 
     def _material_groups(self) -> list[list[int]]:

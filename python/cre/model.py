@@ -156,9 +156,12 @@ class AcousticModel:
         return float(self.facet_areas(patch).sum())
 
     def sensor_operator(
-        self, points: np.ndarray, names: Sequence[str] | None = None
+        self, points: np.ndarray, names: Sequence[str] | None = None, what: str = "sensor"
     ) -> sp.csr_matrix:
         """Interpolation ``Π`` of nodal pressures at sensor positions.
+
+        Row ``i`` holds the shape functions ``N(x_i)``: the same row is the
+        load of a point source at ``x_i`` (see :mod:`cre.sources`).
 
         Parameters
         ----------
@@ -166,23 +169,25 @@ class AcousticModel:
             Sensor coordinates, m.
         names : sequence of str, optional
             Sensor names, used in the error for a sensor outside the mesh.
+        what : str
+            What the points are, in messages ("sensor", "point source").
         """
         pts = np.ascontiguousarray(np.atleast_2d(points), dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != self.dim:
             raise ValueError(
-                f"sensor positions must have shape (n, {self.dim}) for this {self.dim}D "
+                f"{what} positions must have shape (n, {self.dim}) for this {self.dim}D "
                 f"mesh, got {np.shape(points)}"
             )
         if not np.all(np.isfinite(pts)):
             bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
-            raise ValueError(f"sensor {_sensor_name(names, bad)} has a non-finite position")
+            raise ValueError(f"{what} {_sensor_name(names, bad)} has a non-finite position")
         try:
             indptr, indices, data = self._core.sensor_operator(pts)
         except _core.SensorOutsideError as err:
             s = err.args[1]
             raise ValueError(
-                f"sensor {_sensor_name(names, s)} at {tuple(np.round(pts[s], 6))} m lies "
-                f"outside the mesh {self.mesh.source!r}"
+                f"{what} {_sensor_name(names, s)} at {tuple(float(x) for x in np.round(pts[s], 6))}"
+                f" m lies outside the mesh {self.mesh.source!r}"
             ) from None
         return sp.csr_matrix((data, indices, indptr), shape=(len(pts), self.n_dofs))
 

@@ -10,9 +10,17 @@
     temperature = 20.0            # °C; or density (kg/m³) and sound_speed (m/s)
 
     [[excitation]]
-    patch = "dashboard"           # the vibrating patch
-    normal_velocity = 1.0         # m/s into the cavity; or [re, im]
+    patch = "dashboard"           # a vibrating patch ...
+    normal_velocity = 1.0         # m/s into the cavity; or [re, im]; FRFs per m/s
     reference = 1                 # UFF reference node / CSV reference of its FRFs
+
+    [[excitation]]
+    point = [1.2, 0.4, 0.9]       # ... or a monopole (volume-velocity source) here, m
+    volume_velocity = 1.0         # m³/s; FRFs per m³/s (a patch may take it too)
+    reference = 2
+    name = "Q-source front"       # optional, for tables and messages
+    # source = "uncalibrated"     # FRFs per volt of a loudspeaker of unknown gain:
+    #                             # one complex gain per frequency is fitted
 
     [[material]]
     name = "seat"
@@ -55,14 +63,14 @@ from cre.fluid import Fluid
 from cre.measurements import Measurements, read_measurements
 from cre.mesh_check import MeshError, check_patch_names
 from cre.mesh_data import MeshData
+from cre.sources import LoadCase, PatchVelocity, PointSource, Source
 from cre.study_schema import (
     Document,
     StudyError,
     Table,
     frequencies,
-    read_complex,
+    read_excitation,
     read_material,
-    read_reference,
     read_sensors,
 )
 
@@ -81,13 +89,63 @@ SECTIONS = ("mesh", "fluid", "excitation", "material", "measurements", "update",
             "output")  # fmt: skip
 
 
+#: What each kind of source's FRFs are per: the denominators of cre.measurements.
+DENOMINATOR_UNITS = {"velocity": "Pa/(m/s)", "volume_velocity": "Pa/(m³/s)", "voltage": "Pa/V"}
+
+
 @dataclass(frozen=True)
 class Excitation:
-    """A vibrating patch: ``normal_velocity`` (m/s) in the load case ``reference``."""
+    """One source of the load case ``reference``: a vibrating patch or a monopole.
 
-    patch: str
-    normal_velocity: complex
+    Attributes
+    ----------
+    reference : str
+        The load case (UFF reference, CSV ``reference`` column); sources with
+        the same reference are driven together.
+    patch : str or None
+        A vibrating patch, or None for a point source.
+    point : tuple of float or None
+        The position of a point source, m.
+    normal_velocity : complex or None
+        Of a patch, m/s into the cavity (FRFs per m/s).
+    volume_velocity : complex or None
+        Of a point source or a patch, m³/s (FRFs per m³/s).
+    name : str
+        For tables and messages.
+    calibrated : bool
+        False for a loudspeaker of unknown gain (FRFs per volt): the gain of
+        the reference is fitted at every frequency.
+    line : int or None
+        Line of the ``[[excitation]]`` header in the study file.
+    """
+
     reference: str
+    patch: str | None = None
+    point: tuple[float, ...] | None = None
+    normal_velocity: complex | None = None
+    volume_velocity: complex | None = None
+    name: str = ""
+    calibrated: bool = True
+    line: int | None = None
+
+    @property
+    def label(self) -> str:
+        return self.name or self.patch or "point(" + ", ".join(f"{x:g}" for x in self.point) + ")"
+
+    @property
+    def denominator(self) -> str:
+        """What its FRFs must be per: "velocity", "volume_velocity" or "voltage"."""
+        if not self.calibrated:
+            return "voltage"
+        return "velocity" if self.normal_velocity is not None else "volume_velocity"
+
+    def source(self) -> Source:
+        """The :mod:`cre.sources` source of this excitation."""
+        if self.point is not None:
+            return PointSource(self.point, self.volume_velocity, name=self.name)
+        if self.volume_velocity is not None:
+            return PatchVelocity(self.patch, volume_velocity=self.volume_velocity)
+        return PatchVelocity(self.patch, self.normal_velocity)
 
 
 @dataclass(frozen=True)
@@ -211,12 +269,17 @@ class Study:
         """The load cases, in order of first appearance."""
         return tuple(dict.fromkeys(e.reference for e in self.excitation))
 
-    def load_cases(self) -> list[dict[str, complex]]:
-        """Normal velocity (m/s) of each driven patch, one mapping per reference."""
-        cases = {ref: {} for ref in self.references}
+    def load_cases(self) -> list[LoadCase]:
+        """The sources of each reference, in the order of :attr:`references`."""
+        cases: dict[str, list[Source]] = {ref: [] for ref in self.references}
         for e in self.excitation:
-            cases[e.reference][e.patch] = e.normal_velocity
-        return list(cases.values())
+            cases[e.reference].append(e.source())
+        return [tuple(c) for c in cases.values()]
+
+    def free_gains(self) -> list[bool]:
+        """Per reference, whether its gain is unknown (uncalibrated sources)."""
+        return [any(not e.calibrated for e in self.excitation if e.reference == ref)
+                for ref in self.references]  # fmt: skip
 
     @property
     def inputs(self) -> tuple[Path, ...]:
@@ -240,7 +303,29 @@ class Study:
         """
         if self.measurements is None:
             raise StudyError(f"{self.path}: no [measurements] section")
-        return self.measurements.read().select(references=self.references)
+        data = self.measurements.read().select(references=self.references)
+        self._check_frf_kinds(data)
+        return data
+
+    def _check_frf_kinds(self, data: Measurements) -> None:
+        """Each reference's FRFs must be per the quantity its sources are given in."""
+        kinds = getattr(data, "denominators", ("velocity",) * len(data.references))
+        for ref, kind in zip(data.references, kinds, strict=True):
+            e = next(e for e in self.excitation if e.reference == ref)
+            if kind == e.denominator:
+                continue
+            where = f"{self.path}" + (f", line {e.line}" if e.line else "")
+            need = {
+                "velocity": "give the patch's normal_velocity (m/s)",
+                "volume_velocity": "give its volume_velocity (m³/s): a point = [x, y, z] or a "
+                "patch",
+                "voltage": 'declare the source source = "uncalibrated" (its gain is fitted)',
+            }[kind]
+            raise StudyError(
+                f"{where}: [excitation] {e.label!r} (reference {ref!r}) is given as "
+                f"{e.denominator.replace('_', ' ')}, but its FRFs in {data.source} are per "
+                f"{kind.replace('_', ' ')} ({DENOMINATOR_UNITS[kind]}): {need}"
+            )
 
     def nominal_admittance(self) -> dict:
         """Patch -> admittance function of frequency, from each material's first model."""
@@ -312,10 +397,19 @@ def load_study(path: str | Path) -> Study:
         raise doc.error(("excitation",), "must be an array of tables: write [[excitation]]")
     excitation = []
     for i, item in enumerate(excitations):
-        t = doc.table(("excitation", i), item, ("patch", "normal_velocity", "reference"))
-        patch = t.string("patch", required=True)
-        _check_patches(doc, mesh, (*t.key, "patch"), [patch])
-        excitation.append(Excitation(patch, read_complex(t, "normal_velocity"), read_reference(t)))
+        fields = read_excitation(doc, ("excitation", i), item, mesh.dim)
+        if fields["patch"] is not None:
+            _check_patches(doc, mesh, ("excitation", i, "patch"), [fields["patch"]])
+        excitation.append(Excitation(**fields))
+    for ref in dict.fromkeys(e.reference for e in excitation):
+        same = [i for i, e in enumerate(excitation) if e.reference == ref]
+        if len({excitation[i].denominator for i in same}) > 1:
+            raise doc.error(
+                ("excitation", same[-1]),
+                f"the sources of reference {ref!r} are given in different quantities "
+                "(normal velocity, volume velocity, uncalibrated); one reference has one kind "
+                "of FRF",
+            )
 
     materials = []
     seen: dict[str, str] = {}

@@ -299,14 +299,77 @@ def frequencies(table: Table, name: str, required: bool = True) -> tuple[float, 
     raise table.error(name, f"must be {{start, stop, step}} or a list of Hz, got {value!r}")
 
 
-def read_complex(t: Table, name: str) -> complex:
+def read_complex(t: Table, name: str, unit: str = "m/s") -> complex:
+    """A complex number written as a number or ``[re, im]``; 1 when absent."""
     value = t.raw(name)
     if value is None:
         return 1.0 + 0j
     if isinstance(value, list) and len(value) == 2:
-        re_, im = (Table(t.doc, t.key, {name: v}).number(name, unit="m/s") for v in value)
-        return complex(re_, im)
-    return complex(t.number(name, unit="m/s"))
+        re_, im = (Table(t.doc, t.key, {name: v}).number(name, unit=unit) for v in value)
+        z = complex(re_, im)
+    else:
+        z = complex(t.number(name, unit=unit))
+    if z == 0:
+        raise t.error(name, f"must not be zero (a source that does not move: {unit})")
+    return z
+
+
+EXCITATION_KEYS = ("patch", "point", "normal_velocity", "volume_velocity", "reference", "name",
+                   "source")  # fmt: skip
+SOURCE_KINDS = ("calibrated", "uncalibrated")
+
+
+def read_excitation(doc: Document, key: Key, value, dim: int) -> dict:
+    """Validate one ``[[excitation]]`` table: the fields of :class:`cre.study.Excitation`.
+
+    A source is either ``patch`` (with ``normal_velocity``, m/s, or
+    ``volume_velocity``, m³/s; default a normal velocity of 1 m/s) or
+    ``point = [x, y(, z)]`` (m, with ``volume_velocity``, default 1 m³/s).
+    """
+    t = doc.table(key, value, EXCITATION_KEYS)
+    if ("patch" in t) == ("point" in t):
+        raise t.error(
+            None,
+            'give either patch = "..." (a vibrating patch) or point = [x, y'
+            + (", z" if dim == 3 else "")
+            + "] (a volume-velocity source)",
+        )
+    if "normal_velocity" in t and "volume_velocity" in t:
+        raise t.error("volume_velocity", "give normal_velocity (m/s) or volume_velocity (m³/s), "
+                                         "not both")  # fmt: skip
+    patch = t.string("patch")
+    point = None
+    if "point" in t:
+        if "normal_velocity" in t:
+            raise t.error("normal_velocity", "a point source has a volume_velocity (m³/s), not a "
+                                             "normal velocity")  # fmt: skip
+        raw = t.raw("point")
+        ok = isinstance(raw, list) and len(raw) == dim
+        ok = ok and all(isinstance(x, int | float) and not isinstance(x, bool) for x in raw)
+        if not ok or not all(math.isfinite(x) for x in raw):
+            raise t.error("point", f"must be a position [x, y{', z' if dim == 3 else ''}] in m, "
+                                   f"got {raw!r}")  # fmt: skip
+        point = tuple(float(x) for x in raw)
+    volume = None
+    normal = None
+    if "volume_velocity" in t or point is not None:
+        volume = read_complex(t, "volume_velocity", unit="m³/s")
+    else:
+        normal = read_complex(t, "normal_velocity")
+    kind = t.string("source", default="calibrated")
+    if kind not in SOURCE_KINDS:
+        raise t.error("source", f"must be one of {', '.join(SOURCE_KINDS)}, got {kind!r}")
+    name = t.string("name", default="")
+    return {
+        "reference": read_reference(t),
+        "patch": patch,
+        "point": point,
+        "normal_velocity": normal,
+        "volume_velocity": volume,
+        "name": name,
+        "calibrated": kind == "calibrated",
+        "line": doc.lines.get(key),
+    }
 
 
 def read_reference(t: Table) -> str:

@@ -35,30 +35,13 @@ pub fn system_values(ops: &Operators, omega: f64, medium: Medium, admittances: &
     z
 }
 
-/// Load vectors `F = jωρ ∫_{Γ_v} N u_s` for one column per load case:
-/// `velocities[l][m]` is the normal velocity (m/s, into the cavity) of patch
-/// `m` in load case `l`.
-pub fn load_vectors(
-    ops: &Operators,
-    omega: f64,
-    density: f64,
-    velocities: &[Vec<c64>],
-) -> Mat<c64> {
-    let n = ops.pattern.n;
+/// Load vectors `F = jωρ f_l`, one column per load case. `loads[l]` is the
+/// volume-velocity distribution of load case `l` on the dofs (m³/s per shape
+/// function): `∫_{Γ_v} N u_s dΓ` for a vibrating patch and `Q N(x₀)` for a
+/// monopole of volume velocity `Q` at `x₀`, summed over the sources.
+pub fn load_vectors(n_dofs: usize, omega: f64, density: f64, loads: &[Vec<c64>]) -> Mat<c64> {
     let jwr = c64::new(0.0, omega * density);
-    Mat::from_fn(n, velocities.len(), |i, l| {
-        velocities[l]
-            .iter()
-            .zip(&ops.boundary_load)
-            .map(|(&u, f)| {
-                if f[i] != 0.0 {
-                    jwr * u * f[i]
-                } else {
-                    c64::new(0.0, 0.0)
-                }
-            })
-            .sum()
-    })
+    Mat::from_fn(n_dofs, loads.len(), |i, l| jwr * loads[l][i])
 }
 
 /// A sparse row-major operator (the sensor operator `Π`).
@@ -95,21 +78,45 @@ pub fn sweep(
     medium: Medium,
     frequencies: &[f64],
     admittances: &[Vec<c64>],
-    velocities: &[Vec<c64>],
+    loads: &[Vec<c64>],
 ) -> Result<Vec<Vec<Vec<c64>>>> {
     if admittances.len() != frequencies.len() {
         return Err(CreError::InvalidInput(
             "one row of admittances per frequency is needed".into(),
         ));
     }
+    check_loads(loads, ops.pattern.n)?;
     let mut out = Vec::with_capacity(frequencies.len());
     for (&f, a) in frequencies.iter().zip(admittances) {
         let omega = 2.0 * std::f64::consts::PI * f;
         let z = system_values(ops, omega, medium, a);
         let factor = solver.factor(&z, f)?;
-        let mut x = load_vectors(ops, omega, medium.density, velocities);
+        let mut x = load_vectors(ops.pattern.n, omega, medium.density, loads);
         factor.solve_in_place(Op::Plain, x.as_mut(), f)?;
         out.push((0..x.ncols()).map(|l| sensors.apply(x.col(l))).collect());
     }
     Ok(out)
+}
+
+/// Rejects load distributions of the wrong length or with non-finite entries.
+pub fn check_loads(loads: &[Vec<c64>], n_dofs: usize) -> Result<()> {
+    if loads.is_empty() {
+        return Err(CreError::InvalidInput(
+            "at least one load case is needed".into(),
+        ));
+    }
+    for (l, f) in loads.iter().enumerate() {
+        if f.len() != n_dofs {
+            return Err(CreError::InvalidInput(format!(
+                "load case {l} has {} entries for {n_dofs} dofs",
+                f.len()
+            )));
+        }
+        if f.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+            return Err(CreError::InvalidInput(format!(
+                "load case {l} is not finite"
+            )));
+        }
+    }
+    Ok(())
 }

@@ -120,5 +120,6 @@ def build_context(study: Study | str | Path, model: AcousticModel | None = None)
         sigma=measured.sigma,
         r=study.update.r,
         sensor_names=measured.sensors,
+        free_gain=study.free_gains(),
     )
     return UpdateContext(study, model, functional, freqs, measured, raw, unknowns)

@@ -57,6 +57,7 @@ def reduced_functional(ctx: UpdateContext) -> ReducedCreFunctional:
         sigma=ctx.measured.sigma,
         r=ctx.study.update.r,
         sensor_names=ctx.measured.sensors,
+        free_gain=fx.free_gain,
         basis=basis,
     )
 

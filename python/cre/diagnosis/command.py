@@ -62,7 +62,8 @@ def problem_from_study(
     materials = {m.name: list(m.patches) for m in study.materials}
     freqs = np.asarray(study.update.frequencies)
     args = (model, meas.positions_in(model.dim), study.load_cases(), materials)
-    kw = dict(sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors)
+    kw = dict(sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors,
+              free_gain=study.free_gains())  # fmt: skip
     nominal = dict(start) if start is not None else study.nominal_admittance()
     fx = None
     if projected is not None:
@@ -90,7 +91,7 @@ def projected_basis(problem: Problem) -> ProjectedBasis | None:
     if not problem.is_reduced:
         return None
     fx = problem.functional
-    return ProjectedBasis(fx.basis, fx.sensors)
+    return ProjectedBasis(fx.basis, fx.sampled_points)
 
 
 def run_diagnose(study: Study | str | Path, folder: ResultsFolder | str | Path,

@@ -56,11 +56,10 @@ def model_frf(problem: Problem, state: ModelState) -> np.ndarray:
     """Forward FRFs of ``state`` at the sensors, shape (n_f, n_loads, n_s)."""
     fx = problem.functional
     names = problem.patch_names
-    cases = [{names[m]: v for m, v in enumerate(row) if v != 0} for row in fx.velocities]
     out = np.zeros(problem.measured.shape, dtype=complex)
     for i, f in enumerate(problem.freqs):
         adm = {p: a for p, a in zip(names, state.admittance[i], strict=True) if a != 0}
-        h = frequency_response(fx.model, [f], fx.sensors, cases, adm,
+        h = frequency_response(fx.model, [f], fx.sensors, fx.load_cases, adm,
                                sound_speed=state.sound_speed[i]).values[0]  # fmt: skip
         out[i] = h * state.load_gain[i][:, None]
     return out

@@ -57,14 +57,15 @@ class Localization:
 
 def all_walls_functional(functional: CreFunctional) -> CreFunctional:
     """The same CRE with every wall less reliable (on the same reduced basis, if any)."""
-    names = functional.model.patch_names
-    cases = [{names[m]: v for m, v in enumerate(row) if v != 0} for row in functional.velocities]
     kind, extra = CreFunctional, {}
     if isinstance(functional, ReducedCreFunctional):
         kind, extra = ReducedCreFunctional, {"basis": functional.basis}
-    return kind(functional.model, functional.sensors, cases, functional.materials,
+    out = kind(functional.model, functional.sensors, functional.load_cases, functional.materials,
                 sigma=1.0 / np.sqrt(functional.weights), r=functional.r,
-                less_reliable="all", sensor_names=functional.sensor_names, **extra)  # fmt: skip
+                less_reliable="all", sensor_names=functional.sensor_names,
+                free_gain=functional.free_gain, **extra)  # fmt: skip
+    out.data_level = dict(functional.data_level)
+    return out
 
 
 def localize(problem: Problem, state: ModelState,

@@ -31,7 +31,7 @@ class ModelState:
     sound_speed : ndarray of complex, shape (n_freqs,)
         Sound speed, m/s (complex: bulk damping).
     load_gain : ndarray of complex, shape (n_freqs, n_loads)
-        Gain on each load case's velocities (1: as nominal).
+        Gain on each load case's sources (1: as nominal).
     density_ratio : ndarray, shape (n_freqs,)
         ``ρ'/ρ`` of an air-temperature change, which the functional (fixed
         ``ρ``) sees as a gain on loads and admittances.
@@ -139,8 +139,7 @@ class Problem:
 
     def driven_patches(self) -> list[str]:
         """Patches that carry a load in some load case."""
-        v = np.abs(self.functional.velocities).sum(axis=0)
-        return [p for p, s in zip(self.patch_names, v, strict=True) if s > 0]
+        return self.functional.driven_patches
 
     def material_patches(self) -> list[str]:
         return [p for ps in self.functional.materials.values() for p in ps]

@@ -230,15 +230,17 @@ class _ReducedState:
 
 def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gain):
     model = fn.model
-    meas = fn._check_measured(frequency, meas)
+    meas, load_gain = fn._levelled(frequency, fn._check_measured(frequency, meas), load_gain)
     a = fn.admittance_vector(admittance, fixed)
     fn._check_patches(a)
     c = complex(model.fluid.sound_speed if sound_speed is None else sound_speed)
     rho = model.fluid.density
     gain = np.ones(fn.n_loads) if load_gain is None else np.asarray(load_gain, complex)
-    out = solve_path_c(fn.operators, frequency, a, c, rho, gain, meas, fn.beta, fn.weights,
-                       fn.dense_solver)  # fmt: skip
-    return _ReducedState(frequency, meas, a, c, gain, out)
+    weights = fn.measurement_weights(frequency)
+    out = solve_path_c(fn.operators, frequency, a, c, rho, gain, meas, fn.beta, weights,
+                       fn.dense_solver, free_gain=fn.free_gain)  # fmt: skip
+    # A free gain is fitted once, here: the certificate's other solves keep it.
+    return _ReducedState(frequency, meas, a, c, gain * out["gain"], out)
 
 
 def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
@@ -321,7 +323,7 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
     rho, nl = fn.model.fluid.density, fn.n_loads
     out_p = solve_path_c(
         ops, state.frequency, a, state.sound_speed, rho, state.gain, state.meas,
-        fn.beta, fn.weights, fn.dense_solver,
+        fn.beta, fn.measurement_weights(state.frequency), fn.dense_solver,
     )  # fmt: skip
     e2, e2p = out["e2"].sum(), out_p["e2"].sum()
     e2_err = abs(e2p - e2) / max(abs(e2p), 1e-300)
@@ -371,8 +373,9 @@ def _uncertainty_shift(fn, state: _ReducedState, ops_p: ReducedOperators, shift)
     moved = np.array(state.admittance, dtype=complex)
     for g, da in zip(groups, shift, strict=True):
         moved[g] += da
+    weights = fn.measurement_weights(state.frequency)
     out_q = solve_path_c(ops_p, state.frequency, moved, state.sound_speed, rho, state.gain,
-                         state.meas, fn.beta, fn.weights, fn.dense_solver)  # fmt: skip
+                         state.meas, fn.beta, weights, fn.dense_solver)  # fmt: skip
     d = _stage1_uncertainty(fn, ops_p, out_q) - _stage1_uncertainty(fn, fn.operators,
                                                                     state.solution)  # fmt: skip
     return d[0::2] + 1j * d[1::2]

@@ -22,6 +22,7 @@ from cre.reduced.basis import ReducedBasis
 from cre.reduced.blas import one_blas_thread
 from cre.reduced.curvature import reduced_hessian
 from cre.reduced.pathc import ReducedOperators, check_dense_solver, real_times, solve_path_c
+from cre.sources import PatchVelocity, point_sources
 
 
 class ReducedCreFunctional(CreFunctional):
@@ -46,18 +47,19 @@ class ReducedCreFunctional(CreFunctional):
         self,
         model: AcousticModel,
         sensors: np.ndarray,
-        excitation: Mapping[str, complex] | Sequence[Mapping[str, complex]],
+        excitation,
         materials: Mapping[str, Sequence[str]],
         sigma: float | np.ndarray | None = None,
         r: float = 0.5,
         less_reliable: Sequence[str] | str = "materials",
         sensor_names: Sequence[str] | None = None,
+        free_gain: Sequence[bool] | None = None,
         *,
         basis: ReducedBasis,
         dense_solver: str = "ldlt",
     ):
         super().__init__(model, sensors, excitation, materials, sigma, r, less_reliable,
-                         sensor_names)  # fmt: skip
+                         sensor_names, free_gain)  # fmt: skip
         if basis.model is not model:
             raise ValueError("the reduced basis was built for another model")
         check_dense_solver(dense_solver)
@@ -66,16 +68,44 @@ class ReducedCreFunctional(CreFunctional):
         names = model.patch_names
         needed = [p for ps in self.materials.values() for p in ps]
         needed += [names[m] for m in range(len(names)) if self.less_reliable[m]]
-        needed += [names[m] for m in np.flatnonzero(np.abs(self.velocities).sum(axis=0))]
+        needed += self.driven_patches
         basis.add_patches(needed)
-        basis.add_sensors(self.sensors)
+        basis.add_sensors(self.sampled_points)
         self._cache_size = -1
 
     @cached_property
+    def source_points(self) -> np.ndarray:
+        """Positions of the point sources, (n_points, dim), m."""
+        points = [s.position[: self.model.dim] for s in point_sources(self.load_cases)]
+        return np.array(points, dtype=float).reshape(-1, self.model.dim)
+
+    @cached_property
+    def sampled_points(self) -> np.ndarray:
+        """Sensors, then point sources: the points whose rows ``N(x) V`` the
+        evaluation needs. A point source's static correction ``(K − σM₀)⁻¹ N(x₀)``
+        is the one of a sensor at ``x₀``."""
+        return np.vstack([self.sensors, self.source_points])
+
+    @property
     def full_unit_loads(self) -> np.ndarray:
-        """``Σ_m u_{l,m} ∫_{Γ_m} N`` over every dof, (n_dofs, n_loads): loads without ``jωρ``."""
-        names = self.model.patch_names
-        return np.stack([self.basis._loads[p] for p in names], axis=1) @ self.velocities.T
+        """The loads without ``jωρ`` over every dof, (n_dofs, n_loads), m³/s."""
+        return self.loads.T
+
+    def _reduced_loads(self) -> np.ndarray:
+        """``Vᵀ f_l`` of every load case, (r, n_loads), from the projected
+        patch loads and the rows ``N(x₀) V`` of the point sources."""
+        b = self.basis
+        out = np.zeros((b.size, self.n_loads), dtype=complex)
+        rows = b.sensor_operator_r(self.source_points) if len(self.source_points) else None
+        k = 0
+        for case_index, case in enumerate(self.load_cases):
+            for s in case:
+                if isinstance(s, PatchVelocity):
+                    out[:, case_index] += s.velocity(self.model) * b.boundary_load_r[s.patch]
+                else:
+                    out[:, case_index] += complex(s.volume_velocity) * rows[k]
+                    k += 1
+        return out
 
     @property
     def operators(self) -> ReducedOperators:
@@ -87,13 +117,12 @@ class ReducedCreFunctional(CreFunctional):
             for m in range(len(names)):
                 if self.less_reliable[m]:
                     bl += b.boundary_mass_r[names[m]]
-            loads = np.stack([b.boundary_load_r[p] for p in names], axis=1)
             self._ops = ReducedOperators(
                 stiffness=b.stiffness_r,
                 mass=b.mass_r,
                 boundary_mass={m: b.boundary_mass_r[p] for m, p in enumerate(names)},
                 less_reliable=bl,
-                unit_loads=loads @ self.velocities.T,
+                unit_loads=self._reduced_loads(),
                 sensors=b.sensor_operator_r(self.sensors),
             )
             # The matrices of the gradients' forms: the mass (sound speed) and
@@ -117,6 +146,7 @@ class ReducedCreFunctional(CreFunctional):
         fields: bool = False,
         densities: bool = False,
         hessian: bool = False,
+        fit_gain: bool = True,
     ) -> CreResult:
         """``e²`` and its gradients at one frequency on the reduced basis.
 
@@ -128,14 +158,17 @@ class ReducedCreFunctional(CreFunctional):
         if path != "C":
             raise ValueError(f"the reduced CRE solves path 'C' only, got {path!r}")
         meas = self._check_measured(frequency, measured)
+        meas, load_gain = self._levelled(frequency, meas, load_gain)
+        weights = self.measurement_weights(frequency)
         a = self.admittance_vector(admittance, fixed)
         self._check_patches(a)
         c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
         gain = np.ones(self.n_loads) if load_gain is None else np.asarray(load_gain, complex)
         ops = self.operators
         summed, forms = self._forms
+        free = self.free_gain if fit_gain else None
         out = solve_path_c(ops, float(frequency), a, c, self.model.fluid.density, gain, meas,
-                           self.beta, self.weights, self.dense_solver, forms)  # fmt: skip
+                           self.beta, weights, self.dense_solver, forms, free)  # fmt: skip
         out["meas"] = meas
         out["material_forms"] = dict(zip(summed, out["forms"][1:], strict=True))
         res = self._result(out, fields, densities)
@@ -153,7 +186,8 @@ class ReducedCreFunctional(CreFunctional):
         ops = self.operators
         wall = np.real(np.einsum("il,il->l", lam.conj(), out["bl_lam"]))
         resid = ops.sensors @ x - out["meas"].T
-        meas_part = self.beta * (self.weights @ (resid.real**2 + resid.imag**2))
+        weights = self.measurement_weights(out["frequency"])
+        meas_part = self.beta * (weights @ (resid.real**2 + resid.imag**2))
         # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one product of B_p with x per patch, made
         # only for the patches a caller asks for (a fit needs one or two of twelve);
         # a material's from the sum of its patches' B_p, which Z_r's terms share.
@@ -181,6 +215,7 @@ class ReducedCreFunctional(CreFunctional):
             grad_patch=grad_patch,
             grad_sound_speed=np.array([2 * dz.real, 2 * (1j * dz).real]),
             grad_load=grad_load,
+            gain=out["gain"],
         )
         if fields or densities:
             lam_full = b.vectors @ lam

@@ -208,9 +208,15 @@ def solve_path_c(
     weights: np.ndarray,
     solver: str = "ldlt",
     forms: Sequence[np.ndarray] = (),
+    free_gain: Sequence[bool] | None = None,
 ) -> dict:
     """Reduced path (C) at one frequency (Hz), ``Z_r`` factorized by ``solver``
     (see :func:`factor_system`).
+
+    ``free_gain`` flags the loads whose gain is unknown: each is multiplied
+    by the factor that minimizes its ``e²`` (:func:`best_gain`), returned as
+    ``gain`` (1 for the other loads); ``f_r``, ``x0`` and ``p0`` are those of
+    the scaled loads.
 
     Returns a dict with the reduced pressure ``x`` and multiplier ``lam``
     (r × n_loads) with ``bl_lam = B_{L,r} lam``, the plain forward field
@@ -235,24 +241,51 @@ def solve_path_c(
     weights = np.ascontiguousarray(weights, dtype=float)
     forms = [np.ascontiguousarray(b, dtype=float) for b in forms]
     out = None
+    free = None if free_gain is None or not any(free_gain) else [bool(g) for g in free_gain]
     if solver == "ldlt":
         try:
-            out = _core.reduced_path_c(*ops.terms(omega, a, c, density), f_r, ops.sensors,
-                                       ops.less_reliable, measured, weights, beta, forms,
-                                       growth_limit(r), frequency)  # fmt: skip
+            out = _core.reduced_path_c(
+                *ops.terms(omega, a, c, density), f_r, ops.sensors, ops.less_reliable,
+                measured, weights, beta, forms, growth_limit(r), frequency, free,
+            )  # fmt: skip
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None
+        except _core.CoreError as err:
+            raise ValueError(str(err)) from None
     if out is None:
         # Small dense products, which OpenBLAS's threads slow down (see cre.reduced.blas).
         with one_blas_thread():
-            out = _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms)
+            out = _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms,
+                                 free)  # fmt: skip
     else:
         out["chol"] = (out.pop("chol_lower"), True)
-    out.update(frequency=frequency, omega=omega, c=c, f_r=f_r)
+    out.update(frequency=frequency, omega=omega, c=c, f_r=f_r * out["gain"])
     return out
 
 
-def _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms) -> dict:
+def best_gain(chol, p0: np.ndarray, measured: np.ndarray, weights: np.ndarray, beta: float,
+              frequency: float) -> tuple[complex, float]:  # fmt: skip
+    """The gain ``g`` of one load that minimizes ``e²``, and what it takes from the floor.
+
+    ``e²(g) = β (P̃ − g p0)ᴴ A⁻¹ (P̃ − g p0)`` with ``A = W⁻¹ + βS`` (its
+    Cholesky factor ``chol``, as :func:`scipy.linalg.cho_factor` gives it) is a
+    quadratic form in ``g``: ``g = p0ᴴA⁻¹P̃ / p0ᴴA⁻¹p0``. Fitting one complex
+    number to the noise lowers the expected ``e²`` by ``β uᴴW⁻¹u / p0ᴴA⁻¹p0``,
+    ``u = A⁻¹p0``. The core computes the same (``best_gain`` of its path C).
+    """
+    u = sla.cho_solve(chol, p0, check_finite=False)
+    den = float(np.real(np.vdot(p0, u)))
+    if not (np.isfinite(den) and den > 0):
+        raise ValueError(
+            f"a load case gives no pressure at the sensors at {frequency:g} Hz: its gain "
+            "cannot be fitted"
+        )
+    gain = complex(np.vdot(u, measured)) / den
+    return gain, beta * float(np.sum(np.abs(u) ** 2 / weights)) / den
+
+
+def _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms,
+                   free_gain=None) -> dict:  # fmt: skip
     """:func:`solve_path_c` on the pivoted LU of ``Z_r``, step by step."""
     frequency = omega / (2 * np.pi)
     nl, ns, r = f_r.shape[1], ops.sensors.shape[0], len(ops.stiffness)
@@ -275,16 +308,22 @@ def _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, form
             f"W⁻¹ + βS is not positive definite at {frequency:g} Hz", frequency
         ) from None
     p0 = ops.sensors @ x0
+    a_inv_diag = np.real(np.diag(sla.cho_solve(chol, np.eye(ns), check_finite=False)))
+    floor = beta * float(np.sum(a_inv_diag / weights)) * nl
+    gain = np.ones(nl, dtype=complex)
+    for load in np.flatnonzero(free_gain) if free_gain is not None else ():
+        gain[load], drop = best_gain(chol, p0[:, load], measured[load], weights, beta, frequency)
+        floor -= drop
+    x0, p0 = x0 * gain, p0 * gain
     d = measured.T - p0
     y = sla.cho_solve(chol, d, check_finite=False)
     lam = beta * (g @ y)
     bl_lam = beta * (blg @ y)  # B_L Λ, without another pass over B_L
-    x = factor.solve(f_r + bl_lam)
-    a_inv_diag = np.real(np.diag(sla.cho_solve(chol, np.eye(ns), check_finite=False)))
+    x = factor.solve(f_r * gain + bl_lam)
     return {
         "x": x, "lam": lam, "bl_lam": bl_lam, "x0": x0, "g_plain": g_plain, "y": y,
         "p0": p0, "factor": factor, "chol": chol, "blg": blg,
         "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
-        "noise_floor": beta * float(np.sum(a_inv_diag / weights)),
+        "noise_floor": floor / nl, "gain": gain,
         "forms": np.array([np.sum(lam.conj() * real_times(b, x)) for b in forms], dtype=complex),
     }  # fmt: skip

@@ -28,8 +28,9 @@ class ProjectedBasis:
     Parameters
     ----------
     basis : ReducedBasis
-    sensors : array_like, shape (n_sensors, dim)
-        Microphone positions (m) whose rows ``Π V`` are kept.
+    sensors : array_like, shape (n_points, dim)
+        Positions (m) whose rows ``N(x) V`` are kept: the microphones and the
+        point sources of the functionals that will use it.
     """
 
     def __init__(self, basis: ReducedBasis, sensors: np.ndarray):
@@ -88,9 +89,14 @@ class ProjectedBasis:
 
     def _rows_of(self, points: np.ndarray) -> np.ndarray:
         pts = np.atleast_2d(np.asarray(points, dtype=float))
-        if pts.shape != self.sensor_points.shape or not np.array_equal(pts, self.sensor_points):
-            raise ValueError("the projected basis was made for other sensor positions")
-        return self._sensor_rows
+        index = {tuple(p): i for i, p in enumerate(self.sensor_points)}
+        try:
+            picks = [index[tuple(p)] for p in pts]
+        except KeyError as err:
+            raise ValueError(
+                f"the projected basis was made for other positions (not {err.args[0]})"
+            ) from None
+        return self._sensor_rows[picks]
 
     @property
     def vectors(self) -> np.ndarray:

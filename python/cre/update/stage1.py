@@ -46,6 +46,19 @@ class Stage1Point:
         Whether the optimizer met its convergence criterion.
     message : str
         The optimizer's own words.
+    gain : tuple of complex
+        Per load case, the gain fitted with the admittances for a load of
+        unknown gain (``functional.free_gain``), 1 for the others; empty when
+        every gain is known. For FRFs per volt it is the source's volume
+        velocity (or patch velocity) per volt.
+    gain_uncertainty : tuple of complex
+        Per load case, the standard deviations of ``ln|g|`` (real part) and of
+        the phase of ``g`` in radians (imaginary part) of a fitted gain, NaN
+        for a known one (empty with the gains).
+    data_level : float
+        The level the measurements were divided by (see
+        :meth:`cre.functional.CreFunctional.set_data_level`; 1: as measured):
+        ``e2`` and ``noise_floor`` are of the data so expressed.
     """
 
     frequency: float
@@ -59,6 +72,9 @@ class Stage1Point:
     seconds: float
     converged: bool
     message: str
+    gain: tuple[complex, ...] = ()
+    gain_uncertainty: tuple[complex, ...] = ()
+    data_level: float = 1.0
 
     def to_dict(self) -> dict:
         """JSON-ready record (complex numbers as [re, im])."""
@@ -78,6 +94,9 @@ class Stage1Point:
             "seconds": self.seconds,
             "converged": self.converged,
             "message": self.message,
+            "gain": [c(g) for g in self.gain],
+            "gain_uncertainty": [c(g) for g in self.gain_uncertainty],
+            "data_level": self.data_level,
         }
 
     @classmethod
@@ -90,6 +109,9 @@ class Stage1Point:
             admittance={k: z(v) for k, v in d["admittance"].items()},
             uncertainty={k: z(v) for k, v in d["uncertainty"].items()},
             noise_floor=np.nan if d["noise_floor"] is None else float(d["noise_floor"]),
+            gain=tuple(z(g) for g in d.get("gain", ())),
+            gain_uncertainty=tuple(z(g) for g in d.get("gain_uncertainty", ())),
+            data_level=float(d.get("data_level", 1.0)),
             **{
                 k: d[k]
                 for k in (
@@ -129,6 +151,10 @@ class Stage1Result:
     def uncertainty(self, material: str) -> np.ndarray:
         """``σ_re + jσ_im`` of a material's admittance at every frequency."""
         return np.array([p.uncertainty[material] for p in self.points])
+
+    def gains(self) -> np.ndarray:
+        """The fitted gains, (n_freqs, n_loads) (empty columns when all are known)."""
+        return np.array([p.gain for p in self.points], dtype=complex)
 
     @property
     def all_converged(self) -> bool:
@@ -241,6 +267,10 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
 
     x0 = np.ravel([[start[m].real * rho_c, start[m].imag * rho_c] for m in materials])
     x0[0::2] = np.maximum(x0[0::2], 0.0)
+    if functional.free_gain and all(functional.free_gain):
+        # FRFs per volt: expressed per unit source at the gains of the start.
+        count["n"] += 1
+        functional.set_data_level(frequency, measured, unpack(x0), fixed, sound_speed)
     first = evaluate(x0)
     # Scale by the weighted energy of the data, not by e²(start): a warm start
     # can already sit at the rounding floor of e², and dividing by it would
@@ -263,12 +293,24 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
         bounds=bounds,
         options={"gtol": options.gtol, "ftol": options.ftol, "maxiter": options.max_iterations},
     )
-    final = evaluate(sol.x, hessian=options.uncertainty)
-    sigma = (
-        admittance_uncertainty(final.hessian, final.total, functional)
-        if options.uncertainty
-        else np.full(sol.x.shape, np.nan)
-    )
+    free = any(functional.free_gain)
+    final = evaluate(sol.x, hessian=options.uncertainty and not free)
+    n_free = sum(functional.free_gain)
+    sigma_gain = np.full(2 * n_free, np.nan)
+    if not options.uncertainty:
+        sigma = np.full(sol.x.shape, np.nan)
+    elif free:
+        joint = joint_uncertainty(functional, frequency, measured, unpack(sol.x), fixed,
+                                  sound_speed, final)  # fmt: skip
+        sigma, sigma_gain = joint[: len(sol.x)], joint[len(sol.x) :]
+    else:
+        sigma = admittance_uncertainty(final.hessian, final.total, functional)
+    gains, gain_sigma = (), ()
+    if free:
+        gains = tuple(complex(g) for g in final.gain)
+        it = iter(sigma_gain.reshape(-1, 2))
+        gain_sigma = tuple(complex(*next(it)) if f else complex(np.nan, np.nan)
+                           for f in functional.free_gain)  # fmt: skip
     return Stage1Point(
         frequency=float(frequency),
         admittance=unpack(sol.x),
@@ -281,7 +323,62 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
         seconds=time.perf_counter() - t0,
         converged=bool(sol.success),
         message=str(sol.message),
+        gain=gains,
+        gain_uncertainty=gain_sigma,
+        data_level=functional.data_level.get(float(frequency), 1.0),
     )
+
+
+#: Relative step of the central differences of the joint Hessian: the error of
+#: the exact gradients is at rounding level, so h ≈ ε^(1/3) balances the
+#: O(h²) truncation against the O(ε/h) rounding.
+JOINT_STEP = 1e-5
+
+
+def joint_uncertainty(functional, frequency, measured, admittance, fixed, sound_speed,
+                      final) -> np.ndarray:  # fmt: skip
+    """Standard deviations of ``ρc·a`` (m/(Pa·s) after division by ρc) of every
+    material and of ``(ln|g|, arg g)`` of every free gain, from the joint Hessian
+    of ``e²`` in all of them at the stage-1 solution.
+
+    The fitted gains make the admittances less certain than the curvature in
+    them alone says: the covariance is that of the joint fit. The Hessian is
+    made of central differences of the exact gradients (cre-math §5) with the
+    gains held at their fitted values ``final.gain``, two evaluations per
+    real unknown.
+    """
+    fluid = functional.model.fluid
+    rho_c = fluid.density * fluid.sound_speed
+    materials = list(functional.materials)
+    free = [k for k, f in enumerate(functional.free_gain) if f]
+    base_gain = np.asarray(final.gain, dtype=complex)
+    x0 = np.ravel([[admittance[m].real * rho_c, admittance[m].imag * rho_c] for m in materials])
+    n_a = len(x0)
+    n = n_a + 2 * len(free)
+
+    def gradient(dx):
+        a = {m: complex(x0[2 * k] + dx[2 * k], x0[2 * k + 1] + dx[2 * k + 1]) / rho_c
+             for k, m in enumerate(materials)}  # fmt: skip
+        eps = dx[n_a:].reshape(-1, 2)
+        gain = base_gain.copy()
+        for j, load in enumerate(free):
+            gain[load] *= np.exp(complex(*eps[j]))
+        res = functional.evaluate(frequency, measured, a, fixed=fixed, sound_speed=sound_speed,
+                                  load_gain=gain, fit_gain=False)  # fmt: skip
+        g_a = np.ravel([res.grad_material[m] for m in materials]) / rho_c
+        # With g = g₀ e^η, ∂/∂η at η = 0 is the derivative for a load scaled by 1 + ε.
+        return np.concatenate([g_a, res.grad_load[free].ravel()])
+
+    steps = np.full(n, JOINT_STEP)
+    steps[:n_a] *= np.maximum(np.abs(x0), 1e-3)
+    hess = np.empty((n, n))
+    for k in range(n):
+        dx = np.zeros(n)
+        dx[k] = steps[k]
+        hess[:, k] = (gradient(dx) - gradient(-dx)) / (2 * steps[k])
+    sigma = curvature_uncertainty(hess, final.total, functional)
+    sigma[:n_a] /= rho_c
+    return sigma
 
 
 def admittance_uncertainty(hess: np.ndarray, total: float, functional) -> np.ndarray:

@@ -47,6 +47,7 @@ pub fn sensor_rhs(pb: &CreProblem, l: usize, offset: usize, rhs: &mut Mat<c64>) 
 
 pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
     pb.validate()?;
+    pb.check_fixed_gains("B")?;
     let (f, omega) = (pb.frequency, pb.omega());
     let n = pb.ops.pattern.n;
     let p = &pb.ops.pattern;
@@ -70,7 +71,7 @@ pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
         }
     }
     sensor_block(pb, 0, &mut t);
-    let loads = load_vectors(pb.ops, omega, pb.medium.density, pb.velocities);
+    let loads = load_vectors(pb.ops.pattern.n, omega, pb.medium.density, pb.loads);
     let nl = pb.n_loads();
     let mut x = Mat::<c64>::zeros(2 * n, nl);
     for l in 0..nl {

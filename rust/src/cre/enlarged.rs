@@ -15,6 +15,7 @@ use crate::solve::solve_triplets;
 
 pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
     pb.validate()?;
+    pb.check_fixed_gains("A")?;
     let (f, omega) = (pb.frequency, pb.omega());
     let rho = pb.medium.density;
     let n = pb.ops.pattern.n;
@@ -78,7 +79,7 @@ pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
             t.push(Triplet::new(local(i), lam_off + j, couple.conj() * v));
         }
     }
-    let loads = load_vectors(pb.ops, omega, rho, pb.velocities);
+    let loads = load_vectors(pb.ops.pattern.n, omega, rho, pb.loads);
     let nl = pb.n_loads();
     let mut x = Mat::<c64>::zeros(size, nl);
     for l in 0..nl {

@@ -33,14 +33,19 @@ pub struct CreProblem<'a> {
     pub admittances: &'a [c64],
     /// Which patches carry the less reliable wall law (the set L).
     pub less_reliable: &'a [bool],
-    /// Per load case, the normal velocity (m/s, into the cavity) of each patch.
-    pub velocities: &'a [Vec<c64>],
+    /// Per load case, the volume-velocity distribution on the dofs (m³/s per
+    /// shape function; see [`crate::forward::load_vectors`]).
+    pub loads: &'a [Vec<c64>],
     /// Per load case, the measured pressure at each sensor (Pa).
     pub measured: &'a [Vec<c64>],
     /// Diagonal of the measurement weight `W` (1/Pa², e.g. 1/σ²).
     pub weights: &'a [f64],
     /// `β = r/(1 − r)`, ≥ 0.
     pub beta: f64,
+    /// Load cases whose complex gain is unknown (a loudspeaker driven by a
+    /// known voltage): path C replaces their load `F` by `g F` with the `g`
+    /// that minimizes `e²` (see [`sensor_space::best_gain`]). Empty: none.
+    pub free_gain: &'a [bool],
 }
 
 /// What one evaluation returns. Gradients are of the total `Σ_l e²_l`.
@@ -61,6 +66,9 @@ pub struct CreEvaluation {
     pub grad_sound_speed: [f64; 2],
     /// Per load case, `[∂/∂Re ε, ∂/∂Im ε]` for the load scaled by `1 + ε`.
     pub grad_load: Vec<[f64; 2]>,
+    /// Per load case, the factor applied to its load: the best gain for the
+    /// loads of `free_gain`, 1 for the others.
+    pub gain: Vec<c64>,
     /// Pressure `P`, `n_dofs × n_loads`.
     pub pressure: Mat<c64>,
     /// Multiplier `Λ`, `n_dofs × n_loads`.
@@ -73,7 +81,22 @@ impl CreProblem<'_> {
     }
 
     pub fn n_loads(&self) -> usize {
-        self.velocities.len()
+        self.loads.len()
+    }
+
+    /// Whether the gain of load case `l` is fitted (see `free_gain`).
+    pub fn gain_is_free(&self, l: usize) -> bool {
+        self.free_gain.get(l).copied().unwrap_or(false)
+    }
+
+    /// Paths A and B keep every load as given.
+    pub fn check_fixed_gains(&self, path: &str) -> Result<()> {
+        if self.free_gain.iter().any(|&f| f) {
+            return Err(CreError::InvalidInput(format!(
+                "free load gains are fitted on path C only, not on path {path}"
+            )));
+        }
+        Ok(())
     }
 
     /// Rejects input that would give a meaningless result, before any work.
@@ -99,16 +122,19 @@ impl CreProblem<'_> {
         {
             return bad("an admittance is not finite".into());
         }
-        if self.velocities.is_empty() || self.measured.len() != self.velocities.len() {
+        if self.loads.is_empty() || self.measured.len() != self.loads.len() {
             return bad(format!(
                 "{} load cases but {} sets of measurements",
-                self.velocities.len(),
+                self.loads.len(),
                 self.measured.len()
             ));
         }
-        if self.velocities.iter().any(|v| v.len() != n_patches) {
+        crate::forward::check_loads(self.loads, self.ops.pattern.n)?;
+        if !self.free_gain.is_empty() && self.free_gain.len() != self.loads.len() {
             return bad(format!(
-                "each load case needs one velocity per patch ({n_patches})"
+                "{} free-gain flags for {} load cases",
+                self.free_gain.len(),
+                self.loads.len()
             ));
         }
         for (l, m) in self.measured.iter().enumerate() {
@@ -231,6 +257,7 @@ pub fn finish(
         grad_admittance,
         grad_sound_speed,
         grad_load,
+        gain: vec![c64::new(1.0, 0.0); pb.n_loads()],
         pressure,
         multiplier,
     }

@@ -18,7 +18,7 @@
 use faer::{c64, Mat, MatRef, Par};
 use nalgebra::DVector;
 
-use super::sensor_space::{sensor_system, SensorSystem};
+use super::sensor_space::{best_gain, sensor_system, SensorSystem};
 use crate::dense::{real_times, symmetric_form, SplitColumns};
 use crate::dense_ldlt::DenseLdlt;
 use crate::error::{CreError, Result};
@@ -45,6 +45,8 @@ pub struct DenseProblem<'a> {
     /// (their lower triangles are read, column by column: the columns must
     /// be contiguous).
     pub forms: &'a [MatRef<'a, f64>],
+    /// Loads whose gain is fitted (see `CreProblem::free_gain`); empty: none.
+    pub free_gain: &'a [bool],
     /// Largest growth of the `LDLᵀ` accepted (see `DenseLdlt::growth`).
     pub growth_limit: f64,
     /// Hz, for the messages.
@@ -74,6 +76,9 @@ pub struct DenseSolution {
     /// `e²` per load.
     pub e2: Vec<f64>,
     pub noise_floor: f64,
+    /// The factor applied to each load (its best gain if free, else 1);
+    /// `x0` and `p0` are those of the loads so scaled.
+    pub gain: Vec<c64>,
     /// `Σ_l λ_lᴴ B x_l` for every matrix of `DenseProblem::forms`.
     pub forms: Vec<c64>,
 }
@@ -132,6 +137,9 @@ fn check(pb: &DenseProblem<'_>) -> Result<()> {
     if let Some(b) = pb.forms.iter().find(|b| b.nrows() != n || b.ncols() != n) {
         return bad("form matrices", shape(*b));
     }
+    if !pb.free_gain.is_empty() && pb.free_gain.len() != nl {
+        return bad("free-gain flags", format!("{} flags", pb.free_gain.len()));
+    }
     Ok(())
 }
 
@@ -165,7 +173,7 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
     if !all_finite(sol.as_ref()) {
         return Err(singular("the reduced system gave a non-finite solution"));
     }
-    let x0 = sol.subcols(0, nl).to_owned();
+    let mut x0 = sol.subcols(0, nl).to_owned();
     let g_plain = sol.subcols(nl, ns).to_owned();
     let g = Mat::from_fn(n, ns, |i, j| g_plain[(i, j)].conj());
     let blg = real_times(pb.less_reliable, g.as_ref(), par);
@@ -173,7 +181,23 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
     let SensorSystem {
         chol, noise_floor, ..
     } = sensor_system(s_mat.as_ref(), pb.weights, pb.beta, pb.frequency)?;
-    let p0 = real_times(pb.sensors, x0.as_ref(), par);
+    let mut p0 = real_times(pb.sensors, x0.as_ref(), par);
+    let mut gain = vec![c64::new(1.0, 0.0); nl];
+    let mut floor_total = noise_floor * nl as f64;
+    for l in (0..nl).filter(|&l| pb.free_gain.get(l).copied().unwrap_or(false)) {
+        let pl = DVector::from_fn(ns, |i, _| p0[(i, l)]);
+        let ml = DVector::from_fn(ns, |i, _| pb.measured[(i, l)]);
+        let best = best_gain(&chol, &pl, &ml, pb.weights, pb.beta, pb.frequency, l)?;
+        gain[l] = best.gain;
+        floor_total -= best.floor_drop;
+        for i in 0..n {
+            x0[(i, l)] *= best.gain;
+        }
+        for i in 0..ns {
+            p0[(i, l)] *= best.gain;
+        }
+    }
+    let noise_floor = floor_total / nl as f64;
     let mut y = Mat::<c64>::zeros(ns, nl);
     let mut e2 = Vec::with_capacity(nl);
     for l in 0..nl {
@@ -187,7 +211,7 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
     let beta_y = Mat::from_fn(ns, nl, |i, l| y[(i, l)] * pb.beta);
     let lam = &g * &beta_y;
     let bl_lam = &blg * &beta_y; // B_L λ without another pass over B_L
-    let mut x = Mat::from_fn(n, nl, |i, l| pb.loads[(i, l)] + bl_lam[(i, l)]);
+    let mut x = Mat::from_fn(n, nl, |i, l| pb.loads[(i, l)] * gain[l] + bl_lam[(i, l)]);
     factor.solve_in_place(x.as_mut());
     if !all_finite(x.as_ref()) {
         return Err(singular("the reduced system gave a non-finite solution"));
@@ -208,6 +232,7 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
         x,
         e2,
         noise_floor,
+        gain,
         forms,
     }))
 }

@@ -30,7 +30,7 @@ pub fn evaluate_with_hessian(
     let ns = pb.sensors.n_rows();
     let z = system_values(pb.ops, omega, pb.medium, pb.admittances);
     let factor = solver.factor(&z, f)?;
-    let loads = load_vectors(pb.ops, omega, pb.medium.density, pb.velocities);
+    let loads = load_vectors(pb.ops.pattern.n, omega, pb.medium.density, pb.loads);
 
     // Forward fields and adjoint fields from the same factor.
     let mut p0 = loads.clone();
@@ -61,6 +61,24 @@ pub fn evaluate_with_hessian(
     } = sensor_system(s_mat.as_ref(), pb.weights, pb.beta, f)?;
 
     let nl = pb.n_loads();
+    let mut loads = loads;
+    let mut gain = vec![c64::new(1.0, 0.0); nl];
+    let mut floor_total = 0.0;
+    for l in 0..nl {
+        let pp = DVector::from_vec(pb.sensors.apply(p0.col(l)));
+        let meas = DVector::from_column_slice(&pb.measured[l]);
+        floor_total += noise_floor;
+        if pb.gain_is_free(l) {
+            let best = best_gain(&chol, &pp, &meas, pb.weights, pb.beta, f, l)?;
+            gain[l] = best.gain;
+            floor_total -= best.floor_drop;
+            for i in 0..n {
+                loads[(i, l)] *= best.gain;
+                p0[(i, l)] *= best.gain;
+            }
+        }
+    }
+    let noise_floor = floor_total / nl as f64;
     let mut lam = Mat::<c64>::zeros(n, nl);
     let mut ys = Vec::with_capacity(nl);
     for l in 0..nl {
@@ -103,7 +121,47 @@ pub fn evaluate_with_hessian(
     };
     let mut eval = finish(pb, p, lam, &loads);
     eval.noise_floor = noise_floor;
+    eval.gain = gain;
     Ok((eval, h))
+}
+
+/// The gain of a load case that minimizes `e²`, and what it takes from the
+/// noise floor.
+pub(crate) struct BestGain {
+    pub gain: c64,
+    /// `β uᴴ W⁻¹ u / (p0ᴴ A⁻¹ p0)` with `u = A⁻¹ p0`: one complex unknown
+    /// fitted to the noise removes that much of its expected `e²`.
+    pub floor_drop: f64,
+}
+
+/// The load gain `g` that minimizes `e²(g) = β (P̃ − g p0)ᴴ A⁻¹ (P̃ − g p0)`,
+/// `A = W⁻¹ + βS` (factorized in `chol`) and `p0` the sensor pressures of the
+/// load as given: `S` does not depend on the load, so `e²` is a quadratic form
+/// in `g` and its minimum is `g = p0ᴴ A⁻¹ P̃ / p0ᴴ A⁻¹ p0` exactly. The
+/// gradients at that `g` are those of `min_g e²` (envelope theorem).
+pub(crate) fn best_gain(
+    chol: &Cholesky<c64, Dyn>,
+    p0: &DVector<c64>,
+    measured: &DVector<c64>,
+    weights: &[f64],
+    beta: f64,
+    frequency: f64,
+    load: usize,
+) -> Result<BestGain> {
+    let u = chol.solve(p0);
+    let den = p0.dotc(&u).re;
+    if !(den.is_finite() && den > 0.0) {
+        return Err(CreError::InvalidInput(format!(
+            "load case {load} gives no pressure at the sensors at {frequency} Hz: its gain \
+             cannot be fitted"
+        )));
+    }
+    let gain = u.dotc(measured) / den;
+    let uwu: f64 = u.iter().zip(weights).map(|(ui, w)| ui.norm_sqr() / w).sum();
+    Ok(BestGain {
+        gain,
+        floor_drop: beta * uwu / den,
+    })
 }
 
 /// `A = W⁻¹ + βS` of the sensor space, factorized: what turns the misfit

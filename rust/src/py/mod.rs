@@ -381,8 +381,10 @@ impl Discretization {
         self.fill_ordering.get().is_some()
     }
 
-    /// Pressure at the sensors, shape (n_freqs, n_loads, n_sensors).
-    #[pyo3(signature = (frequencies, density, sound_speed, admittances, velocities, indptr, indices, data))]
+    /// Pressure at the sensors, shape (n_freqs, n_loads, n_sensors), for the
+    /// load cases `loads` (n_loads × n_dofs, the volume-velocity distribution
+    /// of each, m³/s per shape function; the load is `jωρ` times it).
+    #[pyo3(signature = (frequencies, density, sound_speed, admittances, loads, indptr, indices, data))]
     fn sensor_pressures<'py>(
         &self,
         py: Python<'py>,
@@ -390,14 +392,14 @@ impl Discretization {
         density: f64,
         sound_speed: c64,
         admittances: PyReadonlyArray2<'_, c64>,
-        velocities: PyReadonlyArray2<'_, c64>,
+        loads: PyReadonlyArray2<'_, c64>,
         indptr: PyReadonlyArray1<'_, i64>,
         indices: PyReadonlyArray1<'_, i64>,
         data: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyArray3<c64>>> {
         let freqs = frequencies.as_array().to_vec();
         let a = complex_rows(&admittances);
-        let u = complex_rows(&velocities);
+        let u = complex_rows(&loads);
         let pi = row_operator(indptr, indices, data);
         let medium = Medium {
             density,
@@ -454,9 +456,10 @@ impl Discretization {
     /// dict of arrays; fields and densities on request, and with
     /// `hessian_groups` (lists of patch indices, one admittance each; path
     /// "C" only) the exact Hessian of `e²` in their real and imaginary parts.
-    #[pyo3(signature = (frequency, density, sound_speed, admittances, less_reliable, velocities,
+    #[pyo3(signature = (frequency, density, sound_speed, admittances, less_reliable, loads,
                         measured, weights, beta, indptr, indices, data, path = "C",
-                        fields = false, densities = false, hessian_groups = None))]
+                        fields = false, densities = false, hessian_groups = None,
+                        free_gain = None))]
     fn cre_evaluate<'py>(
         &self,
         py: Python<'py>,
@@ -465,7 +468,7 @@ impl Discretization {
         sound_speed: c64,
         admittances: PyReadonlyArray1<'_, c64>,
         less_reliable: Vec<bool>,
-        velocities: PyReadonlyArray2<'_, c64>,
+        loads: PyReadonlyArray2<'_, c64>,
         measured: PyReadonlyArray2<'_, c64>,
         weights: PyReadonlyArray1<'_, f64>,
         beta: f64,
@@ -476,7 +479,9 @@ impl Discretization {
         fields: bool,
         densities: bool,
         hessian_groups: Option<Vec<Vec<usize>>>,
+        free_gain: Option<Vec<bool>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let free_gain = free_gain.unwrap_or_default();
         let a = admittances.as_array().to_vec();
         let groups = hessian_groups.unwrap_or_default();
         if !groups.is_empty() && path != "C" {
@@ -490,7 +495,7 @@ impl Discretization {
                 a.len()
             )));
         }
-        let u = complex_rows(&velocities);
+        let u = complex_rows(&loads);
         let meas = complex_rows(&measured);
         let w = weights.as_array().to_vec();
         let pi = row_operator(indptr, indices, data);
@@ -512,10 +517,11 @@ impl Discretization {
                 frequency,
                 admittances: &a,
                 less_reliable: &less_reliable,
-                velocities: &u,
+                loads: &u,
                 measured: &meas,
                 weights: &w,
                 beta,
+                free_gain: &free_gain,
             };
             let (eval, hess) = match path {
                 "A" => (cre::enlarged::evaluate(&pb)?, Vec::new()),
@@ -545,6 +551,7 @@ impl Discretization {
         )?;
         out.set_item("wall_part", eval.wall_part.clone().into_pyarray(py))?;
         out.set_item("noise_floor", eval.noise_floor)?;
+        out.set_item("gain", eval.gain.clone().into_pyarray(py))?;
         let ga = &eval.grad_admittance;
         out.set_item(
             "grad_admittance",

@@ -182,9 +182,12 @@ fn row_major<'a, T: numpy::Element>(
 /// Path (C) on dense reduced operators in one call (see
 /// `cre::reduced_path_c`). `loads` is r × n_loads, `sensors` n_sensors × r,
 /// `measured` n_loads × n_sensors; `less_reliable` and every form matrix are
-/// symmetric r × r. Returns `None` when the `LDLᵀ` is refused, else a dict of
-/// the fields, `e2`, `noise_floor`, `forms` and the factor.
+/// symmetric r × r; `free_gain` flags the loads whose best gain is fitted.
+/// Returns `None` when the `LDLᵀ` is refused, else a dict of the fields,
+/// `e2`, `noise_floor`, `gain`, `forms` and the factor.
 #[pyfunction]
+#[pyo3(signature = (matrices, coefficients, loads, sensors, less_reliable, measured, weights,
+                    beta, forms, growth_limit, frequency, free_gain = None))]
 #[allow(clippy::too_many_arguments)]
 fn reduced_path_c<'py>(
     py: Python<'py>,
@@ -199,7 +202,9 @@ fn reduced_path_c<'py>(
     forms: Vec<PyReadonlyArray2<'py, f64>>,
     growth_limit: f64,
     frequency: f64,
+    free_gain: Option<Vec<bool>>,
 ) -> PyResult<Option<Bound<'py, pyo3::types::PyDict>>> {
+    let free_gain = free_gain.unwrap_or_default();
     let c = coefficients.as_slice()?;
     let (slices, _) = combination_terms("reduced_path_c", &matrices, c)?;
     let (f, r, nl) = row_major("the reduced loads", &loads)?;
@@ -226,6 +231,7 @@ fn reduced_path_c<'py>(
         weights: weights.as_slice()?,
         beta,
         forms: &form_refs,
+        free_gain: &free_gain,
         growth_limit,
         frequency,
     };
@@ -248,6 +254,7 @@ fn reduced_path_c<'py>(
     }
     out.set_item("e2", sol.e2.into_pyarray(py))?;
     out.set_item("noise_floor", sol.noise_floor)?;
+    out.set_item("gain", sol.gain.into_pyarray(py))?;
     out.set_item("forms", sol.forms.into_pyarray(py))?;
     out.set_item("factor", SymmetricFactor { inner: sol.factor })?;
     Ok(Some(out))
