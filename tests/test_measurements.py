@@ -225,3 +225,67 @@ def test_positions_for_a_2d_model(data):
     flat = Measurements(data.freqs, data.frf, data.sensors, data.positions * [1, 1, 0],
                         data.references)  # fmt: skip
     assert flat.positions_in(2).shape == (3, 2)
+
+
+# -- units ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("label", "quantity", "factor"),
+    [
+        ("kPa", "pressure", 1e3),  # 1 kPa = 1000 Pa
+        ("mbar", "pressure", 100.0),  # 1 mbar = 1e-3 * 1e5 Pa
+        ("N/m^2", "pressure", 1.0),
+        ("N/m2", "pressure", 1.0),  # a digit after a unit is an exponent
+        ("mm/s", "velocity", 1e-3),
+        ("m3/s", "volume_velocity", 1.0),
+        ("l/s", "volume_velocity", 1e-3),  # 1 litre = 1e-3 m³
+        ("mV", "voltage", 1e-3),
+        ("N", "force", 1.0),
+        ("g", "acceleration", 9.80665),  # standard gravity, not the gram
+        ("in", "displacement", 0.0254),
+    ],
+)
+def test_units_are_parsed_and_converted_to_si(label, quantity, factor):
+    from cre.units import quantity_of
+
+    found, value = quantity_of(label)
+    # pint computes prefixed factors in floating point: one or two roundings.
+    assert found == quantity and value == pytest.approx(factor, rel=4e-16)
+
+
+def test_frf_units_and_their_denominators():
+    from cre.units import frf_unit
+
+    assert frf_unit("Pa/(m/s)") == ("velocity", 1.0)
+    assert frf_unit("Pa s/m") == ("velocity", 1.0)
+    kind, factor = frf_unit("kPa/(mm/s)")  # 1e3 Pa per 1e-3 m/s
+    assert kind == "velocity" and factor == pytest.approx(1e6, rel=4e-16)
+    kind, factor = frf_unit("Pa/(l/s)")  # 1 Pa per 1e-3 m³/s
+    assert kind == "volume_velocity" and factor == pytest.approx(1e3, rel=4e-16)
+    kind, factor = frf_unit("mPa/mV")
+    assert kind == "voltage" and factor == pytest.approx(1.0, rel=4e-16)
+    with pytest.raises(ValueError, match=r"'Pa/N' is pressure per force; cre needs pressure per"):
+        frf_unit("Pa/N")
+    with pytest.raises(ValueError, match=r"acceleration per force"):
+        frf_unit("(m/s^2)/N")
+
+
+@pytest.mark.parametrize("label", ["dB", "dB re 20 uPa", "dB(A)"])
+def test_decibels_are_refused(label):
+    from cre.units import UnitError, quantity_of
+
+    with pytest.raises(UnitError, match="level in dB; cre needs complex FRFs in linear units"):
+        quantity_of(label)
+
+
+def test_unreadable_labels_are_refused_not_guessed():
+    from cre.units import UnitError, length_factor, quantity_of
+
+    # A byte lost to the writer's encoding: pint alone would drop it and read m/(N s).
+    with pytest.raises(UnitError, match="cannot be read as a unit \\(character '\ufffd'\\)"):
+        quantity_of("(1/N)*(m/s\ufffd)")
+    with pytest.raises(UnitError, match="'EU' is none of pressure"):
+        quantity_of("EU")
+    with pytest.raises(UnitError, match="'s' is not a length unit"):
+        length_factor("s")
