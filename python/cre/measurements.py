@@ -4,14 +4,8 @@ A :class:`Measurements` holds the FRFs ``H = p/u`` (pressure per normal
 velocity of the excited panel, Pa·s/m) of every microphone for every reference
 (load case), on one frequency grid, with the microphone positions. It is read
 from a Universal File (datasets 58 and 15/2411, see :mod:`cre.uff`) or from a
-plain CSV pair:
-
-``sensors.csv``
-    ``sensor,x,y,z[,sigma]`` — positions in m, optional noise level ``sigma``
-    (standard deviation of the FRF, Pa·s/m) per sensor;
-``frf.csv``
-    ``frequency,sensor,reference,re,im`` — one row per frequency (Hz), sensor
-    and reference.
+plain CSV pair (``sensors.csv`` and ``frf.csv``, see :mod:`cre.csv_pair`), both
+by :func:`read_measurements`.
 
 Every reader raises :class:`MeasurementError` (a ``ValueError``) naming the
 file, the field and the offending value; no reader ever writes to its inputs.
@@ -19,8 +13,6 @@ file, the field and the offending value; no reader ever writes to its inputs.
 
 from __future__ import annotations
 
-import csv
-import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -30,9 +22,6 @@ import numpy as np
 
 #: Relative tolerance under which two frequency grids are the same grid.
 SAME_GRID_RTOL = 1e-9
-
-SENSOR_COLUMNS = ("sensor", "x", "y", "z")
-FRF_COLUMNS = ("frequency", "sensor", "reference", "re", "im")
 
 
 class MeasurementError(ValueError):
@@ -230,144 +219,6 @@ def _check_finite(source, what, frf, freqs, refs, sensors) -> None:
         )
 
 
-# -- CSV pair --------------------------------------------------------------------------
-
-
-def _rows(path: Path, columns: Sequence[str], optional: Sequence[str] = ()):
-    """Rows of a CSV file with a header, as (line number, dict); checks the header."""
-    if not path.is_file():
-        raise MeasurementError(f"{path}: file not found")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MeasurementError(f"{path}: cannot read the file as text: {exc}") from None
-    reader = csv.reader(text.splitlines())
-    header = [h.strip().lower() for h in next(reader, [])]
-    missing = [c for c in columns if c not in header]
-    extra = [h for h in header if h not in (*columns, *optional)]
-    if missing or extra:
-        raise MeasurementError(
-            f"{path}, line 1: header {','.join(header) or '(empty)'!r} must be "
-            f"{','.join(columns)}" + (f"[,{','.join(optional)}]" if optional else "")
-        )
-    for line, values in enumerate(reader, start=2):
-        if not values or all(not v.strip() for v in values):
-            continue
-        if len(values) != len(header):
-            raise MeasurementError(
-                f"{path}, line {line}: {len(values)} fields, the header has {len(header)}"
-            )
-        yield line, {h: v.strip() for h, v in zip(header, values, strict=True)}
-
-
-def _number(path: Path, line: int, column: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise MeasurementError(f"{path}, line {line}, column {column!r}: {text!r} is not a number")
-    return value
-
-
-def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
-    """Read measurements from ``sensors.csv`` and ``frf.csv`` (formats in the module doc).
-
-    Parameters
-    ----------
-    sensors : str or Path
-        ``sensor,x,y,z[,sigma]``: positions, m; ``sigma``, Pa·s/m.
-    frf : str or Path
-        ``frequency,sensor,reference,re,im``: frequency, Hz; FRF, Pa·s/m.
-        Every (frequency, sensor, reference) must appear exactly once.
-
-    Returns
-    -------
-    Measurements
-        Sensors in the order of ``sensors.csv``, references in order of first
-        appearance in ``frf.csv``.
-    """
-    sensors, frf = Path(sensors), Path(frf)
-    names, positions, sigmas = [], [], []
-    for line, row in _rows(sensors, SENSOR_COLUMNS, ("sigma",)):
-        if not row["sensor"]:
-            raise MeasurementError(f"{sensors}, line {line}, column 'sensor': empty name")
-        if row["sensor"] in names:
-            raise MeasurementError(f"{sensors}, line {line}: sensor {row['sensor']!r} repeated")
-        names.append(row["sensor"])
-        positions.append([_number(sensors, line, c, row[c]) for c in "xyz"])
-        if "sigma" in row:
-            sigmas.append(_number(sensors, line, "sigma", row["sigma"]))
-    if not names:
-        raise MeasurementError(f"{sensors}: no sensors")
-    values: dict[tuple[float, str, str], complex] = {}
-    refs: list[str] = []
-    for line, row in _rows(frf, FRF_COLUMNS):
-        f = _number(frf, line, "frequency", row["frequency"])
-        if f <= 0:
-            raise MeasurementError(f"{frf}, line {line}, column 'frequency': {f:g} Hz is not > 0")
-        if row["sensor"] not in names:
-            raise MeasurementError(
-                f"{frf}, line {line}, column 'sensor': {row['sensor']!r} has no coordinates "
-                f"in {sensors}"
-            )
-        key = (f, row["sensor"], row["reference"])
-        if key in values:
-            raise MeasurementError(f"{frf}, line {line}: a second row for {key}")
-        values[key] = complex(
-            _number(frf, line, "re", row["re"]), _number(frf, line, "im", row["im"])
-        )
-        if row["reference"] not in refs:
-            refs.append(row["reference"])
-    if not values:
-        raise MeasurementError(f"{frf}: no FRF rows")
-    freqs = sorted({k[0] for k in values})
-    table = np.empty((len(freqs), len(refs), len(names)), dtype=complex)
-    for i, f in enumerate(freqs):
-        for r, ref in enumerate(refs):
-            for s, name in enumerate(names):
-                try:
-                    table[i, r, s] = values[(f, name, ref)]
-                except KeyError:
-                    raise MeasurementError(
-                        f"{frf}: no row for frequency {f:g} Hz, sensor {name!r}, reference "
-                        f"{ref!r} (every sensor needs every frequency and reference)"
-                    ) from None
-    return Measurements(
-        np.array(freqs),
-        table,
-        tuple(names),
-        np.array(positions),
-        tuple(refs),
-        sigma=np.array(sigmas) if sigmas else None,
-        source=f"{sensors} + {frf}",
-    )
-
-
-def write_csv_pair(measurements: Measurements, sensors: str | Path, frf: str | Path) -> None:
-    """Write measurements (or model FRFs) as a CSV pair that :func:`read_csv_pair` reads.
-
-    Values are written with 17 significant digits, so the round trip is exact.
-    """
-    m = measurements
-    with open(sensors, "w", newline="", encoding="utf-8") as fh:
-        out = csv.writer(fh)
-        out.writerow([*SENSOR_COLUMNS, *(["sigma"] if m.sigma is not None else [])])
-        for s, name in enumerate(m.sensors):
-            extra = [repr(float(m.sigma[s]))] if m.sigma is not None else []
-            out.writerow([name, *(repr(float(x)) for x in m.positions[s]), *extra])
-    with open(frf, "w", newline="", encoding="utf-8") as fh:
-        out = csv.writer(fh)
-        out.writerow(FRF_COLUMNS)
-        for i, f in enumerate(m.freqs):
-            for r, ref in enumerate(m.references):
-                for s, name in enumerate(m.sensors):
-                    h = m.frf[i, r, s]
-                    out.writerow(
-                        [repr(float(f)), name, ref, repr(float(h.real)), repr(float(h.imag))]
-                    )
-
-
 def read_measurements(
     file: str | Path | None = None,
     *,
@@ -394,4 +245,16 @@ def read_measurements(
         return read_uff(file, coordinates=coordinates)
     if sensors is None or frf is None:
         raise MeasurementError("a CSV pair needs both sensors.csv and frf.csv")
+    from cre.csv_pair import read_csv_pair
+
     return read_csv_pair(sensors, frf)
+
+
+def __getattr__(name: str):
+    # The CSV pair lives in cre.csv_pair, which imports this module; its functions
+    # stay importable from here, loaded on first use.
+    if name in ("read_csv_pair", "write_csv_pair"):
+        from cre import csv_pair
+
+        return getattr(csv_pair, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
