@@ -16,11 +16,9 @@ from cre.model import AcousticModel
 from cre.study import load_study
 from cre.update import Stage1Result, fit_stage2, stage1
 
-#: What a UFF 58 round trip keeps of a double: pyuff writes complex doubles as
-#: %20.11e, 12 significant digits, so each part is off by at most half a unit
-#: of the last (5e-12 relative), which bounds |Δh|/|h| too; reading the
-#: decimal back adds one double rounding (≤ 1.2e-16).
-UFF_RTOL = 0.5e-11 + 1.2e-16
+#: What a UFF 58 round trip keeps of a double: all of it (cre writes binary 58b,
+#: whose frequencies and values are IEEE doubles).
+UFF_RTOL = 0.0
 
 
 def small_study(folder: Path, freqs, models=None, mesh_size=0.15) -> Path:

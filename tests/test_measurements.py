@@ -1,6 +1,7 @@
 """Measured FRFs: UFF and CSV readers, writers, round trips and bad input."""
 
 import hashlib
+import struct
 import warnings
 
 import numpy as np
@@ -10,6 +11,7 @@ import pyuff
 from cre.measurements import (
     InterpolationWarning,
     MeasurementError,
+    MeasurementNote,
     Measurements,
     read_csv_pair,
     read_measurements,
@@ -33,8 +35,15 @@ def data():
     freqs = np.arange(50.0, 120.1, 2.5)
     frf = rng.normal(size=(len(freqs), 2, 3)) + 1j * rng.normal(size=(len(freqs), 2, 3))
     positions = rng.uniform(0.1, 1.0, size=(3, 3))
-    return Measurements(freqs, frf * 10, ("3", "7", "12"), positions, ("1", "2"),
-                        sigma=np.array([0.1, 0.2, 0.3]), source="test")  # fmt: skip
+    return Measurements(
+        freqs,
+        frf * 10,
+        ("3", "7", "12"),
+        positions,
+        ("1", "2"),
+        sigma=np.array([0.1, 0.2, 0.3]),
+        source="test",
+    )
 
 
 @pytest.fixture
@@ -44,22 +53,75 @@ def uff_file(tmp_path, data):
     return path
 
 
-def test_uff_round_trip(uff_file, data):
+def test_uff_round_trip_is_exact(uff_file, data):
+    # Binary 58b: frequencies and values are stored as doubles; 2411 coordinates with
+    # 17 significant digits, which read back to the same double.
     back = read_uff(uff_file)
     assert back.sensors == data.sensors and back.references == data.references
-    np.testing.assert_allclose(back.freqs, data.freqs, rtol=1e-6)
-    np.testing.assert_allclose(back.frf, data.frf, rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(back.positions, data.positions, rtol=1e-5)
-    assert back.sigma is None
+    assert np.array_equal(back.freqs, data.freqs) and np.array_equal(back.frf, data.frf)
+    assert np.array_equal(back.positions, data.positions)
+    assert back.sigma is None and back.denominators == ("velocity", "velocity")
+    assert back.notes == ()
 
 
-def test_uff_names_that_are_not_node_numbers_are_numbered(tmp_path, data):
+def test_uff_names_denominators_and_directions_survive_a_round_trip(tmp_path, data):
     path = tmp_path / "named.uff"
-    write_uff(path, data.freqs, data.frf, ("ear", "b", "c"), data.positions[:, :2], ("dash", "x"))
+    sensors, refs = ("driver_ear", "b 2", "rear-left"), ("3:+Z", "loudspeaker")
+    write_uff(
+        path,
+        data.freqs,
+        data.frf,
+        sensors,
+        data.positions[:, :2],
+        refs,
+        denominators=("volume_velocity", "voltage"),
+    )
     back = read_uff(path)
-    assert back.sensors == ("1", "2", "3") and back.references == ("1", "2")
-    np.testing.assert_allclose(back.positions[:, 2], 0.0)
-    np.testing.assert_allclose(back.frf, data.frf, rtol=1e-10, atol=1e-10)
+    assert back.sensors == sensors and back.references == refs
+    assert back.denominators == ("volume_velocity", "voltage")
+    assert np.array_equal(back.positions[:, :2], data.positions[:, :2])
+    assert np.array_equal(back.positions[:, 2], np.zeros(3))
+    assert np.array_equal(back.frf, data.frf)
+    sets = pyuff.UFF(str(path)).read_sets()
+    frfs = [s for s in sets if s["type"] == 58]
+    assert [(s["ref_node"], s["ref_dir"]) for s in frfs[:3]] == [(3, 3)] * 3  # "3:+Z"
+    assert {s["orddenom_axis_units_lab"] for s in frfs} == {"m^3/s", "V"}
+
+
+def test_pyuff_reads_what_cre_writes(uff_file, data):
+    sets = pyuff.UFF(str(uff_file)).read_sets()
+    assert [s["type"] for s in sets[:3]] == [151, 164, 2411]
+    assert sets[1]["length"] == 1.0 and sets[1]["force"] == 1.0  # SI
+    assert np.array_equal(np.column_stack([sets[2][c] for c in "xyz"]), data.positions)
+    frfs = sets[3:]
+    assert len(frfs) == 6 and all(s["type"] == 58 and s["binary"] == 1 for s in frfs)
+    first = frfs[0]
+    assert (first["rsp_node"], first["ref_node"], first["func_type"]) == (3, 1, 4)
+    assert (first["ordinate_axis_units_lab"], first["orddenom_axis_units_lab"]) == ("Pa", "m/s")
+    assert np.array_equal(first["x"], data.freqs) and np.array_equal(
+        first["data"], data.frf[:, 0, 0]
+    )
+
+
+def test_csv_to_uff_to_read_keeps_names(tmp_path, data):
+    named = Measurements(
+        data.freqs, data.frf, ("driver_ear", "7", "x"), data.positions, ("dash", "roof")
+    )
+    write_csv_pair(named, tmp_path / "s.csv", tmp_path / "f.csv")
+    csv = read_measurements(sensors=tmp_path / "s.csv", frf=tmp_path / "f.csv")
+    write_uff(tmp_path / "f.uff", csv.freqs, csv.frf, csv.sensors, csv.positions, csv.references)
+    back = read_uff(tmp_path / "f.uff")
+    assert back.sensors == named.sensors and back.references == named.references
+    assert np.array_equal(back.frf, named.frf)
+
+
+def test_names_an_id_line_cannot_hold_are_refused(tmp_path, data):
+    for names in (("a" * 71, "b", "c"), (" ear", "b", "c"), ("a", "a", "c")):
+        with pytest.raises(ValueError, match="sensor name"):
+            write_uff(
+                tmp_path / "x.uff", data.freqs, data.frf, names, data.positions, data.references
+            )
+    assert not (tmp_path / "x.uff").exists()
 
 
 def test_csv_round_trip_is_exact(tmp_path, data):
@@ -72,19 +134,19 @@ def test_csv_round_trip_is_exact(tmp_path, data):
 
 
 def split_coordinates(uff_file):
-    """Move the dataset 15 of a file written by write_uff into its own file."""
-    text = uff_file.read_text()
-    end = text.index("    -1\n", 7) + len("    -1\n")
+    """Move header, units and nodes (151, 164, 2411) of a file by write_uff to a file."""
+    data = uff_file.read_bytes()
+    end = data.index(b"\n    -1\n", data.index(b"  2411")) + len(b"\n    -1\n")
     nodes = uff_file.with_name("nodes.uff")
-    nodes.write_text(text[:end])
-    uff_file.write_text(text[end:])
+    nodes.write_bytes(data[:end])
+    uff_file.write_bytes(data[end:])
     return nodes
 
 
 def test_coordinates_from_a_separate_file(uff_file, data):
     nodes = split_coordinates(uff_file)
     back = read_uff(uff_file, coordinates=nodes)
-    np.testing.assert_allclose(back.positions, data.positions, rtol=1e-5)
+    assert np.array_equal(back.positions, data.positions) and back.notes == ()
 
 
 def test_coordinates_from_dataset_2411_in_mm(uff_file, data):
@@ -92,25 +154,45 @@ def test_coordinates_from_dataset_2411_in_mm(uff_file, data):
     nodes = uff_file.with_name("nodes2411.uff")
     n = len(data.sensors)
     sets = [
-        pyuff.prepare_164(units_code=5, units_description="mm", temp_mode=1, length=1000.0,
-                          force=1.0, temp=1.0, temp_offset=273.15),
-        pyuff.prepare_2411(node_nums=np.array([int(s) for s in data.sensors]),
-                           def_cs=np.zeros(n, int), disp_cs=np.zeros(n, int),
-                           color=np.zeros(n, int), x=data.positions[:, 0] * 1000,
-                           y=data.positions[:, 1] * 1000, z=data.positions[:, 2] * 1000),
-    ]  # fmt: skip
+        pyuff.prepare_164(
+            units_code=5,
+            units_description="mm",
+            temp_mode=1,
+            length=1000.0,
+            force=1.0,
+            temp=1.0,
+            temp_offset=273.15,
+        ),
+        pyuff.prepare_2411(
+            node_nums=np.array([int(s) for s in data.sensors]),
+            def_cs=np.zeros(n, int),
+            disp_cs=np.zeros(n, int),
+            color=np.zeros(n, int),
+            x=data.positions[:, 0] * 1000,
+            y=data.positions[:, 1] * 1000,
+            z=data.positions[:, 2] * 1000,
+        ),
+    ]
     pyuff.UFF(str(nodes)).write_sets(sets, mode="overwrite")
     back = read_uff(uff_file, coordinates=nodes)
-    np.testing.assert_allclose(back.positions, data.positions, rtol=1e-12)
+    # x * 1000 / 1000: two roundings of 2**-53 each.
+    np.testing.assert_allclose(back.positions, data.positions, rtol=3e-16)
+    # The file's dataset 164 wins; a length_unit that disagrees is an error, one that agrees not.
+    assert np.array_equal(
+        read_uff(uff_file, coordinates=nodes, length_unit="mm").positions, back.positions
+    )
+    with pytest.raises(MeasurementError, match=r"length_unit = 'cm' conflicts with .*164"):
+        read_uff(uff_file, coordinates=nodes, length_unit="cm")
 
 
 def check_error(path, pattern, *args, **kwargs):
-    """The reader raises MeasurementError matching ``pattern`` and leaves the folder as it was."""
+    """The reader raises a one-line MeasurementError matching ``pattern``, naming the file,
+    and leaves the folder as it was."""
     before = digest(path.parent)
     with pytest.raises(MeasurementError, match=pattern) as info:
         read_uff(path, *args, **kwargs)
     assert digest(path.parent) == before
-    assert str(path) in str(info.value)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
     return str(info.value)
 
 
@@ -120,18 +202,30 @@ def test_sensor_without_coordinates(uff_file):
     assert "15 or 2411" in message
 
 
-def test_truncated_uff(uff_file):
-    text = uff_file.read_text()
-    uff_file.write_text(text[: int(len(text) * 0.6)])
-    check_error(uff_file, "truncated")
+def test_truncated_copies_are_refused_naming_the_dataset(tmp_path, uff_file):
+    data = uff_file.read_bytes()
+    last = data.rindex(b"    58b")
+    # Cuts in the header datasets, in a binary block's header and values, and just before
+    # the closing delimiter of the last dataset.
+    cuts = [50, 400, last + 200, last + 700, len(data) - 20, len(data) - 5]
+    for cut in cuts:
+        copy = tmp_path / f"cut{cut}.uff"
+        copy.write_bytes(data[:cut])
+        message = check_error(copy, r"dataset #\d+ .*(truncated|malformed)")
+        assert f"cut{cut}.uff" in message
 
 
-def test_truncated_inside_values_with_closing_delimiter(uff_file):
-    lines = uff_file.read_text().splitlines(keepends=True)
-    last_header = max(i for i, line in enumerate(lines) if line.startswith("    58"))
-    del lines[last_header + 14 : last_header + 20]  # values lost, closing -1 kept
-    uff_file.write_text("".join(lines))
-    check_error(uff_file, r"header says 29 values, the file holds 23")
+def test_binary_values_lost_with_the_closing_delimiter_kept(uff_file):
+    data = uff_file.read_bytes()
+    start = data.rindex(b"    58b")
+    values = start + len(b"".join(data[start:].splitlines(keepends=True)[:12]))
+    # One line of an uneven complex dataset: frequency, real, imaginary part, 8 bytes each.
+    uff_file.write_bytes(data[:values] + data[values + 24 :])
+    check_error(
+        uff_file,
+        r"dataset #9 \(58, response node 12, reference node 2\): header says "
+        r"29 values, the file holds 28",
+    )
 
 
 def test_binary_garbage(tmp_path):
@@ -146,9 +240,9 @@ def test_missing_file(tmp_path):
 
 
 def replace_in_58(path, old, new, count=1):
-    text = path.read_text()
-    assert old in text
-    path.write_text(text.replace(old, new, count))
+    data = path.read_bytes()
+    assert old.encode() in data
+    path.write_bytes(data.replace(old.encode(), new.encode(), count))
 
 
 def test_frequency_units_must_be_hz(uff_file):
@@ -156,21 +250,46 @@ def test_frequency_units_must_be_hz(uff_file):
     check_error(uff_file, r"abscissa units 'rad/s'; frequencies must be in Hz")
 
 
+def test_frequencies_in_khz_are_converted(uff_file, data):
+    replace_in_58(uff_file, "Hz                  ", "kHz                 ", count=-1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no line dropped, nothing to note
+        back = read_uff(uff_file, band=(50e3, 120e3))
+    np.testing.assert_allclose(back.freqs, data.freqs * 1e3, rtol=1e-15)
+
+
 def test_abscissa_that_is_time(uff_file):
     replace_in_58(uff_file, "        18    0    0    0", "        17    0    0    0")
     check_error(uff_file, "abscissa is time, not frequency")
 
 
-def test_mismatched_ordinate_units(uff_file):
-    # Both spellings are pressure, but one file must use one unit throughout.
-    replace_in_58(uff_file, "Pa                  ", "N/m^2               ")
-    message = check_error(uff_file, r"dataset #3 .*ordinate units 'Pa / m/s' differ")
-    assert "'N/m^2 / m/s' of dataset #2" in message
+def test_ordinate_units_are_converted_dataset_by_dataset(uff_file, data):
+    # One dataset in kPa, the others in Pa: each is converted, with a note.
+    replace_in_58(uff_file, "Pa                  ", "kPa                 ")
+    with pytest.warns(
+        MeasurementNote,
+        match=r"dataset #4 \(58\) in kPa / m/s converted to "
+        r"Pa/\(m/s\) \(x 1000\)",
+    ):
+        back = read_uff(uff_file)
+    np.testing.assert_allclose(back.frf[:, 0, 0], 1000 * data.frf[:, 0, 0], rtol=1e-15)
+    assert np.array_equal(back.frf[:, :, 1:], data.frf[:, :, 1:])
+    assert len(back.notes) == 1
 
 
 def test_ordinate_units_that_are_not_pressure_per_velocity(uff_file):
     replace_in_58(uff_file, "Pa                  ", "g                   ", count=-1)
-    check_error(uff_file, r"ordinate units 'g / m/s'; cre needs pressure per velocity")
+    check_error(
+        uff_file,
+        r"dataset #4 \(58, response node 3, reference node 1\): holds "
+        r"acceleration per velocity \(g / m/s\); cre needs pressure per "
+        r"volume velocity .*cre has no structural model",
+    )
+
+
+def test_levels_in_db_are_refused(uff_file):
+    replace_in_58(uff_file, "Pa                  ", "dB                  ", count=-1)
+    check_error(uff_file, r"dataset #4 .*ordinate units 'dB' is a level in dB")
 
 
 def test_function_type_must_be_frf(uff_file):
@@ -179,11 +298,13 @@ def test_function_type_must_be_frf(uff_file):
 
 
 def test_nan_in_uff(uff_file):
-    lines = uff_file.read_text().splitlines(keepends=True)
-    i = next(i for i, line in enumerate(lines) if line.startswith("    58")) + 12
-    lines[i] = lines[i][:13] + "{:>20}".format("nan") + lines[i][33:]
-    uff_file.write_text("".join(lines))
-    check_error(uff_file, r"value at 50 Hz is \(?nan.*not a finite number")
+    data = uff_file.read_bytes()
+    start = data.index(b"    58b")
+    values = start + len(b"".join(data[start:].splitlines(keepends=True)[:12]))
+    # The real part of the first value, after its frequency (little-endian doubles).
+    nan = struct.pack("<d", float("nan"))
+    uff_file.write_bytes(data[: values + 8] + nan + data[values + 16 :])
+    check_error(uff_file, r"dataset #4 .*value at 50 Hz is \(?nan.*not a finite number")
 
 
 def test_csv_errors_name_file_line_and_value(tmp_path, data):
@@ -222,8 +343,9 @@ def test_interpolation_is_said_and_extrapolation_refused(data):
 def test_positions_for_a_2d_model(data):
     with pytest.raises(MeasurementError, match="mesh is 2D"):
         data.positions_in(2)
-    flat = Measurements(data.freqs, data.frf, data.sensors, data.positions * [1, 1, 0],
-                        data.references)  # fmt: skip
+    flat = Measurements(
+        data.freqs, data.frf, data.sensors, data.positions * [1, 1, 0], data.references
+    )
     assert flat.positions_in(2).shape == (3, 2)
 
 

@@ -7,7 +7,11 @@
     ``frequency,sensor,reference,re,im`` — one row per frequency (Hz), sensor
     and reference.
 
-Errors name the file, the line, the column and the value.
+Positions are in ``length_unit`` (default m), FRFs and ``sigma`` in
+``frf_unit`` (default Pa/(m/s)); both are parsed by pint (:mod:`cre.units`)
+and converted to SI, and ``frf_unit`` gives the denominator of every
+reference (velocity, volume velocity or voltage). Rows at 0 Hz are dropped
+with a note. Errors name the file, the line, the column and the value.
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.measurements import MeasurementError, Measurements
+from cre import units
+from cre.measurements import MeasurementError, Measurements, lines_note, note
 
 SENSOR_COLUMNS = ("sensor", "x", "y", "z")
 FRF_COLUMNS = ("frequency", "sensor", "reference", "re", "im")
@@ -62,16 +67,32 @@ def _number(path: Path, line: int, column: str, text: str) -> float:
     return value
 
 
-def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
+def read_csv_pair(
+    sensors: str | Path,
+    frf: str | Path,
+    *,
+    frf_unit: str = "Pa/(m/s)",
+    length_unit: str = "m",
+    band: tuple[float, float] | None = None,
+) -> Measurements:
     """Read measurements from ``sensors.csv`` and ``frf.csv`` (formats in the module doc).
 
     Parameters
     ----------
     sensors : str or Path
-        ``sensor,x,y,z[,sigma]``: positions, m; ``sigma``, Pa·s/m.
+        ``sensor,x,y,z[,sigma]``: positions in ``length_unit``; ``sigma`` in
+        ``frf_unit``.
     frf : str or Path
-        ``frequency,sensor,reference,re,im``: frequency, Hz; FRF, Pa·s/m.
-        Every (frequency, sensor, reference) must appear exactly once.
+        ``frequency,sensor,reference,re,im``: frequency, Hz; FRF in
+        ``frf_unit``. Every (frequency, sensor, reference) must appear
+        exactly once.
+    frf_unit : str
+        Pressure per velocity, volume velocity or voltage, e.g.
+        ``"Pa/(m/s)"``, ``"Pa/(m^3/s)"``, ``"Pa/(l/s)"``, ``"Pa/V"``.
+    length_unit : str
+        Unit of the positions, e.g. ``"m"``, ``"mm"``.
+    band : (float, float), optional
+        Keep only the frequencies in [f_lo, f_hi] Hz (with a note).
 
     Returns
     -------
@@ -80,6 +101,11 @@ def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
         appearance in ``frf.csv``.
     """
     sensors, frf = Path(sensors), Path(frf)
+    try:
+        denominator, factor = units.frf_unit(frf_unit)
+        metres = units.length_factor(length_unit)
+    except units.UnitError as exc:
+        raise MeasurementError(f"{sensors} + {frf}: {exc}") from None
     names, positions, sigmas = [], [], []
     for line, row in _rows(sensors, SENSOR_COLUMNS, ("sigma",)):
         if not row["sensor"]:
@@ -96,8 +122,8 @@ def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
     refs: list[str] = []
     for line, row in _rows(frf, FRF_COLUMNS):
         f = _number(frf, line, "frequency", row["frequency"])
-        if f <= 0:
-            raise MeasurementError(f"{frf}, line {line}, column 'frequency': {f:g} Hz is not > 0")
+        if f < 0:
+            raise MeasurementError(f"{frf}, line {line}, column 'frequency': {f:g} Hz is < 0")
         if row["sensor"] not in names:
             raise MeasurementError(
                 f"{frf}, line {line}, column 'sensor': {row['sensor']!r} has no coordinates "
@@ -113,7 +139,8 @@ def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
             refs.append(row["reference"])
     if not values:
         raise MeasurementError(f"{frf}: no FRF rows")
-    freqs = sorted({k[0] for k in values})
+    notes: list[str] = []
+    freqs = _kept(frf, sorted({k[0] for k in values}), band, notes)
     table = np.empty((len(freqs), len(refs), len(names)), dtype=complex)
     for i, f in enumerate(freqs):
         for r, ref in enumerate(refs):
@@ -125,15 +152,41 @@ def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
                         f"{frf}: no row for frequency {f:g} Hz, sensor {name!r}, reference "
                         f"{ref!r} (every sensor needs every frequency and reference)"
                     ) from None
+    if factor != 1.0:
+        note(
+            notes,
+            f"{frf}: FRFs in {frf_unit} converted to {units.FRF_SI[denominator]} (x {factor:.6g})",
+        )
+    if metres != 1.0:
+        note(notes, f"{sensors}: positions in {length_unit} converted to m (x {metres:.6g})")
     return Measurements(
         np.array(freqs),
-        table,
+        table * factor,
         tuple(names),
-        np.array(positions),
+        np.array(positions) * metres,
         tuple(refs),
-        sigma=np.array(sigmas) if sigmas else None,
+        sigma=np.array(sigmas) * factor if sigmas else None,
         source=f"{sensors} + {frf}",
+        notes=tuple(notes),
+        denominators=(denominator,) * len(refs),
     )
+
+
+def _kept(path: Path, freqs: list[float], band, notes: list[str]) -> list[float]:
+    """The frequencies above 0 Hz (and within ``band``), with a note of the others."""
+    grid = np.array(freqs)
+    keep = grid > 0
+    if band is not None:
+        tol = 1e-9 * max(abs(float(band[1])), 1.0)
+        keep &= (grid >= float(band[0]) - tol) & (grid <= float(band[1]) + tol)
+    if not keep.any():
+        raise MeasurementError(
+            f"{path}: no frequency above 0 Hz"
+            + (f" in {band[0]:g}-{band[1]:g} Hz" if band is not None else "")
+        )
+    if not keep.all():
+        note(notes, lines_note(str(path), grid, ~keep, band, "every sensor and reference"))
+    return [f for f, k in zip(freqs, keep, strict=True) if k]
 
 
 def write_csv_pair(measurements: Measurements, sensors: str | Path, frf: str | Path) -> None:

@@ -1,8 +1,10 @@
 """Measured frequency response functions: the data a model is updated against.
 
-A :class:`Measurements` holds the FRFs ``H = p/u`` (pressure per normal
-velocity of the excited panel, Pa·s/m) of every microphone for every reference
-(load case), on one frequency grid, with the microphone positions. It is read
+A :class:`Measurements` holds the FRFs of every microphone for every
+reference (load case), on one frequency grid, with the microphone positions:
+pressure per the reference's excitation, which is a normal velocity (Pa·s/m),
+a volume velocity (Pa·s/m³) or a loudspeaker voltage (Pa/V), one kind per
+reference (:attr:`Measurements.denominators`). It is read
 from a Universal File (datasets 58 and 15/2411, see :mod:`cre.uff`) or from a
 plain CSV pair (``sensors.csv`` and ``frf.csv``, see :mod:`cre.csv_pair`), both
 by :func:`read_measurements`.
@@ -22,6 +24,12 @@ import numpy as np
 
 #: Relative tolerance under which two frequency grids are the same grid.
 SAME_GRID_RTOL = 1e-9
+#: What the FRF of a reference is per: the kinds of :attr:`Measurements.denominators`.
+DENOMINATORS = ("velocity", "volume_velocity", "voltage")
+#: SI unit of the FRF of each denominator.
+FRF_UNITS = {"velocity": "Pa/(m/s)", "volume_velocity": "Pa/(m^3/s)", "voltage": "Pa/V"}
+#: Time conventions of measured FRFs: cre's own (e^{+jωt}) and its conjugate.
+CONVENTIONS = ("e+jwt", "e-jwt")
 
 
 class MeasurementError(ValueError):
@@ -30,6 +38,24 @@ class MeasurementError(ValueError):
 
 class InterpolationWarning(UserWarning):
     """Measured FRFs were interpolated to other frequencies than those measured."""
+
+
+class MeasurementNote(UserWarning):
+    """Something was done to measured data while reading them: lines dropped, units
+    converted, signs of directions applied, the time convention changed, units assumed.
+
+    The same text is kept in :attr:`Measurements.notes`.
+    """
+
+
+class LengthUnitWarning(MeasurementNote):
+    """Sensor coordinates without a length unit that look like millimetres read as metres."""
+
+
+def note(notes: list[str], text: str, category: type[UserWarning] = MeasurementNote) -> None:
+    """Add ``text`` to ``notes`` and warn it (the cli shows warnings as notes)."""
+    notes.append(text)
+    warnings.warn(text, category, stacklevel=3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,7 +67,8 @@ class Measurements:
     freqs : ndarray, shape (n_freqs,)
         Frequencies, Hz, strictly increasing.
     frf : ndarray of complex, shape (n_freqs, n_refs, n_sensors)
-        Pressure per unit normal velocity of the reference, Pa·s/m.
+        Pressure per unit excitation of each reference, in the SI unit of its
+        denominator (:data:`FRF_UNITS`), time dependence ``e^{+jωt}``.
     sensors : tuple of str
         Sensor (microphone) names.
     positions : ndarray, shape (n_sensors, 3)
@@ -54,6 +81,10 @@ class Measurements:
         The file(s) the data came from, used in messages.
     notes : tuple of str
         What was done to the data after reading (interpolation, ...).
+    denominators : tuple of str, optional
+        What the FRF of each reference is per: ``"velocity"`` (normal
+        velocity, m/s), ``"volume_velocity"`` (m³/s) or ``"voltage"`` (V);
+        all ``"velocity"`` when not given.
     """
 
     freqs: np.ndarray
@@ -64,6 +95,7 @@ class Measurements:
     sigma: np.ndarray | None = None
     source: str = "<memory>"
     notes: tuple[str, ...] = field(default=())
+    denominators: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -83,6 +115,13 @@ class Measurements:
             )
         if pos.shape != (len(sensors), 3):
             raise MeasurementError(f"{src}: positions must have shape ({len(sensors)}, 3)")
+        kinds = ("velocity",) * len(refs) if self.denominators is None else self.denominators
+        kinds = tuple(str(k) for k in kinds)
+        if len(kinds) != len(refs) or any(k not in DENOMINATORS for k in kinds):
+            raise MeasurementError(
+                f"{src}: denominators must be one of {', '.join(DENOMINATORS)} per reference "
+                f"({len(refs)}), got {kinds!r}"
+            )
         for what, names in (("sensor", sensors), ("reference", refs)):
             if len(set(names)) != len(names):
                 dup = next(n for n in names if names.count(n) > 1)
@@ -104,6 +143,7 @@ class Measurements:
         object.__setattr__(self, "sensors", sensors)
         object.__setattr__(self, "references", refs)
         object.__setattr__(self, "notes", tuple(self.notes))
+        object.__setattr__(self, "denominators", kinds)
 
     @property
     def n_sensors(self) -> int:
@@ -142,6 +182,7 @@ class Measurements:
             positions=self.positions[s_idx],
             references=tuple(self.references[i] for i in r_idx),
             sigma=None if self.sigma is None else self.sigma[s_idx],
+            denominators=tuple(self.denominators[i] for i in r_idx),
         )
 
     def at_frequencies(self, freqs: Sequence[float] | np.ndarray) -> Measurements:
@@ -225,6 +266,10 @@ def read_measurements(
     coordinates: str | Path | None = None,
     sensors: str | Path | None = None,
     frf: str | Path | None = None,
+    convention: str = "e+jwt",
+    length_unit: str | None = None,
+    frf_unit: str | None = None,
+    band: tuple[float, float] | None = None,
 ) -> Measurements:
     """Read measurements from a Universal File or from a CSV pair.
 
@@ -236,18 +281,77 @@ def read_measurements(
         A second Universal File with the coordinates, if ``file`` lacks them.
     sensors, frf : str or Path, optional
         The CSV pair, instead of ``file``.
+    convention : {"e+jwt", "e-jwt"}
+        Time dependence the FRFs were written for. FRFs of FFT analysers
+        follow ``e+jwt``, cre's own; ``e-jwt`` data are conjugated (with a
+        note).
+    length_unit : str, optional
+        Unit of the coordinates (``"mm"``, ...): for a Universal File when it
+        has no dataset 164 (with one, they must agree); for the CSV pair the
+        unit of ``sensors.csv`` (default m).
+    frf_unit : str, optional
+        Unit of the FRFs of the CSV pair (default ``"Pa/(m/s)"``; e.g.
+        ``"Pa/(m^3/s)"``, ``"Pa/V"``, ``"kPa/(mm/s)"``). For a Universal File
+        the file's own units win: a different ``frf_unit`` is an error.
+    band : (float, float), optional
+        Keep only the lines within [f_lo, f_hi] Hz (a note says which were
+        dropped). Lines at 0 Hz are always dropped, with a note.
     """
+    if convention not in CONVENTIONS:
+        raise MeasurementError(
+            f"convention must be {' or '.join(repr(c) for c in CONVENTIONS)}, got {convention!r}"
+        )
     if file is not None and (sensors is not None or frf is not None):
         raise MeasurementError("give either a Universal File or a sensors.csv + frf.csv pair")
     if file is not None:
         from cre.uff import read_uff
 
-        return read_uff(file, coordinates=coordinates)
-    if sensors is None or frf is None:
-        raise MeasurementError("a CSV pair needs both sensors.csv and frf.csv")
-    from cre.csv_pair import read_csv_pair
+        data = read_uff(
+            file, coordinates=coordinates, length_unit=length_unit, frf_unit=frf_unit, band=band
+        )
+    else:
+        if sensors is None or frf is None:
+            raise MeasurementError("a CSV pair needs both sensors.csv and frf.csv")
+        from cre.csv_pair import read_csv_pair
 
-    return read_csv_pair(sensors, frf)
+        data = read_csv_pair(
+            sensors, frf, frf_unit=frf_unit or "Pa/(m/s)", length_unit=length_unit or "m", band=band
+        )
+    return in_time_convention(data, convention)
+
+
+def in_time_convention(data: Measurements, convention: str) -> Measurements:
+    """Measurements written for ``convention`` in cre's ``e+jwt`` (conjugated if ``e-jwt``).
+
+    An FRF is the ratio of complex amplitudes; a signal written as
+    ``Re(X e^{+jωt})`` is ``Re(X* e^{-jωt})``, so the ``e-jwt`` amplitudes are
+    the conjugates of the ``e+jwt`` ones, and so are their ratios.
+    """
+    if convention not in CONVENTIONS:
+        raise MeasurementError(
+            f"convention must be {' or '.join(repr(c) for c in CONVENTIONS)}, got {convention!r}"
+        )
+    if convention == "e+jwt":
+        return data
+    notes: list[str] = list(data.notes)
+    note(notes, f"FRFs of {data.source} conjugated: written for e-jwt, cre uses e+jwt")
+    return replace(data, frf=np.conj(data.frf), notes=tuple(notes))
+
+
+def lines_note(source: str, freqs: np.ndarray, dropped: np.ndarray, band, places: str) -> str:
+    """The note of frequency lines dropped at reading: which lines of which datasets, and why."""
+    lines = freqs[dropped]
+    zero = lines <= 0
+    why = []
+    if zero.any():
+        at = "0 Hz" if np.all(lines[zero] == 0) else "or below 0 Hz"
+        why.append(f"{at} (cre needs frequencies > 0 Hz)")
+    if (~zero).any():
+        shown = ", ".join(f"{f:g}" for f in lines[~zero][:4]) + (
+            ", ..." if (~zero).sum() > 4 else ""
+        )
+        why.append(f"{int((~zero).sum())} outside the band {band[0]:g}-{band[1]:g} Hz ({shown} Hz)")
+    return f"{source}: dropped the line(s) at {' and '.join(why)} of {places}"
 
 
 def __getattr__(name: str):
