@@ -411,3 +411,82 @@ def test_unreadable_labels_are_refused_not_guessed():
         quantity_of("EU")
     with pytest.raises(UnitError, match="'s' is not a length unit"):
         length_factor("s")
+
+
+# -- denominators, time convention, CSV units --------------------------------------------
+
+
+def test_denominators_default_to_velocity_are_checked_and_selected(data):
+    assert data.denominators == ("velocity", "velocity")
+    mixed = Measurements(
+        data.freqs,
+        data.frf,
+        data.sensors,
+        data.positions,
+        data.references,
+        denominators=("voltage", "volume_velocity"),
+    )
+    assert mixed.select(references=["2"]).denominators == ("volume_velocity",)
+    for bad in (("voltage",), ("velocity", "force")):
+        with pytest.raises(MeasurementError, match="denominators must be one of velocity"):
+            Measurements(
+                data.freqs,
+                data.frf,
+                data.sensors,
+                data.positions,
+                data.references,
+                denominators=bad,
+            )
+
+
+def test_fft_frfs_follow_e_plus_jwt():
+    # An FFT analyser: H = Y/X from FFTs (kernel e^{-jωt}) of the input and of the output
+    # delayed by d samples. A delay τ is e^{-jωτ} in the e^{+jωt} convention, e^{+jωτ} in
+    # the other: the analyser's FRF follows e^{+jωt}.
+    n, d, rate = 1024, 5, 1000.0
+    x = np.random.default_rng(0).normal(size=n)
+    y = np.roll(x, d)  # periodic block: the delay is exact for the FFT
+    f = np.fft.rfftfreq(n, 1 / rate)[1:]
+    h = (np.fft.rfft(y) / np.fft.rfft(x))[1:]
+    np.testing.assert_allclose(h, np.exp(-2j * np.pi * f * d / rate), atol=1e-12)
+
+
+def test_e_minus_jwt_data_are_conjugated_with_a_note(tmp_path, data):
+    write_csv_pair(data, tmp_path / "s.csv", tmp_path / "f.csv")
+    with pytest.warns(MeasurementNote, match="conjugated: written for e-jwt, cre uses e\\+jwt"):
+        back = read_measurements(
+            sensors=tmp_path / "s.csv", frf=tmp_path / "f.csv", convention="e-jwt"
+        )
+    assert np.array_equal(back.frf, np.conj(data.frf)) and len(back.notes) == 1
+    with pytest.raises(MeasurementError, match="convention must be 'e\\+jwt' or 'e-jwt'"):
+        read_measurements(sensors=tmp_path / "s.csv", frf=tmp_path / "f.csv", convention="i")
+
+
+def test_csv_units_are_converted_and_give_the_denominator(tmp_path, data):
+    write_csv_pair(data, tmp_path / "s.csv", tmp_path / "f.csv")
+    with pytest.warns(MeasurementNote) as notes:
+        back = read_measurements(
+            sensors=tmp_path / "s.csv",
+            frf=tmp_path / "f.csv",
+            frf_unit="Pa/(l/s)",
+            length_unit="mm",
+        )
+    # 1 Pa/(l/s) = 1 Pa / 1e-3 m³/s = 1e3 Pa/(m³/s); 1 mm = 1e-3 m: one rounding each.
+    np.testing.assert_allclose(back.frf, data.frf * 1e3, rtol=2.3e-16)
+    np.testing.assert_allclose(back.sigma, data.sigma * 1e3, rtol=2.3e-16)
+    np.testing.assert_allclose(back.positions, data.positions * 1e-3, rtol=2.3e-16)
+    assert back.denominators == ("volume_velocity", "volume_velocity")
+    assert [str(w.message) for w in notes] == list(back.notes) and len(back.notes) == 2
+    with pytest.raises(MeasurementError, match=r"'Pa/N' is pressure per force"):
+        read_measurements(sensors=tmp_path / "s.csv", frf=tmp_path / "f.csv", frf_unit="Pa/N")
+
+
+def test_csv_rows_at_0_hz_are_dropped_with_a_note(tmp_path, data):
+    s, f = tmp_path / "s.csv", tmp_path / "f.csv"
+    write_csv_pair(data, s, f)
+    lines = f.read_text().splitlines()
+    extra = [line.replace(line.split(",")[0], "0.0", 1) for line in lines[1:7]]
+    f.write_text("\n".join([lines[0], *extra, *lines[1:]]) + "\n")
+    with pytest.warns(MeasurementNote, match=r"f\.csv: dropped the line\(s\) at 0 Hz"):
+        back = read_measurements(sensors=s, frf=f)
+    assert np.array_equal(back.freqs, data.freqs) and np.array_equal(back.frf, data.frf)
