@@ -1,11 +1,14 @@
 """Reading Gmsh files written by gmsh itself, and writing them back."""
 
+import warnings
+
 import gmsh
 import numpy as np
 import pytest
 
+from cre.mesh_check import MeshError
 from cre.mesh_data import MeshData
-from cre.mesh_io import read_mesh, write_mesh
+from cre.mesh_io import MeshUnitWarning, read_mesh, write_mesh
 
 FORMATS = [("2.2", 0), ("2.2", 1), ("4.1", 0), ("4.1", 1)]
 EDGES = {
@@ -145,3 +148,56 @@ def test_unused_nodes_in_file_are_dropped(tmp_path):
     assert np.array_equal(mesh.cells, [[0, 1, 2], [0, 2, 3]])
     assert np.array_equal(mesh.patches["base"], [[0, 1]])
     assert mesh.volume_name == "plate"
+
+
+def scaled_copy(mesh, factor, path):
+    """The same mesh with its coordinates multiplied by ``factor``, written binary (exact)."""
+    write_mesh(
+        MeshData(
+            points=mesh.points * factor,
+            cells=mesh.cells,
+            patches=mesh.patches,
+            volume_name=mesh.volume_name,
+        ),
+        path,
+        binary=True,
+    )
+    return path
+
+
+def test_a_mesh_in_mm_with_its_unit_is_the_mesh_in_m(tmp_path, box_coarse):
+    from cre.forward import frequency_response
+    from cre.model import AcousticModel
+
+    in_m = scaled_copy(box_coarse, 1.0, tmp_path / "m.msh")
+    in_mm = scaled_copy(box_coarse, 1000.0, tmp_path / "mm.msh")
+    metres = read_mesh(in_m)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 1 m box: plausible, no warning
+        millimetres = read_mesh(in_mm, unit="mm")
+    # x * 1000 * 0.001: two roundings of half an ulp, within 1 m.
+    np.testing.assert_allclose(millimetres.points, metres.points, rtol=0, atol=2.3e-16)
+    assert np.array_equal(millimetres.cells, metres.cells)
+    models = [AcousticModel(m, order=2) for m in (metres, millimetres)]
+    dofs = [m.dof_coordinates for m in models]
+    np.testing.assert_allclose(dofs[1], dofs[0], rtol=0, atol=4.5e-16)
+    sensors = np.array([[0.3, 0.2, 0.1], [0.8, 0.6, 0.5]])
+    frf = [frequency_response(m, [60.0, 150.0], sensors, {"x0": 1.0}).values for m in models]
+    # Coordinates equal to 2 ulp move the FRF by the condition number times that: below
+    # the first mode of the rigid box (171.5 Hz) it is small, and 1e-12 holds.
+    np.testing.assert_allclose(frf[1], frf[0], rtol=1e-12)
+
+
+def test_a_mesh_of_1200_m_is_warned_about(tmp_path, box_coarse):
+    in_mm = scaled_copy(box_coarse, 1200.0, tmp_path / "mm.msh")  # a 1.2 m box drawn in mm
+    with pytest.warns(
+        MeshUnitWarning,
+        match=r"the cavity spans 1200 m .*read with \[mesh\] "
+        r'unit = "m"\), outside the 1 cm to 50 m of a '
+        r'cavity; did you mean unit = "mm"\?',
+    ):
+        read_mesh(in_mm)
+    with pytest.warns(MeshUnitWarning, match=r'spans 0.0012 m .*did you mean unit = "m"\?'):
+        read_mesh(scaled_copy(box_coarse, 1.2, tmp_path / "m.msh"), unit="mm")
+    with pytest.raises(MeshError, match=r"mesh unit 'kg' is not a length unit"):
+        read_mesh(in_mm, unit="kg")

@@ -3,14 +3,19 @@
 Reading goes through meshio; writing goes through the ``gmsh`` package itself,
 so that written files are genuine Gmsh files with physical names in either
 format. Physical groups of dimension ``dim - 1`` become patches, the physical
-group of the volume cells gives ``volume_name``.
+group of the volume cells gives ``volume_name``. Coordinates are read in a
+length unit (metres unless told) and scaled to metres; a cavity whose
+largest extent in metres is outside 1 cm to 50 m is warned about
+(:class:`MeshUnitWarning`): it was probably drawn in another unit.
 """
 
 from __future__ import annotations
 
 import contextlib
 import itertools
+import math
 import threading
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -30,7 +35,18 @@ GMSH_TYPE = {(1, 2): 1, (2, 3): 2, (2, 6): 9, (3, 4): 4, (3, 10): 11}
 #: and 13) the other way round from meshio/VTK (13 and 23).
 TO_GMSH_ORDER = {10: [0, 1, 2, 3, 4, 5, 6, 7, 9, 8]}
 
+#: Length units of Gmsh files that studies name (``[mesh] unit``); read_mesh takes any.
+MESH_UNITS = ("m", "mm", "cm", "in")
+#: Largest extent (m) of a plausible cavity, from a shoe box to a hall.
+PLAUSIBLE_EXTENT = (0.01, 50.0)
+
 _SUPPORTED = "tetra (4 nodes) and tetra10 (10 nodes) in 3D, triangle (3) and triangle6 (6) in 2D"
+
+
+class MeshUnitWarning(UserWarning):
+    """A mesh whose size in metres is implausible for a cavity: probably the wrong unit."""
+
+
 # gmsh keeps one global state: sessions must not overlap between threads.
 _GMSH_LOCK = threading.RLock()
 _model_ids = itertools.count()
@@ -200,13 +216,18 @@ def mesh_from_meshio(mesh: meshio.Mesh, source: str) -> MeshData:
     )
 
 
-def read_mesh(path: str | Path) -> MeshData:
+def read_mesh(path: str | Path, unit: str = "m") -> MeshData:
     """Read and check a Gmsh ``.msh`` mesh (format 2.2 or 4.1, ASCII or binary).
 
     Parameters
     ----------
     path : str or Path
-        The mesh file. Coordinates are taken to be in metres.
+        The mesh file.
+    unit : str
+        Length unit of its coordinates (``"m"``, ``"mm"``, ``"cm"``, ``"in"``
+        or any length pint reads); they are scaled to metres. A
+        :class:`MeshUnitWarning` says when the cavity's largest extent is
+        outside 1 cm to 50 m in metres, with the unit that would fit.
 
     Returns
     -------
@@ -220,6 +241,7 @@ def read_mesh(path: str | Path) -> MeshData:
     """
     path = Path(path)
     source = str(path)
+    scale = _metres_per(unit, source)
     if not path.exists():
         raise MeshError(f"{source}: mesh file not found")
     if not path.is_file():
@@ -238,9 +260,44 @@ def read_mesh(path: str | Path) -> MeshData:
         raise MeshError(
             f"{source}: cannot read the file as a Gmsh .msh mesh (format 2.2 or 4.1): {detail}"
         ) from exc
+    if scale != 1.0:
+        raw.points = np.asarray(raw.points, dtype=np.float64) * scale
     mesh = mesh_from_meshio(raw, source)
+    _check_extent(mesh, unit, scale)
     check_mesh(mesh)
     return mesh
+
+
+def _metres_per(unit: str, source: str) -> float:
+    if unit == "m":  # the default: no need to build pint's registry
+        return 1.0
+    from cre.units import UnitError, length_factor
+
+    try:
+        return length_factor(unit)
+    except UnitError as exc:
+        raise MeshError(f"{source}: mesh unit {exc}") from None
+
+
+def _check_extent(mesh: MeshData, unit: str, scale: float) -> None:
+    """Warn when the cavity is smaller than 1 cm or larger than 50 m: a unit mistaken."""
+    extent = float(np.ptp(mesh.points, axis=0).max()) if len(mesh.points) else 0.0
+    low, high = PLAUSIBLE_EXTENT
+    if low <= extent <= high or extent == 0.0:
+        return
+    raw = extent / scale
+
+    def distance(candidate: str) -> float:  # from a cabin of about 2 m, on a log scale
+        return abs(math.log(raw * _metres_per(candidate, mesh.source) / 2.0))
+
+    fits = [u for u in MESH_UNITS if u != unit and low <= raw * _metres_per(u, "") <= high]
+    hint = f'; did you mean unit = "{min(fits, key=distance)}"?' if fits else ""
+    warnings.warn(
+        f"{mesh.source}: the cavity spans {extent:.4g} m (its largest extent, read with "
+        f'[mesh] unit = "{unit}"), outside the 1 cm to 50 m of a cavity{hint}',
+        MeshUnitWarning,
+        stacklevel=3,
+    )
 
 
 def write_mesh(
