@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cre._examples import write_example_study
+from cre.measurements import MeasurementNote
 from cre.study import StudyError, load_study
 
 BASE = """\
@@ -165,3 +166,59 @@ def test_syntax_error_and_missing_file(case, tmp_path):
     fails(case(BASE.replace("order = 1", "order = = 1")), "not valid TOML", "line 3")
     with pytest.raises(StudyError, match="study file not found"):
         load_study(tmp_path / "missing.toml")
+
+
+def test_mesh_unit(case, tmp_path):
+    metres = load_study(case(BASE))
+    mm = tmp_path / "mm.msh"
+    from cre.mesh_data import MeshData
+    from cre.mesh_io import write_mesh
+
+    m = metres.mesh
+    write_mesh(
+        MeshData(
+            points=m.points * 1000, cells=m.cells, patches=m.patches, volume_name=m.volume_name
+        ),
+        mm,
+        binary=True,
+    )
+    study = load_study(case(BASE.replace('file = "cabin.msh"', 'file = "mm.msh"\nunit = "mm"')))
+    np.testing.assert_allclose(study.mesh.points, m.points, rtol=0, atol=4.5e-16)  # 2 roundings
+    fails(
+        case(BASE.replace("order = 1", 'order = 1\nunit = "km"')),
+        "line 4",
+        "[mesh] unit: must be 'm', 'mm', 'cm', 'in', got 'km'",
+    )
+
+
+def test_measurement_units_and_convention(case, example, tmp_path):
+    for name in ("sensors.csv", "frf.csv"):
+        shutil.copy(example.parent / name, tmp_path / name)
+    pair = '[measurements]\nsensors = "sensors.csv"\nfrf = "frf.csv"\n'
+    base = BASE.replace("reference = 3", "reference = 1")  # the example's reference
+    plain = load_study(case(base + pair)).read_measurements()
+    keys = 'convention = "e-jwt"\nlength_unit = "mm"\nfrf_unit = "Pa/(l/s)"\n'
+    study = load_study(case(base + pair + keys))
+    assert (
+        study.measurements.convention,
+        study.measurements.length_unit,
+        study.measurements.frf_unit,
+    ) == ("e-jwt", "mm", "Pa/(l/s)")
+    with pytest.warns(MeasurementNote) as notes:
+        data = study.read_measurements()
+    assert len(notes) == 3 and "conjugated" in str(notes[2].message)  # and two conversions
+    # 1 mm = 1e-3 m, 1 Pa/(l/s) = 1e3 Pa/(m³/s): one rounding each.
+    np.testing.assert_allclose(data.positions, plain.positions * 1e-3, rtol=2.3e-16)
+    np.testing.assert_allclose(data.frf, np.conj(plain.frf) * 1e3, rtol=2.3e-16)
+    assert data.denominators == ("volume_velocity",)
+    for key, value, message in [
+        ("convention", '"e+iwt"', "[measurements] convention: must be 'e+jwt' or 'e-jwt'"),
+        ("length_unit", '"s"', "[measurements] length_unit: 's' is not a length unit"),
+        (
+            "frf_unit",
+            '"Pa/N"',
+            "[measurements] frf_unit: 'Pa/N' is pressure per force; cre "
+            "needs pressure per volume velocity",
+        ),
+    ]:
+        fails(case(base + pair + f"{key} = {value}\n"), "line 29", message)

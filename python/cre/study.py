@@ -5,6 +5,7 @@
     [mesh]
     file = "cabin.msh"            # Gmsh mesh, relative to this file
     order = 2                     # finite-element order, 1 or 2 (default 2)
+    unit = "m"                    # of the mesh's coordinates: "m", "mm", "cm" or "in"
 
     [fluid]
     temperature = 20.0            # °C; or density (kg/m³) and sound_speed (m/s)
@@ -26,6 +27,9 @@
     [measurements]
     file = "frf.uff"              # datasets 58 (+ 15/2411); coordinates = "nodes.uff"
     # or: sensors = "sensors.csv" and frf = "frf.csv"
+    # convention = "e+jwt"        # or "e-jwt": time convention of the FRFs
+    # length_unit = "mm"          # coordinates of a UFF without dataset 164, or of sensors.csv
+    # frf_unit = "Pa/(m^3/s)"     # CSV pair only (default Pa/(m/s)); a UFF has its own units
 
     [update]
     frequencies = { start = 50, stop = 350, step = 25 }   # Hz, or a list
@@ -52,7 +56,7 @@ from types import MappingProxyType
 from cre.admittance import available_models, get_model
 from cre.admittance.model import AdmittanceModel
 from cre.fluid import Fluid
-from cre.measurements import Measurements, read_measurements
+from cre.measurements import CONVENTIONS, Measurements, read_measurements
 from cre.mesh_check import MeshError, check_patch_names
 from cre.mesh_data import MeshData
 from cre.study_schema import (
@@ -142,11 +146,20 @@ class MeasurementFiles:
     coordinates: Path | None = None
     sensors: Path | None = None
     frf: Path | None = None
+    convention: str = "e+jwt"
+    length_unit: str | None = None
+    frf_unit: str | None = None
 
     def read(self) -> Measurements:
         """Read the measurements (see :func:`cre.measurements.read_measurements`)."""
         return read_measurements(
-            self.file, coordinates=self.coordinates, sensors=self.sensors, frf=self.frf
+            self.file,
+            coordinates=self.coordinates,
+            sensors=self.sensors,
+            frf=self.frf,
+            convention=self.convention,
+            length_unit=self.length_unit,
+            frf_unit=self.frf_unit,
         )
 
     @property
@@ -253,11 +266,11 @@ class Study:
         return out
 
 
-def _read_mesh(doc: Document, mesh_table: Table, path: Path) -> MeshData:
+def _read_mesh(doc: Document, mesh_table: Table, path: Path, unit: str = "m") -> MeshData:
     from cre.mesh_io import read_mesh
 
     try:
-        return read_mesh(path)
+        return read_mesh(path, unit=unit)
     except MeshError as exc:
         raise mesh_table.error("file", str(exc)) from None
 
@@ -298,12 +311,17 @@ def load_study(path: str | Path) -> Study:
                 else f"{doc.path}: missing section [[excitation]] (the vibrating patch)"
             )
 
-    mesh_t = doc.table(("mesh",), top.raw("mesh"), ("file", "order"))
+    mesh_t = doc.table(("mesh",), top.raw("mesh"), ("file", "order", "unit"))
     mesh_file = mesh_t.path("file", required=True, what="mesh file")
     order = mesh_t.raw("order") if "order" in mesh_t else 2
     if order not in (1, 2) or isinstance(order, bool):
         raise mesh_t.error("order", f"must be 1 or 2, got {order!r}")
-    mesh = _read_mesh(doc, mesh_t, mesh_file)
+    from cre.mesh_io import MESH_UNITS
+
+    unit = mesh_t.string("unit", default="m")
+    if unit not in MESH_UNITS:
+        raise mesh_t.error("unit", f"must be {', '.join(map(repr, MESH_UNITS))}, got {unit!r}")
+    mesh = _read_mesh(doc, mesh_t, mesh_file, unit)
 
     fluid = _fluid(doc, top.raw("fluid"))
 
@@ -337,7 +355,8 @@ def load_study(path: str | Path) -> Study:
     measurements = None
     if "measurements" in top:
         m = doc.table(("measurements",), top.raw("measurements"),
-                      ("file", "coordinates", "sensors", "frf"))  # fmt: skip
+                      ("file", "coordinates", "sensors", "frf", "convention", "length_unit",
+                       "frf_unit"))  # fmt: skip
         if "file" in m and ("sensors" in m or "frf" in m):
             raise m.error(None, "give either file (UFF) or sensors + frf (CSV pair), not both")
         if "file" not in m and not ("sensors" in m and "frf" in m):
@@ -349,6 +368,7 @@ def load_study(path: str | Path) -> Study:
             m.path("coordinates", what="coordinates file"),
             m.path("sensors", what="sensors file"),
             m.path("frf", what="FRF file"),
+            **_measurement_units(m),
         )
 
     update = None
@@ -372,6 +392,28 @@ def load_study(path: str | Path) -> Study:
 
     return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
                  measurements, update, forward, output, mesh)  # fmt: skip
+
+
+def _measurement_units(m: Table) -> dict:
+    """``convention``, ``length_unit`` and ``frf_unit`` of ``[measurements]``, checked."""
+    from cre import units
+
+    convention = m.string("convention", default="e+jwt")
+    if convention not in CONVENTIONS:
+        allowed = " or ".join(map(repr, CONVENTIONS))
+        raise m.error("convention", f"must be {allowed}, got {convention!r}")
+    length_unit, frf_unit = m.string("length_unit"), m.string("frf_unit")
+    try:
+        if length_unit is not None:
+            units.length_factor(length_unit)
+    except units.UnitError as exc:
+        raise m.error("length_unit", str(exc)) from None
+    try:
+        if frf_unit is not None:
+            units.frf_unit(frf_unit)
+    except units.UnitError as exc:
+        raise m.error("frf_unit", str(exc)) from None
+    return {"convention": convention, "length_unit": length_unit, "frf_unit": frf_unit}
 
 
 def _fluid(doc: Document, value) -> Fluid:
