@@ -144,7 +144,15 @@ def write_frfs(folder: ResultsFolder, frfs: Measurements, stem: str) -> dict[str
     with folder.atomic("sensors.csv") as sensors, folder.atomic(f"{stem}.csv") as table:
         write_csv_pair(frfs, sensors, table)
     with folder.atomic(f"{stem}.uff") as uff:
-        write_uff(uff, frfs.freqs, frfs.frf, frfs.sensors, frfs.positions, frfs.references)
+        write_uff(
+            uff,
+            frfs.freqs,
+            frfs.frf,
+            frfs.sensors,
+            frfs.positions,
+            frfs.references,
+            denominators=frfs.denominators,
+        )
     return {
         "sensors": folder.file("sensors.csv"),
         f"{stem} csv": folder.file(f"{stem}.csv"),
