@@ -22,12 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
+from cre import units
+
 #: Relative tolerance under which two frequency grids are the same grid.
 SAME_GRID_RTOL = 1e-9
 #: What the FRF of a reference is per: the kinds of :attr:`Measurements.denominators`.
-DENOMINATORS = ("velocity", "volume_velocity", "voltage")
+DENOMINATORS = units.FRF_DENOMINATORS
 #: SI unit of the FRF of each denominator.
-FRF_UNITS = {"velocity": "Pa/(m/s)", "volume_velocity": "Pa/(m^3/s)", "voltage": "Pa/V"}
+FRF_UNITS = units.FRF_SI
 #: Time conventions of measured FRFs: cre's own (e^{+jωt}) and its conjugate.
 CONVENTIONS = ("e+jwt", "e-jwt")
 

@@ -17,17 +17,6 @@ import pyuff
 
 from cre.measurements import MeasurementError
 
-#: Dataset numbers cre uses, for messages.
-DATASET_NAMES = {
-    15: "nodes",
-    18: "coordinate systems",
-    58: "function at nodal DOF",
-    82: "trace lines",
-    151: "header",
-    164: "units",
-    2411: "nodes",
-    2420: "coordinate systems",
-}
 # The end of a complete Universal File: its last closing delimiter, then blanks at most.
 _CLOSED = re.compile(rb"    -1[ \t\r\n]*\Z")
 _OPENER = re.compile(rb"    -1 *\r?\n *(\d+)")

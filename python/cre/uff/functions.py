@@ -198,8 +198,9 @@ def read_frf(dataset: Dataset, system: UnitSystem) -> Frf:
     rsp_dir, ref_dir = _int(f, "rsp_dir"), _int(f, "ref_dir")
     for role, code in (("response", rsp_dir), ("reference", ref_dir)):
         if code not in DIRECTIONS:
+            what = "a rotation" if abs(code) in (4, 5, 6) else "no UFF direction"
             raise MeasurementError(
-                f"{where}: {role} direction {code} is a rotation; cre reads scalar (0) and "
+                f"{where}: {role} direction {code} is {what}; cre reads scalar (0) and "
                 "translational (±1, ±2, ±3) DOFs"
             )
     num, den, factor, shown, by_type = _ordinate(where, f, system)
@@ -254,7 +255,7 @@ def _abscissa_factor(where: str, f: dict) -> float:
         raise MeasurementError(f"{where}: abscissa units {exc}") from None
 
 
-def _side(where: str, f: dict, field: str, system: UnitSystem):
+def _side(f: dict, field: str, system: UnitSystem):
     """(quantity or None, factor, label) of the numerator or denominator from its label or type."""
     label = _label(f.get(f"{field}_axis_units_lab"))
     kind = _int(f, f"{field}_spec_data_type")
@@ -275,24 +276,28 @@ def _side(where: str, f: dict, field: str, system: UnitSystem):
 def _ordinate(where: str, f: dict, system: UnitSystem):
     """Numerator, denominator, SI factor, units shown in messages, and whether a unit came
     from a data type rather than a label."""
-    num_q, num_factor, num_label = _side(where, f, "ordinate", system)
-    den_q, den_factor, den_label = _side(where, f, "orddenom", system)
+    num_q, num_factor, num_label = _side(f, "ordinate", system)
+    den_q, den_factor, den_label = _side(f, "orddenom", system)
     try:
         if num_label and not den_label:
+            units.parse(num_label)  # an unreadable label is said as such
             try:
                 num_q, num_factor = units.quantity_of(num_label)
             except units.UnitError:
-                num_q, den_q, factor = units.ratio_of(num_label)
+                try:
+                    num_q, den_q, factor = units.ratio_of(num_label)
+                except units.UnitError:
+                    raise units.UnitError(
+                        f"{num_label!r} are no units of a quantity cre knows nor a ratio of two"
+                    ) from None
                 return num_q, den_q, factor, num_label, False
         elif num_label:
             num_q, num_factor = units.quantity_of(num_label)
         if den_label:
             den_q, den_factor = units.quantity_of(den_label)
     except units.UnitError as exc:
-        raise MeasurementError(
-            f"{where}: ordinate units {exc}; cre needs {units.NEEDS}"
-            + ("" if "dB" in str(exc) else f" ({STRUCTURAL})")
-        ) from None
+        needs = "" if "cre needs" in str(exc) else f"; cre needs {units.NEEDS} ({STRUCTURAL})"
+        raise MeasurementError(f"{where}: ordinate units {exc}{needs}") from None
     names = []
     for label, field in ((num_label, "ordinate"), (den_label, "orddenom")):
         kind = _int(f, f"{field}_spec_data_type")
