@@ -78,7 +78,7 @@ class Measurements:
     references : tuple of str
         Reference (load case) names, e.g. UFF reference node numbers.
     sigma : ndarray, shape (n_sensors,), optional
-        Noise level (standard deviation of the FRF) per sensor, Pa·s/m.
+        Noise level (standard deviation of the FRF) per sensor, in the FRF's unit.
     source : str
         The file(s) the data came from, used in messages.
     notes : tuple of str
