@@ -1,17 +1,13 @@
 """Measured frequency response functions: the data a model is updated against.
 
-A :class:`Measurements` holds the FRFs ``H = p/u`` (pressure per normal
-velocity of the excited panel, Pa·s/m) of every microphone for every reference
-(load case), on one frequency grid, with the microphone positions. It is read
+A :class:`Measurements` holds the FRFs of every microphone for every
+reference (load case), on one frequency grid, with the microphone positions:
+pressure per the reference's excitation, which is a normal velocity (Pa·s/m),
+a volume velocity (Pa·s/m³) or a loudspeaker voltage (Pa/V), one kind per
+reference (:attr:`Measurements.denominators`). It is read
 from a Universal File (datasets 58 and 15/2411, see :mod:`cre.uff`) or from a
-plain CSV pair:
-
-``sensors.csv``
-    ``sensor,x,y,z[,sigma]`` — positions in m, optional noise level ``sigma``
-    (standard deviation of the FRF, Pa·s/m) per sensor;
-``frf.csv``
-    ``frequency,sensor,reference,re,im`` — one row per frequency (Hz), sensor
-    and reference.
+plain CSV pair (``sensors.csv`` and ``frf.csv``, see :mod:`cre.csv_pair`), both
+by :func:`read_measurements`.
 
 Every reader raises :class:`MeasurementError` (a ``ValueError``) naming the
 file, the field and the offending value; no reader ever writes to its inputs.
@@ -19,8 +15,6 @@ file, the field and the offending value; no reader ever writes to its inputs.
 
 from __future__ import annotations
 
-import csv
-import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -28,11 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
+from cre import units
+
 #: Relative tolerance under which two frequency grids are the same grid.
 SAME_GRID_RTOL = 1e-9
-
-SENSOR_COLUMNS = ("sensor", "x", "y", "z")
-FRF_COLUMNS = ("frequency", "sensor", "reference", "re", "im")
+#: What the FRF of a reference is per: the kinds of :attr:`Measurements.denominators`.
+DENOMINATORS = units.FRF_DENOMINATORS
+#: SI unit of the FRF of each denominator.
+FRF_UNITS = units.FRF_SI
+#: Time conventions of measured FRFs: cre's own (e^{+jωt}) and its conjugate.
+CONVENTIONS = ("e+jwt", "e-jwt")
 
 
 class MeasurementError(ValueError):
@@ -41,6 +40,24 @@ class MeasurementError(ValueError):
 
 class InterpolationWarning(UserWarning):
     """Measured FRFs were interpolated to other frequencies than those measured."""
+
+
+class MeasurementNote(UserWarning):
+    """Something was done to measured data while reading them: lines dropped, units
+    converted, signs of directions applied, the time convention changed, units assumed.
+
+    The same text is kept in :attr:`Measurements.notes`.
+    """
+
+
+class LengthUnitWarning(MeasurementNote):
+    """Sensor coordinates without a length unit that look like millimetres read as metres."""
+
+
+def note(notes: list[str], text: str, category: type[UserWarning] = MeasurementNote) -> None:
+    """Add ``text`` to ``notes`` and warn it (the cli shows warnings as notes)."""
+    notes.append(text)
+    warnings.warn(text, category, stacklevel=3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,7 +69,8 @@ class Measurements:
     freqs : ndarray, shape (n_freqs,)
         Frequencies, Hz, strictly increasing.
     frf : ndarray of complex, shape (n_freqs, n_refs, n_sensors)
-        Pressure per unit normal velocity of the reference, Pa·s/m.
+        Pressure per unit excitation of each reference, in the SI unit of its
+        denominator (:data:`FRF_UNITS`), time dependence ``e^{+jωt}``.
     sensors : tuple of str
         Sensor (microphone) names.
     positions : ndarray, shape (n_sensors, 3)
@@ -60,11 +78,15 @@ class Measurements:
     references : tuple of str
         Reference (load case) names, e.g. UFF reference node numbers.
     sigma : ndarray, shape (n_sensors,), optional
-        Noise level (standard deviation of the FRF) per sensor, Pa·s/m.
+        Noise level (standard deviation of the FRF) per sensor, in the FRF's unit.
     source : str
         The file(s) the data came from, used in messages.
     notes : tuple of str
         What was done to the data after reading (interpolation, ...).
+    denominators : tuple of str, optional
+        What the FRF of each reference is per: ``"velocity"`` (normal
+        velocity, m/s), ``"volume_velocity"`` (m³/s) or ``"voltage"`` (V);
+        all ``"velocity"`` when not given.
     """
 
     freqs: np.ndarray
@@ -75,6 +97,7 @@ class Measurements:
     sigma: np.ndarray | None = None
     source: str = "<memory>"
     notes: tuple[str, ...] = field(default=())
+    denominators: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -94,6 +117,13 @@ class Measurements:
             )
         if pos.shape != (len(sensors), 3):
             raise MeasurementError(f"{src}: positions must have shape ({len(sensors)}, 3)")
+        kinds = ("velocity",) * len(refs) if self.denominators is None else self.denominators
+        kinds = tuple(str(k) for k in kinds)
+        if len(kinds) != len(refs) or any(k not in DENOMINATORS for k in kinds):
+            raise MeasurementError(
+                f"{src}: denominators must be one of {', '.join(DENOMINATORS)} per reference "
+                f"({len(refs)}), got {kinds!r}"
+            )
         for what, names in (("sensor", sensors), ("reference", refs)):
             if len(set(names)) != len(names):
                 dup = next(n for n in names if names.count(n) > 1)
@@ -115,6 +145,7 @@ class Measurements:
         object.__setattr__(self, "sensors", sensors)
         object.__setattr__(self, "references", refs)
         object.__setattr__(self, "notes", tuple(self.notes))
+        object.__setattr__(self, "denominators", kinds)
 
     @property
     def n_sensors(self) -> int:
@@ -153,6 +184,7 @@ class Measurements:
             positions=self.positions[s_idx],
             references=tuple(self.references[i] for i in r_idx),
             sigma=None if self.sigma is None else self.sigma[s_idx],
+            denominators=tuple(self.denominators[i] for i in r_idx),
         )
 
     def at_frequencies(self, freqs: Sequence[float] | np.ndarray) -> Measurements:
@@ -230,150 +262,16 @@ def _check_finite(source, what, frf, freqs, refs, sensors) -> None:
         )
 
 
-# -- CSV pair --------------------------------------------------------------------------
-
-
-def _rows(path: Path, columns: Sequence[str], optional: Sequence[str] = ()):
-    """Rows of a CSV file with a header, as (line number, dict); checks the header."""
-    if not path.is_file():
-        raise MeasurementError(f"{path}: file not found")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MeasurementError(f"{path}: cannot read the file as text: {exc}") from None
-    reader = csv.reader(text.splitlines())
-    header = [h.strip().lower() for h in next(reader, [])]
-    missing = [c for c in columns if c not in header]
-    extra = [h for h in header if h not in (*columns, *optional)]
-    if missing or extra:
-        raise MeasurementError(
-            f"{path}, line 1: header {','.join(header) or '(empty)'!r} must be "
-            f"{','.join(columns)}" + (f"[,{','.join(optional)}]" if optional else "")
-        )
-    for line, values in enumerate(reader, start=2):
-        if not values or all(not v.strip() for v in values):
-            continue
-        if len(values) != len(header):
-            raise MeasurementError(
-                f"{path}, line {line}: {len(values)} fields, the header has {len(header)}"
-            )
-        yield line, {h: v.strip() for h, v in zip(header, values, strict=True)}
-
-
-def _number(path: Path, line: int, column: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise MeasurementError(f"{path}, line {line}, column {column!r}: {text!r} is not a number")
-    return value
-
-
-def read_csv_pair(sensors: str | Path, frf: str | Path) -> Measurements:
-    """Read measurements from ``sensors.csv`` and ``frf.csv`` (formats in the module doc).
-
-    Parameters
-    ----------
-    sensors : str or Path
-        ``sensor,x,y,z[,sigma]``: positions, m; ``sigma``, Pa·s/m.
-    frf : str or Path
-        ``frequency,sensor,reference,re,im``: frequency, Hz; FRF, Pa·s/m.
-        Every (frequency, sensor, reference) must appear exactly once.
-
-    Returns
-    -------
-    Measurements
-        Sensors in the order of ``sensors.csv``, references in order of first
-        appearance in ``frf.csv``.
-    """
-    sensors, frf = Path(sensors), Path(frf)
-    names, positions, sigmas = [], [], []
-    for line, row in _rows(sensors, SENSOR_COLUMNS, ("sigma",)):
-        if not row["sensor"]:
-            raise MeasurementError(f"{sensors}, line {line}, column 'sensor': empty name")
-        if row["sensor"] in names:
-            raise MeasurementError(f"{sensors}, line {line}: sensor {row['sensor']!r} repeated")
-        names.append(row["sensor"])
-        positions.append([_number(sensors, line, c, row[c]) for c in "xyz"])
-        if "sigma" in row:
-            sigmas.append(_number(sensors, line, "sigma", row["sigma"]))
-    if not names:
-        raise MeasurementError(f"{sensors}: no sensors")
-    values: dict[tuple[float, str, str], complex] = {}
-    refs: list[str] = []
-    for line, row in _rows(frf, FRF_COLUMNS):
-        f = _number(frf, line, "frequency", row["frequency"])
-        if f <= 0:
-            raise MeasurementError(f"{frf}, line {line}, column 'frequency': {f:g} Hz is not > 0")
-        if row["sensor"] not in names:
-            raise MeasurementError(
-                f"{frf}, line {line}, column 'sensor': {row['sensor']!r} has no coordinates "
-                f"in {sensors}"
-            )
-        key = (f, row["sensor"], row["reference"])
-        if key in values:
-            raise MeasurementError(f"{frf}, line {line}: a second row for {key}")
-        values[key] = complex(
-            _number(frf, line, "re", row["re"]), _number(frf, line, "im", row["im"])
-        )
-        if row["reference"] not in refs:
-            refs.append(row["reference"])
-    if not values:
-        raise MeasurementError(f"{frf}: no FRF rows")
-    freqs = sorted({k[0] for k in values})
-    table = np.empty((len(freqs), len(refs), len(names)), dtype=complex)
-    for i, f in enumerate(freqs):
-        for r, ref in enumerate(refs):
-            for s, name in enumerate(names):
-                try:
-                    table[i, r, s] = values[(f, name, ref)]
-                except KeyError:
-                    raise MeasurementError(
-                        f"{frf}: no row for frequency {f:g} Hz, sensor {name!r}, reference "
-                        f"{ref!r} (every sensor needs every frequency and reference)"
-                    ) from None
-    return Measurements(
-        np.array(freqs),
-        table,
-        tuple(names),
-        np.array(positions),
-        tuple(refs),
-        sigma=np.array(sigmas) if sigmas else None,
-        source=f"{sensors} + {frf}",
-    )
-
-
-def write_csv_pair(measurements: Measurements, sensors: str | Path, frf: str | Path) -> None:
-    """Write measurements (or model FRFs) as a CSV pair that :func:`read_csv_pair` reads.
-
-    Values are written with 17 significant digits, so the round trip is exact.
-    """
-    m = measurements
-    with open(sensors, "w", newline="", encoding="utf-8") as fh:
-        out = csv.writer(fh)
-        out.writerow([*SENSOR_COLUMNS, *(["sigma"] if m.sigma is not None else [])])
-        for s, name in enumerate(m.sensors):
-            extra = [repr(float(m.sigma[s]))] if m.sigma is not None else []
-            out.writerow([name, *(repr(float(x)) for x in m.positions[s]), *extra])
-    with open(frf, "w", newline="", encoding="utf-8") as fh:
-        out = csv.writer(fh)
-        out.writerow(FRF_COLUMNS)
-        for i, f in enumerate(m.freqs):
-            for r, ref in enumerate(m.references):
-                for s, name in enumerate(m.sensors):
-                    h = m.frf[i, r, s]
-                    out.writerow(
-                        [repr(float(f)), name, ref, repr(float(h.real)), repr(float(h.imag))]
-                    )
-
-
 def read_measurements(
     file: str | Path | None = None,
     *,
     coordinates: str | Path | None = None,
     sensors: str | Path | None = None,
     frf: str | Path | None = None,
+    convention: str = "e+jwt",
+    length_unit: str | None = None,
+    frf_unit: str | None = None,
+    band: tuple[float, float] | None = None,
 ) -> Measurements:
     """Read measurements from a Universal File or from a CSV pair.
 
@@ -385,13 +283,84 @@ def read_measurements(
         A second Universal File with the coordinates, if ``file`` lacks them.
     sensors, frf : str or Path, optional
         The CSV pair, instead of ``file``.
+    convention : {"e+jwt", "e-jwt"}
+        Time dependence the FRFs were written for. FRFs of FFT analysers
+        follow ``e+jwt``, cre's own; ``e-jwt`` data are conjugated (with a
+        note).
+    length_unit : str, optional
+        Unit of the coordinates (``"mm"``, ...): for a Universal File when it
+        has no dataset 164 (with one, they must agree); for the CSV pair the
+        unit of ``sensors.csv`` (default m).
+    frf_unit : str, optional
+        Unit of the FRFs of the CSV pair (default ``"Pa/(m/s)"``; e.g.
+        ``"Pa/(m^3/s)"``, ``"Pa/V"``, ``"kPa/(mm/s)"``). For a Universal File
+        the file's own units win: a different ``frf_unit`` is an error.
+    band : (float, float), optional
+        Keep only the lines within [f_lo, f_hi] Hz (a note says which were
+        dropped). Lines at 0 Hz are always dropped, with a note.
     """
+    if convention not in CONVENTIONS:
+        raise MeasurementError(
+            f"convention must be {' or '.join(repr(c) for c in CONVENTIONS)}, got {convention!r}"
+        )
     if file is not None and (sensors is not None or frf is not None):
         raise MeasurementError("give either a Universal File or a sensors.csv + frf.csv pair")
     if file is not None:
         from cre.uff import read_uff
 
-        return read_uff(file, coordinates=coordinates)
-    if sensors is None or frf is None:
-        raise MeasurementError("a CSV pair needs both sensors.csv and frf.csv")
-    return read_csv_pair(sensors, frf)
+        data = read_uff(
+            file, coordinates=coordinates, length_unit=length_unit, frf_unit=frf_unit, band=band
+        )
+    else:
+        if sensors is None or frf is None:
+            raise MeasurementError("a CSV pair needs both sensors.csv and frf.csv")
+        from cre.csv_pair import read_csv_pair
+
+        data = read_csv_pair(
+            sensors, frf, frf_unit=frf_unit or "Pa/(m/s)", length_unit=length_unit or "m", band=band
+        )
+    return in_time_convention(data, convention)
+
+
+def in_time_convention(data: Measurements, convention: str) -> Measurements:
+    """Measurements written for ``convention`` in cre's ``e+jwt`` (conjugated if ``e-jwt``).
+
+    An FRF is the ratio of complex amplitudes; a signal written as
+    ``Re(X e^{+jωt})`` is ``Re(X* e^{-jωt})``, so the ``e-jwt`` amplitudes are
+    the conjugates of the ``e+jwt`` ones, and so are their ratios.
+    """
+    if convention not in CONVENTIONS:
+        raise MeasurementError(
+            f"convention must be {' or '.join(repr(c) for c in CONVENTIONS)}, got {convention!r}"
+        )
+    if convention == "e+jwt":
+        return data
+    notes: list[str] = list(data.notes)
+    note(notes, f"FRFs of {data.source} conjugated: written for e-jwt, cre uses e+jwt")
+    return replace(data, frf=np.conj(data.frf), notes=tuple(notes))
+
+
+def lines_note(source: str, freqs: np.ndarray, dropped: np.ndarray, band, places: str) -> str:
+    """The note of frequency lines dropped at reading: which lines of which datasets, and why."""
+    lines = freqs[dropped]
+    zero = lines <= 0
+    why = []
+    if zero.any():
+        at = "0 Hz" if np.all(lines[zero] == 0) else "or below 0 Hz"
+        why.append(f"{at} (cre needs frequencies > 0 Hz)")
+    if (~zero).any():
+        shown = ", ".join(f"{f:g}" for f in lines[~zero][:4]) + (
+            ", ..." if (~zero).sum() > 4 else ""
+        )
+        why.append(f"{int((~zero).sum())} outside the band {band[0]:g}-{band[1]:g} Hz ({shown} Hz)")
+    return f"{source}: dropped the line(s) at {' and '.join(why)} of {places}"
+
+
+def __getattr__(name: str):
+    # The CSV pair lives in cre.csv_pair, which imports this module; its functions
+    # stay importable from here, loaded on first use.
+    if name in ("read_csv_pair", "write_csv_pair"):
+        from cre import csv_pair
+
+        return getattr(csv_pair, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
