@@ -145,6 +145,7 @@ def test_a_sensor_within_one_element_of_a_point_source_is_warned_about():
     model = AcousticModel(box(*LENGTHS, mesh_size=0.2), order=1, fluid=FLUID)
     near = np.array(SOURCE) + [0.05, 0.0, 0.0]
     with pytest.warns(NearSourceWarning, match=r"sensor 'close' is 0.05 m from point source"):
+        # The element holding the source is about 0.3 m across at this mesh size.
         CreFunctional(
             model,
             np.vstack([SENSORS, near]),
@@ -152,6 +153,8 @@ def test_a_sensor_within_one_element_of_a_point_source_is_warned_about():
             {"c": ["z1"]},
             sensor_names=[f"s{i}" for i in range(len(SENSORS))] + ["close"],
         )
+    fine = AcousticModel(box(*LENGTHS, mesh_size=0.1), order=1, fluid=FLUID)
     with warnings.catch_warnings():
+        # Elements of about 0.18 m: every sensor is more than two away.
         warnings.simplefilter("error", NearSourceWarning)
-        CreFunctional(model, SENSORS, PointSource(SOURCE), {"c": ["z1"]})
+        CreFunctional(fine, SENSORS, PointSource(SOURCE), {"c": ["z1"]})

@@ -110,15 +110,25 @@ def test_fields_paths_and_build_ups(case, tmp_path):
     [
         ('file = "cabin.msh"', 'fiel = "cabin.msh"', ["line 2", "[mesh] fiel", "'file'"]),
         ("[update]", "[updte]", ["line 23", "unknown key", "did you mean 'update'?"]),
-        ("top_thickness =", "top_thicknes =", ["line 20", "[material 2] top_thicknes",
-                                               "did you mean 'top_thickness'?"]),
-        ("{ top_flow_resistivity", "{ top_flow_resistivty", ["line 21",
-         "[material 2] parameters.top_flow_resistivty", "did you mean 'top_flow_resistivity'"]),
+        (
+            "top_thickness =",
+            "top_thicknes =",
+            ["line 20", "[material 2] top_thicknes", "did you mean 'top_thickness'?"],
+        ),
+        (
+            "{ top_flow_resistivity",
+            "{ top_flow_resistivty",
+            [
+                "line 21",
+                "[material 2] parameters.top_flow_resistivty",
+                "did you mean 'top_flow_resistivity'",
+            ],
+        ),
         ("r = 0.4", "r = 1.4", ["line 25", "[update] r", "outside the allowed range"]),
         ("order = 1", "order = 3", ["line 3", "[mesh] order: must be 1 or 2"]),
         ("[50, 75.5, 100]", "[50, 40]", ["line 24", "strictly increasing"]),
     ],
-)  # fmt: skip
+)
 def test_mistakes_name_line_and_key(case, old, new, expected):
     assert old in BASE
     message = fails(case(BASE.replace(old, new, 1)), *expected)
@@ -131,36 +141,63 @@ def test_missing_mesh_file(case, tmp_path):
 
 
 def test_unknown_patch_lists_the_known_ones(case):
-    message = fails(case(BASE.replace('"dashboard"', '"dashbord"')), "line 6",
-                    "[excitation 1] patch", "did you mean 'dashboard'?")  # fmt: skip
+    message = fails(
+        case(BASE.replace('"dashboard"', '"dashbord"')),
+        "line 6",
+        "[excitation 1] patch",
+        "did you mean 'dashboard'?",
+    )
     assert "known patches: floor, rear, rear_shelf" in message
     fails(case(BASE.replace('["roof"]', '["roof", "seat"]')), "line 11", "unknown patch 'seat'")
 
 
 def test_unknown_model_lists_the_known_ones(case):
-    message = fails(case(BASE.replace('["wilson"]', '["wilsn"]')), "line 12",
-                    "unknown admittance model 'wilsn'", "did you mean 'wilson'?")  # fmt: skip
+    message = fails(
+        case(BASE.replace('["wilson"]', '["wilsn"]')),
+        "line 12",
+        "unknown admittance model 'wilsn'",
+        "did you mean 'wilson'?",
+    )
     assert "known models: delany-bazley, delany-bazley-air-gap" in message
 
 
 def test_build_up_checks(case):
     fails(case(BASE.replace("thickness = 0.02\n", "")), "line 9", "model 'wilson' needs thickness")
-    fails(case(BASE.replace("top_thickness = 0.00825", "top_thickness = 0.07")),
-          "line 20", "not less than the thickness 0.055 m of patch 'rear_shelf'")  # fmt: skip
-    fails(case(BASE.replace("rear = 0.06 }", "rearr = 0.06 }")), "line 19",
-          "thickness.rearr", "did you mean 'rear'?")  # fmt: skip
+    fails(
+        case(BASE.replace("top_thickness = 0.00825", "top_thickness = 0.07")),
+        "line 20",
+        "not less than the thickness 0.055 m of patch 'rear_shelf'",
+    )
+    fails(
+        case(BASE.replace("rear = 0.06 }", "rearr = 0.06 }")),
+        "line 19",
+        "thickness.rearr",
+        "did you mean 'rear'?",
+    )
     third = '[[material]]\nname = "x"\npatches = ["roof"]\nmodels = ["miki"]\nthickness = 0.01\n'
-    fails(case(BASE + third), "line 28", "[material 3] patches",
-          "patch 'roof' is already in material 'headliner'")  # fmt: skip
+    fails(
+        case(BASE + third),
+        "line 28",
+        "[material 3] patches",
+        "patch 'roof' is already in material 'headliner'",
+    )
 
 
 def test_fluid_and_measurements_sections(case, example):
-    fails(case(BASE + "[fluid]\ntemperature = 20\ndensity = 1.2\n"), "line 26", "[fluid]",
-          "either temperature or density")  # fmt: skip
+    fails(
+        case(BASE + "[fluid]\ntemperature = 20\ndensity = 1.2\n"),
+        "line 26",
+        "[fluid]",
+        "either temperature or density",
+    )
     study = load_study(case(BASE + "[fluid]\ndensity = 1.2\nsound_speed = 340.0\n"))
     assert (study.fluid.density, study.fluid.sound_speed) == (1.2, 340.0)
-    fails(case(BASE + '[measurements]\nfile = "frf.uff"\n'), "line 27",
-          "[measurements] file: measurement file", "not found")  # fmt: skip
+    fails(
+        case(BASE + '[measurements]\nfile = "frf.uff"\n'),
+        "line 27",
+        "[measurements] file: measurement file",
+        "not found",
+    )
     fails(case(BASE + '[measurements]\nsensors = "s.csv"\n'), "line 26", "both sensors and frf")
 
 
@@ -200,7 +237,9 @@ def test_measurement_units_and_convention(case, example, tmp_path):
     base = BASE.replace("reference = 3", "reference = 1")  # the example's reference
     plain = load_study(case(base + pair)).read_measurements()
     keys = 'convention = "e-jwt"\nlength_unit = "mm"\nfrf_unit = "Pa/(l/s)"\n'
-    study = load_study(case(base + pair + keys))
+    # FRFs per volume velocity: the patch's source is given as one.
+    per_q = base.replace("reference = 1", "reference = 1\nvolume_velocity = 1.0")
+    study = load_study(case(per_q + pair + keys))
     assert (
         study.measurements.convention,
         study.measurements.length_unit,
@@ -213,6 +252,14 @@ def test_measurement_units_and_convention(case, example, tmp_path):
     np.testing.assert_allclose(data.positions, plain.positions * 1e-3, rtol=2.3e-16)
     np.testing.assert_allclose(data.frf, np.conj(plain.frf) * 1e3, rtol=2.3e-16)
     assert data.denominators == ("volume_velocity",)
+    # Given as a normal velocity, the same FRFs do not fit the source.
+    with pytest.raises(
+        StudyError,
+        match=r"line 5: \[excitation\] 'dashboard' \(reference '1'\) "
+        r"is given as velocity, but its FRFs in .* are per volume velocity "
+        r"\(Pa/\(m\^3/s\)\): give its volume_velocity",
+    ):
+        load_study(case(base + pair + keys)).read_measurements()
     for key, value, message in [
         ("convention", '"e+iwt"', "[measurements] convention: must be 'e+jwt' or 'e-jwt'"),
         ("length_unit", '"s"', "[measurements] length_unit: 's' is not a length unit"),

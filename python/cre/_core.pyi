@@ -152,7 +152,8 @@ def reduced_path_c(
     zero pivot or a growth above ``growth_limit``; else a dict with ``x0``,
     ``g_plain``, ``blg``, ``chol_lower``, ``p0``, ``y``, ``lam``, ``bl_lam``,
     ``x``, ``e2``, ``noise_floor``, ``gain`` (the factor applied to each load:
-    the best one for the loads of ``free_gain``, else 1), ``forms`` (``Σ_l λ_lᴴ B x_l`` per matrix) and
+    the best one for the loads of ``free_gain``, else 1), ``forms``
+    (``Σ_l λ_lᴴ B x_l`` per matrix) and
     ``factor`` (a :class:`SymmetricFactor`). Raises ``SingularSystemError``
     (message, frequency in Hz) when ``Z_r`` or ``W⁻¹ + βS`` is singular."""
 

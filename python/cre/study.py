@@ -64,7 +64,7 @@ from types import MappingProxyType
 from cre.admittance import available_models, get_model
 from cre.admittance.model import AdmittanceModel
 from cre.fluid import Fluid
-from cre.measurements import CONVENTIONS, Measurements, read_measurements
+from cre.measurements import CONVENTIONS, FRF_UNITS, Measurements, read_measurements
 from cre.mesh_check import MeshError, check_patch_names
 from cre.mesh_data import MeshData
 from cre.sources import LoadCase, PatchVelocity, PointSource, Source
@@ -91,10 +91,6 @@ __all__ = [
 
 SECTIONS = ("mesh", "fluid", "excitation", "material", "measurements", "update", "forward",
             "output")  # fmt: skip
-
-
-#: What each kind of source's FRFs are per: the denominators of cre.measurements.
-DENOMINATOR_UNITS = {"velocity": "Pa/(m/s)", "volume_velocity": "Pa/(m³/s)", "voltage": "Pa/V"}
 
 
 @dataclass(frozen=True)
@@ -322,8 +318,7 @@ class Study:
 
     def _check_frf_kinds(self, data: Measurements) -> None:
         """Each reference's FRFs must be per the quantity its sources are given in."""
-        kinds = getattr(data, "denominators", ("velocity",) * len(data.references))
-        for ref, kind in zip(data.references, kinds, strict=True):
+        for ref, kind in zip(data.references, data.denominators, strict=True):
             e = next(e for e in self.excitation if e.reference == ref)
             if kind == e.denominator:
                 continue
@@ -337,7 +332,7 @@ class Study:
             raise StudyError(
                 f"{where}: [excitation] {e.label!r} (reference {ref!r}) is given as "
                 f"{e.denominator.replace('_', ' ')}, but its FRFs in {data.source} are per "
-                f"{kind.replace('_', ' ')} ({DENOMINATOR_UNITS[kind]}): {need}"
+                f"{kind.replace('_', ' ')} ({FRF_UNITS[kind]}): {need}"
             )
 
     def nominal_admittance(self) -> dict:

@@ -76,6 +76,7 @@ def problem_from_study(
         fx = CreFunctional(*args, **kw)
     pb = Problem(fx, freqs, meas.frf, noise_known=meas.sigma is not None)
     state = pb.nominal_state(nominal)
+    pb.set_data_levels(state)
     current = dict(current_models or {})
     alternatives = {
         m.name: [{p: m.model(name, p) for p in m.patches}

@@ -52,8 +52,11 @@ class Comparison:
         return self.misfit.mean(axis=1)
 
 
-def model_frf(problem: Problem, state: ModelState) -> np.ndarray:
-    """Forward FRFs of ``state`` at the sensors, shape (n_f, n_loads, n_s)."""
+def model_frf(problem: Problem, state: ModelState, gains: np.ndarray | None = None) -> np.ndarray:
+    """Forward FRFs of ``state`` at the sensors, shape (n_f, n_loads, n_s).
+
+    ``gains`` (n_f, n_loads): further factors on the loads, e.g. the fitted
+    gains of loads of unknown gain (``CreResult.gain``)."""
     fx = problem.functional
     names = problem.patch_names
     out = np.zeros(problem.measured.shape, dtype=complex)
@@ -61,15 +64,18 @@ def model_frf(problem: Problem, state: ModelState) -> np.ndarray:
         adm = {p: a for p, a in zip(names, state.admittance[i], strict=True) if a != 0}
         h = frequency_response(fx.model, [f], fx.sensors, fx.load_cases, adm,
                                sound_speed=state.sound_speed[i]).values[0]  # fmt: skip
-        out[i] = h * state.load_gain[i][:, None]
+        g = state.load_gain[i] if gains is None else state.load_gain[i] * gains[i]
+        out[i] = h * g[:, None]
     return out
 
 
 def compare(problem: Problem, state: ModelState) -> Comparison:
-    """Measured against model FRFs and the misfits of ``state``."""
-    h = model_frf(problem, state)
+    """Measured against model FRFs and the misfits of ``state`` (loads of
+    unknown gain at the gains the CRE fits)."""
+    ev = problem.evaluate(state)
+    gains = np.array([r.gain for r in ev.results])
+    h = model_frf(problem, state, gains)
     w = problem.functional.weights
     misfit = (np.abs(h - problem.measured) ** 2 * w).mean(axis=1)
-    ev = problem.evaluate(state)
     return Comparison(problem.freqs, problem.measured, h, misfit, ev.e2 / ev.floor,
                       accumulated_error(problem.freqs, problem.measured, h))  # fmt: skip

@@ -242,7 +242,9 @@ class SourceGain(Effect):
         self.parameters = tuple(params)
 
     def applicable(self, problem, state):
-        return self.n_params == 2 * problem.functional.n_loads
+        # A load of unknown gain is fitted at every evaluation: nothing to add.
+        fx = problem.functional
+        return self.n_params == 2 * fx.n_loads and not any(fx.free_gain)
 
     def apply(self, problem, state, x):
         mu, phi = x[0::2], np.deg2rad(x[1::2])

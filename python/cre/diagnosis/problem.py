@@ -166,6 +166,19 @@ class Problem:
             load_gain=np.ones((len(self.freqs), self.functional.n_loads), dtype=complex),
         )
 
+    def set_data_levels(self, state: ModelState) -> None:
+        """With every load of unknown gain, express the measurements per unit
+        source at the gains that fit ``state`` (see
+        :meth:`cre.functional.CreFunctional.set_data_level`), once for the
+        whole diagnosis so that every candidate is measured in the same units."""
+        fx = self.functional
+        if not (fx.free_gain and all(fx.free_gain)):
+            return
+        for i, f in enumerate(self.freqs):
+            fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
+            fx.set_data_level(f, self.measured[i], {}, fixed=fixed,
+                              sound_speed=state.sound_speed[i])  # fmt: skip
+
     def evaluate_at(
         self, i: int, state: ModelState, fields: bool = False, densities: bool = False,
         functional: CreFunctional | None = None,
