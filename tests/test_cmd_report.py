@@ -39,6 +39,8 @@ def updated(tmp_path_factory):
     old = json.loads((out / "update.json").read_text())
     # An earlier, worse revision (the UFF carries no noise levels: no normalized misfit).
     old["misfit"]["updated"]["e2"] *= 10
+    # Its files are not copied: it stands for an update.json that lists none.
+    del old["sha256"]
     assert old["misfit"]["updated"]["normalized"] is None
     (rev / "update.json").write_text(json.dumps(old))
     return study, out
@@ -113,8 +115,10 @@ def test_report_opens_in_chromium(updated, capsys, tmp_path):
 def test_malformed_folder_one_line_nothing_written(setup, expected, updated, tmp_path, capsys):
     folder = tmp_path / "bad"
     folder.mkdir()
-    if "diagnosis" in expected:
-        shutil.copy(updated[1] / "update.json", folder / "update.json")
+    if "diagnosis" in expected:  # a complete update beside the bad diagnosis
+        for file in updated[1].iterdir():
+            if file.is_file() and file.name != "diagnosis.json":
+                shutil.copy(file, folder / file.name)
     setup(folder)
     before = digest(folder)
     code, _, err = run_cli(capsys, "report", folder)
@@ -146,9 +150,11 @@ def test_diagnose_writes_the_contract_beside_the_update(updated, capsys, monkeyp
     monkeypatch.setitem(sys.modules, "cre.diagnosis.command", fake)
     code, _, err = run_cli(capsys, "diagnose", study, "-o", folder)
     assert code == 0, err
-    assert seen["study"].path == study and seen["folder"].path == folder
+    # The diagnosis writes into a staging folder that replaces the results folder.
+    assert seen["study"].path == study and seen["folder"].final == folder
     written = json.loads((folder / "diagnosis.json").read_text())
     assert written.pop("timing")["executor"] == "serial"
+    assert written.pop("sha256") == {}  # the fake diagnosis wrote no other file
     assert written == DIAGNOSIS
     assert (folder / "checkpoints").is_dir()  # the update's checkpoints are kept
     # A result without the contract's keys is refused and not written.

@@ -90,7 +90,8 @@ def test_resume_after_sigkill_gives_the_same_numbers(serial, example, tmp_path, 
     cmd = [sys.executable, "-m", "cre.cli", "update", str(example), "-o", str(out),
            "--chain", str(CHAIN)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    checkpoints = out / "checkpoints"
+    # The run writes into a staging folder beside `out`, which keeps the checkpoints.
+    checkpoints = tmp_path / ".killed.staging" / "checkpoints"
     try:
         # Kill in the middle of the first chain: the point after the last checkpoint
         # is warm-started from a checkpoint when resuming.
@@ -102,10 +103,10 @@ def test_resume_after_sigkill_gives_the_same_numbers(serial, example, tmp_path, 
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
     saved = len(list(checkpoints.glob("stage1-*.json")))
-    assert 2 <= saved < len(FREQS) and not (out / "update.json").exists()
-    assert not list(out.rglob("*.tmp"))  # no half-written file left visible
+    assert 2 <= saved < len(FREQS) and not out.exists()  # nothing half-written in place
     code, _, err = run_cli(capsys, "update", example, "-o", out, "--chain", CHAIN, "--resume")
     assert code == 0, err
+    assert not list(tmp_path.rglob("*.tmp")) and not (tmp_path / ".killed.staging").exists()
     resumed = json.loads((out / "update.json").read_text())
     assert resumed["timing"]["resumed_points"] == saved
     assert numbers(resumed) == numbers(serial[1])

@@ -80,14 +80,21 @@ def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
     from cre.commands.executor import open_loops
     from cre.forward import FrequencyResponse
+    from cre.limits import check_workload
+    from cre.manifest import sha256_of
     from cre.progress import progress_bar
-    from cre.results import ResultsFolder
+    from cre.results import ResultsFolder, check_outside
     from cre.study import load_study
+    from cre.study_checks import check_study_passive
     from cre.sweep import as_measurements, plot_levels, write_frfs
 
     study = load_study(args.study)
+    output = Path(args.output or study.output)
+    check_outside(output, study.inputs)
     freqs, names, positions, measured = _forward_inputs(study)
+    check_study_passive(study, freqs)
     model = study.acoustic_model()
+    check_workload(model, len(freqs), kind="forward", processes=args.workers or 1)
     # Everything that can be checked without solving is checked before the folder
     # is made, so that a bad input leaves nothing behind.
     model.sensor_operator(positions, names)
@@ -95,40 +102,43 @@ def cmd_forward(args: argparse.Namespace) -> None:
     table = model.admittance_table(freqs, admittance)
     values = {p: table[:, model.patch_index(p)] for p in admittance}
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
-    with open_loops(study, model, args.workers, args.scheduler) as loops:
-        folder = ResultsFolder(args.output or study.output, force=args.force,
-                               protected=study.inputs)  # fmt: skip
+    with open_loops(study, model, args.workers, args.scheduler) as loops, ResultsFolder(
+        output, force=args.force, protected=study.inputs, staged=True
+    ) as folder:
         print(f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
               f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
               f"{len(study.references)} reference(s), {loops.label}")  # fmt: skip
         with progress_bar("forward sweep", len(freqs)) as advance:
             frf = loops.forward(freqs, values, positions, names, advance=advance)
-    loads = ["+".join(case) for case in study.load_cases()]
-    response = FrequencyResponse(freqs, frf, list(names), loads)
-    frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}")
-    files = write_frfs(folder, frfs, "model_frf")
-    fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
-    files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)
-    if args.fields:
-        from cre.fields_vtu import pressure_field, write_pressure_vtu
+        loads = ["+".join(case) for case in study.load_cases()]
+        response = FrequencyResponse(freqs, frf, list(names), loads)
+        frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}")
+        files = write_frfs(folder, frfs, "model_frf")
+        fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
+        files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)
+        if args.fields:
+            from cre.fields_vtu import pressure_field, write_pressure_vtu
 
-        for f in args.fields:
-            fields = {f"load{k + 1}": pressure_field(model, f, case, admittance)
-                      for k, case in enumerate(study.load_cases())}  # fmt: skip
-            with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
-                write_pressure_vtu(model, tmp, fields)
-            files[f"pressure field {f:g} Hz"] = folder.path / f"pressure_{f:g}Hz.vtu"
-    summary = {
-        "study": study.path,
-        "frequencies_hz": freqs,
-        "sensors": list(names),
-        "references": list(study.references),
-        "measurements": measured.source if measured is not None else None,
-        "notes": list(measured.notes) if measured is not None else [],
-        "files": {k: p.name for k, p in files.items()},
-    }
-    files["summary"] = folder.write_json("forward.json", summary)
-    print(f"wrote into {folder.path}/:")
+            for f in args.fields:
+                fields = {
+                    f"load{k + 1}": pressure_field(model, f, case, admittance)
+                    for k, case in enumerate(study.load_cases())
+                }
+                with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
+                    write_pressure_vtu(model, tmp, fields)
+                files[f"pressure field {f:g} Hz"] = folder.path / f"pressure_{f:g}Hz.vtu"
+        summary = {
+            "study": study.path,
+            "frequencies_hz": freqs,
+            "sensors": list(names),
+            "references": list(study.references),
+            "measurements": measured.source if measured is not None else None,
+            "notes": list(measured.notes) if measured is not None else [],
+            "files": {k: p.name for k, p in files.items()},
+            "sha256": {p.name: sha256_of(p) for p in files.values()},
+        }
+        files["summary"] = folder.write_json("forward.json", summary)
+    print(f"wrote into {folder.final}/:")
     for kind, path in files.items():
         print(f"  {kind}: {path.name}")
 

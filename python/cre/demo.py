@@ -69,6 +69,8 @@ class DemoRun:
     sensor_names: tuple[str, ...] = ()
     responses: dict[str, Measurements] = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
+    #: Replace the results of an earlier demo in the same folder.
+    force: bool = False
 
 
 def build_cabin(run: DemoRun) -> None:
@@ -148,17 +150,22 @@ def demo(
     DemoRun
         With the FRFs in ``responses`` and the files in ``files``.
     """
+    # A folder of result folders (each update and diagnosis is written as a whole);
+    # the lock keeps a second demo out while this one runs.
     results = ResultsFolder(folder, force=force)
     mesh_size, step = DEMO_SETTINGS[bool(quick)]
     lo, hi = DEMO_BAND
     run = DemoRun(results, bool(quick), echo, progress, mesh_size,
-                  np.arange(lo, hi + step / 2, step))  # fmt: skip
+                  np.arange(lo, hi + step / 2, step), force=force)  # fmt: skip
     if steps is None:
         from cre.demo_story import STORY_STEPS  # imports this module: import late
 
         steps = STORY_STEPS
-    for do in steps:
-        do(run)
+    try:
+        for do in steps:
+            do(run)
+    finally:
+        results.close()
     for kind, path in run.files.items():
         echo(f"  {kind}: {path}")
     return run

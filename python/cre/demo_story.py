@@ -123,7 +123,8 @@ def _update(run: DemoRun, study, name: str) -> dict:
     from cre.commands.update import UpdateOptions, update
 
     out = run.folder.path / name
-    data = update(study, UpdateOptions(output=out, progress=run.progress), echo=lambda s: None)
+    options = UpdateOptions(output=out, progress=run.progress, force=run.force)
+    data = update(study, options, echo=lambda s: None)
     run.files[f"update ({name})"] = out / "update.json"
     return data
 
@@ -139,7 +140,7 @@ def diagnose_revision(run: DemoRun) -> None:
     from cre.commands.diagnose import diagnose
 
     out = run.folder.path / "rev1-nominal"
-    data = diagnose(run.files["study"], output=out, progress=None)
+    data = diagnose(run.files["study"], output=out, progress=None, force=run.force)
     run.files["diagnosis"] = out / "diagnosis.json"
     best = data["candidates"][0] if data["candidates"] else None
     if best is None:

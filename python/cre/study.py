@@ -370,8 +370,19 @@ def load_study(path: str | Path) -> Study:
         o = doc.table(("output",), top.raw("output"), ("folder",))
         output = o.path("folder", must_exist=False) or output
 
+    _check_passive(doc, materials, fluid, update, forward)
     return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
                  measurements, update, forward, output, mesh)  # fmt: skip
+
+
+def _check_passive(doc: Document, materials, fluid, update, forward) -> None:
+    """The nominal models must be passive at the study's frequencies (see cre.study_checks)."""
+    from cre.study_checks import nominal_activity
+
+    band = [*(update.frequencies if update else ()), *(forward.frequencies or ())]
+    found = nominal_activity(materials, fluid, band)
+    if found is not None:
+        raise doc.error(("material", found.index, "models"), found.message())
 
 
 def _fluid(doc: Document, value) -> Fluid:

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cre.limits import MAX_FREQUENCIES, grid_size
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
@@ -285,7 +287,14 @@ def frequencies(table: Table, name: str, required: bool = True) -> tuple[float, 
         step = grid.positive("step", required=True, unit="Hz")
         if stop < start:
             raise grid.error("stop", f"{stop:g} Hz is below start = {start:g} Hz")
-        n = int(np.floor((stop - start) / step * (1 + 1e-12) + 1e-9)) + 1
+        n = grid_size(start, stop, step)
+        if n > MAX_FREQUENCIES:
+            raise grid.error(
+                "step",
+                f"{step:g} Hz from {start:g} to {stop:g} Hz gives more "
+                f"than {MAX_FREQUENCIES:,} frequencies (each is at least "
+                "one finite-element solve); use a coarser step",
+            )
         return tuple(float(start + i * step) for i in range(n))
     if (
         isinstance(value, list)
@@ -293,6 +302,10 @@ def frequencies(table: Table, name: str, required: bool = True) -> tuple[float, 
         and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
     ):
         freqs = np.asarray(value, dtype=float)
+        if len(freqs) > MAX_FREQUENCIES:
+            raise table.error(
+                name, f"lists {len(freqs):,} frequencies; at most {MAX_FREQUENCIES:,} are allowed"
+            )
         if not np.all(np.isfinite(freqs) & (freqs > 0)) or np.any(np.diff(freqs) <= 0):
             raise table.error(name, "frequencies must be > 0 Hz and strictly increasing")
         return tuple(float(f) for f in freqs)

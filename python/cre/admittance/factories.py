@@ -128,6 +128,7 @@ def layered_model(
         description=description,
         references=tuple(dict.fromkeys(m.reference for m in media)),
         check=check,
+        layers=[(medium.name, intrinsic) for medium, intrinsic, _ in layers],
     )
 
 

@@ -51,6 +51,11 @@ class AdmittanceModel:
     check : callable, optional
         Run on real parameter values before each evaluation (e.g. to warn
         outside an empirical model's validity range).
+    layers : sequence of (str, tuple of str), optional
+        For a build-up of equivalent-fluid layers: each layer's medium (a
+        name of :data:`~cre.admittance.FLUID_MODELS`) and the model's
+        parameters that are its intrinsic ones, in the medium's order; what
+        :func:`~cre.admittance.passivity.passive_bounds` reads.
     """
 
     def __init__(
@@ -63,8 +68,10 @@ class AdmittanceModel:
         references: Sequence[str] = (),
         fixed: Mapping[str, float] | None = None,
         check: Check | None = None,
+        layers: Sequence[tuple[str, tuple[str, ...]]] = (),
     ) -> None:
         self.name = name
+        self.layers = tuple(layers)
         self.description = description
         self.references = tuple(references)
         self._all = tuple(parameters)
@@ -148,6 +155,7 @@ class AdmittanceModel:
             references=self.references,
             fixed={**self.fixed, **values},
             check=self._check,
+            layers=self.layers,
         )
         out._recipe = self._recipe
         return out

@@ -10,7 +10,7 @@ intrinsic parameters.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +69,8 @@ class UpdateContext:
     raw : Measurements
         The measured FRFs on their own grid.
     unknowns : dict of str to Unknown
+    notes : list of str
+        What the run found worth telling (a model left out of a comparison).
     """
 
     study: Study
@@ -78,6 +80,7 @@ class UpdateContext:
     measured: Measurements
     raw: Measurements
     unknowns: dict[str, Unknown]
+    notes: list[str] = field(default_factory=list)
 
     def nominal_start(self, frequency: float) -> dict[str, complex]:
         """Admittance of each unknown (m/(Pa·s)) from each material's first model and

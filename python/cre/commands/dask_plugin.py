@@ -30,14 +30,15 @@ def threads_per_worker(client: Client) -> dict[str, int]:
 
 
 class CreWorkerSetup(WorkerPlugin):
-    """Sets the Rust core's threads and builds the study's model once per worker."""
+    """Gives each worker the client's arithmetic (:mod:`cre.commands.worker_setup`) on its
+    share of its host's cores, and builds the study's model once per worker."""
 
-    def __init__(self, study: str, threads: dict[str, int]):
-        self.study, self.threads = study, dict(threads)
+    def __init__(self, study: str, threads: dict[str, int], numerics):
+        self.study, self.threads, self.numerics = study, dict(threads), numerics
 
     def setup(self, worker) -> None:
-        from cre import _core
         from cre.commands.executor import worker_model
+        from cre.commands.worker_setup import apply_numerics
 
-        _core.set_num_threads(self.threads.get(worker.address, 1))
+        apply_numerics(self.numerics, self.threads.get(worker.address, 1))
         worker_model(self.study)

@@ -77,25 +77,39 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     run_diagnose = engine()
     from cre.commands.executor import open_loops
     from cre.commands.updated_materials import read_updated_materials
+    from cre.limits import check_workload
+    from cre.manifest import sha256_of
+    from cre.results import check_outside
     from cre.study import load_study
 
     if workers is not None and workers < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
     study = load_study(study_path)
-    model = study.acoustic_model()
     path = Path(output or study.output)
+    check_outside(path, study.inputs)
+    model = study.acoustic_model()
+    if study.update is not None:
+        check_workload(model, len(study.update.frequencies), kind="diagnose")
     beside_update = (path / "update.json").is_file()
     updated = read_updated_materials(study, path / "update.json") if beside_update else None
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
-    with open_loops(study, model, workers, scheduler) as loops:
-        folder = ResultsFolder(path, force=force, resume=beside_update and not force,
-                               protected=study.inputs)  # fmt: skip
+    # The folder is written as a whole: beside an update, its files are carried over.
+    with open_loops(study, model, workers, scheduler) as loops, ResultsFolder(
+        path, force=force, protected=study.inputs, staged=True, keep=beside_update
+    ) as folder:
+        kept = {p.relative_to(folder.path) for p in folder.path.rglob("*") if p.is_file()}
         t0 = time.perf_counter()
         result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits,
                               updated=updated)  # fmt: skip
         seconds = time.perf_counter() - t0
-    check_contract(result)
-    result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
-    folder.write_json("diagnosis.json", result)
-    print(f"cre diagnose: wrote {folder.file('diagnosis.json')}")
+        check_contract(result)
+        written = sorted(
+            p for p in folder.path.rglob("*")
+            if p.is_file() and p.relative_to(folder.path) not in kept
+            and p.name != "diagnosis.json"
+        )  # fmt: skip
+        result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
+        result["sha256"] = {str(p.relative_to(folder.path)): sha256_of(p) for p in written}
+        folder.write_json("diagnosis.json", result)
+    print(f"cre diagnose: wrote {folder.final / 'diagnosis.json'}")
     return result

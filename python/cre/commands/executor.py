@@ -5,9 +5,11 @@ do not depend on where they ran:
 
 - serial (the default): in this process, with a checkpoint after every point;
 - ``workers=N``: a :class:`concurrent.futures.ProcessPoolExecutor` whose
-  initializer builds each worker's model and CRE functional once and gives
-  the Rust core ``cores // N`` threads, so N workers do not oversubscribe the
-  machine;
+  initializer builds each worker's model and CRE functional once, gives it
+  the parent's arithmetic (:mod:`cre.commands.worker_setup`: the core's
+  parallelism degree and BLAS threads, which decide how sums are ordered) on
+  ``cores // N`` threads, so N workers do not oversubscribe the machine, and
+  makes it die with the parent;
 - ``scheduler=ADDRESS``: a :mod:`dask.distributed` cluster through
   :meth:`Client.get_executor`, with a worker plugin doing the same set-up
   (the study and its files must be readable at the same path on the workers).
@@ -36,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cre import _core
 from cre.commands.context import UpdateContext, build_context
+from cre.commands.worker_setup import Numerics, apply_numerics, die_with_parent, parent_numerics
 from cre.model import AcousticModel
 from cre.study import Study, load_study
 from cre.sweep import CHUNK, forward_sweep
@@ -138,8 +140,9 @@ def fit_task(study: str, projected, state, task):
     return run_fit(worker_problem(study, projected), state, task)
 
 
-def _init_process(study: str, threads: int) -> None:
-    _core.set_num_threads(threads)
+def _init_process(study: str, numerics: Numerics, threads: int, parent: int) -> None:
+    die_with_parent(parent)
+    apply_numerics(numerics, threads)
     worker_model(study)
 
 
@@ -285,10 +288,11 @@ def open_loops(
         yield FrequencyLoops(path, None, "serial")
         return
     threads = max(1, _cores() // workers)
+    numerics = parent_numerics()
     # "spawn": a forked child would inherit the parent's thread pools half alive.
+    setup = (path, numerics, threads, os.getpid())
     with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                initializer=_init_process,
-                                initargs=(path, threads)) as pool:  # fmt: skip
+                                initializer=_init_process, initargs=setup) as pool:  # fmt: skip
         yield FrequencyLoops(path, pool, f"{workers} local processes, {threads} thread(s) each")
 
 
@@ -307,7 +311,7 @@ def _dask_executor(study: str, address: str):
     except OSError as exc:
         raise ValueError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     with client:
-        plugin = CreWorkerSetup(study, threads_per_worker(client))
+        plugin = CreWorkerSetup(study, threads_per_worker(client), parent_numerics())
         register = getattr(client, "register_plugin", None) or client.register_worker_plugin
         register(plugin, name=f"cre-setup-{Path(study).stem}")
         n = len(client.scheduler_info()["workers"])

@@ -21,6 +21,7 @@ from pathlib import Path
 from cre import __version__
 from cre.commands.diagnose import check_contract
 from cre.commands.report_html import esc, figure_png, image, num, page, table
+from cre.manifest import check_files
 from cre.results import ResultsFolder
 
 REPORT = "report.html"
@@ -42,6 +43,7 @@ def read_update(path: Path) -> dict:
     missing = [k for k in ("stage1", "stage2", "misfit", "frequencies_hz") if k not in data]
     if missing:
         raise ValueError(f"{path}: not an update.json of cre update (no {', '.join(missing)})")
+    check_files(path.parent, data, path.name)
     return data
 
 
@@ -52,13 +54,15 @@ def read_diagnosis(path: Path) -> dict:
         check_contract(data)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
+    check_files(path.parent, data, path.name)
     return data
 
 
 def revisions(folder: Path) -> list[tuple[str, dict]]:
     """(name, update.json) of every revision in ``folder`` (see the module notes)."""
     found = [(sub.name, read_update(sub / "update.json"))
-             for sub in sorted(p for p in folder.iterdir() if p.is_dir())
+             for sub in sorted(p for p in folder.iterdir()
+                               if p.is_dir() and not p.name.startswith("."))
              if (sub / "update.json").is_file()]  # fmt: skip
     if (folder / "update.json").is_file():
         found.append((folder.name, read_update(folder / "update.json")))
@@ -74,7 +78,7 @@ def _png(folder: Path, name: str | None, alt: str) -> str:
 def section_summary(update: dict, diagnosis: dict | None) -> str:
     m = update["misfit"]
     before, after = m["nominal"]["normalized"], m["updated"]["normalized"]
-    fwd = update.get("forward_check", {}).get("relative_error", {})
+    fwd = (update.get("forward_check") or {}).get("relative_error", {})
     best = "; ".join(f"{esc(k)}: {esc(v['best'])}" for k, v in update["stage2"].items())
     lines = [
         f"CRE misfit (e² over its noise floor) went from <b>{num(before, 3)}</b> with the "
@@ -165,6 +169,8 @@ def section_stage2(folder: Path, update: dict) -> str:
         rows = [[k, v, *(best["ci95"].get(k) or (None, None))] for k, v in best["values"].items()]
         out.append(f"<p>Parameters of {esc(best['label'])}:</p>")
         out.append(table(["parameter", "value", "95 % CI low", "95 % CI high"], rows))
+        for bound in best.get("at_bounds", []):
+            out.append(f'<div class="key warn">{esc(bound["note"])}</div>')
         for u in info.get("unknowns", [material]):
             out.append(_png(folder, files.get(f"stage 2 plot {u}"), f"stage 2 of {u}"))
     return "".join(out)
@@ -250,7 +256,7 @@ def section_revisions(found: list[tuple[str, dict]]) -> str:
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     rows = [[n, u["misfit"]["nominal"]["normalized"], u["misfit"]["updated"]["normalized"],
-             u.get("forward_check", {}).get("relative_error", {}).get("after")]
+             (u.get("forward_check") or {}).get("relative_error", {}).get("after")]
             for n, u in found]  # fmt: skip
     return (
         "<h2>The error across revisions</h2>"

@@ -23,9 +23,10 @@ import numpy as np
 
 from cre.commands.context import UpdateContext, build_context
 from cre.commands.executor import chains, open_loops
+from cre.limits import check_workload
 from cre.progress import progress_bar
-from cre.results import ResultsError, ResultsFolder
-from cre.update import ModelFit, Stage1Point, Stage1Result, fit_stage2
+from cre.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside
+from cre.update import ModelFit, NotPassive, Stage1Point, Stage1Result, fit_stage2
 
 #: Checkpoint holding what the run was started with; ``--resume`` checks it.
 RUN_KEY = "update-run"
@@ -49,30 +50,46 @@ class UpdateOptions:
 
 
 def point_record(p: Stage1Point) -> dict:
-    """A stage-1 point as JSON (NaN uncertainties as null; floats exact)."""
-    d = p.to_dict()
-    d["uncertainty"] = {k: [None if np.isnan(x) else x for x in v]
-                        for k, v in d["uncertainty"].items()}  # fmt: skip
-    return d
+    """A stage-1 point as JSON (unknown, non-finite values as null; floats exact)."""
+    return p.to_dict()
 
 
 def point_from_record(d: dict) -> Stage1Point:
     """Inverse of :func:`point_record`."""
-    d = dict(d)
-    d["uncertainty"] = {k: [np.nan if x is None else x for x in v]
-                        for k, v in d["uncertainty"].items()}  # fmt: skip
     return Stage1Point.from_dict(d)
 
 
 def fingerprint(ctx: UpdateContext, chain: int, reduced: bool = False) -> dict:
-    """What decides the numbers of a run: the inputs' contents, the start rule and
-    whether it runs on a reduced basis."""
-    digest = hashlib.sha256()
-    for path in ctx.study.inputs:
-        digest.update(Path(path).read_bytes())
-    return {"inputs_sha256": digest.hexdigest(), "chain": chain,
+    """What decides the numbers of a run: the inputs' contents (SHA-256 per file), the
+    start rule and whether it runs on a reduced basis."""
+    inputs = {
+        str(path): hashlib.sha256(Path(path).read_bytes()).hexdigest() for path in ctx.study.inputs
+    }
+    return {"inputs_sha256": inputs, "chain": chain,
             "frequencies_hz": [float(f) for f in ctx.freqs],
             "reduced_basis": reduced}  # fmt: skip
+
+
+def _differences(before: dict, now: dict) -> list[str]:
+    """What differs between two fingerprints, in words (the input files by name)."""
+    out = []
+    for key, value in now.items():
+        old = before.get(key)
+        if old == value:
+            continue
+        if key == "inputs_sha256" and isinstance(old, dict):
+            changed = [Path(p).name for p in value if old.get(p) != value[p]]
+            changed += [Path(p).name for p in old if p not in value]
+            out.append("contents of " + ", ".join(changed))
+        elif key == "inputs_sha256":
+            out.append("input files")
+        elif key == "chain":
+            out.append(f"--chain ({old} then, {value} now)")
+        elif key == "reduced_basis":
+            out.append("reduced basis" if value else "full order (it ran on a reduced basis)")
+        else:
+            out.append(key.replace("_", " ").replace(" hz", " (Hz)"))
+    return out
 
 
 def _checkpoints(
@@ -84,17 +101,25 @@ def _checkpoints(
     if resume and folder.has_checkpoint(RUN_KEY):
         before = folder.load_checkpoints(RUN_KEY)[RUN_KEY]
         if before != now:
-            what = [k for k in now if before.get(k) != now[k]]
             raise ResultsError(
-                f"cannot resume in {folder.path}: the earlier run had other "
-                f"{' and '.join(w.replace('_', ' ') for w in what)}; use --force to start again"
+                f"cannot resume in {folder.final}: the earlier run had other "
+                f"{' and '.join(_differences(before, now))}; use --force to start again"
             )
         wanted = {float(f) for f in ctx.freqs}
-        points = [point_from_record(d) for d in folder.load_checkpoints(STAGE1_PREFIX).values()]
+        points = []
+        for key, d in folder.load_checkpoints(STAGE1_PREFIX).items():
+            try:
+                points.append(point_from_record(d))
+            except (KeyError, TypeError, ValueError, AttributeError):
+                raise ResultsError(
+                    f"{folder.path / CHECKPOINTS / key}.json: damaged checkpoint (not a "
+                    "stage-1 point); delete it to compute that frequency again, or use --force "
+                    "to start again"
+                ) from None
         return {p.frequency: p for p in points if p.frequency in wanted}
-    if resume and any(folder.path.iterdir()):
+    if resume:
         raise ResultsError(
-            f"cannot resume in {folder.path}: it holds no checkpoints of `cre update`; "
+            f"cannot resume in {folder.final}: it holds no checkpoints of `cre update`; "
             "use --force to overwrite it or choose another folder with -o"
         )
     folder.save_checkpoint(RUN_KEY, now)
@@ -134,13 +159,24 @@ def run_stage2(
         for i, model_name in enumerate(material.models):
             models = {u: material.model(model_name, ctx.unknowns[u].patches[0]) for u in names}
             kw = dict(tie=tie, fluid=ctx.study.fluid, label=model_name)
-            if model_name in before:
+            if model_name in before:  # a model left out before stays out (not in before)
                 fits.append(fit_stage2(s1, models, start=before[model_name].values, n_starts=1,
                                        **kw))  # fmt: skip
                 continue
             # The study's nominal values belong to its first model only.
             start = {u: dict(material.parameters) for u in names} if i == 0 else None
-            fits.append(fit_stage2(s1, models, start=start or None, **kw))
+            try:
+                fits.append(fit_stage2(s1, models, start=start or None, **kw))
+            except NotPassive as exc:
+                note = f"{material.name}: {model_name} left out of the comparison: {exc}"
+                if note not in ctx.notes:
+                    ctx.notes.append(note)
+        if not fits:
+            raise ValueError(
+                f"{ctx.study.path}: material {material.name!r}: none of its models "
+                f"({', '.join(material.models)}) can be passive over the updating band; "
+                "list a model that is (miki, jca, wilson)"
+            )
         out[material.name] = sorted(fits, key=lambda f: f.aic)
     return out
 
@@ -196,6 +232,12 @@ def forward_check(ctx: UpdateContext, loops, fits, progress=None) -> dict:
 def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
     """Run ``cre update``; returns the content of ``update.json``.
 
+    The results folder is written as a whole (see :class:`cre.results.ResultsFolder`
+    with ``staged``): the stage-1 checkpoints and the files go to a staging
+    folder beside it, which replaces it when everything is written; a run
+    killed before leaves the folder as it was and its checkpoints for
+    ``--resume``.
+
     Raises
     ------
     StudyError, MeasurementError, ResultsError, ValueError
@@ -209,51 +251,85 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
         raise ValueError(f"--workers must be at least 1, got {options.workers}")
     ctx = build_context(study_path)
     study = ctx.study
+    output = Path(options.output or study.output)
+    check_outside(output, study.inputs)
     reduced = options.reduced
     if reduced is None:
         from cre.commands import REDUCED_ABOVE
 
         reduced = ctx.model.n_dofs > REDUCED_ABOVE
+    check_workload(ctx.model, len(ctx.freqs), kind="update", reduced=reduced, echo=echo)
     # The nominal models must be usable at every frequency before the folder is made.
-    for table in (nominal_admittance(ctx, ctx.freqs),):
-        ctx.model.admittance_table(ctx.freqs, table)
+    ctx.model.admittance_table(ctx.freqs, nominal_admittance(ctx, ctx.freqs))
     t0 = time.perf_counter()
     # The executor first: a scheduler that cannot be reached must leave nothing behind.
     with open_loops(study, ctx.model, options.workers, options.scheduler, ctx=ctx) as loops:
-        folder = ResultsFolder(options.output or study.output, force=options.force,
-                               resume=options.resume, protected=study.inputs)  # fmt: skip
-        done = _checkpoints(folder, ctx, options.chain, options.resume, reduced)
-        resuming = f"; resuming with {len(done)} point(s) done" if options.resume else ""
-        basis_note = "on a certified reduced basis" if reduced else "on the full order"
-        echo(f"cre update: {study.path.name}: {ctx.model.n_dofs} unknowns (P{study.order}), "
-             f"{len(ctx.freqs)} frequencies {ctx.freqs[0]:g}-{ctx.freqs[-1]:g} Hz, "
-             f"{len(ctx.unknowns)} stage-1 unknown(s), {ctx.functional.n_sensors} "
-             f"sensors, {basis_note}{resuming}")  # fmt: skip
-        reduced_info = None
-        if reduced:
-            s1, fits, reduced_info, fit_seconds = _reduced(ctx, options.chain, echo)
-            t2 = time.perf_counter()
-            t1 = t2 - fit_seconds
-        else:
-            s1 = run_stage1(ctx, folder, loops, options.chain, done, options.progress)
-            t1 = time.perf_counter()
-            fits = run_stage2(ctx, s1)
-            t2 = time.perf_counter()
-        check = forward_check(ctx, loops, fits, options.progress)
-        label = loops.label
-    misfit = {
-        "nominal": cre_misfit(ctx, ctx.nominal_start),
-        "updated": cre_misfit(ctx, lambda f: updated_at(ctx, fits, f)),
-    }
-    t3 = time.perf_counter()
-    timing = {"executor": label, "stage1_seconds": t1 - t0, "stage2_seconds": t2 - t1,
-              "forward_check_seconds": t3 - t2, "resumed_points": len(done)}  # fmt: skip
-    summary, files = write_outputs(folder, ctx, s1, fits, check, misfit, options.chain, timing,
-                                   reduced_info)  # fmt: skip
-    echo(f"wrote into {folder.path}/:")
+        folder = ResultsFolder(
+            output, force=options.force, resume=options.resume, protected=study.inputs, staged=True
+        )
+        try:
+            done = _checkpoints(folder, ctx, options.chain, options.resume, reduced)
+            resuming = f"; resuming with {len(done)} point(s) done" if options.resume else ""
+            basis_note = "on a certified reduced basis" if reduced else "on the full order"
+            echo(
+                f"cre update: {study.path.name}: {ctx.model.n_dofs} unknowns (P{study.order}), "
+                f"{len(ctx.freqs)} frequencies {ctx.freqs[0]:g}-{ctx.freqs[-1]:g} Hz, "
+                f"{len(ctx.unknowns)} stage-1 unknown(s), {ctx.functional.n_sensors} "
+                f"sensors, {basis_note}, {loops.label}{resuming}"
+            )
+            reduced_info = None
+            if reduced:
+                s1, fits, reduced_info, fit_seconds = _reduced(ctx, options.chain, echo)
+                t2 = time.perf_counter()
+                t1 = t2 - fit_seconds
+            else:
+                s1 = run_stage1(ctx, folder, loops, options.chain, done, options.progress)
+                t1 = time.perf_counter()
+                fits = run_stage2(ctx, s1)
+                t2 = time.perf_counter()
+            notes = [*ctx.notes, *fit_notes(fits)]
+            try:
+                check = forward_check(ctx, loops, fits, options.progress)
+            except ValueError as exc:
+                # The stage-2 results stand on their own: write them, say what failed.
+                check = None
+                notes.append(f"the forward check could not be made: {exc}")
+            label = loops.label
+            misfit = {
+                "nominal": cre_misfit(ctx, ctx.nominal_start),
+                "updated": cre_misfit(ctx, lambda f: updated_at(ctx, fits, f)),
+            }
+            t3 = time.perf_counter()
+            timing = {
+                "executor": label,
+                "stage1_seconds": t1 - t0,
+                "stage2_seconds": t2 - t1,
+                "forward_check_seconds": t3 - t2,
+                "resumed_points": len(done),
+            }
+            summary, files = write_outputs(
+                folder, ctx, s1, fits, check, misfit, options.chain, timing, reduced_info, notes
+            )
+        except BaseException:
+            folder.close()  # the staging folder keeps its checkpoints for --resume
+            raise
+        folder.publish()
+    for note in notes:
+        echo(f"note: {note}")
+    echo(f"wrote into {folder.final}/:")
     for kind, path in files.items():
         echo(f"  {kind}: {path.name}")
     return summary
+
+
+def fit_notes(fits: dict[str, list[ModelFit]]) -> list[str]:
+    """One note per stage-2 fit with parameters on a bound (see
+    :attr:`cre.update.ModelFit.at_bounds`), for update.json, the console and the report."""
+    notes = []
+    for material, ranked in fits.items():
+        for fit in ranked:
+            notes += [f"{material}, {fit.label}: {b.describe()}" for b in fit.at_bounds]
+    return notes
 
 
 def _reduced(ctx: UpdateContext, chain: int, echo):

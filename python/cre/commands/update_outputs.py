@@ -11,6 +11,7 @@ import numpy as np
 
 from cre import __version__
 from cre.commands.context import UpdateContext
+from cre.manifest import sha256_of
 from cre.measurements import Measurements
 from cre.results import ResultsFolder
 from cre.sweep import plot_levels, write_frfs
@@ -72,17 +73,7 @@ def summary_of(ctx, s1: Stage1Result, fits: dict[str, list[ModelFit]], check, mi
             "fits": [{**f.to_dict(), "delta_aic": f.aic - best} for f in ranked],
             "table": comparison_table(ranked),
         }
-    measured = check["measured"]
-    scale = np.linalg.norm(measured)
-    fwd = {"frequencies_hz": check["freqs"], "relative_error": {}, "accumulated_error": {}}
-    for label in ("before", "after"):
-        fwd["relative_error"][label] = float(np.linalg.norm(check[label] - measured) / scale)
-        acc = accumulated_error(check["freqs"], measured, check[label])[-1]
-        fwd["accumulated_error"][label] = {
-            f"{s}/{r}": float(acc[i, j])
-            for i, r in enumerate(ctx.raw.references)
-            for j, s in enumerate(ctx.raw.sensors)
-        }
+    fwd = None if check is None else _forward_summary(ctx, check)
     from cre.commands.update import point_record
 
     return {
@@ -106,6 +97,22 @@ def summary_of(ctx, s1: Stage1Result, fits: dict[str, list[ModelFit]], check, mi
         },
         "forward_check": fwd,
     }
+
+
+def _forward_summary(ctx, check) -> dict:
+    """The forward check's relative and accumulated errors before and after."""
+    measured = check["measured"]
+    scale = np.linalg.norm(measured)
+    fwd = {"frequencies_hz": check["freqs"], "relative_error": {}, "accumulated_error": {}}
+    for label in ("before", "after"):
+        fwd["relative_error"][label] = float(np.linalg.norm(check[label] - measured) / scale)
+        acc = accumulated_error(check["freqs"], measured, check[label])[-1]
+        fwd["accumulated_error"][label] = {
+            f"{s}/{r}": float(acc[i, j])
+            for i, r in enumerate(ctx.raw.references)
+            for j, s in enumerate(ctx.raw.sensors)
+        }
+    return fwd
 
 
 def write_tables(folder: ResultsFolder, ctx, s1: Stage1Result, fits, check, misfit) -> dict:
@@ -142,6 +149,8 @@ def write_tables(folder: ResultsFolder, ctx, s1: Stage1Result, fits, check, misf
         [[a["frequency"], a["e2"], p.e2, b["e2"], b["noise_floor"]]
          for a, p, b in zip(misfit["nominal"], s1.points, misfit["updated"], strict=True)],
     )  # fmt: skip
+    if check is None:
+        return files
     acc = {k: _total_accumulated(check, k) for k in ("before", "after")}
     files["accumulated error table"] = folder.write_csv(
         "accumulated_error.csv", ["frequency_hz", "before", "after"],
@@ -164,18 +173,20 @@ def write_plots(folder: ResultsFolder, ctx, s1, fits, check, misfit) -> dict:
     import matplotlib.pyplot as plt
 
     files = {}
-    curves = {
-        label: _as_measurements(ctx, check["freqs"], check[key], label)
-        for label, key in (("nominal model", "before"), ("updated model", "after"))
-    }
-    measured = _as_measurements(ctx, check["freqs"], check["measured"], "measured")
-    fig = plot_levels(curves, measured, title=f"{ctx.study.path.name}: model vs measurement")
-    files["FRF plot"] = folder.save_figure("frf_before_after.png", fig, dpi=100)
-    plt.close(fig)
+    if check is not None:
+        curves = {
+            label: _as_measurements(ctx, check["freqs"], check[key], label)
+            for label, key in (("nominal model", "before"), ("updated model", "after"))
+        }
+        measured = _as_measurements(ctx, check["freqs"], check["measured"], "measured")
+        fig = plot_levels(curves, measured, title=f"{ctx.study.path.name}: model vs measurement")
+        files["FRF plot"] = folder.save_figure("frf_before_after.png", fig, dpi=100)
+        plt.close(fig)
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.8))
     for key, label in (("before", "nominal model"), ("after", "updated model")):
-        ax1.plot(check["freqs"], _total_accumulated(check, key), label=label)
+        if check is not None:
+            ax1.plot(check["freqs"], _total_accumulated(check, key), label=label)
     ax1.set(xlabel="frequency (Hz)", ylabel="accumulated FRF error (Pa·s/m·Hz^½)",
             title="accumulated error, all sensors")  # fmt: skip
     f = ctx.freqs
@@ -204,22 +215,28 @@ def write_plots(folder: ResultsFolder, ctx, s1, fits, check, misfit) -> dict:
 def write_frf_files(folder: ResultsFolder, ctx, check) -> dict:
     """Model FRFs before and after as CSV (frf.csv format) and UFF 58."""
     files = {}
+    if check is None:
+        return files
     for key in ("before", "after"):
         frfs = _as_measurements(ctx, check["freqs"], check[key], f"cre update, {key}")
         files.update(write_frfs(folder, frfs, f"model_frf_{key}"))
     return files
 
 
-def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing, reduced=None):
-    """Write every file of ``cre update``; ``update.json`` last, so that its presence
-    means the run finished. ``reduced``: what a run on a reduced basis reports
-    (None on the full order). Returns the summary and the files by kind."""
+def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing, reduced=None, notes=()):
+    """Write every file of ``cre update``; ``update.json`` last, with the SHA-256 of
+    every other file, so that a mixed folder can be told (:func:`check_files`).
+    ``check``: the forward check (None when it could not be made); ``reduced``:
+    what a run on a reduced basis reports (None on the full order); ``notes``:
+    added to the measurements' notes. Returns the summary and the files by kind."""
     files = {}
     files.update(write_tables(folder, ctx, s1, fits, check, misfit))
     files.update(write_frf_files(folder, ctx, check))
     files.update(write_plots(folder, ctx, s1, fits, check, misfit))
     summary = summary_of(ctx, s1, fits, check, misfit, chain)
+    summary["notes"] = [*summary["notes"], *notes]
     summary["files"] = {kind: path.name for kind, path in files.items()}
+    summary["sha256"] = {path.name: sha256_of(path) for path in files.values()}
     summary["timing"] = timing
     summary["reduced"] = reduced
     summary = finite(summary)

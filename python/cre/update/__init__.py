@@ -14,10 +14,11 @@ from cre.update.forward_check import accumulated_error
 from cre.update.layout import ParameterLayout
 from cre.update.one_stage import OneStageResult, one_stage
 from cre.update.stage1 import Stage1Options, Stage1Point, Stage1Result, stage1
-from cre.update.stage2 import ModelFit, fit_stage2, parameter_shift
+from cre.update.stage2 import ModelFit, NotPassive, fit_stage2, parameter_shift
 
 __all__ = [
     "ModelFit",
+    "NotPassive",
     "OneStageResult",
     "ParameterLayout",
     "Stage1Options",

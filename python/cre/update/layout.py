@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cre.admittance import AdmittanceModel
+from cre.admittance.passivity import PassiveBound
 from cre.fluid import Fluid
 
 #: How far inside an open bound a fitter may go (relative to the span).
@@ -33,6 +34,9 @@ class GlobalParameter:
     upper: float
     log_scale: bool
     unit: str
+    #: Set when ``upper`` is where a model stops being passive in the fitted band
+    #: (:func:`cre.admittance.passivity.passive_bounds`), not a physical limit.
+    passive: PassiveBound | None = None
 
 
 class ParameterLayout:
@@ -44,9 +48,17 @@ class ParameterLayout:
         The model of each material.
     tie : sequence of sequences of str
         Groups of materials whose parameters of the same name are shared.
+    passive : mapping of str to mapping of str to PassiveBound, optional
+        Per material, upper bounds that keep its model passive over the
+        fitted band (they replace the physical upper bounds they undercut).
     """
 
-    def __init__(self, models: Mapping[str, AdmittanceModel], tie: Sequence[Sequence[str]] = ()):
+    def __init__(
+        self,
+        models: Mapping[str, AdmittanceModel],
+        tie: Sequence[Sequence[str]] = (),
+        passive: Mapping[str, Mapping[str, PassiveBound]] | None = None,
+    ):
         self.models = dict(models)
         group_of: dict[str, str] = {}
         for group in tie:
@@ -66,10 +78,17 @@ class ParameterLayout:
                     _OPEN_MARGIN * max(1.0, abs(upper[i] - lower[i])) if p.lower_open else 0.0
                 )
                 hi = upper[i]
+                bound = (passive or {}).get(material, {}).get(p.name)
+                if bound is not None and bound.upper < hi:
+                    hi = bound.upper
+                else:
+                    bound = None
                 if key in entries:
                     e = entries[key]
                     e["targets"].append((material, p.name))
-                    e["lower"], e["upper"] = max(e["lower"], lo), min(e["upper"], hi)
+                    e["lower"] = max(e["lower"], lo)
+                    if hi < e["upper"]:
+                        e["upper"], e["passive"] = hi, bound
                 else:
                     entries[key] = dict(
                         targets=[(material, p.name)],
@@ -78,10 +97,17 @@ class ParameterLayout:
                         log_scale=bool(p.log_scale),
                         unit=p.unit,
                         default=p.default,
+                        passive=bound,
                     )
         self.parameters = [
             GlobalParameter(
-                k, tuple(e["targets"]), e["lower"], e["upper"], e["log_scale"], e["unit"]
+                k,
+                tuple(e["targets"]),
+                e["lower"],
+                e["upper"],
+                e["log_scale"],
+                e["unit"],
+                e["passive"],
             )
             for k, e in entries.items()
         ]
@@ -114,9 +140,10 @@ class ParameterLayout:
     def upper(self) -> np.ndarray:
         return np.array([p.upper for p in self.parameters])
 
-    def vector(self, values: Mapping[str, float]) -> np.ndarray:
+    def vector(self, values: Mapping[str, float], check: bool = True) -> np.ndarray:
         """Physical vector from ``{key: value}`` (or ``{material: {name: value}}``),
-        defaults for what is missing."""
+        defaults for what is missing; checked against the bounds unless ``check`` is
+        False."""
         x = self.defaults
         for key, v in values.items():
             if isinstance(v, Mapping):
@@ -128,8 +155,14 @@ class ParameterLayout:
                 x[self._index[key]] = v
             else:
                 raise ValueError(f"unknown parameter {key!r}; known: {', '.join(self.names)}")
-        self.check(x)
+        if check:
+            self.check(x)
         return x
+
+    def start(self, values: Mapping[str, float]) -> np.ndarray:
+        """Like :meth:`vector`, but a value beyond a bound (a nominal value outside the
+        passive range, say) is moved onto it instead of refused."""
+        return np.clip(self.vector(values, check=False), self.lower, self.upper)
 
     def check(self, x: np.ndarray) -> None:
         """Raise ValueError if a value lies outside its bounds."""

@@ -11,14 +11,16 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize as so
 import scipy.stats as st
 
 from cre.admittance import AdmittanceModel, ValidityRangeWarning
+from cre.admittance.passivity import passive_bounds
 from cre.fluid import Fluid
+from cre.update.bounds import BoundHit, bounds_hit
 from cre.update.layout import ParameterLayout
 from cre.update.stage1 import Stage1Result
 
@@ -48,6 +50,8 @@ class ModelFit:
     converged : bool
     message : str
     fluid : Fluid
+    at_bounds : list of BoundHit
+        Parameters that ended on a bound (:mod:`cre.update.bounds`).
     """
 
     label: str
@@ -63,6 +67,7 @@ class ModelFit:
     converged: bool
     message: str
     fluid: Fluid
+    at_bounds: list[BoundHit] = field(default_factory=list)
 
     def admittance(self, freqs: np.ndarray, material: str | None = None) -> np.ndarray:
         """Smooth admittance of a material (m/(Pa·s)) at any frequency (Hz): the
@@ -86,6 +91,7 @@ class ModelFit:
             "bic": self.bic,
             "converged": self.converged,
             "message": self.message,
+            "at_bounds": [b.to_dict() for b in self.at_bounds],
         }
 
 
@@ -123,20 +129,38 @@ def fit_stage2(
         Weight residuals by the stage-1 uncertainties where they are finite.
     label : str, optional
         Name of the fit in tables.
+
+    The fit stays where every model is passive over the stage-1 band
+    (:func:`cre.admittance.passivity.passive_bounds`: the empirical models'
+    flow resistivity is bounded by the band's lowest frequency), so that the
+    fitted wall never gives energy to the cavity.
+
+    Raises
+    ------
+    NotPassive
+        If a model is passive over the band for none of its allowed values.
     """
     fluid = fluid or Fluid()
-    layout = ParameterLayout(models, tie)
     unknown = [m for m in models if m not in stage1.materials]
     if unknown:
         raise ValueError(
             f"stage 1 has no values for material(s) {', '.join(unknown)}; "
             f"it identified {', '.join(stage1.materials)}"
         )
+    passive = {m: passive_bounds(model, stage1.freqs, fluid) for m, model in models.items()}
+    layout = ParameterLayout(models, tie, passive)
+    empty = [p for p in layout.parameters if p.upper < p.lower]
+    if empty:
+        raise NotPassive(
+            f"{label or _label(models, tie)} is not passive over "
+            f"{stage1.freqs.min():g}-{stage1.freqs.max():g} Hz for any {empty[0].key} at or "
+            f"above its lower bound {empty[0].lower:g} ({empty[0].passive.describe()})"
+        )
     problem = _Residuals(layout, stage1, fluid, weighted)
     residual, residual_and_jac = problem.residual, problem.residual_and_jac
 
     lo, hi = layout.internal_bounds()
-    starts = [layout.to_internal(layout.vector(start or {}))]
+    starts = [layout.to_internal(layout.start(start or {}))]
     rng = np.random.default_rng(seed)
     finite_lo = np.where(np.isfinite(lo), lo, -10.0)
     finite_hi = np.where(np.isfinite(hi), hi, 10.0)
@@ -157,7 +181,12 @@ def fit_stage2(
     validity = [w for w in caught if issubclass(w.category, ValidityRangeWarning)]
     if validity:
         fit.message += f"; note: {validity[-1].message}"
+    fit.at_bounds = bounds_hit(layout, best.x)
     return fit
+
+
+class NotPassive(ValueError):
+    """A model that is active over the whole band for every allowed parameter value."""
 
 
 class _Residuals:
