@@ -102,9 +102,10 @@ def cmd_forward(args: argparse.Namespace) -> None:
     table = model.admittance_table(freqs, admittance)
     values = {p: table[:, model.patch_index(p)] for p in admittance}
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
-    with open_loops(study, model, args.workers, args.scheduler) as loops, ResultsFolder(
-        output, force=args.force, protected=study.inputs, staged=True
-    ) as folder:
+    with (
+        open_loops(study, model, args.workers, args.scheduler) as loops,
+        ResultsFolder(output, force=args.force, protected=study.inputs, staged=True) as folder,
+    ):
         print(f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
               f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
               f"{len(study.references)} reference(s), {loops.label}")  # fmt: skip

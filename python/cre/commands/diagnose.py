@@ -94,9 +94,12 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     updated = read_updated_materials(study, path / "update.json") if beside_update else None
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
     # The folder is written as a whole: beside an update, its files are carried over.
-    with open_loops(study, model, workers, scheduler) as loops, ResultsFolder(
-        path, force=force, protected=study.inputs, staged=True, keep=beside_update
-    ) as folder:
+    with (
+        open_loops(study, model, workers, scheduler) as loops,
+        ResultsFolder(
+            path, force=force, protected=study.inputs, staged=True, keep=beside_update
+        ) as folder,
+    ):
         kept = {p.relative_to(folder.path) for p in folder.path.rglob("*") if p.is_file()}
         t0 = time.perf_counter()
         result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits,
