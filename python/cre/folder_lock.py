@@ -2,10 +2,11 @@
 that puts a finished folder in place.
 
 The lock is ``.<folder>.lock`` next to the folder (not inside it: the folder
-itself is replaced when a run publishes its results). It is an ``fcntl``
-lock, so the kernel releases it when the process ends, however it ends; the
-file stays and holds who took it last (pid, command, start time), which is
-what a second run shows when it is refused.
+itself is replaced when a run publishes its results), holding who took it
+(pid, command, start time), which is what a second run shows when it is
+refused. It is an ``fcntl`` lock, so the kernel releases it when the process
+ends, however it ends; a run that ends normally removes the file (a killed
+one leaves it, unlocked, and the next run takes it over).
 """
 
 from __future__ import annotations
@@ -74,17 +75,26 @@ class FolderLock:
             FolderLock._held[key][1] += 1
             self._fh, self._key = FolderLock._held[key][0], key
             return
-        self._fh = open(self.path, "a+", encoding="utf-8")  # noqa: SIM115 - held while locked
-        if fcntl is None:  # pragma: no cover - not POSIX: no lock, one run at a time by hand
-            return
-        try:
-            fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        while True:
+            self._fh = open(self.path, "a+", encoding="utf-8")  # noqa: SIM115 - held while locked
+            if fcntl is None:  # pragma: no cover - not POSIX: no lock, one run at a time
+                return
+            try:
+                fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                self._fh.close()
+                raise FolderBusy(
+                    f"results folder {folder} is being written by another run "
+                    f"({_holder(self.path)}); wait for it to end or choose another folder with -o"
+                ) from None
+            # The holder before us removes the file as it releases it: the lock counts
+            # only if it is on the file that is still there.
+            try:
+                if os.stat(self.path).st_ino == os.fstat(self._fh.fileno()).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
             self._fh.close()
-            raise FolderBusy(
-                f"results folder {folder} is being written by another run ({_holder(self.path)}); "
-                "wait for it to end or choose another folder with -o"
-            ) from None
         self._fh.seek(0)
         self._fh.truncate()
         command = " ".join(["cre", *sys.argv[1:]]) if sys.argv else "cre"
@@ -101,7 +111,9 @@ class FolderLock:
             return
         FolderLock._held[key][1] -= 1
         if FolderLock._held[key][1] == 0:
-            FolderLock._held.pop(key)[0].close()
+            fh = FolderLock._held.pop(key)[0]
+            self.path.unlink(missing_ok=True)  # still held: no one else can be using it
+            fh.close()
 
     def __del__(self):
         self.release()

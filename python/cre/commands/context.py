@@ -124,4 +124,41 @@ def build_context(study: Study | str | Path, model: AcousticModel | None = None)
         r=study.update.r,
         sensor_names=measured.sensors,
     )
+    check_data(measured, functional.weights)
     return UpdateContext(study, model, functional, freqs, measured, raw, unknowns)
+
+
+def check_data(measured: Measurements, weights: np.ndarray) -> None:
+    """Refuse measurements the CRE cannot use, naming the file, sensor and frequency.
+
+    - every FRF zero at a frequency: the driven cavity is silent, which no
+      model can match (a file of zeros, or the wrong reference);
+    - values so large that their weighted squares overflow a double: the
+      misfit would be infinite.
+
+    Raises
+    ------
+    MeasurementError
+    """
+    from cre.measurements import MeasurementError
+
+    h = np.asarray(measured.frf)
+    with np.errstate(over="ignore", invalid="ignore"):
+        energy = np.sum(np.asarray(weights) * np.abs(h) ** 2, axis=(1, 2))
+    bad = ~np.isfinite(energy)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        j, k = np.unravel_index(int(np.nanargmax(np.abs(h[i]))), h[i].shape)
+        raise MeasurementError(
+            f"{measured.source}: the FRF of sensor {measured.sensors[k]!r}, reference "
+            f"{measured.references[j]!r} at {measured.freqs[i]:g} Hz is {h[i, j, k]:.4g} "
+            "Pa·s/m, too large to compute with (its square overflows); check the file's units"
+        )
+    silent = energy == 0
+    if silent.any():
+        f = measured.freqs[silent]
+        where = f"{f[0]:g} Hz" if len(f) == 1 else f"{len(f)} frequencies ({f[0]:g}-{f[-1]:g} Hz)"
+        raise MeasurementError(
+            f"{measured.source}: every measured FRF is zero at {where}; a driven cavity is "
+            "never silent: check the file and the excitation's reference"
+        )

@@ -310,8 +310,10 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
             summary, files = write_outputs(
                 folder, ctx, s1, fits, check, misfit, options.chain, timing, reduced_info, notes
             )
-        except BaseException:
-            folder.close()  # the staging folder keeps its checkpoints for --resume
+        except BaseException as exc:
+            # Interrupted: the staging folder keeps its checkpoints for --resume. An error
+            # leaves nothing (once the input is fixed the run starts afresh anyway).
+            folder.close(keep_staging=not isinstance(exc, Exception))
             raise
         folder.publish()
     for note in notes:
