@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -23,8 +24,18 @@ class CommandError(Exception):
     """An error to show the user as one line."""
 
 
+#: numpy's reprs of scalars (``np.float64(10.0)``): a message shows the value alone.
+_NUMPY_REPR = re.compile(r"\bnp\.(?:float|int|uint|complex|bool|str)\w*\(([^()]*)\)")
+
+
+def one_line(message: object) -> str:
+    """A message as one line in the user's words: whitespace collapsed, numpy's
+    scalar reprs shown as their values."""
+    return _NUMPY_REPR.sub(r"\1", " ".join(str(message).split()))
+
+
 def _note(message: str) -> None:
-    print(f"cre: note: {' '.join(str(message).split())}", file=sys.stderr)
+    print(f"cre: note: {one_line(message)}", file=sys.stderr)
 
 
 def cmd_demo(args: argparse.Namespace) -> None:
@@ -319,12 +330,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CommandError, ValueError, OSError) as exc:
         if debug:
             raise
-        print(f"cre: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"cre: error: {one_line(exc)}", file=sys.stderr)
         return 1
     except Exception as exc:
         if debug:
             raise
-        print(f"cre: internal error: {type(exc).__name__}: {' '.join(str(exc).split())} "
+        print(f"cre: internal error: {type(exc).__name__}: {one_line(exc)} "
               "(run with --debug for the traceback)", file=sys.stderr)  # fmt: skip
         return 1
     return 0

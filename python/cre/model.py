@@ -263,7 +263,7 @@ def _check_frequencies(freqs: np.ndarray) -> None:
     bad = ~np.isfinite(freqs) | (freqs <= 0)
     if bad.any():
         raise ValueError(
-            f"frequencies must be finite and > 0 Hz, got {freqs[np.flatnonzero(bad)[0]]!r}"
+            f"frequencies must be finite and > 0 Hz, got {float(freqs[np.flatnonzero(bad)[0]])!r}"
         )
 
 
@@ -281,8 +281,6 @@ def _mesh_message(mesh: MeshData, patch_names: list[str], err: Exception) -> str
     if len(args) == 2:
         cell = args[1]
         centre = mesh.points[mesh.cells[cell, : mesh.dim + 1]].mean(axis=0)
-        return (
-            f"mesh {mesh.source!r}: cell {cell} (centroid {tuple(np.round(centre, 6))}) "
-            "has zero volume"
-        )
+        at = ", ".join(f"{c:.6g}" for c in centre)
+        return f"mesh {mesh.source!r}: cell {cell} (centroid ({at})) has zero volume"
     return f"mesh {mesh.source!r}: {args[0]}"

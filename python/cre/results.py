@@ -78,6 +78,12 @@ def check_outside(folder: str | Path, inputs: Iterable[str | Path]) -> None:
             )
 
 
+def _cell(value):
+    if isinstance(value, float | np.floating):
+        return repr(float(value)) if np.isfinite(value) else ""
+    return value
+
+
 def _link_or_copy(src: str, dst: str) -> str:
     try:
         os.link(src, dst)
@@ -368,7 +374,8 @@ class ResultsFolder:
             raise ResultsError(f"{path}: damaged {what} ({exc}){hint}") from None
 
     def write_csv(self, name: str, header: Sequence[str], rows: Iterable[Sequence]) -> Path:
-        """Write a CSV table atomically; floats with all their digits."""
+        """Write a CSV table atomically; floats with all their digits, an unknown
+        (non-finite) value as an empty cell."""
         import csv
         import io
 
@@ -376,7 +383,7 @@ class ResultsFolder:
         out = csv.writer(buffer, lineterminator="\n")
         out.writerow(header)
         for row in rows:
-            out.writerow([repr(float(v)) if isinstance(v, float | np.floating) else v for v in row])
+            out.writerow([_cell(v) for v in row])
         return self.write_text(name, buffer.getvalue())
 
     def save_figure(self, name: str, figure, **savefig_kwargs) -> Path:

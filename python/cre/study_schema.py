@@ -265,6 +265,17 @@ def _thickness(t: Table, patches: tuple[str, ...]) -> dict[str, float]:
     if value is None:
         return {}
     if isinstance(value, dict):
+        for name in value:
+            if name not in patches:
+                close = difflib.get_close_matches(name, patches, n=1, cutoff=0.6)
+                hint = (
+                    f"; patches lists {close[0]!r}: is one of the two misspelt?"
+                    if close
+                    else f" (patches: {', '.join(patches)})"
+                )
+                raise t.doc.error(
+                    (*t.key, "thickness", name), f"{name!r} is not one of the patches{hint}"
+                )
         per_patch = t.doc.table((*t.key, "thickness"), value, patches)
         missing = [p for p in patches if p not in per_patch]
         if missing:
