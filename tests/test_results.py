@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cre.results import ResultsError, ResultsFolder, from_json, to_json
+from cre.results import FILE_MODE, ResultsError, ResultsFolder, from_json, to_json
 
 
 def test_new_folder_and_atomic_files(tmp_path):
@@ -85,3 +85,92 @@ def test_resume_keeps_checkpoints_and_force_drops_them(tmp_path):
 def test_json_refuses_nan():
     with pytest.raises(ValueError):
         to_json({"x": float("nan")})
+
+
+def test_staged_folder_replaces_the_old_one_only_when_published(tmp_path):
+    final = tmp_path / "out"
+    with ResultsFolder(final) as first:
+        first.write_text("a.csv", "old")
+    folder = ResultsFolder(final, force=True, staged=True)
+    folder.write_text("b.csv", "new")
+    # Until published the old results stay, whole, and nothing new is visible.
+    assert [p.name for p in final.iterdir()] == ["a.csv"]
+    assert folder.publish() == final
+    assert [p.name for p in final.iterdir()] == ["b.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging, no lock
+
+
+def test_staged_results_files_have_the_umask_mode(tmp_path):
+    with ResultsFolder(tmp_path / "out", staged=True) as folder:
+        folder.write_text("a.csv", "x")
+        with folder.atomic("b.uff") as tmp:
+            tmp.write_text("y")
+    for name in ("a.csv", "b.uff"):
+        assert (tmp_path / "out" / name).stat().st_mode & 0o777 == FILE_MODE
+
+
+def test_a_second_run_into_a_locked_folder_fails_at_once_naming_the_first(tmp_path):
+    import subprocess
+    import sys
+
+    final = tmp_path / "out"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from cre.results import ResultsFolder; "
+         f"f = ResultsFolder({str(final)!r}, staged=True); print('held', flush=True); "
+         "time.sleep(30)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(ResultsError, match=rf"being written by another run \(pid {holder.pid}"):
+            ResultsFolder(final, force=True, staged=True)
+    finally:
+        holder.kill()
+        holder.wait()
+    # The kernel released the killed holder's lock: the folder is free again.
+    ResultsFolder(final, force=True, staged=True).publish()
+
+
+def test_an_interrupted_staging_folder_is_resumed_and_cleaned(tmp_path):
+    final = tmp_path / "out"
+    folder = ResultsFolder(final, staged=True)
+    folder.save_checkpoint("f1", {"x": 1})
+    folder.write_text("half.csv", "x")
+    (folder.path / "checkpoints" / ".f2.json.abc.tmp").write_text("{")
+    (folder.path / ".stage1.csv.xyz.tmp").write_text("1,")
+    folder.close()  # killed: the staging folder keeps its checkpoints
+    with pytest.raises(ResultsError, match="interrupted run left its checkpoints.*--resume"):
+        ResultsFolder(final, staged=True)
+    resumed = ResultsFolder(final, resume=True, staged=True)
+    assert list(resumed.load_checkpoints()) == ["f1"]
+    assert sorted(p.name for p in resumed.path.rglob("*")) == ["checkpoints", "f1.json"]
+    resumed.publish()
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_resume_needs_something_to_resume(tmp_path):
+    with pytest.raises(ResultsError, match="nothing to resume in .*does not exist"):
+        ResultsFolder(tmp_path / "missing", resume=True, staged=True)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_staged_run_refuses_a_folder_holding_its_inputs(tmp_path):
+    study = tmp_path / "study.toml"
+    study.write_text("[mesh]")
+    with pytest.raises(ResultsError, match="holds the input file .*study.toml"):
+        ResultsFolder(tmp_path, force=True, protected=[study], staged=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study.toml"]
+
+
+def test_a_damaged_checkpoint_is_named(tmp_path):
+    folder = ResultsFolder(tmp_path / "run")
+    folder.save_checkpoint("f1", {"x": 1})
+    (folder.path / "checkpoints" / "f1.json").write_text('{"x": ')
+    with pytest.raises(ResultsError, match=r"f1.json: damaged checkpoint .*delete it"):
+        folder.load_checkpoints()
+
+
+def test_unknown_values_are_empty_cells(tmp_path):
+    folder = ResultsFolder(tmp_path)
+    folder.write_csv("t.csv", ["f", "noise"], [(50.0, float("nan")), (60.0, np.float64(0.5))])
+    assert (tmp_path / "t.csv").read_text() == "f,noise\n50.0,\n60.0,0.5\n"
