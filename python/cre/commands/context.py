@@ -124,15 +124,16 @@ def build_context(study: Study | str | Path, model: AcousticModel | None = None)
         r=study.update.r,
         sensor_names=measured.sensors,
     )
+    check_data(raw, functional.weights, silent=False)  # every value of the file
     check_data(measured, functional.weights)
     return UpdateContext(study, model, functional, freqs, measured, raw, unknowns)
 
 
-def check_data(measured: Measurements, weights: np.ndarray) -> None:
+def check_data(measured: Measurements, weights: np.ndarray, silent: bool = True) -> None:
     """Refuse measurements the CRE cannot use, naming the file, sensor and frequency.
 
-    - every FRF zero at a frequency: the driven cavity is silent, which no
-      model can match (a file of zeros, or the wrong reference);
+    - every FRF zero at a frequency (with ``silent``): the driven cavity is
+      silent, which no model can match (a file of zeros, or the wrong reference);
     - values so large that their weighted squares overflow a double: the
       misfit would be infinite.
 
@@ -154,9 +155,9 @@ def check_data(measured: Measurements, weights: np.ndarray) -> None:
             f"{measured.references[j]!r} at {measured.freqs[i]:g} Hz is {h[i, j, k]:.4g} "
             "Pa·s/m, too large to compute with (its square overflows); check the file's units"
         )
-    silent = energy == 0
-    if silent.any():
-        f = measured.freqs[silent]
+    zero = energy == 0
+    if silent and zero.any():
+        f = measured.freqs[zero]
         where = f"{f[0]:g} Hz" if len(f) == 1 else f"{len(f)} frequencies ({f[0]:g}-{f[-1]:g} Hz)"
         raise MeasurementError(
             f"{measured.source}: every measured FRF is zero at {where}; a driven cavity is "
