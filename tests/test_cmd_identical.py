@@ -59,16 +59,24 @@ def test_two_workers_write_the_serial_files(demo_study, serial, tmp_path, capsys
 
 
 def test_dask_cluster_writes_the_serial_files(demo_study, serial, tmp_path, capsys, local_cluster):
-    code, _, err = run_cli(capsys, "update", demo_study, "-o", tmp_path / "dask",
-                           "--scheduler", local_cluster.scheduler_address)  # fmt: skip
+    code, _, err = run_cli(
+        capsys,
+        "update",
+        demo_study,
+        "-o",
+        tmp_path / "dask",
+        "--scheduler",
+        local_cluster.scheduler_address,
+    )
     assert code == 0, err
     _same_files(serial, tmp_path / "dask")
 
 
 def test_reduced_update_writes_the_same_files_on_two_workers(demo_study, tmp_path, capsys):
     for name, extra in (("serial", ()), ("w2", ("--workers", 2))):
-        code, _, err = run_cli(capsys, "update", demo_study, "-o", tmp_path / name,
-                               "--reduced", *extra)  # fmt: skip
+        code, _, err = run_cli(
+            capsys, "update", demo_study, "-o", tmp_path / name, "--reduced", *extra
+        )
         assert code == 0, err
     _same_files(tmp_path / "serial", tmp_path / "w2")
 
@@ -84,8 +92,17 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_workers_die_within_seconds_of_a_killed_parent(demo_study, tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "cre.cli", "update", str(demo_study), "-o", str(out),
-           "--workers", "2"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "cre.cli",
+        "update",
+        str(demo_study),
+        "-o",
+        str(out),
+        "--workers",
+        "2",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     checkpoints = tmp_path / ".killed.staging" / "checkpoints"
     try:
@@ -93,8 +110,9 @@ def test_workers_die_within_seconds_of_a_killed_parent(demo_study, tmp_path):
         while len(list(checkpoints.glob("stage1-*.json"))) < 2:
             assert proc.poll() is None, proc.stderr.read().decode()
             time.sleep(0.02)
-        children = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)],
-                                  capture_output=True, text=True).stdout.split()  # fmt: skip
+        children = subprocess.run(
+            ["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True
+        ).stdout.split()
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait()

@@ -113,8 +113,19 @@ def test_a_point_with_unknown_uncertainty_is_checkpointed_and_read_back():
     from cre.results import from_json, to_json
     from cre.update import Stage1Point
 
-    p = Stage1Point(100.0, {"m": 1e-4 + 2e-4j}, {"m": complex(math.nan, math.inf)}, 1.0, 2.0,
-                    math.nan, 3, 4, 0.1, True, "ok")  # fmt: skip
+    p = Stage1Point(
+        100.0,
+        {"m": 1e-4 + 2e-4j},
+        {"m": complex(math.nan, math.inf)},
+        1.0,
+        2.0,
+        math.nan,
+        3,
+        4,
+        0.1,
+        True,
+        "ok",
+    )
     back = point_from_record(from_json(to_json(point_record(p))))
     assert back.admittance == p.admittance and math.isnan(back.uncertainty["m"].real)
     assert math.isnan(back.uncertainty["m"].imag) and math.isnan(back.noise_floor)

@@ -50,11 +50,21 @@ def test_only_the_empirical_layers_get_passive_bounds():
 def _stage1(model, freqs, values, rel_sigma=0.02):
     a = model.admittance(freqs, FLUID, **values)
     points = [
-        Stage1Point(float(f), {"floor": complex(x)},
-                    {"floor": complex(rel_sigma * abs(x), rel_sigma * abs(x))}, 1.0, 2.0, 1.0,
-                    5, 6, 0.0, True, "ok")
+        Stage1Point(
+            float(f),
+            {"floor": complex(x)},
+            {"floor": complex(rel_sigma * abs(x), rel_sigma * abs(x))},
+            1.0,
+            2.0,
+            1.0,
+            5,
+            6,
+            0.0,
+            True,
+            "ok",
+        )
         for f, x in zip(freqs, a, strict=True)
-    ]  # fmt: skip
+    ]
     return Stage1Result(points, ["floor"])
 
 

@@ -136,6 +136,10 @@ def _db(values: np.ndarray) -> np.ndarray:
 def write_frfs(folder: ResultsFolder, frfs: Measurements, stem: str) -> dict[str, Path]:
     """Write model FRFs as ``<stem>.csv`` (frf.csv format), ``<stem>.uff`` and ``sensors.csv``.
 
+    A Universal File's dataset 58 holds an evenly spaced abscissa, which one
+    frequency does not define: with a single frequency only the CSV pair is
+    written (with a warning).
+
     Returns
     -------
     dict
@@ -143,10 +147,17 @@ def write_frfs(folder: ResultsFolder, frfs: Measurements, stem: str) -> dict[str
     """
     with folder.atomic("sensors.csv") as sensors, folder.atomic(f"{stem}.csv") as table:
         write_csv_pair(frfs, sensors, table)
+    files = {"sensors": folder.file("sensors.csv"), f"{stem} csv": folder.file(f"{stem}.csv")}
+    if len(frfs.freqs) < 2:
+        import warnings
+
+        warnings.warn(
+            f"{stem}: one frequency, written as CSV only (a Universal File's dataset 58 "
+            "needs at least two)",
+            stacklevel=2,
+        )
+        return files
     with folder.atomic(f"{stem}.uff") as uff:
         write_uff(uff, frfs.freqs, frfs.frf, frfs.sensors, frfs.positions, frfs.references)
-    return {
-        "sensors": folder.file("sensors.csv"),
-        f"{stem} csv": folder.file(f"{stem}.csv"),
-        f"{stem} uff": folder.file(f"{stem}.uff"),
-    }
+    files[f"{stem} uff"] = folder.file(f"{stem}.uff")
+    return files
