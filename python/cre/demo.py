@@ -155,8 +155,8 @@ def demo(
     results = ResultsFolder(folder, force=force)
     mesh_size, step = DEMO_SETTINGS[bool(quick)]
     lo, hi = DEMO_BAND
-    run = DemoRun(results, bool(quick), echo, progress, mesh_size,
-                  np.arange(lo, hi + step / 2, step), force=force)  # fmt: skip
+    freqs = np.arange(lo, hi + step / 2, step)
+    run = DemoRun(results, bool(quick), echo, progress, mesh_size, freqs, force=force)
     if steps is None:
         from cre.demo_story import STORY_STEPS  # imports this module: import late
 

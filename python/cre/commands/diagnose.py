@@ -107,10 +107,10 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
         seconds = time.perf_counter() - t0
         check_contract(result)
         written = sorted(
-            p for p in folder.path.rglob("*")
-            if p.is_file() and p.relative_to(folder.path) not in kept
-            and p.name != "diagnosis.json"
-        )  # fmt: skip
+            p
+            for p in folder.path.rglob("*")
+            if p.is_file() and p.relative_to(folder.path) not in kept and p.name != "diagnosis.json"
+        )
         result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
         result["sha256"] = {str(p.relative_to(folder.path)): sha256_of(p) for p in written}
         folder.write_json("diagnosis.json", result)

@@ -291,8 +291,10 @@ def open_loops(
     numerics = parent_numerics()
     # "spawn": a forked child would inherit the parent's thread pools half alive.
     setup = (path, numerics, threads, os.getpid())
-    with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                initializer=_init_process, initargs=setup) as pool:  # fmt: skip
+    spawn = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(
+        workers, mp_context=spawn, initializer=_init_process, initargs=setup
+    ) as pool:
         yield FrequencyLoops(path, pool, f"{workers} local processes, {threads} thread(s) each")
 
 
