@@ -89,19 +89,29 @@ def _frequency_list(text: str) -> list[float]:
 
 def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
+    from cre.results import check_outside, hold
+    from cre.study import load_study
+
+    study = load_study(args.study)
+    output = Path(args.output or study.output)
+    check_outside(output, study.inputs)
+    lock = hold(output)  # a second run into this folder is refused before any work
+    try:
+        _forward(args, study, output)
+    finally:
+        lock.release()
+
+
+def _forward(args, study, output: Path) -> None:
     from cre.commands.executor import open_loops
     from cre.forward import FrequencyResponse
     from cre.limits import check_workload
     from cre.manifest import sha256_of
     from cre.progress import progress_bar
-    from cre.results import ResultsFolder, check_outside
-    from cre.study import load_study
+    from cre.results import ResultsFolder
     from cre.study_checks import check_study_passive
     from cre.sweep import as_measurements, plot_levels, write_frfs
 
-    study = load_study(args.study)
-    output = Path(args.output or study.output)
-    check_outside(output, study.inputs)
     freqs, names, positions, measured = _forward_inputs(study)
     check_study_passive(study, freqs)
     model = study.acoustic_model()

@@ -84,6 +84,24 @@ def _cell(value):
     return value
 
 
+def hold(folder: str | Path) -> FolderLock:
+    """Take the lock of a results folder at once, before the work that precedes making
+    it: a second run is refused before it reads anything. Release it once the
+    :class:`ResultsFolder` (which takes the same lock again) exists.
+
+    Raises
+    ------
+    ResultsError
+        If another run holds it, naming that run.
+    """
+    try:
+        return FolderLock(Path(folder))
+    except FolderBusy as exc:
+        raise ResultsError(str(exc)) from None
+    except OSError as exc:
+        raise _not_writable(Path(folder), exc) from None
+
+
 def _link_or_copy(src: str, dst: str) -> str:
     try:
         os.link(src, dst)

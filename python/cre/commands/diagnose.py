@@ -75,11 +75,7 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     (default: serial), with the same numbers.
     """
     run_diagnose = engine()
-    from cre.commands.executor import open_loops
-    from cre.commands.updated_materials import read_updated_materials
-    from cre.limits import check_workload
-    from cre.manifest import sha256_of
-    from cre.results import check_outside
+    from cre.results import check_outside, hold
     from cre.study import load_study
 
     if workers is not None and workers < 1:
@@ -87,6 +83,19 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     study = load_study(study_path)
     path = Path(output or study.output)
     check_outside(path, study.inputs)
+    lock = hold(path)  # a second run into this folder is refused before any work
+    try:
+        return _diagnose(study, path, run_diagnose, force, progress, workers, scheduler)
+    finally:
+        lock.release()
+
+
+def _diagnose(study, path: Path, run_diagnose, force, progress, workers, scheduler) -> dict:
+    from cre.commands.executor import open_loops
+    from cre.commands.updated_materials import read_updated_materials
+    from cre.limits import check_workload
+    from cre.manifest import sha256_of
+
     model = study.acoustic_model()
     if study.update is not None:
         check_workload(model, len(study.update.frequencies), kind="diagnose")

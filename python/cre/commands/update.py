@@ -25,7 +25,9 @@ from cre.commands.context import UpdateContext, build_context
 from cre.commands.executor import chains, open_loops
 from cre.limits import check_workload
 from cre.progress import progress_bar
-from cre.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside
+from cre.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside, hold
+from cre.study import load_study
+from cre.study_checks import check_study_passive
 from cre.update import ModelFit, NotPassive, Stage1Point, Stage1Result, fit_stage2
 
 #: Checkpoint holding what the run was started with; ``--resume`` checks it.
@@ -243,16 +245,26 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
     StudyError, MeasurementError, ResultsError, ValueError
         For bad inputs, before anything is written.
     """
-    from cre.commands.update_outputs import write_outputs
-
     if options.chain < 1:
         raise ValueError(f"--chain must be at least 1, got {options.chain}")
     if options.workers is not None and options.workers < 1:
         raise ValueError(f"--workers must be at least 1, got {options.workers}")
-    ctx = build_context(study_path)
-    study = ctx.study
+    study = load_study(study_path)
     output = Path(options.output or study.output)
     check_outside(output, study.inputs)
+    lock = hold(output)  # a second run into this folder is refused before any work
+    try:
+        return _update(study, output, options, echo)
+    finally:
+        lock.release()
+
+
+def _update(study, output: Path, options: UpdateOptions, echo) -> dict:
+    from cre.commands.update_outputs import write_outputs
+
+    ctx = build_context(study)
+    band = ctx.raw.freqs[(ctx.raw.freqs >= ctx.freqs.min()) & (ctx.raw.freqs <= ctx.freqs.max())]
+    check_study_passive(study, np.concatenate([ctx.freqs, band]))  # and the forward check's
     reduced = options.reduced
     if reduced is None:
         from cre.commands import REDUCED_ABOVE
