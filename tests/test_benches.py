@@ -90,3 +90,24 @@ def test_ordering_perf_runs_on_a_coarse_mesh():
     assert len(rows) == 1
     nd, amd = (int(v.replace(",", "")) for v in rows[0][5].split("[")[0].split("/"))
     assert 0 < nd < amd  # less fill, as tests/test_fill_ordering.py checks on the same mesh
+
+
+def test_reliability_quick_shows_no_internal_error_and_empty_diffs():
+    script = SCRIPT.parent / "reliability.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--quick"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    out = done.stdout
+    malformed = out.split("### Malformed inputs")[1].split("###")[0]
+    rows = [ln.split(" | ") for ln in malformed.splitlines() if ln.startswith("| ")][2:]
+    assert rows and all(r[4] == "no" for r in rows)  # no internal error
+    assert all(r[3] in ("nothing", "results") for r in rows)  # nothing left by a failure
+    killed = out.split("### Killed")[1].split("###")[0]
+    assert "| during stage 1 | absent |" in killed and "(empty)" in killed
+    assert "being written by another run" in out.split("### Two runs")[1]
+    assert "none (identical)" in out.split("### The same update")[1]
