@@ -5,7 +5,7 @@ A passive equivalent fluid has, for ``e^{+jωt}``, an effective density with
 layered wall made of passive layers has ``Re A_n ≥ 0``. The physical models
 (Wilson, JCA, Wilson's one-parameter form) are passive for every parameter
 value; the empirical power laws are not: Delany–Bazley's ``K̃`` turns active
-below ``ρf/σ ≈ 0.0142`` and Miki's below ``f/σ ≈ 8.1e-4`` Hz·m⁴/(N·s), that
+below ``ρf/σ ≈ 0.0141`` and Miki's below ``f/σ ≈ 8.47e-4`` Hz·m⁴/(N·s), that
 is above a flow resistivity that grows with the lowest frequency of a band.
 
 :func:`flow_resistivity_limit` finds that flow resistivity from the formulas
