@@ -110,12 +110,17 @@ CASES = [
      lambda s: (s.parent / "sensors.csv").write_text(
          "\n".join((s.parent / "sensors.csv").read_text().splitlines()[:-1]) + "\n"), ()),
     ("truncated frf.csv", "frf.csv cut in the middle of a line",
-     lambda s: (s.parent / "frf.csv").write_text((s.parent / "frf.csv").read_text()[:5000]), ()),
+     lambda s: (s.parent / "frf.csv").write_text(_half(s.parent / "frf.csv")), ()),
     ("output holds the inputs", "-o . in the study folder", lambda s: None, ("-o", ".")),
     ("resume, no folder", "--resume into a folder that does not exist", lambda s: None,
      ("--resume",)),
     ("--workers 0", "--workers 0", lambda s: None, ("--workers", "0")),
 ]  # fmt: skip
+
+
+def _half(path: Path) -> str:
+    text = path.read_text()
+    return text[: len(text) // 2 + 7]  # inside a line
 
 
 def _db_parameters(study: Path) -> None:

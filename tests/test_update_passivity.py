@@ -119,4 +119,5 @@ def test_an_active_nominal_model_is_refused_when_the_study_is_read(tmp_path):
     message = str(err.value)
     assert f"line {line}: [material 2] models" in message
     assert "'delany-bazley' of material 'carpet' is not passive at 40" in message
-    assert "flow_resistivity ≤" in message and "such as 'miki'" in message
+    assert "flow resistivity ≤" in message and "flow_resistivity = 3e+04" in message
+    assert "such as 'miki'" in message

@@ -165,10 +165,23 @@ def _forward(args, study, output: Path) -> None:
         print(f"  {kind}: {path.name}")
 
 
+def _probe(output: str | None) -> None:
+    """Refuse at once, before the heavy imports, a folder that another run is writing
+    (the command takes the lock for good a moment later)."""
+    if output:
+        from cre.folder_lock import FolderBusy, FolderLock
+
+        try:
+            FolderLock(Path(output)).release()
+        except FolderBusy as exc:
+            raise CommandError(str(exc)) from None
+
+
 def cmd_update(args: argparse.Namespace) -> None:
     """Two-stage CRE update of the study's materials: stage 1 (one admittance per
     frequency), stage 2 (every listed model, ranked), the forward check, and the
     files of a results folder (update.json, CSV, UFF 58, PNG)."""
+    _probe(args.output)
     from cre.commands.update import UpdateOptions, update
 
     update(args.study, UpdateOptions(output=args.output, force=args.force, resume=args.resume,

@@ -100,11 +100,16 @@ def nominal_activity(materials: Sequence, fluid: Fluid, freqs) -> NominalActivit
             if not len(active):
                 continue
             full = {**model.defaults, **values}
-            reasons = [
-                f"{b.describe()}, and it is {full[p]:.4g}"
-                for p, b in passive_bounds(model, active, fluid).items()
-                if full.get(p, 0.0) > b.upper
-            ]
+            bounds = passive_bounds(model, active, fluid).items()
+            over = [(p, b) for p, b in bounds if full.get(p, 0.0) > b.upper]
+            reasons = []
+            if over:
+                b = over[0][1]
+                names = ", ".join(f"{p} = {full[p]:.4g}" for p, _ in over)
+                reasons.append(
+                    f"{b.medium} is passive at {b.frequency:g} Hz only for a flow resistivity "
+                    f"≤ {b.upper:.4g} N·s/m⁴, and the nominal {names}"
+                )
             alternatives = _alternatives(material, patch, active, fluid)
             return NominalActivity(
                 i, material.name, material.models[0], active, "; ".join(reasons), alternatives

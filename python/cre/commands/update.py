@@ -249,14 +249,18 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
         raise ValueError(f"--chain must be at least 1, got {options.chain}")
     if options.workers is not None and options.workers < 1:
         raise ValueError(f"--workers must be at least 1, got {options.workers}")
-    study = load_study(study_path)
-    output = Path(options.output or study.output)
-    check_outside(output, study.inputs)
-    lock = hold(output)  # a second run into this folder is refused before any work
+    # A second run into this folder is refused before any work (with -o, before the
+    # study is even read).
+    lock = hold(options.output) if options.output else None
     try:
+        study = load_study(study_path)
+        output = Path(options.output or study.output)
+        check_outside(output, study.inputs)
+        lock = lock or hold(output)
         return _update(study, output, options, echo)
     finally:
-        lock.release()
+        if lock is not None:
+            lock.release()
 
 
 def _update(study, output: Path, options: UpdateOptions, echo) -> dict:
