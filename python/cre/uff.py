@@ -112,6 +112,11 @@ def _coordinates(path: Path, sets: list[dict]) -> dict[int, np.ndarray]:
         if s.get("type") in (15, 2411):
             xyz = np.column_stack([s["x"], s["y"], s["z"]]) / factor
             for label, position in zip(s["node_nums"], xyz, strict=True):
+                if not (np.isfinite(label) and float(label).is_integer()):
+                    raise MeasurementError(
+                        f"{path}: dataset {s['type']} has node label {float(label):g}; node "
+                        "labels are whole numbers"
+                    )
                 nodes[int(label)] = position
     return nodes
 
