@@ -145,7 +145,7 @@ def test_build_up_checks(case):
     fails(case(BASE.replace("top_thickness = 0.00825", "top_thickness = 0.07")),
           "line 20", "not less than the thickness 0.055 m of patch 'rear_shelf'")  # fmt: skip
     fails(case(BASE.replace("rear = 0.06 }", "rearr = 0.06 }")), "line 19",
-          "thickness.rearr", "did you mean 'rear'?")  # fmt: skip
+          "thickness.rearr", "patches lists 'rear': is one of the two misspelt?")  # fmt: skip
     third = '[[material]]\nname = "x"\npatches = ["roof"]\nmodels = ["miki"]\nthickness = 0.01\n'
     fails(case(BASE + third), "line 28", "[material 3] patches",
           "patch 'roof' is already in material 'headliner'")  # fmt: skip

@@ -166,7 +166,9 @@ def test_confidence_intervals_cover_the_truth_under_noise():
     """With stage-1 uncertainties as weights, 95 % intervals cover the truth in
     about 95 % of repetitions (checked over 40 seeds: at least 80 %)."""
     models = {"wall": get_model("delany-bazley").fix(thickness=0.05)}
-    truth = {"flow_resistivity": 2e4}
+    # A truth where Delany–Bazley is passive over the band (σ ≤ 4271 N·s/m⁴ at 50 Hz):
+    # stage 2 fits only there, so a truth beyond it could not be covered.
+    truth = {"flow_resistivity": 2500.0}
     hits = 0
     for seed in range(40):
         s1 = synthetic_stage1(models, {"wall": truth}, noise=0.02, seed=seed)

@@ -160,9 +160,16 @@ class ParameterLayout:
         return x
 
     def start(self, values: Mapping[str, float]) -> np.ndarray:
-        """Like :meth:`vector`, but a value beyond a bound (a nominal value outside the
-        passive range, say) is moved onto it instead of refused."""
-        return np.clip(self.vector(values, check=False), self.lower, self.upper)
+        """Like :meth:`vector`, but a value beyond a passivity bound only (a nominal
+        value where the model is active in the band) is moved onto it instead of
+        refused; a value outside the physical range is still refused."""
+        x = self.vector(values, check=False)
+        moved = x.copy()
+        for i, p in enumerate(self.parameters):
+            if p.passive is not None and x[i] > p.upper:
+                moved[i] = p.upper
+        self.check(moved)
+        return moved
 
     def check(self, x: np.ndarray) -> None:
         """Raise ValueError if a value lies outside its bounds."""
