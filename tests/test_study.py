@@ -172,7 +172,7 @@ def test_build_up_checks(case):
         case(BASE.replace("rear = 0.06 }", "rearr = 0.06 }")),
         "line 19",
         "thickness.rearr",
-        "did you mean 'rear'?",
+        "patches lists 'rear': is one of the two misspelt?",
     )
     third = '[[material]]\nname = "x"\npatches = ["roof"]\nmodels = ["miki"]\nthickness = 0.01\n'
     fails(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -23,8 +24,18 @@ class CommandError(Exception):
     """An error to show the user as one line."""
 
 
+#: numpy's reprs of scalars (``np.float64(10.0)``): a message shows the value alone.
+_NUMPY_REPR = re.compile(r"\bnp\.(?:float|int|uint|complex|bool|str)\w*\(([^()]*)\)")
+
+
+def one_line(message: object) -> str:
+    """A message as one line in the user's words: whitespace collapsed, numpy's
+    scalar reprs shown as their values."""
+    return _NUMPY_REPR.sub(r"\1", " ".join(str(message).split()))
+
+
 def _note(message: str) -> None:
-    print(f"cre: note: {' '.join(str(message).split())}", file=sys.stderr)
+    print(f"cre: note: {one_line(message)}", file=sys.stderr)
 
 
 def cmd_demo(args: argparse.Namespace) -> None:
@@ -78,17 +89,34 @@ def _frequency_list(text: str) -> list[float]:
 
 def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
+    from cre.results import check_outside, hold
+    from cre.study import load_study
+
+    study = load_study(args.study)
+    output = Path(args.output or study.output)
+    check_outside(output, study.inputs)
+    lock = hold(output)  # a second run into this folder is refused before any work
+    try:
+        _forward(args, study, output)
+    finally:
+        lock.release()
+
+
+def _forward(args, study, output: Path) -> None:
     from cre.commands.executor import open_loops
     from cre.forward import FrequencyResponse
+    from cre.limits import check_workload
+    from cre.manifest import sha256_of
     from cre.progress import progress_bar
     from cre.results import ResultsFolder
     from cre.sources import case_label
-    from cre.study import load_study
+    from cre.study_checks import check_study_passive
     from cre.sweep import as_measurements, plot_levels, write_frfs
 
-    study = load_study(args.study)
     freqs, names, positions, measured = _forward_inputs(study)
+    check_study_passive(study, freqs)
     model = study.acoustic_model()
+    check_workload(model, len(freqs), kind="forward", processes=args.workers or 1)
     # Everything that can be checked without solving is checked before the folder
     # is made, so that a bad input leaves nothing behind.
     model.sensor_operator(positions, names)
@@ -96,48 +124,65 @@ def cmd_forward(args: argparse.Namespace) -> None:
     table = model.admittance_table(freqs, admittance)
     values = {p: table[:, model.patch_index(p)] for p in admittance}
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
-    with open_loops(study, model, args.workers, args.scheduler) as loops:
-        folder = ResultsFolder(args.output or study.output, force=args.force,
-                               protected=study.inputs)  # fmt: skip
+    with (
+        open_loops(study, model, args.workers, args.scheduler) as loops,
+        ResultsFolder(output, force=args.force, protected=study.inputs, staged=True) as folder,
+    ):
         print(f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
               f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
               f"{len(study.references)} reference(s), {loops.label}")  # fmt: skip
         with progress_bar("forward sweep", len(freqs)) as advance:
             frf = loops.forward(freqs, values, positions, names, advance=advance)
-    loads = [case_label(case) for case in study.load_cases()]
-    response = FrequencyResponse(freqs, frf, list(names), loads)
-    frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}")
-    files = write_frfs(folder, frfs, "model_frf")
-    fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
-    files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)
-    if args.fields:
-        from cre.fields_vtu import pressure_field, write_pressure_vtu
+        loads = [case_label(case) for case in study.load_cases()]
+        response = FrequencyResponse(freqs, frf, list(names), loads)
+        frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}")
+        files = write_frfs(folder, frfs, "model_frf")
+        fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
+        files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)
+        if args.fields:
+            from cre.fields_vtu import pressure_field, write_pressure_vtu
 
-        for f in args.fields:
-            fields = {f"load{k + 1}": pressure_field(model, f, case, admittance)
-                      for k, case in enumerate(study.load_cases())}  # fmt: skip
-            with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
-                write_pressure_vtu(model, tmp, fields)
-            files[f"pressure field {f:g} Hz"] = folder.path / f"pressure_{f:g}Hz.vtu"
-    summary = {
-        "study": study.path,
-        "frequencies_hz": freqs,
-        "sensors": list(names),
-        "references": list(study.references),
-        "measurements": measured.source if measured is not None else None,
-        "notes": list(measured.notes) if measured is not None else [],
-        "files": {k: p.name for k, p in files.items()},
-    }
-    files["summary"] = folder.write_json("forward.json", summary)
-    print(f"wrote into {folder.path}/:")
+            for f in args.fields:
+                fields = {
+                    f"load{k + 1}": pressure_field(model, f, case, admittance)
+                    for k, case in enumerate(study.load_cases())
+                }
+                with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
+                    write_pressure_vtu(model, tmp, fields)
+                files[f"pressure field {f:g} Hz"] = folder.path / f"pressure_{f:g}Hz.vtu"
+        summary = {
+            "study": study.path,
+            "frequencies_hz": freqs,
+            "sensors": list(names),
+            "references": list(study.references),
+            "measurements": measured.source if measured is not None else None,
+            "notes": list(measured.notes) if measured is not None else [],
+            "files": {k: p.name for k, p in files.items()},
+            "sha256": {p.name: sha256_of(p) for p in files.values()},
+        }
+        files["summary"] = folder.write_json("forward.json", summary)
+    print(f"wrote into {folder.final}/:")
     for kind, path in files.items():
         print(f"  {kind}: {path.name}")
+
+
+def _probe(output: str | None) -> None:
+    """Refuse at once, before the heavy imports, a folder that another run is writing
+    (the command takes the lock for good a moment later)."""
+    if output:
+        from cre.folder_lock import FolderBusy, FolderLock
+
+        try:
+            FolderLock(Path(output)).release()
+        except FolderBusy as exc:
+            raise CommandError(str(exc)) from None
 
 
 def cmd_update(args: argparse.Namespace) -> None:
     """Two-stage CRE update of the study's materials: stage 1 (one admittance per
     frequency), stage 2 (every listed model, ranked), the forward check, and the
     files of a results folder (update.json, CSV, UFF 58, PNG)."""
+    _probe(args.output)
     from cre.commands.update import UpdateOptions, update
 
     update(args.study, UpdateOptions(output=args.output, force=args.force, resume=args.resume,
@@ -309,12 +354,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CommandError, ValueError, OSError) as exc:
         if debug:
             raise
-        print(f"cre: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"cre: error: {one_line(exc)}", file=sys.stderr)
         return 1
     except Exception as exc:
         if debug:
             raise
-        print(f"cre: internal error: {type(exc).__name__}: {' '.join(str(exc).split())} "
+        print(f"cre: internal error: {type(exc).__name__}: {one_line(exc)} "
               "(run with --debug for the traceback)", file=sys.stderr)  # fmt: skip
         return 1
     return 0

@@ -479,6 +479,7 @@ def load_study(path: str | Path) -> Study:
         o = doc.table(("output",), top.raw("output"), ("folder",))
         output = o.path("folder", must_exist=False) or output
 
+    _check_passive(doc, materials, fluid, update, forward)
     return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
                  measurements, update, forward, output, mesh)  # fmt: skip
 
@@ -503,6 +504,16 @@ def _measurement_units(m: Table) -> dict:
     except units.UnitError as exc:
         raise m.error("frf_unit", str(exc)) from None
     return {"convention": convention, "length_unit": length_unit, "frf_unit": frf_unit}
+
+
+def _check_passive(doc: Document, materials, fluid, update, forward) -> None:
+    """The nominal models must be passive at the study's frequencies (see cre.study_checks)."""
+    from cre.study_checks import nominal_activity
+
+    band = [*(update.frequencies if update else ()), *(forward.frequencies or ())]
+    found = nominal_activity(materials, fluid, band)
+    if found is not None:
+        raise doc.error(("material", found.index, "models"), found.message())
 
 
 def _fluid(doc: Document, value) -> Fluid:

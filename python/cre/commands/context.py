@@ -10,7 +10,7 @@ intrinsic parameters.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +69,8 @@ class UpdateContext:
     raw : Measurements
         The measured FRFs on their own grid.
     unknowns : dict of str to Unknown
+    notes : list of str
+        What the run found worth telling (a model left out of a comparison).
     """
 
     study: Study
@@ -78,6 +80,7 @@ class UpdateContext:
     measured: Measurements
     raw: Measurements
     unknowns: dict[str, Unknown]
+    notes: list[str] = field(default_factory=list)
 
     def nominal_start(self, frequency: float) -> dict[str, complex]:
         """Admittance of each unknown (m/(Pa·s)) from each material's first model and
@@ -122,4 +125,42 @@ def build_context(study: Study | str | Path, model: AcousticModel | None = None)
         sensor_names=measured.sensors,
         free_gain=study.free_gains(),
     )
+    check_data(raw, functional.weights, silent=False)  # every value of the file
+    check_data(measured, functional.weights)
     return UpdateContext(study, model, functional, freqs, measured, raw, unknowns)
+
+
+def check_data(measured: Measurements, weights: np.ndarray, silent: bool = True) -> None:
+    """Refuse measurements the CRE cannot use, naming the file, sensor and frequency.
+
+    - every FRF zero at a frequency (with ``silent``): the driven cavity is
+      silent, which no model can match (a file of zeros, or the wrong reference);
+    - values so large that their weighted squares overflow a double: the
+      misfit would be infinite.
+
+    Raises
+    ------
+    MeasurementError
+    """
+    from cre.measurements import MeasurementError
+
+    h = np.asarray(measured.frf)
+    with np.errstate(over="ignore", invalid="ignore"):
+        energy = np.sum(np.asarray(weights) * np.abs(h) ** 2, axis=(1, 2))
+    bad = ~np.isfinite(energy)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        j, k = np.unravel_index(int(np.nanargmax(np.abs(h[i]))), h[i].shape)
+        raise MeasurementError(
+            f"{measured.source}: the FRF of sensor {measured.sensors[k]!r}, reference "
+            f"{measured.references[j]!r} at {measured.freqs[i]:g} Hz is {h[i, j, k]:.4g} "
+            "Pa·s/m, too large to compute with (its square overflows); check the file's units"
+        )
+    zero = energy == 0
+    if silent and zero.any():
+        f = measured.freqs[zero]
+        where = f"{f[0]:g} Hz" if len(f) == 1 else f"{len(f)} frequencies ({f[0]:g}-{f[-1]:g} Hz)"
+        raise MeasurementError(
+            f"{measured.source}: every measured FRF is zero at {where}; a driven cavity is "
+            "never silent: check the file and the excitation's reference"
+        )
