@@ -23,6 +23,7 @@ import numpy as np
 
 from cre.commands.context import UpdateContext, build_context
 from cre.commands.executor import chains, open_loops
+from cre.commands.source_gains import source_gains
 from cre.limits import check_workload
 from cre.progress import progress_bar
 from cre.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside, hold
@@ -211,8 +212,12 @@ def cre_misfit(ctx: UpdateContext, admittance_at) -> list[dict]:
     return rows
 
 
-def forward_check(ctx: UpdateContext, loops, fits, progress=None) -> dict:
-    """Model FRFs before and after at the measured sensors over the updating band."""
+def forward_check(ctx: UpdateContext, loops, fits, progress=None, gains=None) -> dict:
+    """Model FRFs before and after at the measured sensors over the updating band.
+
+    ``gains`` (:class:`cre.commands.source_gains.SourceGains`): the references
+    of unknown gain are compared through their smooth gains, before and after.
+    """
     raw = ctx.raw
     band = (raw.freqs >= ctx.freqs.min() - 1e-9) & (raw.freqs <= ctx.freqs.max() + 1e-9)
     freqs = raw.freqs[band] if band.sum() >= 2 else ctx.freqs
@@ -228,6 +233,8 @@ def forward_check(ctx: UpdateContext, loops, fits, progress=None) -> dict:
                 ctx.functional.sensor_names,
                 advance=advance,
             )
+            if gains is not None:
+                out[label] = out[label] * gains.factors(ctx.study.references, freqs)[..., None]
     return out
 
 
@@ -304,8 +311,9 @@ def _update(study, output: Path, options: UpdateOptions, echo) -> dict:
                 fits = run_stage2(ctx, s1)
                 t2 = time.perf_counter()
             notes = [*ctx.notes, *fit_notes(fits)]
+            gains = source_gains(ctx, s1)
             try:
-                check = forward_check(ctx, loops, fits, options.progress)
+                check = forward_check(ctx, loops, fits, options.progress, gains)
             except ValueError as exc:
                 # The stage-2 results stand on their own: write them, say what failed.
                 check = None
@@ -324,7 +332,8 @@ def _update(study, output: Path, options: UpdateOptions, echo) -> dict:
                 "resumed_points": len(done),
             }
             summary, files = write_outputs(
-                folder, ctx, s1, fits, check, misfit, options.chain, timing, reduced_info, notes
+                folder, ctx, s1, fits, check, misfit, options.chain, timing, reduced_info, notes,
+                gains,
             )
         except BaseException as exc:
             # Interrupted: the staging folder keeps its checkpoints for --resume. An error

@@ -47,7 +47,8 @@ def _slug(name: str) -> str:
 
 def _as_measurements(ctx: UpdateContext, freqs, values, source: str) -> Measurements:
     raw = ctx.raw
-    return Measurements(freqs, values, raw.sensors, raw.positions, raw.references, source=source)
+    return Measurements(freqs, values, raw.sensors, raw.positions, raw.references, source=source,
+                        denominators=raw.denominators)  # fmt: skip
 
 
 def _plot_to(folder: ResultsFolder, name: str, draw) -> Path:
@@ -159,6 +160,22 @@ def write_tables(folder: ResultsFolder, ctx, s1: Stage1Result, fits, check, misf
     return files
 
 
+def write_gain_table(folder: ResultsFolder, gains) -> Path:
+    """``source_gains.csv``: each fitted gain, its uncertainty and its smooth model."""
+    rows = []
+    for k, ref in enumerate(gains.references):
+        smooth = gains.models[ref](gains.freqs)
+        for i, f in enumerate(gains.freqs):
+            g, s = gains.values[i, k], gains.uncertainty[i, k]
+            rows.append([f, ref, g.real, g.imag, s.real, s.imag, smooth[i].real, smooth[i].imag])
+    return folder.write_csv(
+        "source_gains.csv",
+        ["frequency_hz", "reference", "re_gain", "im_gain", "sigma_ln_magnitude",
+         "sigma_phase_rad", "re_smooth", "im_smooth"],
+        rows,
+    )  # fmt: skip
+
+
 def _total_accumulated(check, label) -> np.ndarray:
     """Accumulated error over all sensors and references (root of the sum of squares)."""
     e = accumulated_error(check["freqs"], check["measured"], check[label])
@@ -223,18 +240,24 @@ def write_frf_files(folder: ResultsFolder, ctx, check) -> dict:
     return files
 
 
-def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing, reduced=None, notes=()):
+def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing, reduced=None, notes=(),
+                  gains=None):  # fmt: skip
     """Write every file of ``cre update``; ``update.json`` last, with the SHA-256 of
     every other file, so that a mixed folder can be told (:func:`check_files`).
     ``check``: the forward check (None when it could not be made); ``reduced``:
     what a run on a reduced basis reports (None on the full order); ``notes``:
-    added to the measurements' notes. Returns the summary and the files by kind."""
+    added to the measurements' notes; ``gains``: the fitted source gains
+    (:class:`cre.commands.source_gains.SourceGains`, None when every source is
+    calibrated). Returns the summary and the files by kind."""
     files = {}
     files.update(write_tables(folder, ctx, s1, fits, check, misfit))
+    if gains is not None:
+        files["source gain table"] = write_gain_table(folder, gains)
     files.update(write_frf_files(folder, ctx, check))
     files.update(write_plots(folder, ctx, s1, fits, check, misfit))
     summary = summary_of(ctx, s1, fits, check, misfit, chain)
     summary["notes"] = [*summary["notes"], *notes]
+    summary["source_gains"] = None if gains is None else gains.to_dict()
     summary["files"] = {kind: path.name for kind, path in files.items()}
     summary["sha256"] = {path.name: sha256_of(path) for path in files.values()}
     summary["timing"] = timing
