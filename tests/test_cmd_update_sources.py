@@ -22,6 +22,7 @@ from cre.geometry import cabin_2d
 from cre.measurements import Measurements, write_csv_pair
 from cre.model import AcousticModel
 from cre.sources import PointSource
+from cre.uff import read_uff
 
 SOURCE = (0.55, 0.45)
 SENSORS = np.array(
@@ -132,3 +133,13 @@ def test_a_point_source_with_frfs_per_velocity_is_refused(study, capsys, tmp_pat
     assert code == 1
     assert "is given as volume velocity, but its FRFs in" in err and "are per voltage" in err
     assert 'declare the source source = "uncalibrated"' in err
+
+
+def test_forward_writes_frfs_per_unit_source_and_says_the_gain_is_fitted_elsewhere(
+    study, capsys, tmp_path
+):
+    code, _, err = run_cli(capsys, "forward", study, "-o", tmp_path / "fwd")
+    assert code == 0, err
+    assert "are per volt and the model's per unit volume velocity" in err
+    model = read_uff(tmp_path / "fwd" / "model_frf.uff")
+    assert model.denominators == ("volume_velocity",)

@@ -135,7 +135,13 @@ def _forward(args, study, output: Path) -> None:
             frf = loops.forward(freqs, values, positions, names, advance=advance)
         loads = [case_label(case) for case in study.load_cases()]
         response = FrequencyResponse(freqs, frf, list(names), loads)
-        frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}")
+        frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}",
+                               study.model_denominators())  # fmt: skip
+        uncalibrated = [r for r, f in zip(study.references, study.free_gains(), strict=True) if f]
+        if uncalibrated and measured is not None:
+            _note(f"the FRFs of reference(s) {', '.join(uncalibrated)} are per volt and the "
+                  "model's per unit volume velocity: their gain is fitted by cre update "
+                  "(update.json, source_gains), not here")  # fmt: skip
         files = write_frfs(folder, frfs, "model_frf")
         fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
         files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)

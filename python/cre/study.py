@@ -285,6 +285,16 @@ class Study:
             cases[e.reference].append(e.source())
         return [tuple(c) for c in cases.values()]
 
+    def model_denominators(self) -> list[str]:
+        """Per reference, what the model's FRFs are per: "velocity" (patches given a
+        normal velocity) or "volume_velocity" (point sources, patches given a
+        volume velocity, and uncalibrated sources, whose model is a unit source)."""
+        out = []
+        for ref in self.references:
+            e = next(e for e in self.excitation if e.reference == ref)
+            out.append("velocity" if e.normal_velocity is not None else "volume_velocity")
+        return out
+
     def free_gains(self) -> list[bool]:
         """Per reference, whether its gain is unknown (uncalibrated sources)."""
         return [any(not e.calibrated for e in self.excitation if e.reference == ref)

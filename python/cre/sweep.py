@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cre.forward import FrequencyResponse, frequency_response
-from cre.measurements import Measurements, write_csv_pair
+from cre.measurements import FRF_UNITS, Measurements, write_csv_pair
 from cre.model import AcousticModel
 from cre.progress import Advance
 from cre.results import ResultsFolder
@@ -62,13 +62,15 @@ def as_measurements(
     positions: np.ndarray,
     references: Sequence[str],
     source: str = "cre model",
+    denominators: Sequence[str] | None = None,
 ) -> Measurements:
-    """Model FRFs in the shape of measurements (positions padded to 3D, m)."""
+    """Model FRFs in the shape of measurements (positions padded to 3D, m);
+    ``denominators``: what each reference's FRFs are per (default: velocity)."""
     full = np.zeros((len(response.sensors), 3))
     full[:, : np.shape(positions)[1]] = positions
     return Measurements(
         response.freqs, response.values, tuple(response.sensors), full, tuple(references),
-        source=source,
+        source=source, denominators=None if denominators is None else tuple(denominators),
     )  # fmt: skip
 
 
@@ -78,7 +80,8 @@ def plot_levels(
     title: str = "",
     max_sensors: int = 9,
 ):
-    """Figure of FRF levels, dB re 1 Pa·s/m, one panel per sensor.
+    """Figure of FRF levels, dB re 1 of their unit (Pa/(m/s), Pa/(m³/s), Pa/V), one
+    panel per sensor.
 
     Parameters
     ----------
@@ -120,8 +123,9 @@ def plot_levels(
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("frequency (Hz)")
+    units = sorted({FRF_UNITS[d] for d in first.denominators})
     for ax in axes[:, 0]:
-        ax.set_ylabel("level (dB re 1 Pa·s/m)")
+        ax.set_ylabel(f"level (dB re 1 {' and '.join(units)})")
     axes.flat[0].legend(fontsize=7)
     if title:
         fig.suptitle(title)
