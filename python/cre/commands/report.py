@@ -104,6 +104,14 @@ def section_fit(folder: Path, update: dict) -> str:
         + _png(folder, files.get("FRF plot"), "FRF levels before and after updating")
         + "<p>Accumulated FRF error over frequency and the CRE misfit per frequency.</p>"
         + _png(folder, files.get("error plot"), "accumulated error and CRE misfit")
+        + (
+            "<p>The loudspeakers' gains (volume velocity per volt), fitted at every "
+            "updating frequency with the admittances, and the smooth models through which "
+            "the model's FRFs are compared with the measured FRFs per volt.</p>"
+            + _png(folder, files.get("source gain plot"), "fitted source gains")
+            if files.get("source gain plot")
+            else ""
+        )
     )
 
 

@@ -176,6 +176,39 @@ def write_gain_table(folder: ResultsFolder, gains) -> Path:
     )  # fmt: skip
 
 
+def write_gain_plot(folder: ResultsFolder, gains) -> Path:
+    """``source_gains.png``: magnitude and phase of each fitted gain with its 95 %
+    interval, and the smooth model through them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.6))
+    fine = np.linspace(gains.freqs.min(), gains.freqs.max(), 400)
+    for k, ref in enumerate(gains.references):
+        g, s = gains.values[:, k], gains.uncertainty[:, k]
+        line = ax1.errorbar(gains.freqs, 20 * np.log10(np.abs(g)),
+                            yerr=1.96 * 20 / np.log(10) * s.real, fmt="o", ms=4,
+                            label=f"reference {ref}")  # fmt: skip
+        color = line[0].get_color()
+        smooth = gains.models[ref](fine)
+        ax1.plot(fine, 20 * np.log10(np.abs(smooth)), color=color, lw=1)
+        ax2.errorbar(gains.freqs, np.degrees(np.angle(g)), yerr=1.96 * np.degrees(s.imag),
+                     fmt="o", ms=4, color=color)  # fmt: skip
+        ax2.plot(fine, np.degrees(np.angle(smooth)), color=color, lw=1)
+    ax1.set(xlabel="frequency (Hz)", ylabel="gain (dB re 1 m³/(s·V))",
+            title="fitted source gains (95 % intervals) and smooth models")  # fmt: skip
+    ax2.set(xlabel="frequency (Hz)", ylabel="phase (°)")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+    ax1.legend(fontsize=8)
+    fig.tight_layout()
+    path = folder.save_figure("source_gains.png", fig, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def _total_accumulated(check, label) -> np.ndarray:
     """Accumulated error over all sensors and references (root of the sum of squares)."""
     e = accumulated_error(check["freqs"], check["measured"], check[label])
@@ -253,6 +286,7 @@ def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing, reduced=N
     files.update(write_tables(folder, ctx, s1, fits, check, misfit))
     if gains is not None:
         files["source gain table"] = write_gain_table(folder, gains)
+        files["source gain plot"] = write_gain_plot(folder, gains)
     files.update(write_frf_files(folder, ctx, check))
     files.update(write_plots(folder, ctx, s1, fits, check, misfit))
     summary = summary_of(ctx, s1, fits, check, misfit, chain)
