@@ -1,4 +1,4 @@
-"""Every CRE gradient against central finite differences (cre-math §5)."""
+"""Every CRE gradient against central finite differences (theory §5)."""
 
 import numpy as np
 import pytest
@@ -35,7 +35,7 @@ def test_admittance_gradient(spec):
 
 
 def test_gradient_at_a_rigid_patch_in_the_less_reliable_set():
-    """∂e²/∂a_k at a_k = 0 on a rigid wall declared less reliable (cre-math §6)."""
+    """∂e²/∂a_k at a_k = 0 on a rigid wall declared less reliable (theory §6)."""
     case = make_case(dim=3, order=1, n_materials=1)
     f0 = case.functional
     f = CreFunctional(

@@ -1,4 +1,4 @@
-"""Paths (A), (B) and (C) of design/cre-math.md §4 give the same CRE."""
+"""Paths (A), (B) and (C) of theory §4 give the same CRE."""
 
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
 """The constitutive relation error (CRE) of a model against measurements.
 
-One evaluation at one frequency gives ``e²`` (design/cre-math.md §3), its
+One evaluation at one frequency gives ``e²`` (theory §3), its
 measurement and wall parts, the noise floor, and the gradient with respect to
 the admittance of every material and patch, the sound speed and each load
 case's gain — all from the Rust core in one call with the GIL released.
@@ -317,7 +317,7 @@ class CreFunctional:
         load_gain : array_like, shape (n_loads,), optional
             Complex gain on each load case's sources (source calibration).
         path : {"C", "B", "A"}
-            Solution path of cre-math §4: sensor space (fast), eliminated 2N
+            Solution path of theory §4: sensor space (fast), eliminated 2N
             system, or the paper's enlarged system.
         fields, densities : bool
             Also return ``P``, ``Λ`` / the facet error densities.

@@ -1,7 +1,7 @@
 """The discrete acoustic model of a cavity: mesh, dofs and operators.
 
 :class:`AcousticModel` builds the finite-element operators of
-``design/cre-math.md`` §2 once in the Rust core and hands them out as scipy
+``docs/theory.md`` §2 once in the Rust core and hands them out as scipy
 sparse matrices; every solve goes back to the core, which keeps the symbolic
 LU analysis of the (fixed) sparsity pattern.
 """
@@ -114,7 +114,7 @@ class AcousticModel:
         return self._on_pattern(self._core.stiffness())
 
     def unit_mass(self) -> sp.csc_matrix:
-        """``M₀ = ∫NᵀN``; the mass matrix of cre-math §2 is ``M₀/c²``."""
+        """``M₀ = ∫NᵀN``; the mass matrix of theory §2 is ``M₀/c²``."""
         return self._on_pattern(self._core.unit_mass())
 
     def stiffness_operator(self) -> PatternOperator:

@@ -1,4 +1,4 @@
-//! Assembly of the acoustic operators of design/cre-math.md §2 on one fixed
+//! Assembly of the acoustic operators of theory §2 on one fixed
 //! sparsity pattern: `K = ∫∇Nᵀ∇N`, `M₀ = ∫NᵀN` (so that `M = M₀/c²`), the
 //! boundary mass `B_m = ∫_{Γ_m} NᵀN` of every patch and the boundary load
 //! `f_m = ∫_{Γ_m} N`. The pattern is computed once, with `K` and `M₀` (see

@@ -1,4 +1,4 @@
-//! The forward Helmholtz problem `Z(ω, a) P = F` (design/cre-math.md §2):
+//! The forward Helmholtz problem `Z(ω, a) P = F` (theory §2):
 //! `Z = K − (ω/c)² M₀ + jωρ Σ_m a_m B_m`, assembled as values on the fixed
 //! pattern, factorized, solved and sampled at the sensors.
 

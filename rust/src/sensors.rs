@@ -1,4 +1,4 @@
-//! The sensor operator `Π` (design/cre-math.md §2): one row per sensor
+//! The sensor operator `Π` (theory §2): one row per sensor
 //! holding the shape-function values of the cell that contains it, so that
 //! `Π P` interpolates nodal pressures at the microphones.
 

@@ -7,7 +7,7 @@ bounded parameters with a default start, and :meth:`Effect.apply`, which maps
 a :class:`~cre.diagnosis.problem.ModelState` and parameter values onto a new
 state together with the derivatives of that state, from which
 :func:`cre.diagnosis.fitting.objective` builds the gradient of ``Σe²`` by the
-chain rule through the CRE gradients (cre-math §5).
+chain rule through the CRE gradients (theory §5).
 
 This module holds the base class and the effects on the whole cavity; the
 wall effects are in :mod:`cre.diagnosis.walls`.

@@ -1,7 +1,7 @@
 """Fitting an effect's parameters to the CRE over all diagnosis frequencies.
 
 ``Σ_f e²(f; θ)`` is minimized over the effect's parameters (the one-stage
-method of cre-math §7 applied to one effect), with the gradient from the
+method of theory §8 applied to one effect), with the gradient from the
 chain rule: for a patch admittance ``a_p``, the sound speed ``c`` and a load
 gain ``g_l``,
 

@@ -1,4 +1,4 @@
-"""A free admittance per frequency on a set of patches (stage-1 style, cre-math §7).
+"""A free admittance per frequency on a set of patches (stage-1 style, theory §8).
 
 What a wall law on these patches could do at best: at each frequency the
 complex admittance (shared by the patches) that minimizes ``e²``, with

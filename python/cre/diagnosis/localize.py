@@ -1,5 +1,5 @@
 """Where the model fails: error densities on every wall, residuals per sensor, and the
-first-order sensitivity of ``e²`` to giving each patch an admittance (cre-math §6).
+first-order sensitivity of ``e²`` to giving each patch an admittance (theory §6).
 
 Every wall is declared less reliable, so the constitutive-error density
 ``η_f = ω²ρ² ‖U − aP‖²`` of each facet shows where the wall law is violated.

@@ -1,7 +1,7 @@
 """The cheap score of a candidate: the first-order drop of ``e²`` along its gradient.
 
 For a new wall law on patch (or material) ``k`` the gradient at the current
-state is the sensitivity ``s_k = Λᴴ B_k P`` of cre-math §6, which every CRE
+state is the sensitivity ``s_k = Λᴴ B_k P`` of theory §6, which every CRE
 evaluation already returns (``grad_patch``). Along the steepest-descent
 direction ``d`` in normalized admittance ``ρc·a``, ``e²(t) ≈ e₀ − |g|² t + q t²``;
 one more evaluation at a trial step gives ``q``, and the predicted drop is the

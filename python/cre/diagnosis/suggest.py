@@ -1,7 +1,7 @@
 """Which effect is missing: screen every effect on every plausible target, fit the
 best, rank by what remains relative to the noise floor, and say it in words.
 
-Ranking follows the cautions of cre-math §6: error maps are smeared with few
+Ranking follows the cautions of theory §6: error maps are smeared with few
 sensors and a wrong effect can remove most of a large error, so candidates are
 *fitted* and ranked by an information criterion on the misfit that remains,
 counted in noise-floor units: with ``χ² = n_data · Σe² / floor`` (expectation

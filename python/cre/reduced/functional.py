@@ -2,7 +2,7 @@
 
 With ``P = V x`` and ``Λ = V λ`` and the equations tested with ``V``, the
 CRE becomes the same saddle-point problem on the reduced operators, so path
-(C) and the envelope-theorem gradients of cre-math §5 carry over exactly:
+(C) and the envelope-theorem gradients of theory §5 carry over exactly:
 ``Z_r = K_r − (ω/c)² M_r + jωρ Σ a_m B_{m,r}`` (complex symmetric, r × r),
 ``G_r = Z_r⁻ᴴ Π_rᵀ = conj(Z_r⁻¹ Π_rᵀ)``, ``S = G_rᴴ B_{L,r} G_r`` and
 ``e² = β dᴴ (W⁻¹ + βS)⁻¹ d``. One dense factorization of ``Z_r`` per evaluation.

@@ -1,4 +1,4 @@
-"""Path (C) of cre-math §4 on dense reduced operators.
+"""Path (C) of theory §4 on dense reduced operators.
 
 The algebra is the full-order one with ``Z`` replaced by the r × r matrix
 ``Z_r`` and ``Π`` by ``Π_r``: one dense factorization of ``Z_r`` gives the

@@ -1,4 +1,4 @@
-"""Stage 1 of the two-stage CRE updating (paper section 2.1, cre-math §7).
+"""Stage 1 of the two-stage CRE updating (paper section 2.1, theory §8).
 
 At each updating frequency, the complex admittance of every material that
 minimizes ``e²``, with no admittance model: two real unknowns per material,
@@ -343,7 +343,7 @@ def joint_uncertainty(functional, frequency, measured, admittance, fixed, sound_
 
     The fitted gains make the admittances less certain than the curvature in
     them alone says: the covariance is that of the joint fit. The Hessian is
-    made of central differences of the exact gradients (cre-math §5) with the
+    made of central differences of the exact gradients (theory §5) with the
     gains held at their fitted values ``final.gain``, two evaluations per
     real unknown.
     """

@@ -1,4 +1,4 @@
-"""Stage 2 of the two-stage CRE updating (paper (14), cre-math §7).
+"""Stage 2 of the two-stage CRE updating (paper (14), theory §8).
 
 Fits the physical parameters of an admittance model to the stage-1
 admittances of one material, or of a group of materials that share intrinsic

@@ -1,4 +1,4 @@
-//! Path (B) of design/cre-math.md §4: the wall fields eliminated exactly
+//! Path (B) of theory §4: the wall fields eliminated exactly
 //! (`U_m = a_m P_m + (j/ωρ) Λ_m`), leaving the Hermitian indefinite 2N system
 //!
 //! ```text

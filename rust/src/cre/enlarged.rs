@@ -1,4 +1,4 @@
-//! Path (A) of design/cre-math.md §4: the paper's enlarged saddle-point
+//! Path (A) of theory §4: the paper's enlarged saddle-point
 //! system, with one wall pressure field `Q_m` per less reliable material on
 //! its patch dofs (`U_m = a_m Q_m`). Unknowns `(P, Q_m…, Λ)`, size
 //! `2N + Σ N_m`. Kept as the reference the paper describes; it needs

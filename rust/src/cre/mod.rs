@@ -1,4 +1,4 @@
-//! The constitutive relation error of design/cre-math.md §3–§6.
+//! The constitutive relation error of theory §3–§6.
 //!
 //! Three ways to solve the same stationarity conditions:
 //! [`sensor_space`] (path C, production: one LU of the forward matrix),

@@ -1,4 +1,4 @@
-//! Path (C) of design/cre-math.md §4 on the dense operators of a reduced
+//! Path (C) of theory §4 on the dense operators of a reduced
 //! basis, in one call: `Z_r` assembled and factorized (`LDLᵀ`), the forward
 //! and adjoint fields, the sensor-space system `W⁻¹ + βS`, the multiplier,
 //! the pressure, `e²` and the bilinear forms `Σ_l λ_lᴴ B x_l` of the

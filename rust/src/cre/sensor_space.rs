@@ -1,4 +1,4 @@
-//! Path (C) of design/cre-math.md §4: everything from one LU of the forward
+//! Path (C) of theory §4: everything from one LU of the forward
 //! matrix `Z`. With `G = Z⁻ᴴ Πᵀ` (one adjoint field per sensor) and
 //! `S = Gᴴ B_L G`, the CRE is `e² = β dᴴ (W⁻¹ + βS)⁻¹ d` with `d = P̃ − Π Z⁻¹ F`:
 //! a generalized least-squares misfit of the plain forward model.
