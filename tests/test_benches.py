@@ -111,3 +111,17 @@ def test_reliability_quick_shows_no_internal_error_and_empty_diffs():
     assert "| during stage 1 | absent |" in killed and "(empty)" in killed
     assert "being written by another run" in out.split("### Two runs")[1]
     assert "none (identical)" in out.split("### The same update")[1]
+
+
+def test_run_all_writes_the_whole_page_with_the_machine_and_every_section(tmp_path):
+    sys.path.insert(0, str(SCRIPT.parent))
+    import run_all
+
+    job = run_all.JOBS[0]
+    page = run_all.render([(job, "| a | b |\n|---|---|\n| 1 | 2 |", 12.0, True)], quick=True)
+    assert page.startswith("# Benchmarks\n")
+    assert "- machine: " in page and "- versions: cre " in page and "faer " in page
+    assert f"## {job.question}" in page and "| 1 | 2 |" in page
+    assert "smoke-test sizes" in page
+    with pytest.raises(SystemExit):
+        run_all.main(["--only", "no-such-benchmark", "--output", str(tmp_path / "b.md")])

@@ -1,0 +1,215 @@
+"""Run the headline benchmarks and write ``docs/benchmarks.md`` whole.
+
+    python benches/run_all.py            # the sizes the documentation quotes (hours)
+    python benches/run_all.py --quick    # every benchmark at smoke-test size (minutes)
+    python benches/run_all.py --only cre-paths,reduced
+
+Each benchmark runs in its own process and prints Markdown tables in which
+every contender stands beside its reference, measured in the same run,
+alternating (see ``benches/README.md``). This script adds a header with the
+machine, the versions and the date, one section per question, and the
+command that regenerates it; nothing in ``docs/benchmarks.md`` is written by
+hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One benchmark: its key, the question it answers, and how it is run."""
+
+    key: str
+    question: str
+    script: str
+    full: tuple[str, ...]
+    quick: tuple[str, ...]
+    timeout: float = 6 * 3600
+
+
+JOBS = (
+    Job(
+        "assembly-factorization",
+        "Assembly against scikit-fem; the factorization of Z against SuperLU (3D cabin, P2)",
+        "benches/forward_perf.py",
+        ("--sizes", "0.105,0.072"),
+        ("--quick",),
+    ),
+    Job(
+        "pardiso",
+        "The factorization of Z against MKL PARDISO (complex symmetric) and SuperLU, and the "
+        "machine's dense peak",
+        "benches/pardiso_perf.py",
+        ("--sizes", "0.105,0.072"),
+        ("--quick",),
+    ),
+    Job(
+        "cre-paths",
+        "One CRE evaluation (e² and gradient) by paths C, B and A against one forward solve",
+        "benches/cre_perf.py",
+        ("--sizes", "0.105,0.072"),
+        ("--quick",),
+    ),
+    Job(
+        "reduced",
+        "The reduced basis against the full order: cost and accuracy",
+        "benches/reduced_perf.py",
+        (
+            "--sizes",
+            "0.105",
+        ),
+        ("--quick",),
+    ),
+    Job(
+        "two-stage-reduced",
+        "The two-stage update on the certified reduced basis against the full order",
+        "benches/update_speedup.py",
+        ("--mesh-size", "0.105"),
+        ("--quick",),
+    ),
+    Job(
+        "two-stage-one-stage",
+        "The two-stage method against the one-stage baseline (the seed paper's 2D validation)",
+        "examples/paper_2d_validation.py",
+        (),
+        ("--quick",),
+    ),
+    Job(
+        "diagnosis",
+        "The diagnosis of the 3D cabin with a hidden absorber",
+        "benches/diagnosis_perf.py",
+        ("--mesh-size", "0.12"),
+        ("--mesh-size", "0.4", "--freqs", "4", "--sensors", "8"),
+    ),
+    Job(
+        "demo",
+        "`cre demo`, the main job on the built-in example, end to end",
+        "benches/demo_time.py",
+        (),
+        ("--quick",),
+    ),
+)
+
+
+def machine() -> list[str]:
+    """Lines describing this machine and the versions measured."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+        cpu = re.search(r"model name\s*:\s*(.+)", text).group(1).strip()
+    except (OSError, AttributeError):
+        pass
+    mem = ""
+    try:
+        kib = int(re.search(r"MemTotal:\s*(\d+)", Path("/proc/meminfo").read_text()).group(1))
+        mem = f"{kib / 2**20:.1f} GiB"
+    except (OSError, AttributeError):
+        pass
+    import numpy
+    import scipy
+
+    import cre
+
+    faer = "?"
+    lock = ROOT / "Cargo.lock"
+    if lock.is_file():
+        found = re.search(r'name = "faer"\nversion = "([^"]+)"', lock.read_text())
+        faer = found.group(1) if found else faer
+    return [
+        f"- machine: {cpu}, {os.cpu_count()} cores, {mem}; {platform.system()} "
+        f"{platform.release()}",
+        f"- versions: cre {cre.__version__}, Python {platform.python_version()}, numpy "
+        f"{numpy.__version__}, scipy {scipy.__version__}, faer {faer}",
+        f"- run: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}",
+    ]
+
+
+def run(job: Job, quick: bool) -> tuple[str, float, bool]:
+    """The job's Markdown output, its wall time (s) and whether it succeeded."""
+    args = job.quick if quick else job.full
+    t0 = time.perf_counter()
+    try:
+        done = subprocess.run(
+            [sys.executable, str(ROOT / job.script), *args],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=job.timeout,
+        )
+    except subprocess.TimeoutExpired:
+        return f"(stopped after {job.timeout:.0f} s)", time.perf_counter() - t0, False
+    seconds = time.perf_counter() - t0
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        return f"(failed: {last})", seconds, False
+    return done.stdout.strip(), seconds, True
+
+
+def render(results: list[tuple[Job, str, float, bool]], quick: bool) -> str:
+    lines = [
+        "# Benchmarks",
+        "",
+        "Written by `python benches/run_all.py" + (" --quick" if quick else "") + "`; "
+        "every figure below comes from that run. Each contender is measured beside its "
+        "reference in the same run, alternating; read the ratios, which vary less than "
+        "the times between runs.",
+        "",
+        *machine(),
+        "",
+    ]
+    if quick:
+        lines += ["These are smoke-test sizes, not the figures the documentation quotes.", ""]
+    for job, text, seconds, ok in results:
+        args = " ".join(job.quick if quick else job.full)
+        lines += [
+            f"## {job.question}",
+            "",
+            f"`python {job.script} {args}`".replace(" `", "`"),
+            f"({seconds:.0f} s{'' if ok else ', did not complete'})",
+            "",
+            text,
+            "",
+        ]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smoke-test sizes")
+    parser.add_argument("--only", help=f"comma-separated subset of {','.join(j.key for j in JOBS)}")
+    parser.add_argument("--output", default=str(ROOT / "docs" / "benchmarks.md"))
+    args = parser.parse_args(argv)
+    keys = [j.key for j in JOBS]
+    wanted = args.only.split(",") if args.only else keys
+    unknown = [k for k in wanted if k not in keys]
+    if unknown:
+        parser.error(f"unknown benchmark {unknown[0]!r}; the benchmarks are {', '.join(keys)}")
+    results = []
+    for job in JOBS:
+        if job.key in wanted:
+            print(f"{job.key}: running {job.script}", file=sys.stderr, flush=True)
+            results.append((job, *run(job, args.quick)))
+            print(f"{job.key}: {results[-1][2]:.0f} s", file=sys.stderr, flush=True)
+    out = Path(args.output)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text(render(results, args.quick), encoding="utf-8")
+    tmp.replace(out)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0 if all(ok for *_, ok in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
