@@ -200,15 +200,17 @@ class ResultsFolder:
         one (hard links), to add results beside them (``cre diagnose`` beside
         an update).
 
-    While the object lives it holds the folder's lock (:mod:`cre.folder_lock`),
-    so a second run into the same folder fails at once, naming this one.
-
     Raises
     ------
     ResultsError
         If the folder is not empty (without ``force`` or ``resume``), is a
         file, holds an input of a staged run, is being written by another
         run, has nothing to resume, or cannot be created or written.
+
+    Notes
+    -----
+    While the object lives it holds the folder's lock (:mod:`cre.folder_lock`),
+    so a second run into the same folder fails at once, naming this one.
     """
 
     def __init__(

@@ -130,15 +130,17 @@ def fit_stage2(
     label : str, optional
         Name of the fit in tables.
 
-    The fit stays where every model is passive over the stage-1 band
-    (:func:`cre.admittance.passivity.passive_bounds`: the empirical models'
-    flow resistivity is bounded by the band's lowest frequency), so that the
-    fitted wall never gives energy to the cavity.
-
     Raises
     ------
     NotPassive
         If a model is passive over the band for none of its allowed values.
+
+    Notes
+    -----
+    The fit stays where every model is passive over the stage-1 band
+    (:func:`cre.admittance.passivity.passive_bounds`: the empirical models'
+    flow resistivity is bounded by the band's lowest frequency), so that the
+    fitted wall never gives energy to the cavity.
     """
     fluid = fluid or Fluid()
     unknown = [m for m in models if m not in stage1.materials]
