@@ -3,7 +3,7 @@
     python benches/diagnosis_perf.py [--mesh-size 0.12] [--order 1] [--freqs 13] [--reduced]
                                      [--data FILE.npz]
 
-Prints the size, the time of each step and the answer. The target of issue 6
+Prints the size, the time of each step and the answer. The target
 is about 60k unknowns and 13 frequencies in under 2 minutes.
 """
 

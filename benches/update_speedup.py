@@ -1,7 +1,7 @@
 """The TRICARMO-like two-stage update on the reduced basis and on the full order, in one run.
 
-Issue 8 asks for the speed-up of the reduced two-stage update over the
-full-order path (C), and for its accuracy, measured in the same run. This
+This measures the speed-up of the reduced two-stage update over the
+full-order path (C), and its accuracy, in the same run. This
 script runs ``examples/tricarmo_3d.py``'s update twice on the same mesh, the
 same synthetic measurements and the same start: first on the certified
 reduced basis (basis, enrichment and certification included), once per

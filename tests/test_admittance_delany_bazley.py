@@ -7,7 +7,7 @@ from scipy.optimize import brentq
 import cre.admittance as ad
 from cre.fluid import Fluid
 
-# The figures quoted in issue 3 for a 5 cm rigid-backed layer, σ = 10 000 N·s/m⁴.
+# Reference figures (as quoted to the project) for a 5 cm rigid-backed layer, σ = 10 000 N·s/m⁴.
 FIGURE_FLUID = Fluid(density=1.213, sound_speed=342.2)
 FIGURE_SIGMA, FIGURE_THICKNESS = 1.0e4, 0.05
 FIGURE_ALPHA = {250.0: 0.181, 500.0: 0.508, 1000.0: 0.892, 2000.0: 0.987}

@@ -3,7 +3,7 @@ user's model lacks (2 % noise, 10 microphones, random target and values under
 fixed seeds); ``suggest`` must rank it first, on the right target, recover its
 parameters within their 99 % intervals (about a dozen parameters are checked,
 so 95 % ones would miss one by chance), and leave a misfit within 2× the noise
-floor once it is added (issue 6)."""
+floor once it is added."""
 
 import warnings
 

@@ -35,7 +35,7 @@ def test_tricarmo_3d_runs_and_ranks_models(tmp_path):
     one = res["one_stage"]
     assert one["converged"] and one["e2"] <= one["two_stage_e2"] * (1 + 1e-9)
     assert set(one["values"]) == set(ex.TRUTH)
-    # The reduced stage 1 is checked against the full-order CRE (issue 8).
+    # The reduced stage 1 is checked against the full-order CRE.
     check = res["full_order_check"]
     assert len(check["freqs"]) >= 2 and max(check["e2_error"]) < 0.01
     # ... and its fitted parameters are certified to 0.1 %.
