@@ -133,8 +133,18 @@ def machine() -> list[str]:
         f"{platform.release()}",
         f"- versions: cre {cre.__version__}, Python {platform.python_version()}, numpy "
         f"{numpy.__version__}, scipy {scipy.__version__}, faer {faer}",
-        f"- run: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}",
+        f"- run: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, load average "
+        f"{load()} at the start (other work on the machine slows every time alike; the ratios "
+        "hold better)",
     ]
+
+
+def load() -> str:
+    """The 1-minute load average, or '?' where the system does not tell."""
+    try:
+        return f"{os.getloadavg()[0]:.1f}"
+    except OSError:
+        return "?"
 
 
 def run(job: Job, quick: bool) -> tuple[str, float, bool]:

@@ -39,7 +39,8 @@ def _note(message: str) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> None:
-    """Forward sweeps on the built-in 3D cabin with the seat absorbing and rigid."""
+    """The built-in 3D cabin whose measurements hide an effect its model lacks: update,
+    diagnosis, the suggested effect added and updated again, and the HTML report."""
     from cre.demo import demo
 
     folder = Path(args.output)
@@ -301,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description=cmd_demo.__doc__)  # fmt: skip
     p.add_argument("-o", "--output", default="cre-demo", metavar="FOLDER",
                    help="results folder (default: cre-demo)")  # fmt: skip
-    p.add_argument("--quick", action="store_true", help="coarser mesh and grid, a few seconds")
+    p.add_argument("--quick", action="store_true", help="coarser mesh and frequency grid (about a minute)")
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
     p.set_defaults(run=cmd_demo)
 
