@@ -27,7 +27,7 @@ def test_nested_dissection_is_a_permutation_with_less_fill(models):
     assert np.array_equal(np.sort(order), np.arange(nd.n_dofs))
     assert nd._core.has_fill_ordering and not amd._core.has_fill_ordering
     # Measured: 125,398 factor entries against AMD's 167,808 here, and about
-    # half of AMD's at 59k dofs (docs/performance.md).
+    # half of AMD's at 59k dofs (benches/ordering_perf.py).
     assert nd._core.ldlt_factor_entries() < amd._core.ldlt_factor_entries()
 
 

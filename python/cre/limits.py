@@ -1,7 +1,7 @@
 """What a run will cost, said before it starts: too many frequencies, memory, time.
 
-The estimates come from this project's measurements of one factorization and
-solve of the cavity's system (``docs/performance.md``): in 3D the sparse
+The estimates come from measurements of one factorization and solve of the
+cavity's system (``benches/forward_perf.py`` and ``benches/peak_memory.py``): in 3D the sparse
 LDLᵀ's factor grows as about ``N^1.4`` and its time as ``N^2`` with the
 number of unknowns ``N`` (165 MiB and 0.6 s at 21,213 P2 unknowns; 2.9 GiB
 and 31 s at 146,117), in 2D about linearly (260 MiB and 0.46 s at 106,108
