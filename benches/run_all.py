@@ -207,16 +207,18 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [k for k in wanted if k not in keys]
     if unknown:
         parser.error(f"unknown benchmark {unknown[0]!r}; the benchmarks are {', '.join(keys)}")
+    out = Path(args.output)
     results = []
     for job in JOBS:
         if job.key in wanted:
             print(f"{job.key}: running {job.script}", file=sys.stderr, flush=True)
             results.append((job, *run(job, args.quick)))
             print(f"{job.key}: {results[-1][2]:.0f} s", file=sys.stderr, flush=True)
-    out = Path(args.output)
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text(render(results, args.quick), encoding="utf-8")
-    tmp.replace(out)
+            # Written whole after every job, so that a long run stopped part-way
+            # keeps the sections it finished.
+            tmp = out.with_suffix(".tmp")
+            tmp.write_text(render(results, args.quick), encoding="utf-8")
+            tmp.replace(out)
     print(f"wrote {out}", file=sys.stderr)
     return 0 if all(ok for *_, ok in results) else 1
 
