@@ -50,6 +50,9 @@
     [output]
     folder = "results"
 
+    [plan]                        # optional: where microphones may go (cre plan),
+    clearance = 0.1               # see cre.study_plan
+
 :func:`load_study` validates everything it can without solving: every error
 names the file, the line and the key.
 """
@@ -68,6 +71,7 @@ from cre.measurements import CONVENTIONS, FRF_UNITS, Measurements, read_measurem
 from cre.mesh_check import MeshError, check_patch_names
 from cre.mesh_data import MeshData
 from cre.sources import LoadCase, PatchVelocity, PointSource, Source
+from cre.study_plan import PlanSettings, read_plan
 from cre.study_schema import (
     Document,
     StudyError,
@@ -90,7 +94,7 @@ __all__ = [
 ]
 
 SECTIONS = ("mesh", "fluid", "excitation", "material", "measurements", "update", "forward",
-            "output")  # fmt: skip
+            "output", "plan")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -259,6 +263,8 @@ class Study:
         next to the study file).
     mesh : MeshData
         The mesh, read and checked while validating.
+    plan : PlanSettings
+        The ``[plan]`` table of ``cre plan`` (defaults when absent).
     """
 
     path: Path
@@ -272,6 +278,7 @@ class Study:
     forward: ForwardSettings
     output: Path
     mesh: MeshData = field(compare=False, repr=False, default=None)
+    plan: PlanSettings = PlanSettings()
 
     @property
     def references(self) -> tuple[str, ...]:
@@ -491,7 +498,8 @@ def load_study(path: str | Path) -> Study:
 
     _check_passive(doc, materials, fluid, update, forward)
     return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
-                 measurements, update, forward, output, mesh)  # fmt: skip
+                 measurements, update, forward, output, mesh,
+                 read_plan(doc, top.raw("plan"), mesh.dim, mesh.patches))  # fmt: skip
 
 
 def _measurement_units(m: Table) -> dict:
