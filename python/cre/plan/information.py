@@ -86,43 +86,78 @@ class Conditioned:
     increments: np.ndarray
 
 
+def whiten(
+    vectors: np.ndarray,
+    variance: np.ndarray,
+    sigma: np.ndarray,
+    beta: float,
+    model_error,
+    chosen: list[int],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The data of a set whitened by its covariance, and every point's innovation.
+
+    Parameters
+    ----------
+    vectors : ndarray of complex, shape (n_f, n_loads, n_points, m)
+        What each datum carries: sensitivities, residuals.
+    variance : ndarray, shape (n_f, n_points)
+        ``A_kk`` of every point.
+    sigma : ndarray, shape (n_points,)
+        The noise levels.
+    beta : float
+        The weight of the model error (0: noise alone).
+    model_error : ModelError or None
+    chosen : list of int
+        The set ``T``.
+
+    Returns
+    -------
+    set_part : ndarray, shape (n_f, n_loads, |T|, m)
+        ``L⁻¹ v_T``, with ``L Lᴴ = A_TT``.
+    innovation : ndarray, shape (n_f, n_loads, n_points, m)
+        ``(v_c − wᴴ L⁻¹ v_T)/√s_c`` for every point ``c`` (zero for points of ``T``).
+    """
+    n_f, n_l, n_p, m = vectors.shape
+    chosen = list(chosen)
+    set_part = np.zeros((n_f, n_l, len(chosen), m), dtype=complex)
+    out = np.empty_like(vectors)
+    use_s = beta != 0 and model_error is not None and len(chosen) > 0
+    columns = np.array([model_error.column(t) for t in chosen]) if use_s else None
+    for i in range(n_f):
+        v = vectors[i]  # (n_l, n_p, m)
+        if not chosen:
+            out[i] = v / np.sqrt(variance[i])[None, :, None]
+            continue
+        a_tt = np.diag(sigma[chosen] ** 2).astype(complex)
+        a_tc = np.zeros((len(chosen), n_p), dtype=complex)
+        if use_s:
+            # column(t) is S[:, t]; row t of A_Tc is S[t, :] = conj(S[:, t]).
+            a_tc = beta * columns[:, i, :].conj()
+            a_tt = a_tt + a_tc[:, chosen]
+            a_tt = 0.5 * (a_tt + a_tt.conj().T)
+        chol = np.linalg.cholesky(a_tt)
+        w = sla.solve_triangular(chol, a_tc, lower=True)
+        cond_var = variance[i] - np.sum(np.abs(w) ** 2, axis=0)
+        vt = np.stack([sla.solve_triangular(chol, v[lo][chosen], lower=True) for lo in range(n_l)])
+        set_part[i] = vt
+        u = v - np.einsum("tp,ltk->lpk", w.conj(), vt)
+        cond_var[chosen] = np.inf  # a point of the set adds nothing
+        # s_c ≥ σ_c² for a point outside the set (its noise is its own): rounding only.
+        out[i] = u / np.sqrt(np.maximum(cond_var, 1e-12 * variance[i]))[None, :, None]
+    return set_part, out
+
+
 def condition(design: Design, chosen: list[int]) -> Conditioned:
     """The information of the set ``chosen`` and what each point would add to it."""
     s = design.sampled
     n_f, n_l, n_p, k = s.sensitivity.shape
-    var = design.variance()
-    chosen = list(chosen)
-    info = np.zeros((n_f, k, k))
-    incr = np.zeros((n_f, n_p, k, 2 * n_l))
-    use_s = design.beta != 0 and s.model_error is not None and len(chosen) > 0
-    columns = np.array([s.model_error.column(t) for t in chosen]) if use_s else None
-    for i in range(n_f):
-        jac = s.sensitivity[i]  # (n_l, n_p, k)
-        if not chosen:
-            u = jac / np.sqrt(var[i])[None, :, None]
-        else:
-            a_tt = np.diag(design.sigma[chosen] ** 2).astype(complex)
-            a_tc = np.zeros((len(chosen), n_p), dtype=complex)
-            if use_s:
-                # column(t) is S[:, t]; row t of A_Tc is S[t, :] = conj(S[:, t]).
-                a_tc = design.beta * columns[:, i, :].conj()
-                a_tt = a_tt + a_tc[:, chosen]
-                a_tt = 0.5 * (a_tt + a_tt.conj().T)
-            chol = np.linalg.cholesky(a_tt)
-            w = sla.solve_triangular(chol, a_tc, lower=True)
-            cond_var = var[i] - np.sum(np.abs(w) ** 2, axis=0)
-            jt = np.stack(
-                [sla.solve_triangular(chol, jac[lo][chosen], lower=True) for lo in range(n_l)]
-            )  # (n_l, |T|, k)
-            info[i] = sum(2 * np.real(jt[lo].conj().T @ jt[lo]) for lo in range(n_l))
-            u = jac - np.einsum("tp,ltk->lpk", w.conj(), jt)
-            cond_var[chosen] = np.inf  # a point of the set adds nothing
-            # s_c ≥ σ_c² for a point outside the set (its noise is its own): rounding only.
-            u = u / np.sqrt(np.maximum(cond_var, 1e-12 * var[i]))[None, :, None]
-        # Complex datum with unit variance: real and imaginary parts of variance ½ each.
-        parts = np.concatenate([u.real, u.imag], axis=0) * np.sqrt(2.0)  # (2 n_l, n_p, k)
-        incr[i] = np.transpose(parts, (1, 2, 0))
-    return Conditioned(info, incr)
+    jt, u = whiten(
+        s.sensitivity, design.variance(), design.sigma, design.beta, s.model_error, chosen
+    )
+    info = 2 * np.real(np.einsum("fltk,fltj->fkj", jt.conj(), jt))
+    # Complex datum with unit variance: real and imaginary parts of variance ½ each.
+    parts = np.concatenate([u.real, u.imag], axis=1) * np.sqrt(2.0)  # (n_f, 2 n_l, n_p, k)
+    return Conditioned(info, np.transpose(parts, (0, 2, 3, 1)))
 
 
 def criterion(information: np.ndarray, kind: str, shared: bool) -> float:

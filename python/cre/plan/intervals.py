@@ -158,17 +158,35 @@ def cre_stage1(functional, freqs, admittance: dict[str, np.ndarray]) -> dict[str
 
 
 def nominal_pressures(functional, frequency: float, admittance: dict[str, complex]) -> np.ndarray:
-    """``p₀ = ΠZ⁻¹F`` of the functional's own model at its sensors, (n_loads, n_sensors):
-    data that it explains exactly."""
+    """``p₀ = ΠZ⁻¹F`` of the functional's own model at its sensors, (n_loads, n_sensors),
+    for the admittance of each of its materials: data that it explains exactly."""
     a = functional.admittance_vector(admittance)
+    c = complex(functional.model.fluid.sound_speed)
+    return _pressures(functional, frequency, a, c, np.ones(functional.n_loads))
+
+
+def state_pressures(functional, freqs, state) -> np.ndarray:
+    """``p₀`` of a :class:`cre.diagnosis.ModelState` at the functional's sensors,
+    (n_freqs, n_loads, n_sensors)."""
+    return np.array(
+        [
+            _pressures(functional, f, state.admittance[i], state.sound_speed[i], state.load_gain[i])
+            for i, f in enumerate(freqs)
+        ]
+    )
+
+
+def _pressures(functional, frequency, a, c, gain) -> np.ndarray:
     model = functional.model
     omega = 2 * np.pi * frequency
     rho = model.fluid.density
     if isinstance(functional, ReducedCreFunctional):
         ops = functional.operators
-        factor = factor_system(ops, omega, a, complex(model.fluid.sound_speed), rho, "lu")
-        x = factor.solve((1j * omega * rho) * ops.unit_loads)
+        factor = factor_system(ops, omega, a, complex(c), rho, "lu")
+        x = factor.solve((1j * omega * rho) * ops.unit_loads * gain)
         return (ops.sensors @ x).T
     table = dict(zip(model.patch_names, a, strict=True))
-    p = model.solve(frequency, (1j * omega * rho) * functional.loads.T, table)
+    p = model.solve(
+        frequency, (1j * omega * rho) * functional.loads.T * gain, table, sound_speed=complex(c)
+    )
     return np.asarray(functional._pi @ p).T

@@ -24,6 +24,10 @@ from cre.plan.response import FullOrderResponse, ReducedResponse
 from cre.sources import NEAR_SOURCE_DIAMETERS, point_sources
 from cre.study import Study, StudyError
 
+#: Points (kept, candidates, current) up to which each gets a static correction in
+#: the reduced basis.
+CORRECTED_POINTS = 1500
+
 
 @dataclass
 class PlanProblem:
@@ -106,6 +110,39 @@ class PlanProblem:
             if positions is not None and positions.sigma is not None:
                 out[index] = positions.sigma
         return out
+
+    def diagnosis_problem(self):
+        """The study's measurements as a :class:`cre.diagnosis.Problem` on the same
+        model (and basis): what candidate effects are fitted to.
+
+        Raises
+        ------
+        StudyError
+            If the study has no measurements at every planned frequency.
+        """
+        from cre.diagnosis.problem import Problem
+        from cre.functional import CreFunctional
+
+        m = self.measured
+        if m is None or len(m.freqs) != len(self.freqs):
+            raise StudyError(
+                f"{self.study.path}: the candidates are fitted to the measurements, "
+                "which must cover every planned frequency"
+            )
+        args = (
+            self.model,
+            m.positions_in(self.model.dim),
+            self.study.load_cases(),
+            {u.name: list(u.patches) for u in self.unknowns.values()},
+        )
+        kw = dict(sigma=m.sigma, r=self.beta / (1 + self.beta), sensor_names=m.sensors)
+        if self.is_reduced:
+            from cre.reduced import ReducedCreFunctional
+
+            fx = ReducedCreFunctional(*args, basis=self.functional.basis, **kw)
+        else:
+            fx = CreFunctional(*args, **kw)
+        return Problem(fx, self.freqs, m.frf, noise_known=m.sigma is not None)
 
     def nominal(self) -> dict[str, np.ndarray]:
         """The nominal admittance of every unknown at :attr:`freqs`, m/(Pa·s)."""
@@ -205,6 +242,18 @@ def plan_problem(
         )
         sensors = measured_points if len(measured_points) else candidates.points[:1]
         basis = build_basis(model, (freqs.min(), freqs.max()), sensors=sensors)
+        if len(points) <= CORRECTED_POINTS:
+            # The CRE's model error S at a point is its adjoint field seen by the less
+            # reliable walls; where S outweighs the noise, the information lives in
+            # S's small eigenvalues, which modes alone miss (3× on e², measured on a
+            # box): every point gets its static correction.
+            basis.add_sensors(points)
+        else:
+            notes.append(
+                f"{len(points)} points, more than {CORRECTED_POINTS}: the candidates' model "
+                "error S is approximate (no static correction at each); the intervals of "
+                "the plan are computed again with its own"
+            )
         functional = ReducedCreFunctional(
             model,
             sensors,

@@ -110,16 +110,26 @@ class ReducedResponse:
 
     def __init__(self, functional, points: np.ndarray):
         self.functional = functional
-        self.ops = functional.operators
-        self.rows = np.ascontiguousarray(functional.basis.sensor_operator_r(points))
+        self.points = np.asarray(points, dtype=float)
         self.density = functional.model.fluid.density
         self.names = functional.model.patch_names
+        self._size = -1
+
+    def _refresh(self) -> None:
+        # The basis is shared (a layout's functional built on it may grow it):
+        # the operators and rows follow its current size.
+        basis = self.functional.basis
+        if basis.size != self._size:
+            self.ops = self.functional.operators
+            self.rows = np.ascontiguousarray(basis.sensor_operator_r(self.points))
+            self._size = basis.size
 
     def sample(
         self, freqs, state: ModelState, derivative: StateDerivative, model_error: bool = False
     ) -> Sampled:
         """Pressures and sensitivities at the points for ``state`` at ``freqs`` (Hz)
         (the state's frequencies); ``S`` too with ``model_error``."""
+        self._refresh()
         freqs = np.asarray(freqs, dtype=float)
         ops, rho = self.ops, self.density
         k = _n_parameters(derivative)
