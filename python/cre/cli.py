@@ -1,4 +1,4 @@
-"""The ``cre`` command: ``demo``, ``forward``, ``update``, ``diagnose``, ``report``.
+"""The ``cre`` command: ``demo``, ``forward``, ``update``, ``diagnose``, ``plan``, ``report``.
 
 Errors end the command with exit code 1 and one line on standard error (the
 traceback only with ``--debug``); usage errors exit with 2 (argparse).
@@ -209,6 +209,54 @@ def cmd_diagnose(args: argparse.Namespace) -> None:
     )
 
 
+def cmd_plan(args: argparse.Namespace) -> None:
+    """Where to put the next microphones: the positions that identify the study's
+    materials best (D- or A-optimal), or that tell competing explanations apart,
+    with the intervals (or separations) they predict against the current layout and
+    random layouts, and a picture of the cavity."""
+    _probe(args.output)
+    from cre.plan.command import PlanOptions, plan
+
+    plan(args.study, PlanOptions(microphones=args.microphones, keep=args.keep,
+                                 discriminate=args.discriminate, criterion=args.criterion,
+                                 output=args.output, force=args.force,
+                                 full_order=args.full_order, n_random=args.random,
+                                 seed=args.seed))  # fmt: skip
+
+
+def _add_plan(sub, common) -> None:
+    p = sub.add_parser("plan", parents=[common], help="where to put the next microphones",
+                       description=cmd_plan.__doc__)  # fmt: skip
+    p.add_argument("study", metavar="STUDY.toml", help="the study file")
+    p.add_argument("--microphones", "-n", type=_positive_int, metavar="N",
+                   help="new microphones to plan (default: [plan] microphones)")  # fmt: skip
+    p.add_argument("--keep", type=Path, metavar="SENSORS.csv",
+                   help="an existing layout that stays (sensor,x,y,z[,sigma] in m); the "
+                   "plan adds N microphones to it")  # fmt: skip
+    p.add_argument("--discriminate", metavar="DIAGNOSIS.json|EFFECTS",
+                   help="plan to tell candidate effects apart: the two best candidates of a "
+                   "diagnosis.json, or named effects fitted to the measurements, e.g. "
+                   "absorber:roof,panel:roof")  # fmt: skip
+    p.add_argument("--criterion", choices=("D", "A"), default="D",
+                   help="D-optimal (volume of the confidence region, default) or A-optimal "
+                   "(sum of the variances)")  # fmt: skip
+    p.add_argument("--full-order", action="store_true",
+                   help="sensitivities on the full-order model, Fisher information (no "
+                   "reduced basis, no model-error term)")  # fmt: skip
+    p.add_argument(
+        "--random",
+        type=_positive_int,
+        default=20,
+        metavar="K",
+        help="random layouts of the same size scored for comparison (default 20)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random layouts")
+    p.add_argument("-o", "--output", metavar="FOLDER",
+                   help="results folder (default: plan beside the study file)")  # fmt: skip
+    p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
+    p.set_defaults(run=cmd_plan)
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     """One self-contained HTML file telling the story of a results folder."""
     from cre.commands.report import report
@@ -328,6 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
     _add_executor(p, "run the screening and candidate fits")
     p.set_defaults(run=cmd_diagnose)
+
+    _add_plan(sub, common)
 
     p = sub.add_parser("report", parents=[common], help="HTML report of a results folder",
                        description=cmd_report.__doc__)  # fmt: skip
