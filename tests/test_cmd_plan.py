@@ -83,6 +83,7 @@ def test_discrimination_writes_the_separations(study, tmp_path):
             r"the mesh has no patch 'attic'",
         ),
         (["-n", "2", "--discriminate", "absorber:roof"], r"name at least two candidate effects"),
+        (["-n", "2", "--target", "stage2", "--model", "biot"], r"--model 'biot' is not a model"),
     ],
 )
 def test_bad_input_is_one_line(study, tmp_path, capsys, extra, message):

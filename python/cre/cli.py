@@ -219,6 +219,7 @@ def cmd_plan(args: argparse.Namespace) -> None:
 
     plan(args.study, PlanOptions(microphones=args.microphones, keep=args.keep,
                                  discriminate=args.discriminate, criterion=args.criterion,
+                                 target=args.target, model=args.model,
                                  output=args.output, force=args.force,
                                  full_order=args.full_order, n_random=args.random,
                                  seed=args.seed))  # fmt: skip
@@ -240,6 +241,12 @@ def _add_plan(sub, common) -> None:
     p.add_argument("--criterion", choices=("D", "A"), default="D",
                    help="D-optimal (volume of the confidence region, default) or A-optimal "
                    "(sum of the variances)")  # fmt: skip
+    p.add_argument("--target", choices=("stage1", "stage2"), default="stage1",
+                   help="identify the stage-1 admittances at every frequency (default) or "
+                   "the parameters of each material's stage-2 model")  # fmt: skip
+    p.add_argument("--model", metavar="NAME",
+                   help="with --target stage2: the model of the materials that list it "
+                   "(default: each material's first)")  # fmt: skip
     p.add_argument("--full-order", action="store_true",
                    help="sensitivities on the full-order model, Fisher information (no "
                    "reduced basis, no model-error term)")  # fmt: skip

@@ -44,6 +44,12 @@ class PlanOptions:
     discriminate : str or None
         A ``diagnosis.json`` or named effects (``absorber:roof,panel:roof``).
     criterion : {"D", "A"}
+    target : {"stage1", "stage2"}
+        What the plan identifies: the stage-1 admittances at every frequency, or
+        the parameters of each material's stage-2 model.
+    model : str or None
+        With ``stage2``: the model of the materials that list it (default: each
+        material's first).
     output : Path or None
         Results folder (default: ``plan`` beside the study file).
     force : bool
@@ -58,6 +64,8 @@ class PlanOptions:
     keep: Path | None = None
     discriminate: str | None = None
     criterion: str = "D"
+    target: str = "stage1"
+    model: str | None = None
     output: Path | None = None
     force: bool = False
     full_order: bool = False
@@ -135,9 +143,16 @@ class _Result:
 def _identify(problem, options: PlanOptions, n: int, information: str) -> _Result:
     from cre.plan.identification import plan_identification
 
-    p = plan_identification(problem, n, criterion_kind=options.criterion,
-                            information=information, n_random=options.n_random,
-                            seed=options.seed)  # fmt: skip
+    p = plan_identification(
+        problem,
+        n,
+        criterion_kind=options.criterion,
+        information=information,
+        target=options.target,
+        model=options.model,
+        n_random=options.n_random,
+        seed=options.seed,
+    )
     layouts = [k for k in ("plan", "current", "random") if k in p.predictions]
     nominal = problem.nominal()
     header = ["parameter", "nominal"]
