@@ -93,3 +93,24 @@ def test_bad_input_is_one_line(study, tmp_path, capsys, extra, message):
     assert err[-1].startswith("cre: error: ") and not err[-1].startswith("cre: internal")
     assert re.search(message, err[-1]), err[-1]
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_keep_adds_to_an_existing_layout(study, tmp_path):
+    keep = tmp_path / "existing.csv"
+    keep.write_text("sensor,x,y,z\nold1,0.6,0.4,0\nold2,1.8,0.5,0\n")
+    out = tmp_path / "kept"
+    assert main(["plan", str(study), "-n", "2", "--random", "3", "--keep", str(keep),
+                 "-o", str(out)]) == 0  # fmt: skip
+    new = read_positions(out / "plan.csv", 2)
+    assert len(new) == 2
+    assert json.loads((out / "plan.json").read_text())["kept"] == ["old1", "old2"]
+    old = np.array([[0.6, 0.4], [1.8, 0.5]])
+    assert np.linalg.norm(new.points[:, None] - old[None], axis=-1).min() > 1e-9
+
+
+def test_a_kept_position_outside_the_cavity_is_one_line(study, tmp_path, capsys):
+    keep = tmp_path / "existing.csv"
+    keep.write_text("sensor,x,y,z\nold1,0.6,0.4,0\nfar,9.0,0.5,0\n")
+    rc = main(["plan", str(study), "-n", "2", "--keep", str(keep), "-o", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and err[-1].startswith("cre: error: ") and "'far'" in err[-1], err[-1]
