@@ -14,7 +14,8 @@ positions (each with its own noise), and each layout is updated with
 ``cre update`` reports: stage 2's flow resistivity of each material (``2tσ``
 of ``ln θ``, before the parameter's bounds cut the interval) and stage 1's
 median 95 % half-width of ``|ρc·a|`` of each material, for the plan, for the
-median random layout, and as ``cre plan`` predicted them.
+median random layout, and as ``cre plan`` predicted them; and the widths of
+the study's own layout (``--current`` microphones), updated the same way.
 
 Run: ``PYTHONPATH=python python benches/plan_measured.py [--microphones 4]
 [--random 10] [--target stage1|stage2] [--mesh-size 0.12]``.
@@ -141,13 +142,15 @@ def widths(update_json: Path) -> dict[str, float]:
         fit = s2["fits"][0]
         key = next(k for k in fit["values"] if k.endswith("flow_resistivity"))
         t = st.t.ppf(0.975, max(fit["n_data"] - fit["n_params"], 1))
-        out[f"{material}: flow_resistivity"] = float(
-            2 * t * fit["stderr"][key] / fit["values"][key]
+        se = fit["stderr"].get(key)
+        out[f"{material}: flow_resistivity"] = (
+            np.inf if se is None else float(2 * t * se / fit["values"][key])
         )
     for u in data["unknowns"]:
         half = []
         for p in data["stage1"]:
-            re, im = (np.nan if v is None else v for v in p["uncertainty"][u])
+            # None: the frequency's admittance is not identified, an infinite width.
+            re, im = (np.inf if v is None else v for v in p["uncertainty"][u])
             half.append(1.96 * abs(complex(re, im)) * rho_c)
         out[f"{u}: stage 1 |ρc·a|"] = float(np.median(half))
     return out
@@ -213,19 +216,26 @@ def run(args) -> None:
         print(f"  {name}: updated in {time.perf_counter() - t2:.1f} s: "
               + ", ".join(f"{k} {v:.3g}" for k, v in measured[name].items()))  # fmt: skip
 
+    t3 = time.perf_counter()
+    if main(["update", str(study), "-o", str(case / "results"), "--full-order"]) == 0:
+        measured["current"] = widths(case / "results" / "update.json")
+        print(f"  current ({len(current)} microphones): updated in "
+              f"{time.perf_counter() - t3:.1f} s")  # fmt: skip
     keys = list(measured["plan"])
     rand = [measured[k] for k in measured if k.startswith("random")]
     print()
     print(f"cre plan --target {args.target}: {args.microphones} microphones in "
           f"{plan_seconds:.1f} s; "
           f"measured over {len(rand)} random layouts of {args.microphones}")  # fmt: skip
+    n_cur = len(current)
     print(f"{'95 % width':<32}{'plan':>10}{'random med.':>13}{'ratio':>8}"
-          f"{'predicted plan':>16}{'pred. random':>14}")  # fmt: skip
+          f"{'predicted plan':>16}{'pred. random':>14}{f'current ({n_cur})':>14}")  # fmt: skip
     for key in keys:
         med = float(np.median([r[key] for r in rand]))
         pp, pr = _predicted(predicted, key)
+        cur = measured.get("current", {}).get(key, np.nan)
         print(f"{key:<32}{measured['plan'][key]:>10.3g}{med:>13.3g}"
-              f"{measured['plan'][key] / med:>8.2f}{pp:>16.3g}{pr:>14.3g}")  # fmt: skip
+              f"{measured['plan'][key] / med:>8.2f}{pp:>16.3g}{pr:>14.3g}{cur:>14.3g}")  # fmt: skip
     narrower = sum(measured["plan"][k] < np.median([r[k] for r in rand]) for k in keys)
     print(f"plan narrower than the median random layout for {narrower} of {len(keys)} widths")
 
