@@ -1,5 +1,7 @@
 """Planning for discrimination: the separation of two hypotheses, its algebra and its check."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -10,7 +12,13 @@ from cre.measurements import Measurements, write_csv_pair
 from cre.mesh_io import write_mesh
 from cre.plan.candidates import read_positions
 from cre.plan.discrimination import ROUNDS, _Pair, plan_discrimination
-from cre.plan.hypotheses import HypothesisError, hypotheses_of, make_hypothesis, parse_named
+from cre.plan.hypotheses import (
+    HypothesisError,
+    hypotheses_of,
+    make_hypothesis,
+    parse_named,
+    read_candidates,
+)
 from cre.plan.problem import plan_problem
 from cre.study import load_study
 
@@ -180,3 +188,23 @@ def test_named_hypotheses_errors():
     with pytest.raises(HypothesisError, match="cannot tell apart 'mould'"):
         parse_named("mould:z1,panel:z1", patches)
     assert [type(e) for e in parse_named("absorber:z1, panel:z1", patches)] == [Absorber, Panel]
+
+
+def test_candidates_of_a_diagnosis_json(tmp_path):
+    path = tmp_path / "diagnosis.json"
+    path.write_text(json.dumps({"candidates": [
+        {"effect": "absorber", "target": "z1",
+         "parameters": {"flow_resistivity": 3e4, "thickness": 0.01}},
+        {"effect": "source_gain", "target": None, "parameters": {"gain": 1.1}},
+        {"effect": "panel", "target": "z1",
+         "parameters": {"mass": 2.0, "resistance": 300.0, "stiffness": 1e6}},
+    ]}))  # fmt: skip
+    got = read_candidates(path, ["z0", "z1"])
+    assert [type(e) for e, _ in got] == [Absorber, Panel]  # the gain is skipped
+    assert got[0][1] == {"flow_resistivity": 3e4, "thickness": 0.01}
+    path.write_text(json.dumps({"candidates": []}))
+    with pytest.raises(HypothesisError, match="fewer than two candidates"):
+        read_candidates(path, ["z0", "z1"])
+    path.write_text("{not json")
+    with pytest.raises(HypothesisError, match="not a readable diagnosis.json"):
+        read_candidates(path, ["z0", "z1"])
