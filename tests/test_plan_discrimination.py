@@ -208,3 +208,27 @@ def test_candidates_of_a_diagnosis_json(tmp_path):
     path.write_text("{not json")
     with pytest.raises(HypothesisError, match="not a readable diagnosis.json"):
         read_candidates(path, ["z0", "z1"])
+
+
+def test_the_unfitted_separation_is_the_full_order_cres_misfit(problem, hypotheses):
+    # Σ_f e²/β of the full-order CRE (theory §4, path C) with the data of H and the
+    # state of O is dᴴ(W⁻¹ + βS)⁻¹d: the separation before O moves, from the
+    # reduced basis at candidate points. Without a static correction at each point
+    # this was off by 3 times; the basis' own error is 1 % (measured 0.8 %).
+    from cre.diagnosis.problem import Problem
+    from cre.plan.identification import layout_functional
+    from cre.plan.information import whiten
+    from cre.plan.intervals import state_pressures
+
+    truth, rival = hypotheses
+    sampled = [problem.response.sample(problem.freqs, h.state, h.derivative, model_error=True)
+               for h in hypotheses]  # fmt: skip
+    sigma = problem.sigma(sampled[0].rms_level())
+    rows = [*problem.kept_index, *(int(i) for i in problem.candidate_index[[5, 30]])]
+    pair = _Pair(sampled[0], sampled[1], sigma, problem.beta)
+    vt, _ = whiten(pair.vectors, pair.variance, sigma, problem.beta, pair.error, rows)
+    q = float(np.sum(np.abs(vt[..., 0]) ** 2))
+    fx = layout_functional(problem, rows, sigma)
+    data = state_pressures(fx, problem.freqs, truth.state)
+    e2 = Problem(fx, problem.freqs, data, noise_known=True).evaluate(rival.state).total
+    assert q == pytest.approx(e2 / fx.beta, rel=0.02)

@@ -24,9 +24,9 @@ from cre.plan.response import FullOrderResponse, ReducedResponse
 from cre.sources import NEAR_SOURCE_DIAMETERS, point_sources
 from cre.study import Study, StudyError
 
-#: Points (kept, candidates, current) up to which each gets a static correction in
-#: the reduced basis.
-CORRECTED_POINTS = 1500
+#: Memory the static corrections of the points may add to the reduced basis (one
+#: real vector of the model's size each), bytes.
+CORRECTION_BYTES = 256e6
 
 
 @dataclass
@@ -242,7 +242,8 @@ def plan_problem(
         )
         sensors = measured_points if len(measured_points) else candidates.points[:1]
         basis = build_basis(model, (freqs.min(), freqs.max()), sensors=sensors)
-        if len(points) <= CORRECTED_POINTS:
+        most = int(CORRECTION_BYTES // (8 * model.n_dofs))
+        if len(points) <= most:
             # The CRE's model error S at a point is its adjoint field seen by the less
             # reliable walls; where S outweighs the noise, the information lives in
             # S's small eigenvalues, which modes alone miss (3× on e², measured on a
@@ -250,9 +251,10 @@ def plan_problem(
             basis.add_sensors(points)
         else:
             notes.append(
-                f"{len(points)} points, more than {CORRECTED_POINTS}: the candidates' model "
-                "error S is approximate (no static correction at each); the intervals of "
-                "the plan are computed again with its own"
+                f"{len(points)} points, more than the {most} whose static corrections fit "
+                f"in {CORRECTION_BYTES / 1e6:.0f} MB: the candidates' model error S is "
+                "approximate; give [plan] spacing a larger value for an exact one (the "
+                "plan's intervals are computed again with its own)"
             )
         functional = ReducedCreFunctional(
             model,
