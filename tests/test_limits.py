@@ -18,7 +18,8 @@ def test_grid_size_counts_without_making_the_grid():
 
 
 def test_the_estimates_follow_the_measured_points():
-    # Measured (benches/forward_perf.py, peak_memory.py): 165 MiB and 0.6 s at 21,213 P2 unknowns (3D).
+    # Measured (benches/forward_perf.py, peak_memory.py): 165 MiB and 0.6 s at
+    # 21,213 P2 unknowns (3D).
     memory, seconds = solve_cost(21_213, 3)
     assert memory == pytest.approx(165 * 2**20) and seconds == pytest.approx(0.6)
     # N^1.4 and N^2: 146,117 unknowns measured at 2.9 GiB and 31 s; the fit is within 2x.

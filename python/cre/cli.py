@@ -357,7 +357,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description=cmd_demo.__doc__)  # fmt: skip
     p.add_argument("-o", "--output", default="cre-demo", metavar="FOLDER",
                    help="results folder (default: cre-demo)")  # fmt: skip
-    p.add_argument("--quick", action="store_true", help="coarser mesh and frequency grid (about a minute)")
+    p.add_argument(
+        "--quick", action="store_true", help="coarser mesh and frequency grid (about a minute)"
+    )
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
     p.set_defaults(run=cmd_demo)
 

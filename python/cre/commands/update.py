@@ -332,7 +332,16 @@ def _update(study, output: Path, options: UpdateOptions, echo) -> dict:
                 "resumed_points": len(done),
             }
             summary, files = write_outputs(
-                folder, ctx, s1, fits, check, misfit, options.chain, timing, reduced_info, notes,
+                folder,
+                ctx,
+                s1,
+                fits,
+                check,
+                misfit,
+                options.chain,
+                timing,
+                reduced_info,
+                notes,
                 gains,
             )
         except BaseException as exc:
