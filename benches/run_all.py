@@ -1,6 +1,6 @@
 """Run the headline benchmarks and write ``docs/benchmarks.md`` whole.
 
-    python benches/run_all.py            # the sizes the documentation quotes (hours)
+    python benches/run_all.py            # the size the documentation quotes: 21k P2 unknowns
     python benches/run_all.py --quick    # every benchmark at smoke-test size (minutes)
     python benches/run_all.py --only cre-paths,reduced
 
@@ -9,7 +9,8 @@ every contender stands beside its reference, measured in the same run,
 alternating (see ``benches/README.md``). This script adds a header with the
 machine, the versions and the date, one section per question, and the
 command that regenerates it; nothing in ``docs/benchmarks.md`` is written by
-hand.
+hand. Each script takes larger sizes on its own command line (``--sizes
+0.105,0.072,0.052`` for 21k, 59k and 146k unknowns).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ JOBS = (
         "assembly-factorization",
         "Assembly against scikit-fem; the factorization of Z against SuperLU (3D cabin, P2)",
         "benches/forward_perf.py",
-        ("--sizes", "0.105,0.072"),
+        ("--sizes", "0.105"),
         ("--quick",),
     ),
     Job(
@@ -53,14 +54,14 @@ JOBS = (
         "The factorization of Z against MKL PARDISO (complex symmetric) and SuperLU, and the "
         "machine's dense peak",
         "benches/pardiso_perf.py",
-        ("--sizes", "0.105,0.072"),
+        ("--sizes", "0.105"),
         ("--quick",),
     ),
     Job(
         "cre-paths",
         "One CRE evaluation (e² and gradient) by paths C, B and A against one forward solve",
         "benches/cre_perf.py",
-        ("--sizes", "0.105,0.072"),
+        ("--sizes", "0.105"),
         ("--quick",),
     ),
     Job(
