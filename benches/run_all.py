@@ -134,10 +134,13 @@ def machine() -> list[str]:
         f"{platform.release()}",
         f"- versions: cre {cre.__version__}, Python {platform.python_version()}, numpy "
         f"{numpy.__version__}, scipy {scipy.__version__}, faer {faer}",
-        f"- run: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, load average "
-        f"{load()} at the start (other work on the machine slows every time alike; the ratios "
-        "hold better)",
+        f"- written: {_now()}; each section gives when it ran and the load average at its "
+        "start (other work on the machine slows every contender alike; the ratios hold better)",
     ]
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 
 
 def load() -> str:
@@ -148,9 +151,21 @@ def load() -> str:
         return "?"
 
 
-def run(job: Job, quick: bool) -> tuple[str, float, bool]:
-    """The job's Markdown output, its wall time (s) and whether it succeeded."""
+@dataclass(frozen=True)
+class Outcome:
+    """What one benchmark printed, how long it took (s), whether it completed, and
+    when it started with the load average then."""
+
+    text: str
+    seconds: float
+    ok: bool
+    started: str = ""
+
+
+def run(job: Job, quick: bool) -> Outcome:
+    """Run one benchmark in its own process."""
     args = job.quick if quick else job.full
+    started = f"{_now()}, load {load()}"
     t0 = time.perf_counter()
     try:
         done = subprocess.run(
@@ -161,15 +176,29 @@ def run(job: Job, quick: bool) -> tuple[str, float, bool]:
             timeout=job.timeout,
         )
     except subprocess.TimeoutExpired:
-        return f"(stopped after {job.timeout:.0f} s)", time.perf_counter() - t0, False
+        stopped = f"(stopped after {job.timeout:.0f} s)"
+        return Outcome(stopped, time.perf_counter() - t0, False, started)
     seconds = time.perf_counter() - t0
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        return f"(failed: {last})", seconds, False
-    return done.stdout.strip(), seconds, True
+        return Outcome(f"(failed: {last})", seconds, False, started)
+    return Outcome(done.stdout.strip(), seconds, True, started)
 
 
-def render(results: list[tuple[Job, str, float, bool]], quick: bool) -> str:
+def sections(page: str) -> dict[str, str]:
+    """The sections of a page this script wrote, by their heading (the job's question)."""
+    out = {}
+    for block in page.split("\n## ")[1:]:
+        heading = block.split("\n", 1)[0]
+        out[heading] = "## " + block.rstrip() + "\n"
+    return out
+
+
+def render(
+    results: list[tuple[Job, Outcome]], quick: bool, kept: dict[str, str] | None = None
+) -> str:
+    """The whole page: the header, then one section per job in the order of JOBS,
+    from ``results`` or, for a job not run now, from ``kept`` (see ``--keep``)."""
     lines = [
         "# Benchmarks",
         "",
@@ -183,17 +212,24 @@ def render(results: list[tuple[Job, str, float, bool]], quick: bool) -> str:
     ]
     if quick:
         lines += ["These are smoke-test sizes, not the figures the documentation quotes.", ""]
-    for job, text, seconds, ok in results:
-        args = " ".join(job.quick if quick else job.full)
-        lines += [
-            f"## {job.question}",
-            "",
-            f"`python {job.script} {args}`".replace(" `", "`"),
-            f"({seconds:.0f} s{'' if ok else ', did not complete'})",
-            "",
-            text,
-            "",
-        ]
+    fresh = dict(results)
+    kept = kept or {}
+    for job in JOBS:
+        if job in fresh:
+            o = fresh[job]
+            args = " ".join(job.quick if quick else job.full)
+            when = f"; started {o.started}" if o.started else ""
+            lines += [
+                f"## {job.question}",
+                "",
+                f"`python {job.script} {args}`".replace(" `", "`"),
+                f"({o.seconds:.0f} s{'' if o.ok else ', did not complete'}{when})",
+                "",
+                o.text,
+                "",
+            ]
+        elif job.question in kept:
+            lines += [kept[job.question].rstrip(), ""]
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -202,6 +238,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="smoke-test sizes")
     parser.add_argument("--only", help=f"comma-separated subset of {','.join(j.key for j in JOBS)}")
     parser.add_argument("--output", default=str(ROOT / "docs" / "benchmarks.md"))
+    parser.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep the sections of the jobs not run now from the existing output (with --only)",
+    )
     args = parser.parse_args(argv)
     keys = [j.key for j in JOBS]
     wanted = args.only.split(",") if args.only else keys
@@ -209,19 +250,20 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown benchmark {unknown[0]!r}; the benchmarks are {', '.join(keys)}")
     out = Path(args.output)
+    kept = sections(out.read_text(encoding="utf-8")) if args.keep and out.is_file() else {}
     results = []
     for job in JOBS:
         if job.key in wanted:
             print(f"{job.key}: running {job.script}", file=sys.stderr, flush=True)
-            results.append((job, *run(job, args.quick)))
-            print(f"{job.key}: {results[-1][2]:.0f} s", file=sys.stderr, flush=True)
+            results.append((job, run(job, args.quick)))
+            print(f"{job.key}: {results[-1][1].seconds:.0f} s", file=sys.stderr, flush=True)
             # Written whole after every job, so that a long run stopped part-way
             # keeps the sections it finished.
             tmp = out.with_suffix(".tmp")
-            tmp.write_text(render(results, args.quick), encoding="utf-8")
+            tmp.write_text(render(results, args.quick, kept), encoding="utf-8")
             tmp.replace(out)
     print(f"wrote {out}", file=sys.stderr)
-    return 0 if all(ok for *_, ok in results) else 1
+    return 0 if all(o.ok for _, o in results) else 1
 
 
 if __name__ == "__main__":

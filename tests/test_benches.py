@@ -117,11 +117,19 @@ def test_run_all_writes_the_whole_page_with_the_machine_and_every_section(tmp_pa
     sys.path.insert(0, str(SCRIPT.parent))
     import run_all
 
-    job = run_all.JOBS[0]
-    page = run_all.render([(job, "| a | b |\n|---|---|\n| 1 | 2 |", 12.0, True)], quick=True)
+    job, other = run_all.JOBS[0], run_all.JOBS[1]
+    outcome = run_all.Outcome("| a | b |\n|---|---|\n| 1 | 2 |", 12.0, True, "then, load 0.5")
+    page = run_all.render([(job, outcome)], quick=True)
     assert page.startswith("# Benchmarks\n")
     assert "- machine: " in page and "- versions: cre " in page and "faer " in page
     assert f"## {job.question}" in page and "| 1 | 2 |" in page
+    assert "(12 s; started then, load 0.5)" in page
     assert "smoke-test sizes" in page
+    # A job run again replaces its own section and keeps the others, in the order of JOBS.
+    kept = run_all.sections(run_all.render([(other, outcome)], quick=True))
+    again = run_all.Outcome("| c |\n|---|\n| 3 |", 5.0, True, "now, load 0.1")
+    both = run_all.render([(job, again)], quick=True, kept=kept)
+    assert both.index(job.question) < both.index(other.question)
+    assert "| 3 |" in both and "| 1 | 2 |" in both and "| a | b |" in both
     with pytest.raises(SystemExit):
         run_all.main(["--only", "no-such-benchmark", "--output", str(tmp_path / "b.md")])
