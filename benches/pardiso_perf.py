@@ -164,7 +164,16 @@ def run_task(task: str, mesh_size: float) -> dict:
             # blocks slow it several times on two cores.
             with threadpool_limits(1):
                 t0 = time.perf_counter()
-                lu = spla.splu(z.tocsc(), permc_spec="MMD_AT_PLUS_A")
+                # The symmetric order pays only with pivots kept on the diagonal
+                # (SuperLU's guide: a small threshold and SymmetricMode), as in
+                # forward_perf.py; with the default threshold it pivots off the
+                # diagonal and fills several times more.
+                lu = spla.splu(
+                    z.tocsc(),
+                    permc_spec="MMD_AT_PLUS_A",
+                    diag_pivot_thresh=0.01,
+                    options={"SymmetricMode": True},
+                )
                 x = lu.solve(rhs)
                 out["factor_solve"] = time.perf_counter() - t0
     z = model.system_matrix(FREQ, WALLS)
