@@ -5,6 +5,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+#: The CSR arrays (indptr, indices, data) of the rows N(x_k) of point admittances.
+_Csr = tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]
+
 class CoreError(ValueError): ...
 class MeshError(CoreError): ...
 class SensorOutsideError(CoreError): ...
@@ -66,6 +69,8 @@ class Discretization:
         indptr: npt.NDArray[np.int64],
         indices: npt.NDArray[np.int64],
         data: npt.NDArray[np.float64],
+        points: _Csr | None = None,
+        point_admittances: npt.NDArray[np.complex128] | None = None,
     ) -> npt.NDArray[np.complex128]:
         """Sensor pressures (n_freqs, n_loads, n_sensors) for ``loads``, the
         volume-velocity distribution of each load case (n_loads × n_dofs, m³/s
@@ -78,6 +83,8 @@ class Discretization:
         admittances: npt.NDArray[np.complex128],
         rhs: npt.NDArray[np.complex128],
         op: str = "N",
+        points: _Csr | None = None,
+        point_admittances: npt.NDArray[np.complex128] | None = None,
     ) -> npt.NDArray[np.complex128]: ...
     def cre_evaluate(
         self,
@@ -98,9 +105,13 @@ class Discretization:
         densities: bool = False,
         hessian_groups: list[list[int]] | None = None,
         free_gain: list[bool] | None = None,
+        points: _Csr | None = None,
+        point_admittances: npt.NDArray[np.complex128] | None = None,
     ) -> dict[str, object]:
         """One CRE evaluation; ``free_gain`` flags loads whose gain is fitted
-        (path "C" only; the dict's ``gain`` holds the factor applied to each)."""
+        (path "C" only; the dict's ``gain`` holds the factor applied to each);
+        ``points`` and ``point_admittances`` (m³/(Pa·s)) add ``jωρ Y n nᵀ`` to
+        ``Z``, and ``grad_point`` is the gradient in each ``Y``."""
 
 class ShiftedFactor:
     """Sparse Cholesky of ``K − σ M₀`` (σ < 0), for the reduced basis."""

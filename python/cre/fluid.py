@@ -27,6 +27,7 @@ _RANGES = (
     ("prandtl", 0.0, math.inf, True, True, ""),
     ("viscosity", 0.0, math.inf, True, True, "Pa·s"),
     ("pressure", 0.0, math.inf, True, True, "Pa"),
+    ("loss_factor", 0.0, math.inf, False, True, ""),
 )
 
 
@@ -56,6 +57,11 @@ class Fluid:
         Dynamic viscosity η, Pa·s.
     pressure : float
         Static (ambient) pressure P₀, Pa.
+    loss_factor : float
+        Bulk losses of the cavity's air, ``η ≥ 0``: a complex bulk modulus
+        ``ρc²(1 + jη)``, so that waves in the cavity travel at
+        :attr:`wave_speed` ``= c √(1 + jη)`` and decay (default 0). The
+        admittance models of porous materials use the lossless ``c``.
 
     Raises
     ------
@@ -70,6 +76,7 @@ class Fluid:
     prandtl: float = 0.71
     viscosity: float = 1.81e-5
     pressure: float = 101325.0
+    loss_factor: float = 0.0
 
     def __post_init__(self) -> None:
         for name, lower, upper, lower_open, upper_open, unit in _RANGES:
@@ -127,6 +134,11 @@ class Fluid:
             viscosity=viscosity,
             pressure=p,
         )
+
+    @property
+    def wave_speed(self) -> complex:
+        """Sound speed of the cavity's waves, ``c √(1 + jη)`` m/s (complex with bulk losses)."""
+        return complex(self.sound_speed * (1.0 + 1j * self.loss_factor) ** 0.5)
 
     @property
     def impedance(self) -> float:

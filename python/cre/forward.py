@@ -48,6 +48,8 @@ def frequency_response(
     admittance: Mapping[str, AdmittanceSpec] | None = None,
     sensor_names: Sequence[str] | None = None,
     sound_speed: complex | None = None,
+    points: np.ndarray | None = None,
+    point_admittance: np.ndarray | None = None,
 ) -> FrequencyResponse:
     """Frequency response at the sensors for one or several load cases.
 
@@ -70,6 +72,11 @@ def frequency_response(
         Names of the sensors (default ``s0, s1, …``).
     sound_speed : complex, optional
         Overrides the fluid's sound speed (a complex value models bulk damping).
+    points : array_like, shape (n_points, dim), optional
+        Positions of point admittances (holes in the walls), m.
+    point_admittance : array_like, shape (n_freqs, n_points), optional
+        Their volume-velocity admittances ``Y`` at each frequency, m³/(Pa·s)
+        (see :mod:`cre.openings`).
     """
     freqs = np.asarray(freqs, dtype=float).ravel()
     _check_frequencies(freqs)
@@ -80,7 +87,8 @@ def frequency_response(
     )
     pi = model.sensor_operator(sensors, names)
     table = model.admittance_table(freqs, admittance)
-    c = complex(model.fluid.sound_speed if sound_speed is None else sound_speed)
+    c = complex(model.fluid.wave_speed if sound_speed is None else sound_speed)
+    point_kw = point_arguments(model, points, point_admittance, len(freqs))
     try:
         values = model._core.sensor_pressures(
             freqs,
@@ -91,7 +99,22 @@ def frequency_response(
             pi.indptr.astype(np.int64),
             pi.indices.astype(np.int64),
             pi.data,
+            **point_kw,
         )
     except _core.SingularSystemError as err:
         raise SingularSystemError(err.args[0], err.args[1]) from None
     return FrequencyResponse(freqs, values, names, [case_label(c) for c in cases])
+
+
+def point_arguments(model: AcousticModel, points, point_admittance, n_freqs: int) -> dict:
+    """The core's ``points`` (CSR rows ``N(x_k)``) and ``point_admittances``
+    (n_freqs × n_points) arguments, or none without points."""
+    if points is None or not len(points):
+        return {}
+    pts = np.asarray(points, dtype=float).reshape(-1, model.dim)
+    y = np.asarray(point_admittance, dtype=complex).reshape(n_freqs, len(pts))
+    if not np.all(np.isfinite(y)):
+        raise ValueError("a point admittance is not finite")
+    pi = model.sensor_operator(pts, what="hole")
+    rows = (pi.indptr.astype(np.int64), pi.indices.astype(np.int64), pi.data)
+    return {"points": rows, "point_admittances": np.ascontiguousarray(y)}

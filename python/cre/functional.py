@@ -15,6 +15,7 @@ import numpy as np
 
 from cre import _core
 from cre.model import AcousticModel, SingularSystemError
+from cre.openings import Opening, check_openings, opening_walls, point_openings
 from cre.sources import driven_patches, load_cases, load_distribution, warn_near_sources
 
 PATHS = ("A", "B", "C")
@@ -45,6 +46,8 @@ class CreResult:
     grad_load : ndarray, shape (n_loads, 2)
         Derivative with respect to ``Re ε, Im ε`` when load ``l`` is scaled by
         ``1 + ε``.
+    grad_point : ndarray, shape (n_points, 2)
+        ``[∂e²/∂Re Y, ∂e²/∂Im Y]`` of each point admittance ``Y`` (m³/(Pa·s)).
     gain : ndarray of complex, shape (n_loads,)
         The factor applied to each load on top of ``load_gain``: for a load
         of unknown gain (``free_gain``) the one that minimizes its ``e²``,
@@ -75,6 +78,7 @@ class CreResult:
     facet_density: dict[str, np.ndarray] = field(default_factory=dict)
     hessian: np.ndarray | None = None
     gain: np.ndarray | None = None
+    grad_point: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def total(self) -> float:
@@ -122,6 +126,11 @@ class CreFunctional:
         sensitivity, FRFs per volt): every evaluation then fits it. ``e²``
         is a quadratic form in a load's gain, so the best gain is exact and
         costs no extra solve (see ``CreResult.gain``). Default: all known.
+    openings : sequence of Opening, optional
+        Holes the model has (:mod:`cre.openings`): those at a position are
+        point admittances of every evaluation that does not give its own
+        ``points``; those spread over a patch give it their admittance unless
+        the evaluation's ``fixed`` names the patch.
     """
 
     def __init__(
@@ -135,6 +144,7 @@ class CreFunctional:
         less_reliable: Sequence[str] | str = "materials",
         sensor_names: Sequence[str] | None = None,
         free_gain: Sequence[bool] | None = None,
+        openings: Sequence[Opening] = (),
     ):
         if not (np.isfinite(r) and 0.0 <= r < 1.0):
             raise ValueError(f"r (confidence in the measurements) must be in [0, 1), got {r!r}")
@@ -191,6 +201,44 @@ class CreFunctional:
         self.less_reliable = [False] * len(model.patch_names)
         for p in names:
             self.less_reliable[model.patch_index(p)] = True
+        fitted = [p for ps in self.materials.values() for p in ps]
+        check_openings(model, openings, forbidden=fitted)
+        #: The model's holes (see :mod:`cre.openings`).
+        self.openings = tuple(openings)
+        self._rows: dict[bytes, tuple] = {}
+
+    def opening_terms(self, frequency: float, fixed, points, point_admittance):
+        """The patch admittances and point admittances of an evaluation: the
+        spread openings under ``fixed``, the openings at a position unless
+        ``points`` is given. Returns (fixed, points, point_admittance)."""
+        if self.openings:
+            walls = {p: complex(v[0]) for p, v in
+                     opening_walls(self.model, self.openings, [frequency]).items()}  # fmt: skip
+            fixed = {**walls, **(fixed or {})}
+        if points is None:
+            if not any(not o.spread for o in self.openings):
+                return fixed, None, None
+            points, values = point_openings(self.model, self.openings, [frequency])
+            return fixed, points, values[0]
+        points = np.asarray(points, dtype=float).reshape(-1, self.model.dim)
+        y = np.asarray(point_admittance, dtype=complex).reshape(-1)
+        if len(y) != len(points):
+            raise ValueError(f"{len(y)} point admittances for {len(points)} points")
+        if not np.all(np.isfinite(y)):
+            raise ValueError("a point admittance is not finite")
+        return fixed, points, y
+
+    def point_rows(self, points: np.ndarray) -> tuple:
+        """The CSR arrays of the rows ``N(x_k)`` at ``points``, kept for the next call."""
+        key = np.ascontiguousarray(points, dtype=float).tobytes()
+        rows = self._rows.get(key)
+        if rows is None:
+            pi = self.model.sensor_operator(points, what="hole")
+            rows = (pi.indptr.astype(np.int64), pi.indices.astype(np.int64), pi.data)
+            if len(self._rows) >= 64:
+                self._rows.clear()
+            self._rows[key] = rows
+        return rows
 
     @property
     def n_loads(self) -> int:
@@ -206,7 +254,8 @@ class CreFunctional:
         return len(self.sensors)
 
     def set_data_level(self, frequency: float, measured: np.ndarray, admittance, fixed=None,
-                       sound_speed: complex | None = None) -> float:  # fmt: skip
+                       sound_speed: complex | None = None, points=None,
+                       point_admittance=None) -> float:  # fmt: skip
         """Express the measurements at ``frequency`` per unit of the model's sources.
 
         When every load case has an unknown gain (FRFs per volt), the data's
@@ -226,7 +275,8 @@ class CreFunctional:
         if self.free_gain and all(self.free_gain):
             self.data_level.pop(float(frequency), None)
             res = self.evaluate(frequency, measured, admittance, fixed=fixed,
-                                sound_speed=sound_speed)  # fmt: skip
+                                sound_speed=sound_speed, points=points,
+                                point_admittance=point_admittance)  # fmt: skip
             mags = np.abs(res.gain)
             if np.all(np.isfinite(mags) & (mags > 0)):
                 level = float(np.exp(np.mean(np.log(mags))))
@@ -299,6 +349,8 @@ class CreFunctional:
         densities: bool = False,
         hessian: bool = False,
         fit_gain: bool = True,
+        points: np.ndarray | None = None,
+        point_admittance: np.ndarray | None = None,
     ) -> CreResult:
         """``e²`` and its gradients at one frequency.
 
@@ -329,6 +381,12 @@ class CreFunctional:
         fit_gain : bool
             Fit the free gains (default); False keeps every load as given
             (``load_gain``), e.g. to differentiate with respect to the gains.
+        points : array_like, shape (n_points, dim), optional
+            Positions of point admittances (holes), m, on the walls; default
+            the functional's openings at a position.
+        point_admittance : array_like, shape (n_points,), optional
+            Their volume-velocity admittances ``Y``, m³/(Pa·s): ``jωρ Y N(x)N(x)ᵀ``
+            enters the system matrix.
         """
         if path not in PATHS:
             raise ValueError(f"path must be one of {PATHS}, got {path!r}")
@@ -336,11 +394,15 @@ class CreFunctional:
             raise ValueError(f"the Hessian is computed on path 'C' only, got path {path!r}")
         meas = self._check_measured(frequency, measured)
         meas, load_gain = self._levelled(frequency, meas, load_gain)
+        fixed, points, y = self.opening_terms(frequency, fixed, points, point_admittance)
         a = self.admittance_vector(admittance, fixed)
+        point_kw = {}
+        if points is not None and len(points):
+            point_kw = dict(points=self.point_rows(points), point_admittances=y)
         loads = self.loads
         if load_gain is not None:
             loads = loads * np.asarray(load_gain, dtype=complex).reshape(-1, 1)
-        c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
+        c = complex(self.model.fluid.wave_speed if sound_speed is None else sound_speed)
         try:
             out = self.model._core.cre_evaluate(
                 float(frequency),
@@ -358,6 +420,7 @@ class CreFunctional:
                 densities=densities,
                 hessian_groups=self._material_groups() if hessian else None,
                 free_gain=self.free_gain if fit_gain and any(self.free_gain) else None,
+                **point_kw,
             )
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None
@@ -386,6 +449,7 @@ class CreFunctional:
             facet_density=dens,
             hessian=out.get("hessian"),
             gain=out["gain"],
+            grad_point=out["grad_point"],
         )
 
     def _material_groups(self) -> list[list[int]]:

@@ -127,7 +127,7 @@ class AcousticModel:
 
     def mass(self, sound_speed: complex | None = None) -> sp.csc_matrix:
         """Mass matrix ``M = M₀/c²`` for the fluid's (or the given) sound speed."""
-        c = self.fluid.sound_speed if sound_speed is None else sound_speed
+        c = self.fluid.wave_speed if sound_speed is None else sound_speed
         return self.unit_mass() / c**2
 
     def boundary_mass(self, patch: str) -> sp.csc_matrix:
@@ -234,20 +234,28 @@ class AcousticModel:
         admittance: Mapping[str, AdmittanceSpec] | None = None,
         op: str = "N",
         sound_speed: complex | None = None,
+        points: np.ndarray | None = None,
+        point_admittance: np.ndarray | None = None,
     ) -> np.ndarray:
         """Solve ``Z x = b`` (op 'N'), ``Zᵀ x = b`` ('T') or ``Zᴴ x = b`` ('H').
 
         ``rhs`` has shape (n_dofs,) or (n_dofs, k); the factorization is made
-        once for all columns.
+        once for all columns. ``points`` (n, dim, m) and ``point_admittance``
+        (n, m³/(Pa·s)) add point admittances ``jωρ Y N(x)N(x)ᵀ`` to ``Z``.
         """
+        from cre.forward import point_arguments
+
         _check_frequencies(np.array([frequency]))
         b = np.asarray(rhs, dtype=complex)
         cols = b.reshape(self.n_dofs, -1) if b.ndim == 1 else b
         a = self.admittance_table(np.array([frequency]), admittance)[0]
-        c = complex(self.fluid.sound_speed if sound_speed is None else sound_speed)
+        c = complex(self.fluid.wave_speed if sound_speed is None else sound_speed)
+        kw = point_arguments(self, points, point_admittance, 1)
+        if kw:
+            kw["point_admittances"] = kw["point_admittances"][0]
         try:
             x = self._core.solve(
-                float(frequency), self.fluid.density, c, a, np.ascontiguousarray(cols), op
+                float(frequency), self.fluid.density, c, a, np.ascontiguousarray(cols), op, **kw
             )
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None

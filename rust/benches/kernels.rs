@@ -8,7 +8,7 @@
 use std::fmt;
 
 use cre_core::assemble::Operators;
-use cre_core::forward::{system_values, Medium};
+use cre_core::forward::{system_values, Medium, PointTerms};
 use cre_core::mesh::Mesh;
 use cre_core::solve::{Kind, Op, SystemSolver};
 use divan::Bencher;
@@ -113,7 +113,14 @@ fn mesh(n: usize) -> Mesh {
 
 fn z_values(ops: &Operators) -> Vec<c64> {
     let omega = 2.0 * std::f64::consts::PI * FREQUENCY;
-    system_values(ops, omega, MEDIUM, &[c64::new(ADMITTANCE, 0.0)])
+    system_values(
+        ops,
+        omega,
+        MEDIUM,
+        &[c64::new(ADMITTANCE, 0.0)],
+        &PointTerms::default(),
+        &[],
+    )
 }
 
 fn main() {

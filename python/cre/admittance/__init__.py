@@ -36,6 +36,7 @@ from .factories import (
     panel_model,
     seat_model,
 )
+from .hole import hole_admittance, hole_impedance
 from .jca import jca
 from .layers import (
     AirGap,
@@ -75,6 +76,8 @@ __all__ = [
     "equivalent_fluid",
     "get_fluid_model",
     "get_model",
+    "hole_admittance",
+    "hole_impedance",
     "jca",
     "layer_admittance",
     "layer_impedance",

@@ -1,60 +1,28 @@
-"""Impedance of a leak: a circular hole through a thin wall, spread over its patch.
+"""Admittance of a leak: a circular hole through a thin wall (see
+:mod:`cre.admittance.hole` for its impedance ``Z_h``), spread over its patch.
 
-Per unit area of the hole (Pa·s/m), with radius ``a``, wall thickness ``ℓ``,
-``k = ω/c`` and the viscous term ``R_s = √(2ωρη)``::
-
-    Z_h = R_s (1 + j) ℓ/a      wide-tube friction in the neck (Kirchhoff)
-        + R_s                  friction at the two ends (Ingard: ½ R_s per face)
-        + ρc (ka)²/2           radiation resistance of the outer end (flanged piston)
-        + jωρ (ℓ + 2·8a/(3π))  mass of the neck plus the two flanged end corrections
-
-A patch of area ``S`` with one such hole of area ``S_h = πa²`` then has the
-mean admittance ``A = (S_h/S)/Z_h``: the volume velocity through the hole,
-shared out over the patch as a locally reacting wall would carry it. The
-formula is valid for ``ka ≪ 1`` and ``a`` much larger than the viscous
-boundary layer ``√(2η/(ρω))``; both limits are checked against the exact
-piston and tube solutions in the tests.
+A patch of area ``S`` with one hole of area ``S_h`` has the mean admittance
+``A = (S_h/S)/Z_h``: the volume velocity through the hole, shared out over
+the patch as a locally reacting wall would carry it. That is the form of a
+leak along seams; a hole at a place is a point admittance ``Y = S_h/Z_h``
+(:func:`cre.admittance.hole.hole_admittance`, :class:`cre.diagnosis.Leak`
+with a position).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from cre.admittance.hole import (
+    END_CORRECTION,
+    hole_admittance,
+    hole_admittance_and_derivative,
+    hole_impedance,
+)
 from cre.fluid import Fluid
 
-#: Flanged end correction per end, as a fraction of the radius: 8/(3π) ≈ 0.849.
-END_CORRECTION = 8.0 / (3.0 * np.pi)
-
-
-def hole_impedance(freqs, radius, length: float, fluid: Fluid) -> np.ndarray:
-    """Impedance per unit area of a circular hole through a wall, Pa·s/m.
-
-    Parameters
-    ----------
-    freqs : array_like
-        Frequencies, Hz (> 0).
-    radius : float or complex
-        Hole radius ``a``, m (complex only for complex-step derivatives).
-    length : float
-        Wall thickness ``ℓ`` (neck length), m (≥ 0).
-    fluid : Fluid
-        Air (density, sound speed, viscosity).
-
-    Returns
-    -------
-    numpy.ndarray
-        Complex impedance ``Z_h``, Pa·s/m; ``Re Z_h > 0``.
-    """
-    omega = 2.0 * np.pi * np.asarray(freqs, dtype=float)
-    rho, c = fluid.density, fluid.sound_speed
-    rs = np.sqrt(2.0 * omega * rho * fluid.viscosity)
-    ka = omega / c * radius
-    return (
-        rs * (1.0 + 1.0j) * length / radius
-        + rs
-        + rho * c * ka**2 / 2.0
-        + 1j * omega * rho * (length + 2.0 * END_CORRECTION * radius)
-    )
+__all__ = ["END_CORRECTION", "hole_impedance", "leak_admittance",
+           "leak_admittance_and_derivative"]  # fmt: skip
 
 
 def leak_admittance(freqs, area, length: float, patch_area: float, fluid: Fluid) -> np.ndarray:
@@ -77,23 +45,11 @@ def leak_admittance(freqs, area, length: float, patch_area: float, fluid: Fluid)
     numpy.ndarray
         ``(S_h/S)/Z_h``; ``Re A ≥ 0``.
     """
-    radius = np.sqrt(area / np.pi)
-    return (area / patch_area) / hole_impedance(freqs, radius, length, fluid)
+    return hole_admittance(freqs, area, length, fluid) / patch_area
 
 
 def leak_admittance_and_derivative(freqs, area: float, length: float, patch_area: float,
                                    fluid: Fluid) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """Admittance and its derivative ``∂A/∂S_h`` with respect to the hole area, m/(Pa·s) per m².
-
-    ``A = (S_h/S)/Z_h(a)`` with ``a = √(S_h/π)``, so
-    ``∂A/∂S_h = A/S_h − A (∂Z_h/∂a)(a/(2S_h))/Z_h``.
-    """
-    omega = 2.0 * np.pi * np.asarray(freqs, dtype=float)
-    rho, c = fluid.density, fluid.sound_speed
-    rs = np.sqrt(2.0 * omega * rho * fluid.viscosity)
-    radius = np.sqrt(area / np.pi)
-    z = hole_impedance(freqs, radius, length, fluid)
-    dz_da = (-rs * (1.0 + 1.0j) * length / radius**2 + rho * c * (omega / c) ** 2 * radius
-             + 2j * omega * rho * END_CORRECTION)  # fmt: skip
-    a = (area / patch_area) / z
-    return a, a / area - a * dz_da * (radius / (2.0 * area)) / z
+    """Admittance and its derivative ``∂A/∂S_h`` with respect to the hole area, m/(Pa·s) per m²."""
+    y, dy = hole_admittance_and_derivative(freqs, area, length, fluid)
+    return y / patch_area, dy / patch_area

@@ -226,21 +226,32 @@ class _ReducedState:
     gain: np.ndarray
     solution: dict
     relative_residual: np.ndarray | None = None
+    #: Point admittances (the functional's holes): positions (n, dim), Y (n,).
+    points: tuple[np.ndarray, np.ndarray] | None = None
+    #: Their rows N(x_k)[V W] on the completed basis (see _projected).
+    extended_rows: np.ndarray | None = None
+
+    def point_terms(self, rows: np.ndarray):
+        """``(rows, Y)`` for :func:`solve_path_c`, or None without points."""
+        return None if self.points is None else (rows, self.points[1])
 
 
 def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gain):
     model = fn.model
     meas, load_gain = fn._levelled(frequency, fn._check_measured(frequency, meas), load_gain)
+    fixed, positions, y = fn.opening_terms(frequency, fixed, None, None)
     a = fn.admittance_vector(admittance, fixed)
     fn._check_patches(a)
-    c = complex(model.fluid.sound_speed if sound_speed is None else sound_speed)
+    c = complex(model.fluid.wave_speed if sound_speed is None else sound_speed)
     rho = model.fluid.density
     gain = np.ones(fn.n_loads) if load_gain is None else np.asarray(load_gain, complex)
     weights = fn.measurement_weights(frequency)
+    points = None if positions is None else (positions, y)
+    terms = None if points is None else (fn.point_rows_r(positions), y)
     out = solve_path_c(fn.operators, frequency, a, c, rho, gain, meas, fn.beta, weights,
-                       fn.dense_solver, free_gain=fn.free_gain)  # fmt: skip
+                       fn.dense_solver, free_gain=fn.free_gain, points=terms)  # fmt: skip
     # A free gain is fitted once, here: the certificate's other solves keep it.
-    return _ReducedState(frequency, meas, a, c, gain * out["gain"], out)
+    return _ReducedState(frequency, meas, a, c, gain * out["gain"], out, points=points)
 
 
 def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
@@ -284,6 +295,12 @@ def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
         zf = k_fields[:, cols] - (omega / st.sound_speed) ** 2 * m_fields[:, cols]
         for m in np.flatnonzero(a):
             zf += (1j * omega * rho * a[m]) * b_fields[int(m)][:, cols]
+        if st.points is not None:
+            # jωρ Y_k n_k (n_kᵀ P): rank one per hole, from the fields' values there.
+            # The values at the holes, n_k(V c) = (n_k V) c, from the reduced rows.
+            at = fn.point_rows_r(st.points[0]) @ coef[:, cols]
+            rows = fn.model.sensor_operator(st.points[0], what="hole")
+            zf += rows.T @ ((1j * omega * rho) * st.points[1][:, None] * at)
         rhs = np.hstack([(1j * omega * rho) * loads * st.gain, pi_rhs])
         resid = zf - rhs
         st.relative_residual = np.linalg.norm(resid, axis=0) / np.maximum(
@@ -324,6 +341,7 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
     out_p = solve_path_c(
         ops, state.frequency, a, state.sound_speed, rho, state.gain, state.meas,
         fn.beta, fn.measurement_weights(state.frequency), fn.dense_solver,
+        points=state.point_terms(state.extended_rows),
     )  # fmt: skip
     e2, e2p = out["e2"].sum(), out_p["e2"].sum()
     e2_err = abs(e2p - e2) / max(abs(e2p), 1e-300)
@@ -375,7 +393,8 @@ def _uncertainty_shift(fn, state: _ReducedState, ops_p: ReducedOperators, shift)
         moved[g] += da
     weights = fn.measurement_weights(state.frequency)
     out_q = solve_path_c(ops_p, state.frequency, moved, state.sound_speed, rho, state.gain,
-                         state.meas, fn.beta, weights, fn.dense_solver)  # fmt: skip
+                         state.meas, fn.beta, weights, fn.dense_solver,
+                         points=state.point_terms(state.extended_rows))  # fmt: skip
     d = _stage1_uncertainty(fn, ops_p, out_q) - _stage1_uncertainty(fn, fn.operators,
                                                                     state.solution)  # fmt: skip
     return d[0::2] + 1j * d[1::2]
@@ -422,6 +441,10 @@ def _projected(
         cols = slice(start, start + k)
         start = cols.stop
         w = w_all[:, cols]
+        if st.points is not None:
+            # N(x_k)[V W]: the rows of the holes on the completed basis.
+            rows = fn.model.sensor_operator(st.points[0], what="hole")
+            st.extended_rows = np.hstack([fn.point_rows_r(st.points[0]), np.asarray(rows @ w)])
         out.append(
             ReducedOperators(
                 stiffness=extended(ops.stiffness, vk_all[:, cols], w.T @ kw_all[:, cols]),

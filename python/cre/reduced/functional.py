@@ -54,12 +54,13 @@ class ReducedCreFunctional(CreFunctional):
         less_reliable: Sequence[str] | str = "materials",
         sensor_names: Sequence[str] | None = None,
         free_gain: Sequence[bool] | None = None,
+        openings=(),
         *,
         basis: ReducedBasis,
         dense_solver: str = "ldlt",
     ):
         super().__init__(model, sensors, excitation, materials, sigma, r, less_reliable,
-                         sensor_names, free_gain)  # fmt: skip
+                         sensor_names, free_gain, openings)  # fmt: skip
         if basis.model is not model:
             raise ValueError("the reduced basis was built for another model")
         check_dense_solver(dense_solver)
@@ -69,9 +70,11 @@ class ReducedCreFunctional(CreFunctional):
         needed = [p for ps in self.materials.values() for p in ps]
         needed += [names[m] for m in range(len(names)) if self.less_reliable[m]]
         needed += self.driven_patches
+        needed += [o.patch for o in self.openings if o.spread]
         basis.add_patches(needed)
         basis.add_sensors(self.sampled_points)
         self._cache_size = -1
+        self._rows_r: dict[bytes, np.ndarray] = {}
 
     @cached_property
     def source_points(self) -> np.ndarray:
@@ -81,10 +84,24 @@ class ReducedCreFunctional(CreFunctional):
 
     @cached_property
     def sampled_points(self) -> np.ndarray:
-        """Sensors, then point sources: the points whose rows ``N(x) V`` the
-        evaluation needs. A point source's static correction ``(K − σM₀)⁻¹ N(x₀)``
-        is the one of a sensor at ``x₀``."""
-        return np.vstack([self.sensors, self.source_points])
+        """Sensors, point sources, then holes at a position: the points whose
+        rows ``N(x) V`` the evaluation needs. A point source's static correction
+        ``(K − σM₀)⁻¹ N(x₀)`` is the one of a sensor at ``x₀``, and so is a
+        hole's (its load is ``−Y p(x₀) N(x₀)``)."""
+        holes = [o.position for o in self.openings if not o.spread]
+        holes = np.array(holes, dtype=float).reshape(-1, self.model.dim)
+        return np.vstack([self.sensors, self.source_points, holes])
+
+    def point_rows_r(self, points: np.ndarray) -> np.ndarray:
+        """``N(x_k) V`` (n_points × r) of points the basis covers, kept for the next call."""
+        key = np.ascontiguousarray(points, dtype=float).tobytes()
+        rows = self._rows_r.get(key)
+        if rows is None or rows.shape[1] != self.basis.size:
+            rows = self.basis.sensor_operator_r(points)
+            if len(self._rows_r) >= 64:
+                self._rows_r.clear()
+            self._rows_r[key] = rows
+        return rows
 
     @property
     def full_unit_loads(self) -> np.ndarray:
@@ -147,6 +164,8 @@ class ReducedCreFunctional(CreFunctional):
         densities: bool = False,
         hessian: bool = False,
         fit_gain: bool = True,
+        points: np.ndarray | None = None,
+        point_admittance: np.ndarray | None = None,
     ) -> CreResult:
         """``e²`` and its gradients at one frequency on the reduced basis.
 
@@ -154,22 +173,32 @@ class ReducedCreFunctional(CreFunctional):
         "C" (the reduced model has no enlarged system). ``grad_patch`` is NaN
         for patches without static corrections in the basis (their first-order
         effect would not be certified); add them with ``basis.add_patches``.
+        Points of point admittances that the basis does not cover get their
+        static corrections here (the basis grows; see :meth:`sampled_points`).
         """
         if path != "C":
             raise ValueError(f"the reduced CRE solves path 'C' only, got {path!r}")
         meas = self._check_measured(frequency, measured)
         meas, load_gain = self._levelled(frequency, meas, load_gain)
         weights = self.measurement_weights(frequency)
+        fixed, points, y = self.opening_terms(frequency, fixed, points, point_admittance)
         a = self.admittance_vector(admittance, fixed)
         self._check_patches(a)
-        c = complex(self.model.fluid.sound_speed if sound_speed is None else sound_speed)
+        point_terms = None
+        if points is not None and len(points):
+            if not self.basis.covers_sensors(points):
+                self.basis.add_sensors(points)
+            point_terms = (self.point_rows_r(points), y)
+        c = complex(self.model.fluid.wave_speed if sound_speed is None else sound_speed)
         gain = np.ones(self.n_loads) if load_gain is None else np.asarray(load_gain, complex)
         ops = self.operators
         summed, forms = self._forms
         free = self.free_gain if fit_gain else None
         out = solve_path_c(ops, float(frequency), a, c, self.model.fluid.density, gain, meas,
-                           self.beta, weights, self.dense_solver, forms, free)  # fmt: skip
+                           self.beta, weights, self.dense_solver, forms, free,
+                           point_terms)  # fmt: skip
         out["meas"] = meas
+        out["point_terms"] = point_terms
         out["material_forms"] = dict(zip(summed, out["forms"][1:], strict=True))
         res = self._result(out, fields, densities)
         if hessian:
@@ -217,6 +246,11 @@ class ReducedCreFunctional(CreFunctional):
             grad_load=grad_load,
             gain=out["gain"],
         )
+        if out.get("point_terms") is not None:
+            rows = out["point_terms"][0]
+            # ∂e²/∂Y_k = −2ωρ Σ_l conj(r_k λ_l)(r_k x_l), r_k = N(x_k)V.
+            forms = np.sum(np.conj(rows @ lam) * (rows @ x), axis=1)
+            res.grad_point = np.array([form_gradient(f, omega * rho) for f in forms])
         if fields or densities:
             lam_full = b.vectors @ lam
             if fields:

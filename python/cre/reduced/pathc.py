@@ -97,9 +97,13 @@ class ReducedOperators:
         return [(1.0, cached[1])]
 
     def terms(
-        self, omega: float, a: np.ndarray, c: complex, density: float
+        self, omega: float, a: np.ndarray, c: complex, density: float, points=None
     ) -> tuple[list[np.ndarray], np.ndarray]:
         """The real operators of ``Z_r`` and their complex coefficients.
+
+        ``points``: ``(rows, y)``, the rows ``N(x_k)V`` (n_points × r) and the
+        admittances ``Y_k`` (m³/(Pa·s)) of point admittances, each a rank-one
+        term ``jωρ Y_k (N(x_k)V)ᵀ(N(x_k)V)``.
 
         Terms that repeat are summed once and reused, so that the assembly
         streams fewer operators: ``K_r − k² M_r`` at one frequency (stage 1
@@ -115,6 +119,10 @@ class ReducedOperators:
         terms = self.dynamic_stiffness(k2)
         terms += [(1j * omega * density * value, self.summed_boundary_mass(tuple(patches)))
                   for value, patches in groups.items()]  # fmt: skip
+        if points is not None:
+            rows, y = points
+            terms += [(1j * omega * density * complex(yk), np.outer(row, row))
+                      for row, yk in zip(rows, y, strict=True) if yk != 0]  # fmt: skip
         return [t[1] for t in terms], np.array([t[0] for t in terms], dtype=complex)
 
     def system(self, omega: float, a: np.ndarray, c: complex, density: float) -> np.ndarray:
@@ -209,9 +217,10 @@ def solve_path_c(
     solver: str = "ldlt",
     forms: Sequence[np.ndarray] = (),
     free_gain: Sequence[bool] | None = None,
+    points=None,
 ) -> dict:
     """Reduced path (C) at one frequency (Hz), ``Z_r`` factorized by ``solver``
-    (see :func:`factor_system`).
+    (see :func:`factor_system`); ``points`` as in :meth:`ReducedOperators.terms`.
 
     ``free_gain`` flags the loads whose gain is unknown: each is multiplied
     by the factor that minimizes its ``e²`` (:func:`best_gain`), returned as
@@ -245,7 +254,7 @@ def solve_path_c(
     if solver == "ldlt":
         try:
             out = _core.reduced_path_c(
-                *ops.terms(omega, a, c, density), f_r, ops.sensors, ops.less_reliable,
+                *ops.terms(omega, a, c, density, points), f_r, ops.sensors, ops.less_reliable,
                 measured, weights, beta, forms, growth_limit(r), frequency, free,
             )  # fmt: skip
         except _core.SingularSystemError as err:
@@ -256,7 +265,7 @@ def solve_path_c(
         # Small dense products, which OpenBLAS's threads slow down (see cre.reduced.blas).
         with one_blas_thread():
             out = _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms,
-                                 free)  # fmt: skip
+                                 free, points)  # fmt: skip
     else:
         out["chol"] = (out.pop("chol_lower"), True)
     out.update(frequency=frequency, omega=omega, c=c, f_r=f_r * out["gain"])
@@ -285,12 +294,12 @@ def best_gain(chol, p0: np.ndarray, measured: np.ndarray, weights: np.ndarray, b
 
 
 def _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms,
-                   free_gain=None) -> dict:  # fmt: skip
+                   free_gain=None, points=None) -> dict:  # fmt: skip
     """:func:`solve_path_c` on the pivoted LU of ``Z_r``, step by step."""
     frequency = omega / (2 * np.pi)
     nl, ns, r = f_r.shape[1], ops.sensors.shape[0], len(ops.stiffness)
     try:
-        factor = _LuFactor(_core.complex_combination(*ops.terms(omega, a, c, density)))
+        factor = _LuFactor(_core.complex_combination(*ops.terms(omega, a, c, density, points)))
         sol = factor.solve(np.hstack([f_r, ops.sensors.T]))
     except (ValueError, np.linalg.LinAlgError):
         sol = np.full((r, nl + ns), np.nan)

@@ -51,7 +51,14 @@ pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
     let (f, omega) = (pb.frequency, pb.omega());
     let n = pb.ops.pattern.n;
     let p = &pb.ops.pattern;
-    let z = system_values(pb.ops, omega, pb.medium, pb.admittances);
+    let z = system_values(
+        pb.ops,
+        omega,
+        pb.medium,
+        pb.admittances,
+        pb.points,
+        pb.point_admittances,
+    );
     let mut t = Vec::with_capacity(2 * z.len());
     for j in 0..n {
         for k in p.col_ptr[j]..p.col_ptr[j + 1] {

@@ -30,7 +30,8 @@ pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
              patch; patch {m} has 0"
         )));
     }
-    // Z₀: the forward matrix with only the reliable patches' admittances.
+    // Z₀: the forward matrix with only the reliable patches' admittances (and
+    // the point admittances, which are always reliable).
     let reliable_a: Vec<c64> = (0..pb.admittances.len())
         .map(|m| {
             if pb.less_reliable[m] {
@@ -40,7 +41,14 @@ pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
             }
         })
         .collect();
-    let z0 = system_values(pb.ops, omega, pb.medium, &reliable_a);
+    let z0 = system_values(
+        pb.ops,
+        omega,
+        pb.medium,
+        &reliable_a,
+        pb.points,
+        pb.point_admittances,
+    );
 
     // Offsets: P at 0, Q_m after, Λ last.
     let mut offsets = Vec::new();

@@ -13,12 +13,15 @@ pub mod enlarged;
 pub mod reduced_path_c;
 pub mod sensor_space;
 
+#[cfg(test)]
+mod point_tests;
+
 use faer::{c64, Mat};
 
 use crate::assemble::Operators;
 use crate::element::{facet_matrices, Reference};
 use crate::error::{CreError, Result};
-use crate::forward::{Medium, RowOperator};
+use crate::forward::{Medium, PointTerms, RowOperator};
 use crate::mesh::Mesh;
 
 /// Everything that defines one CRE evaluation at one frequency.
@@ -31,6 +34,11 @@ pub struct CreProblem<'a> {
     pub frequency: f64,
     /// Admittance `a_m` (m/(Pa·s)) of every patch.
     pub admittances: &'a [c64],
+    /// Admittances concentrated at points (holes), `jωρ Y_k n_k n_kᵀ` in `Z`
+    /// (see [`crate::forward`]); always part of the reliable model.
+    pub points: &'a PointTerms,
+    /// `Y_k` (m³/(Pa·s)) of each point.
+    pub point_admittances: &'a [c64],
     /// Which patches carry the less reliable wall law (the set L).
     pub less_reliable: &'a [bool],
     /// Per load case, the volume-velocity distribution on the dofs (m³/s per
@@ -62,6 +70,8 @@ pub struct CreEvaluation {
     pub noise_floor: f64,
     /// `[∂/∂Re a_m, ∂/∂Im a_m]` for every patch.
     pub grad_admittance: Vec<[f64; 2]>,
+    /// `[∂/∂Re Y_k, ∂/∂Im Y_k]` for every point admittance.
+    pub grad_point: Vec<[f64; 2]>,
     /// `[∂/∂Re c, ∂/∂Im c]` for the (complex) sound speed.
     pub grad_sound_speed: [f64; 2],
     /// Per load case, `[∂/∂Re ε, ∂/∂Im ε]` for the load scaled by `1 + ε`.
@@ -122,6 +132,7 @@ impl CreProblem<'_> {
         {
             return bad("an admittance is not finite".into());
         }
+        self.points.check(self.point_admittances)?;
         if self.loads.is_empty() || self.measured.len() != self.loads.len() {
             return bad(format!(
                 "{} load cases but {} sets of measurements",
@@ -210,6 +221,7 @@ pub fn finish(
     let mut measurement_part = Vec::new();
     let mut wall_part = Vec::new();
     let mut s = vec![c64::new(0.0, 0.0); n_patches];
+    let mut s_point = vec![c64::new(0.0, 0.0); pb.points.len()];
     let mut mass_form = c64::new(0.0, 0.0);
     let mut grad_load = Vec::new();
     for l in 0..pb.n_loads() {
@@ -236,16 +248,19 @@ pub fn finish(
         for (m, sm) in s.iter_mut().enumerate() {
             *sm += pb.ops.boundary_mass[m].form(&lam, &p);
         }
+        // A point admittance enters Z as a boundary mass does, with n nᵀ for B.
+        for (t, sk) in pb.points.terms.iter().zip(s_point.iter_mut()) {
+            *sk += t.form(&lam, &p);
+        }
         let mut m0p = vec![c64::new(0.0, 0.0); p.len()];
         pb.ops.pattern.mul_add(&pb.ops.mass, &p, &mut m0p);
         mass_form += lam.iter().zip(&m0p).map(|(a, b)| a.conj() * b).sum::<c64>();
         let lf: c64 = lam.iter().zip(&f).map(|(a, b)| a.conj() * b).sum();
         grad_load.push([-2.0 * lf.re, -2.0 * (c64::new(0.0, 1.0) * lf).re]);
     }
-    let grad_admittance = s
-        .iter()
-        .map(|sm| [-2.0 * omega * rho * sm.im, -2.0 * omega * rho * sm.re])
-        .collect();
+    let form_gradient = |sm: &c64| [-2.0 * omega * rho * sm.im, -2.0 * omega * rho * sm.re];
+    let grad_admittance = s.iter().map(form_gradient).collect();
+    let grad_point = s_point.iter().map(form_gradient).collect();
     // Z contains −ω² M₀ / c², so ∂Z/∂c = 2ω² M₀ / c³ (holomorphic in c).
     let dz = c64::new(2.0 * omega * omega, 0.0) / pb.medium.sound_speed.powi(3) * mass_form;
     let grad_sound_speed = [2.0 * dz.re, 2.0 * (c64::new(0.0, 1.0) * dz).re];
@@ -255,6 +270,7 @@ pub fn finish(
         wall_part,
         noise_floor: f64::NAN,
         grad_admittance,
+        grad_point,
         grad_sound_speed,
         grad_load,
         gain: vec![c64::new(1.0, 0.0); pb.n_loads()],

@@ -28,7 +28,14 @@ pub fn evaluate_with_hessian(
     let (f, omega) = (pb.frequency, pb.omega());
     let n = pb.ops.pattern.n;
     let ns = pb.sensors.n_rows();
-    let z = system_values(pb.ops, omega, pb.medium, pb.admittances);
+    let z = system_values(
+        pb.ops,
+        omega,
+        pb.medium,
+        pb.admittances,
+        pb.points,
+        pb.point_admittances,
+    );
     let factor = solver.factor(&z, f)?;
     let loads = load_vectors(pb.ops.pattern.n, omega, pb.medium.density, pb.loads);
 

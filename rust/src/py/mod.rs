@@ -20,7 +20,7 @@ use faer::{c64, Mat, MatMut};
 use crate::assemble::Operators;
 use crate::cre::{self, CreProblem};
 use crate::error::CreError;
-use crate::forward::{self, Medium, RowOperator};
+use crate::forward::{self, Medium, PointTerms, RowOperator};
 use crate::mesh::Mesh;
 use crate::sensors;
 use crate::solve::{self, Op, SystemSolver};
@@ -92,12 +92,42 @@ impl Discretization {
         self.fill_ordering.get().map(|v| v.as_slice())
     }
 
+    /// The terms `n_k n_kᵀ` of point admittances at the rows `N(x_k)` (none
+    /// without rows).
+    fn point_terms(&self, points: Option<CsrArrays<'_>>) -> PyResult<PointTerms> {
+        match points {
+            None => Ok(PointTerms::default()),
+            Some((indptr, indices, data)) => {
+                let rows = row_operator(indptr, indices, data);
+                check_row_operator(&rows, "the point rows")?;
+                Ok(PointTerms::new(&self.ops.pattern, &rows)?)
+            }
+        }
+    }
+
     fn product_order(&self) -> crate::error::Result<&crate::product::Renumbering> {
         if let Some(r) = self.product_order.get() {
             return Ok(r);
         }
         let r = crate::product::Renumbering::new(&self.ops.pattern)?;
         Ok(self.product_order.get_or_init(|| r))
+    }
+}
+
+/// Rejects CSR arrays whose pointers do not index their entries.
+fn check_row_operator(rows: &RowOperator, what: &str) -> PyResult<()> {
+    let n = rows.indices.len();
+    let ok = !rows.indptr.is_empty()
+        && rows.indptr[0] == 0
+        && rows.indptr.windows(2).all(|w| w[0] <= w[1])
+        && *rows.indptr.last().unwrap() == n
+        && rows.data.len() == n;
+    if ok {
+        Ok(())
+    } else {
+        Err(CoreError::new_err(format!(
+            "{what}: indptr, indices and data do not form a CSR matrix"
+        )))
     }
 }
 
@@ -120,6 +150,13 @@ fn row_operator(
         data: data.as_array().to_vec(),
     }
 }
+
+/// The CSR arrays `(indptr, indices, data)` of a row operator, as numpy gives them.
+type CsrArrays<'a> = (
+    PyReadonlyArray1<'a, i64>,
+    PyReadonlyArray1<'a, i64>,
+    PyReadonlyArray1<'a, f64>,
+);
 
 /// An array with one row per dof must have as many rows as there are dofs.
 fn check_rows(what: &str, rows: usize, owner: &str, dofs: usize) -> PyResult<()> {
@@ -383,8 +420,11 @@ impl Discretization {
 
     /// Pressure at the sensors, shape (n_freqs, n_loads, n_sensors), for the
     /// load cases `loads` (n_loads × n_dofs, the volume-velocity distribution
-    /// of each, m³/s per shape function; the load is `jωρ` times it).
-    #[pyo3(signature = (frequencies, density, sound_speed, admittances, loads, indptr, indices, data))]
+    /// of each, m³/s per shape function; the load is `jωρ` times it). With
+    /// `points` (CSR arrays of the rows `N(x_k)`), `point_admittances`
+    /// (n_freqs × n_points, m³/(Pa·s)) enter `Z` at those points.
+    #[pyo3(signature = (frequencies, density, sound_speed, admittances, loads, indptr, indices, data,
+                        points = None, point_admittances = None))]
     fn sensor_pressures<'py>(
         &self,
         py: Python<'py>,
@@ -396,26 +436,36 @@ impl Discretization {
         indptr: PyReadonlyArray1<'_, i64>,
         indices: PyReadonlyArray1<'_, i64>,
         data: PyReadonlyArray1<'_, f64>,
+        points: Option<CsrArrays<'_>>,
+        point_admittances: Option<PyReadonlyArray2<'_, c64>>,
     ) -> PyResult<Bound<'py, PyArray3<c64>>> {
         let freqs = frequencies.as_array().to_vec();
         let a = complex_rows(&admittances);
         let u = complex_rows(&loads);
         let pi = row_operator(indptr, indices, data);
+        let terms = self.point_terms(points)?;
+        let y = match &point_admittances {
+            Some(y) => complex_rows(y),
+            None => vec![Vec::new(); freqs.len()],
+        };
         let medium = Medium {
             density,
             sound_speed,
         };
         let out = py.detach(|| {
             let solver = self.solver()?;
-            forward::sweep(&self.ops, solver, &pi, medium, &freqs, &a, &u).map_err(PyErr::from)
+            forward::sweep(&self.ops, solver, &pi, medium, &freqs, &a, &u, &terms, &y)
+                .map_err(PyErr::from)
         })?;
         let (nf, nl, ns) = (out.len(), u.len(), pi.n_rows());
         Ok(Array3::from_shape_fn((nf, nl, ns), |(f, l, s)| out[f][l][s]).into_pyarray(py))
     }
 
     /// Solves `Z x = b` (op "N"), `Zᵀ x = b` ("T") or `Zᴴ x = b` ("H") for the
-    /// columns of `rhs` (n_dofs × k).
-    #[pyo3(signature = (frequency, density, sound_speed, admittances, rhs, op = "N"))]
+    /// columns of `rhs` (n_dofs × k); `points` and `point_admittances` as in
+    /// `sensor_pressures` (one admittance per point).
+    #[pyo3(signature = (frequency, density, sound_speed, admittances, rhs, op = "N",
+                        points = None, point_admittances = None))]
     fn solve<'py>(
         &self,
         py: Python<'py>,
@@ -425,6 +475,8 @@ impl Discretization {
         admittances: PyReadonlyArray1<'_, c64>,
         rhs: PyReadonlyArray2<'_, c64>,
         op: &str,
+        points: Option<CsrArrays<'_>>,
+        point_admittances: Option<PyReadonlyArray1<'_, c64>>,
     ) -> PyResult<Bound<'py, PyArray2<c64>>> {
         let op = match op {
             "N" => Op::Plain,
@@ -437,6 +489,9 @@ impl Discretization {
             }
         };
         let a = admittances.as_array().to_vec();
+        let terms = self.point_terms(points)?;
+        let y = point_admittances.map_or_else(Vec::new, |y| y.as_array().to_vec());
+        terms.check(&y)?;
         let medium = Medium {
             density,
             sound_speed,
@@ -444,7 +499,7 @@ impl Discretization {
         solve_columns(py, rhs, "the model", self.mesh.n_dofs(), |x| {
             let solver = self.solver()?;
             let omega = 2.0 * std::f64::consts::PI * frequency;
-            let z = forward::system_values(&self.ops, omega, medium, &a);
+            let z = forward::system_values(&self.ops, omega, medium, &a, &terms, &y);
             let factor = solver.factor(&z, frequency)?;
             factor.solve_in_place(op, x, frequency)?;
             Ok(())
@@ -456,10 +511,12 @@ impl Discretization {
     /// dict of arrays; fields and densities on request, and with
     /// `hessian_groups` (lists of patch indices, one admittance each; path
     /// "C" only) the exact Hessian of `e²` in their real and imaginary parts.
+    /// `points` and `point_admittances` as in `solve`; `grad_point` holds
+    /// the gradient in each point admittance.
     #[pyo3(signature = (frequency, density, sound_speed, admittances, less_reliable, loads,
                         measured, weights, beta, indptr, indices, data, path = "C",
                         fields = false, densities = false, hessian_groups = None,
-                        free_gain = None))]
+                        free_gain = None, points = None, point_admittances = None))]
     fn cre_evaluate<'py>(
         &self,
         py: Python<'py>,
@@ -480,8 +537,12 @@ impl Discretization {
         densities: bool,
         hessian_groups: Option<Vec<Vec<usize>>>,
         free_gain: Option<Vec<bool>>,
+        points: Option<CsrArrays<'_>>,
+        point_admittances: Option<PyReadonlyArray1<'_, c64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let free_gain = free_gain.unwrap_or_default();
+        let terms = self.point_terms(points)?;
+        let y = point_admittances.map_or_else(Vec::new, |y| y.as_array().to_vec());
         let a = admittances.as_array().to_vec();
         let groups = hessian_groups.unwrap_or_default();
         if !groups.is_empty() && path != "C" {
@@ -516,6 +577,8 @@ impl Discretization {
                 medium,
                 frequency,
                 admittances: &a,
+                points: &terms,
+                point_admittances: &y,
                 less_reliable: &less_reliable,
                 loads: &u,
                 measured: &meas,
@@ -556,6 +619,11 @@ impl Discretization {
         out.set_item(
             "grad_admittance",
             Array2::from_shape_fn((ga.len(), 2), |(m, k)| ga[m][k]).into_pyarray(py),
+        )?;
+        let gp = &eval.grad_point;
+        out.set_item(
+            "grad_point",
+            Array2::from_shape_fn((gp.len(), 2), |(k, i)| gp[k][i]).into_pyarray(py),
         )?;
         out.set_item(
             "grad_sound_speed",
