@@ -72,11 +72,14 @@ class StateDerivative:
     admittance : ndarray, shape (n_freqs, n_patches, k), optional
     sound_speed : ndarray, shape (n_freqs, k), optional
     load_gain : ndarray, shape (n_freqs, n_loads, k), optional
+    point_admittance : ndarray, shape (n_freqs, n_points, k), optional
+        Of the new state's point admittances (m³/(Pa·s)).
     """
 
     admittance: np.ndarray | None = None
     sound_speed: np.ndarray | None = None
     load_gain: np.ndarray | None = None
+    point_admittance: np.ndarray | None = None
 
 
 class Effect:
@@ -175,11 +178,13 @@ class SoundSpeed(Effect):
             sound_speed=state.sound_speed * rc,
             load_gain=state.load_gain * g,
             density_ratio=state.density_ratio * g,
+            point_admittance=state.point_admittance * g,
         )
         d = StateDerivative(
             admittance=(state.admittance * dg)[..., None],
             sound_speed=(state.sound_speed * drc)[:, None],
             load_gain=(state.load_gain * dg)[..., None],
+            point_admittance=(state.point_admittance * dg)[..., None],
         )
         return new, d
 

@@ -2,10 +2,11 @@
 
 ``Σ_f e²(f; θ)`` is minimized over the effect's parameters (the one-stage
 method of cre-math §7 applied to one effect), with the gradient from the
-chain rule: for a patch admittance ``a_p``, the sound speed ``c`` and a load
-gain ``g_l``,
+chain rule: for a patch admittance ``a_p``, the sound speed ``c``, a load
+gain ``g_l`` and a point admittance ``Y_k``,
 
     ∂e²/∂θ = Σ_p ∇_a e² · ∂a_p/∂θ + ∇_c e² · ∂c/∂θ + Σ_l ∇_ε e² · (∂g_l/∂θ)/g_l
+             + Σ_k ∇_Y e² · ∂Y_k/∂θ
 
 (each ``∇`` as [∂/∂Re, ∂/∂Im] of the CRE gradients, the load one taken for a
 relative scaling ``1 + ε``). The covariance of the parameters is ``β H⁻¹``
@@ -57,6 +58,9 @@ def objective(problem: Problem, state: ModelState, effect: Effect, x: np.ndarray
         if d.load_gain is not None:
             rel = d.load_gain[i] / new.load_gain[i][:, None]  # (n_l, k)
             grad += np.einsum("lc,lck->k", r.grad_load, _pair(rel).transpose(0, 2, 1))
+        if d.point_admittance is not None and d.point_admittance.size:
+            dy = _pair(d.point_admittance[i]).transpose(0, 2, 1)  # (n_points, 2, k)
+            grad += np.einsum("pc,pck->k", r.grad_point, dy)
     return ev.total, grad, ev, new
 
 

@@ -102,6 +102,9 @@ class WithMaterials(Effect):
         if de.load_gain is not None:
             out.load_gain = np.zeros(state.load_gain.shape + (k,), dtype=complex)
             out.load_gain[..., :ke] = de.load_gain
+        if de.point_admittance is not None:
+            out.point_admittance = np.zeros(new.point_admittance.shape + (k,), dtype=complex)
+            out.point_admittance[..., :ke] = de.point_admittance
         return new, out
 
     def starts(self, problem, state):

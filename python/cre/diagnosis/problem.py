@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from cre.functional import CreFunctional, CreResult
+from cre.openings import opening_walls, point_openings
 from cre.reduced import ReducedCreFunctional
 
 
@@ -37,6 +38,10 @@ class ModelState:
         ``ρ``) sees as a gain on loads and admittances.
     effects : tuple of str
         Descriptions of the effects applied so far.
+    points : ndarray, shape (n_points, dim)
+        Positions of the holes at a place (point admittances), m.
+    point_admittance : ndarray of complex, shape (n_freqs, n_points)
+        Their volume-velocity admittances ``Y``, m³/(Pa·s).
     """
 
     admittance: np.ndarray
@@ -44,10 +49,16 @@ class ModelState:
     load_gain: np.ndarray
     density_ratio: np.ndarray | None = None
     effects: tuple[str, ...] = ()
+    points: np.ndarray | None = None
+    point_admittance: np.ndarray | None = None
 
     def __post_init__(self):
         if self.density_ratio is None:
             self.density_ratio = np.ones(len(self.sound_speed))
+        if self.points is None:
+            self.points = np.zeros((0, 3))
+        if self.point_admittance is None:
+            self.point_admittance = np.zeros((len(self.sound_speed), len(self.points)), complex)
 
     def copy(self, **changes) -> ModelState:
         """A copy with some fields replaced (arrays are copied)."""
@@ -57,8 +68,17 @@ class ModelState:
             sound_speed=self.sound_speed.copy(),
             load_gain=self.load_gain.copy(),
             density_ratio=self.density_ratio.copy(),
+            points=self.points.copy(),
+            point_admittance=self.point_admittance.copy(),
         )
         return replace(base, **changes)
+
+    def with_point(self, position, admittance: np.ndarray) -> ModelState:
+        """A copy with one more point admittance at ``position`` (m), ``Y`` per frequency."""
+        pos = np.asarray(position, dtype=float).reshape(1, -1)
+        points = np.vstack([self.points.reshape(-1, pos.shape[1]), pos])
+        y = np.column_stack([self.point_admittance, np.asarray(admittance, dtype=complex)])
+        return self.copy(points=points, point_admittance=y)
 
 
 @dataclass
@@ -149,21 +169,28 @@ class Problem:
         admittance: Mapping[str, complex | Callable] | None = None,
         sound_speed: complex | None = None,
     ) -> ModelState:
-        """The state of given patch admittances (constants or functions of Hz).
+        """The state of given patch admittances (constants or functions of Hz),
+        with the functional's openings (holes, :mod:`cre.openings`).
 
         Parameters
         ----------
         admittance : mapping of str to complex or callable, optional
-            Admittance per patch, m/(Pa·s); patches not named are rigid.
+            Admittance per patch, m/(Pa·s); patches not named are rigid (or
+            carry their spread openings).
         sound_speed : complex, optional
             Default: the model fluid's.
         """
-        table = self.model.admittance_table(self.freqs, admittance or {})
-        c = self.model.fluid.sound_speed if sound_speed is None else sound_speed
+        fx = self.functional
+        walls = opening_walls(self.model, getattr(fx, "openings", ()), self.freqs)
+        table = self.model.admittance_table(self.freqs, {**walls, **(admittance or {})})
+        c = self.model.fluid.wave_speed if sound_speed is None else sound_speed
+        points, y = point_openings(self.model, getattr(fx, "openings", ()), self.freqs)
         return ModelState(
             admittance=table,
             sound_speed=np.full(len(self.freqs), complex(c)),
-            load_gain=np.ones((len(self.freqs), self.functional.n_loads), dtype=complex),
+            load_gain=np.ones((len(self.freqs), fx.n_loads), dtype=complex),
+            points=points,
+            point_admittance=y,
         )
 
     def set_data_levels(self, state: ModelState) -> None:
@@ -177,7 +204,8 @@ class Problem:
         for i, f in enumerate(self.freqs):
             fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
             fx.set_data_level(f, self.measured[i], {}, fixed=fixed,
-                              sound_speed=state.sound_speed[i])  # fmt: skip
+                              sound_speed=state.sound_speed[i],
+                              **self.point_arguments(i, state))  # fmt: skip
 
     def evaluate_at(
         self, i: int, state: ModelState, fields: bool = False, densities: bool = False,
@@ -195,6 +223,7 @@ class Problem:
             load_gain=state.load_gain[i],
             fields=fields,
             densities=densities,
+            **self.point_arguments(i, state),
         )
 
     def evaluate_full_at(self, i: int, state: ModelState) -> CreResult:
@@ -207,7 +236,13 @@ class Problem:
         return CreFunctional.evaluate(
             self.functional, self.freqs[i], self.measured[i], {}, fixed=fixed,
             sound_speed=state.sound_speed[i], load_gain=state.load_gain[i],
+            **self.point_arguments(i, state),
         )  # fmt: skip
+
+    def point_arguments(self, i: int, state: ModelState) -> dict:
+        """The state's point admittances at the ``i``-th frequency, as evaluate takes them."""
+        return {"points": state.points.reshape(-1, self.model.dim),
+                "point_admittance": state.point_admittance[i]}  # fmt: skip
 
     @property
     def is_reduced(self) -> bool:
