@@ -16,6 +16,7 @@ from cre.diagnosis import (
     AdmittanceModelFor,
     BulkDamping,
     Leak,
+    SpreadLeak,
     Panel,
     RevisionHistory,
     SoundSpeed,
@@ -85,12 +86,13 @@ def box_case():
 EFFECTS = [
     (lambda s: Absorber("z1"), [9000.0, 0.03]),
     (lambda s: Panel("y1"), [3.0, 300.0, 2e5]),
-    (lambda s: Leak("y0"), [2e-3]),
+    (lambda s: Leak("y0", position=(0.43, 0.0, 0.27)), [2e-3]),
     (lambda s: AdmittanceModelFor(s.material, {p: get_model("miki-air-gap").fix(thickness=0.05)
                                                for p in s.material_patches}), [1.2e4, 0.02]),
     (lambda s: SoundSpeed(), [3.0]),
     (lambda s: BulkDamping(), [0.02]),
     (lambda s: SourceGain(1), [1.1, 5.0]),
+    (lambda s: SpreadLeak("y0"), [2e-3]),
 ]  # fmt: skip
 
 
@@ -174,12 +176,13 @@ def test_diagnosis_json_contract(box_case):
     s, pb, state = box_case
     res = suggest(pb, state, effects=[Absorber("z1"), SoundSpeed()])
     data = json.loads(json.dumps(diagnosis_dict(res, localize(pb, state))))
-    assert set(data) == {"misfit", "localization", "candidates", "full_order_check"}
+    assert set(data) == {"misfit", "localization", "candidates", "full_order_check", "suggested"}
     assert data["full_order_check"] == []  # a full-order diagnosis
+    assert data["suggested"] == 0
     assert set(data["misfit"]) == {"normalized", "noise_floor"}
     for c in data["candidates"]:
         assert set(c) == {"effect", "target", "misfit_after", "drop", "n_params", "parameters",
-                          "how_to_add"}  # fmt: skip
+                          "how_to_add", "description", "study_edits"}  # fmt: skip
     assert data["candidates"][0]["effect"] == "absorber"
     assert data["candidates"][0]["target"] == "z1"
     assert "[[material]]" in data["candidates"][0]["how_to_add"]

@@ -144,7 +144,9 @@ def _forward(args, study, output: Path) -> None:
 
             for f in args.fields:
                 fields = {
-                    f"load{k + 1}": pressure_field(model, f, case, admittance)
+                    f"load{k + 1}": pressure_field(
+                        model, f, case, admittance, openings=study.openings
+                    )
                     for k, case in enumerate(study.load_cases())
                 }
                 with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
@@ -200,6 +202,7 @@ def cmd_diagnose(args: argparse.Namespace) -> None:
         force=args.force,
         workers=args.workers,
         scheduler=args.scheduler,
+        revise=args.revise,
     )
 
 
@@ -320,6 +323,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="results folder (default: [output] folder of the study; a folder "
                    "holding the study's update.json is accepted)")  # fmt: skip
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
+    p.add_argument("--revise", action="store_true",
+                   help="also write the next revision of the study, <name>-revN.toml beside it, "
+                   "with the suggested effect added and the materials' updated values (from "
+                   "the update in the folder), and print the command that updates it; an "
+                   "existing file is never overwritten")  # fmt: skip
     _add_executor(p, "run the screening and candidate fits")
     p.set_defaults(run=cmd_diagnose)
 

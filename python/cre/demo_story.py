@@ -10,15 +10,15 @@ Steps (each a function of :class:`cre.demo.DemoRun`):
    properties *and* whose roof carries a headliner the model does not know;
 2. :func:`update_revision` — ``cre update`` of the study (revision 1);
 3. :func:`diagnose_revision` — ``cre diagnose``: where it fails, what is missing;
-4. :func:`add_suggestion` — the suggested effect's study-file lines appended to
-   a copy of the study, and ``cre update`` again (revision 2);
+4. :func:`add_suggestion` — the suggested effect written into revision 2 of the
+   study (``study-rev2.toml``, as ``cre diagnose --revise`` writes it), and
+   ``cre update`` again (revision 2);
 5. :func:`write_report` — the HTML report of the whole folder.
 """
 
 from __future__ import annotations
 
 import json
-import re
 
 import numpy as np
 
@@ -152,23 +152,21 @@ def diagnose_revision(run: DemoRun) -> None:
 
 
 def add_suggestion(run: DemoRun) -> None:
-    """Append the best candidate's study-file lines and update again: revision 2."""
+    """Write the suggested effect into revision 2 of the study (as ``cre diagnose
+    --revise`` does, with the update's material values) and update it again."""
+    from cre.commands.revise import revision_path, write_revision
+    from cre.commands.updated_materials import read_updated_materials
+    from cre.study import load_study
+
     data = json.loads(run.files["diagnosis"].read_text())
-    if not data["candidates"]:
+    if data.get("suggested") is None:
         return
-    best = data["candidates"][0]
-    lines = [ln for ln in best["how_to_add"].splitlines() if not ln.lstrip().startswith("# or:")]
-    block = "\n".join(lines).strip()
-    if "[[material]]" not in block:
-        run.echo(f"the suggested {best['effect']} has no study-file form; add it with: "
-                 f"{best['how_to_add']}")  # fmt: skip
-        return
-    study = run.files["study"]
-    text = study.read_text(encoding="utf-8")
-    # A [[material]] table must come before the [measurements] table it would swallow.
-    revised = re.sub(r"(?m)^\[measurements\]", block + "\n\n[measurements]", text, count=1)
-    path = study.with_name("study-rev2.toml")
-    path.write_text(revised, encoding="utf-8")
+    best = data["candidates"][data["suggested"]]
+    study = load_study(run.files["study"])
+    updated = read_updated_materials(study, run.files["diagnosis"].parent / "update.json")
+    if run.force:  # the demo's own file from an earlier run
+        revision_path(study).unlink(missing_ok=True)
+    path = write_revision(study, best, updated)
     run.files["revised study"] = path
     name = f"rev2-{best['effect']}-{best['target']}"
     _update(run, path, name)

@@ -24,15 +24,22 @@ def pressure_field(
     excitation,
     admittance: Mapping | None = None,
     sound_speed: complex | None = None,
+    openings=(),
 ) -> np.ndarray:
     """Nodal pressure (Pa for the sources as given) of one load case at one frequency.
 
-    ``excitation`` is one load case (see :func:`cre.sources.as_load_case`).
+    ``excitation`` is one load case (see :func:`cre.sources.as_load_case`);
+    ``openings`` the model's holes (:mod:`cre.openings`).
     """
+    from cre.openings import opening_walls, point_openings
+
     case = as_load_case(excitation)
     omega = 2 * np.pi * frequency
     load = 1j * omega * model.fluid.density * load_distribution(model, [case])[0]
-    return model.solve(frequency, load, admittance, sound_speed=sound_speed)
+    walls = {p: v[0] for p, v in opening_walls(model, openings, [frequency]).items()}
+    points, y = point_openings(model, openings, [frequency])
+    return model.solve(frequency, load, {**walls, **(admittance or {})}, sound_speed=sound_speed,
+                       points=points, point_admittance=y[0])  # fmt: skip
 
 
 def write_pressure_vtu(model: AcousticModel, path: str | Path, fields: Mapping[str, np.ndarray]):

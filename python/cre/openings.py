@@ -24,7 +24,7 @@ from cre.admittance.hole import hole_admittance
 from cre.fluid import Fluid
 from cre.model import AcousticModel
 
-__all__ = ["Opening", "check_openings", "opening_walls", "point_openings"]
+__all__ = ["Opening", "check_openings", "opening_walls", "point_openings", "position_problem"]
 
 #: Largest distance (m) of a hole's position from its patch, as a fraction of
 #: the patch's size (√area in 3D, length in 2D): a position is on the patch
@@ -82,13 +82,26 @@ class Opening:
                                self.thickness, fluid)  # fmt: skip
 
 
+def position_problem(mesh, opening: Opening) -> str | None:
+    """What is wrong with the position of ``opening`` on ``mesh`` (a MeshData), or None."""
+    from cre.patch_geometry import distance_to_patch, patch_size
+
+    if opening.position is None:
+        return None
+    if len(opening.position) != mesh.dim:
+        return f"the position must have {mesh.dim} coordinates, got {len(opening.position)}"
+    gap = distance_to_patch(mesh, opening.patch, opening.position)
+    if gap > ON_PATCH * patch_size(mesh, opening.patch):
+        return (f"the position is {gap:.3g} m from patch {opening.patch!r}; a hole must be on "
+                "its patch")  # fmt: skip
+    return None
+
+
 def check_openings(model: AcousticModel, openings: Sequence[Opening],
                    forbidden: Sequence[str] = ()) -> None:  # fmt: skip
     """Raise ValueError for an opening on an unknown patch, on one of ``forbidden``
     (patches whose admittance is fitted, where a spread leak cannot be told
     apart), or at a position off its patch."""
-    from cre.patch_geometry import distance_to_patch
-
     for o in openings:
         model.patch_index(o.patch)
         if o.spread and o.patch in forbidden:
@@ -96,19 +109,9 @@ def check_openings(model: AcousticModel, openings: Sequence[Opening],
                 f"{o.label}: a leak spread over patch {o.patch!r} cannot share it with a "
                 "material whose admittance is fitted; give the hole a position"
             )
-        if o.position is None:
-            continue
-        if len(o.position) != model.dim:
-            raise ValueError(
-                f"{o.label}: the position must have {model.dim} coordinates, got {len(o.position)}"
-            )
-        size = model.patch_area(o.patch) ** (1.0 / max(model.dim - 1, 1))
-        gap = distance_to_patch(model, o.patch, o.position)
-        if gap > ON_PATCH * size:
-            raise ValueError(
-                f"{o.label}: the position is {gap:.3g} m from patch {o.patch!r}; a hole "
-                "must be on its patch"
-            )
+        problem = position_problem(model.mesh, o)
+        if problem:
+            raise ValueError(f"{o.label}: {problem}")
 
 
 def opening_walls(model: AcousticModel, openings: Sequence[Opening], freqs) -> dict:

@@ -10,17 +10,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from cre.model import AcousticModel
+from cre.mesh_data import MeshData
 
-__all__ = ["distance_to_patch", "facet_vertices", "grid_points", "points_near"]
+__all__ = ["distance_to_patch", "facet_vertices", "grid_points", "patch_size", "points_near"]
 
 
-def facet_vertices(model: AcousticModel, patch: str) -> np.ndarray:
+def facet_vertices(mesh: MeshData, patch: str) -> np.ndarray:
     """Vertex coordinates of every facet of ``patch``, (n_facets, dim, dim), m."""
-    model.patch_index(patch)
-    mesh = model.mesh
+    if patch not in mesh.patches:
+        raise ValueError(f"mesh {mesh.source!r} has no patch {patch!r}")
     facets = np.asarray(mesh.patches[patch])[:, : mesh.dim]
     return np.asarray(mesh.points, dtype=float)[facets][..., : mesh.dim]
+
+
+def patch_size(mesh: MeshData, patch: str) -> float:
+    """``√area`` of a 3D patch or the length of a 2D one (straight facets), m."""
+    tri = facet_vertices(mesh, patch)
+    if tri.shape[1] == 2:
+        return float(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1).sum())
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return float(np.sqrt(0.5 * np.linalg.norm(cross, axis=1).sum()))
 
 
 def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -49,17 +58,17 @@ def _facet_distances(x: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return np.where(inside, np.abs(height), edges)
 
 
-def distance_to_patch(model: AcousticModel, patch: str, point) -> float:
+def distance_to_patch(mesh: MeshData, patch: str, point) -> float:
     """Distance (m) from ``point`` to the nearest facet of ``patch``."""
-    x = np.asarray(point, dtype=float)[: model.dim]
-    return float(_facet_distances(x, facet_vertices(model, patch)).min())
+    x = np.asarray(point, dtype=float)[: mesh.dim]
+    return float(_facet_distances(x, facet_vertices(mesh, patch)).min())
 
 
-def grid_points(model: AcousticModel, patch: str, spacing: float) -> np.ndarray:
+def grid_points(mesh: MeshData, patch: str, spacing: float) -> np.ndarray:
     """Points on ``patch`` about ``spacing`` (m) apart: of the facet centroids in
     each cube of a grid of that spacing, the one nearest the cube's centre
     (n, dim). Each point lies on a facet, so it is inside the mesh."""
-    tri = facet_vertices(model, patch)
+    tri = facet_vertices(mesh, patch)
     centroids = tri.mean(axis=1)
     cell = np.floor((centroids - centroids.min(axis=0)) / spacing).astype(np.int64)
     centre = centroids.min(axis=0) + (cell + 0.5) * spacing
@@ -71,23 +80,28 @@ def grid_points(model: AcousticModel, patch: str, spacing: float) -> np.ndarray:
     return centroids[np.sort(order[first])]
 
 
-def points_near(model: AcousticModel, patch: str, centre, radius: float,
+def points_near(mesh: MeshData, patch: str, centre, radius: float,
                 level: int = 3) -> np.ndarray:  # fmt: skip
-    """Points on the facets of ``patch`` within ``radius`` (m) of ``centre``:
-    a barycentric lattice of ``level`` steps per edge on every facet within
-    reach (its vertices, edge points and interior points), without
-    duplicates; (n, dim)."""
-    tri = facet_vertices(model, patch)
-    x = np.asarray(centre, dtype=float)[: model.dim]
+    """Points on the facets of ``patch`` within ``radius`` (m) of ``centre``.
+
+    A barycentric lattice of at least ``level`` steps per edge on every facet
+    within reach (its vertices, edge points and interior points), finer where
+    the facets are large for the radius (steps of at most half the radius, at
+    most 24 per edge), without duplicates, and ``centre`` itself; (n, dim).
+    """
+    tri = facet_vertices(mesh, patch)
+    x = np.asarray(centre, dtype=float)[: mesh.dim]
     tri = tri[_facet_distances(x, tri) <= radius]
     if not len(tri):
-        return np.zeros((0, model.dim))
+        return x[None]
     k = tri.shape[1]  # vertices per facet: 3 (triangle) or 2 (segment)
+    edge = max(np.linalg.norm(tri[:, i] - tri[:, (i + 1) % k], axis=1).max() for i in range(k))
+    level = int(min(max(level, np.ceil(2.0 * edge / radius)), 24))
     grid = [np.array(c) / level for c in np.ndindex(*(level + 1,) * (k - 1))
             if sum(c) <= level]  # fmt: skip
     weights = np.array([np.concatenate([c, [1.0 - c.sum()]]) for c in grid])  # (m, k)
-    pts = np.einsum("mk,fkd->fmd", weights, tri).reshape(-1, model.dim)
-    pts = pts[np.linalg.norm(pts - x, axis=1) <= radius]
+    pts = np.einsum("mk,fkd->fmd", weights, tri).reshape(-1, mesh.dim)
+    pts = np.vstack([x[None], pts[np.linalg.norm(pts - x, axis=1) <= radius]])
     # Shared vertices and edges give the same point more than once.
     _, first = np.unique(np.round(pts / (1e-9 * max(radius, 1e-12))), axis=0, return_index=True)
     return pts[np.sort(first)]

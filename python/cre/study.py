@@ -9,11 +9,13 @@
 
     [fluid]
     temperature = 20.0            # °C; or density (kg/m³) and sound_speed (m/s)
+    # loss_factor = 0.01          # bulk losses of the air: bulk modulus ρc²(1 + jη)
 
     [[excitation]]
     patch = "dashboard"           # a vibrating patch ...
     normal_velocity = 1.0         # m/s into the cavity; or [re, im]; FRFs per m/s
     reference = 1                 # UFF reference node / CSV reference of its FRFs
+    # gain = [0.98, 0.05]         # calibration factor on this source (complex), default 1
 
     [[excitation]]
     point = [1.2, 0.4, 0.9]       # ... or a monopole (volume-velocity source) here, m
@@ -32,12 +34,21 @@
     # air_gap = 0.01              # m, for "*-air-gap" models
     # parameters = { flow_resistivity = 20000.0 }   # nominal values of the first model
 
+    [[leak]]                      # a hole (see cre.study_effects)
+    patch = "back"
+    position = [2.4, 0.8, 0.6]    # m, on the patch; or "spread" (a leak along seams)
+    area = 0.0081                 # m²
+    thickness = 0.001             # m, wall thickness at the hole (default 1 mm)
+
     [measurements]
     file = "frf.uff"              # datasets 58 (+ 15/2411); coordinates = "nodes.uff"
     # or: sensors = "sensors.csv" and frf = "frf.csv"
     # convention = "e+jwt"        # or "e-jwt": time convention of the FRFs
     # length_unit = "mm"          # coordinates of a UFF without dataset 164, or of sensors.csv
     # frf_unit = "Pa/(m^3/s)"     # CSV pair only (default Pa/(m/s)); a UFF has its own units
+
+    [sensor_offsets]              # m, added to the measured positions of these sensors
+    "7" = [0.01, 0.0, -0.005]
 
     [update]
     frequencies = { start = 50, stop = 350, step = 25 }   # Hz, or a list
@@ -57,7 +68,7 @@ names the file, the line and the key.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 
@@ -67,7 +78,15 @@ from cre.fluid import Fluid
 from cre.measurements import CONVENTIONS, FRF_UNITS, Measurements, read_measurements
 from cre.mesh_check import MeshError, check_patch_names
 from cre.mesh_data import MeshData
+from cre.openings import Opening
 from cre.sources import LoadCase, PatchVelocity, PointSource, Source
+from cre.study_effects import (
+    Revision,
+    read_leak,
+    read_revision,
+    read_sensor_offsets,
+    with_sensor_offsets,
+)
 from cre.study_schema import (
     Document,
     StudyError,
@@ -89,8 +108,8 @@ __all__ = [
     "load_study",
 ]
 
-SECTIONS = ("mesh", "fluid", "excitation", "material", "measurements", "update", "forward",
-            "output")  # fmt: skip
+SECTIONS = ("mesh", "fluid", "excitation", "material", "leak", "measurements", "sensor_offsets",
+            "update", "forward", "output", "revision")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -115,6 +134,9 @@ class Excitation:
     calibrated : bool
         False for a loudspeaker of unknown gain (FRFs per volt): the gain of
         the reference is fitted at every frequency.
+    gain : complex
+        Calibration factor: the source is ``gain`` times as strong as its
+        ``normal_velocity`` or ``volume_velocity`` (default 1).
     line : int or None
         Line of the ``[[excitation]]`` header in the study file.
     """
@@ -126,6 +148,7 @@ class Excitation:
     volume_velocity: complex | None = None
     name: str = ""
     calibrated: bool = True
+    gain: complex = 1.0 + 0j
     line: int | None = None
 
     @property
@@ -141,11 +164,12 @@ class Excitation:
 
     def source(self) -> Source:
         """The :mod:`cre.sources` source of this excitation."""
+        g = complex(self.gain)
         if self.point is not None:
-            return PointSource(self.point, self.volume_velocity, name=self.name)
+            return PointSource(self.point, g * self.volume_velocity, name=self.name)
         if self.volume_velocity is not None:
-            return PatchVelocity(self.patch, volume_velocity=self.volume_velocity)
-        return PatchVelocity(self.patch, self.normal_velocity)
+            return PatchVelocity(self.patch, volume_velocity=g * self.volume_velocity)
+        return PatchVelocity(self.patch, g * self.normal_velocity)
 
 
 @dataclass(frozen=True)
@@ -259,6 +283,12 @@ class Study:
         next to the study file).
     mesh : MeshData
         The mesh, read and checked while validating.
+    openings : tuple of Opening
+        The ``[[leak]]`` tables: holes at a place or spread over a patch.
+    sensor_offsets : mapping of str to tuple of float
+        ``[sensor_offsets]``: sensor -> offset (m) added to its measured position.
+    revision : Revision
+        ``[revision]``: which revision of the model this study is (1: the user's).
     """
 
     path: Path
@@ -272,6 +302,9 @@ class Study:
     forward: ForwardSettings
     output: Path
     mesh: MeshData = field(compare=False, repr=False, default=None)
+    openings: tuple[Opening, ...] = ()
+    sensor_offsets: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    revision: Revision = field(default_factory=Revision)
 
     @property
     def references(self) -> tuple[str, ...]:
@@ -314,7 +347,7 @@ class Study:
             raise StudyError(f"{self.path}: no [measurements] section")
         data = self.measurements.read().select(references=self.references)
         self._check_frf_kinds(data)
-        return data
+        return with_sensor_offsets(self.path, self.sensor_offsets, data)
 
     def _check_frf_kinds(self, data: Measurements) -> None:
         """Each reference's FRFs must be per the quantity its sources are given in."""
@@ -441,6 +474,17 @@ def load_study(path: str | Path) -> Study:
             raise doc.error(("material", i, "name"), f"a second material {material.name!r}")
         materials.append(material)
 
+    leaks_raw = top.raw("leak") or []
+    if not isinstance(leaks_raw, list):
+        raise doc.error(("leak",), "must be an array of tables: write [[leak]]")
+    driven = [e.patch for e in excitation if e.patch is not None]
+    openings = tuple(read_leak(doc, ("leak", i), item, mesh, driven, seen)
+                     for i, item in enumerate(leaks_raw))  # fmt: skip
+    offsets = {}
+    if "sensor_offsets" in top:
+        offsets = read_sensor_offsets(doc, top.raw("sensor_offsets"), mesh.dim)
+    revision = read_revision(doc, top.raw("revision")) if "revision" in top else Revision()
+
     measurements = None
     if "measurements" in top:
         m = doc.table(("measurements",), top.raw("measurements"),
@@ -481,7 +525,8 @@ def load_study(path: str | Path) -> Study:
 
     _check_passive(doc, materials, fluid, update, forward)
     return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
-                 measurements, update, forward, output, mesh)  # fmt: skip
+                 measurements, update, forward, output, mesh, openings,
+                 MappingProxyType(offsets), revision)  # fmt: skip
 
 
 def _measurement_units(m: Table) -> dict:
@@ -519,15 +564,17 @@ def _check_passive(doc: Document, materials, fluid, update, forward) -> None:
 def _fluid(doc: Document, value) -> Fluid:
     if value is None:
         return Fluid.air(20.0)
-    t = doc.table(("fluid",), value, ("temperature", "density", "sound_speed"))
+    t = doc.table(("fluid",), value, ("temperature", "density", "sound_speed", "loss_factor"))
     if "temperature" in t and ("density" in t or "sound_speed" in t):
         raise t.error(None, "give either temperature or density and sound_speed, not both")
+    eta = t.number("loss_factor", default=0.0, low=0.0)
     try:
         if "density" in t or "sound_speed" in t:
             density = t.positive("density", required=True, unit="kg/m³")
             c = t.positive("sound_speed", required=True, unit="m/s")
-            return Fluid(density=density, sound_speed=c)
-        return Fluid.air(t.number("temperature", default=20.0, unit="°C"))
+            return Fluid(density=density, sound_speed=c, loss_factor=eta)
+        air = Fluid.air(t.number("temperature", default=20.0, unit="°C"))
+        return replace(air, loss_factor=eta)
     except ValueError as exc:
         if isinstance(exc, StudyError):
             raise

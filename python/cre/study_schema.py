@@ -334,12 +334,13 @@ def read_complex(t: Table, name: str, unit: str = "m/s") -> complex:
     else:
         z = complex(t.number(name, unit=unit))
     if z == 0:
-        raise t.error(name, f"must not be zero (a source that does not move: {unit})")
+        what = f": {unit}" if unit else ""
+        raise t.error(name, f"must not be zero (a source that does not move{what})")
     return z
 
 
 EXCITATION_KEYS = ("patch", "point", "normal_velocity", "volume_velocity", "reference", "name",
-                   "source")  # fmt: skip
+                   "source", "gain")  # fmt: skip
 SOURCE_KINDS = ("calibrated", "uncalibrated")
 
 
@@ -349,6 +350,8 @@ def read_excitation(doc: Document, key: Key, value, dim: int) -> dict:
     A source is either ``patch`` (with ``normal_velocity``, m/s, or
     ``volume_velocity``, m³/s; default a normal velocity of 1 m/s) or
     ``point = [x, y(, z)]`` (m, with ``volume_velocity``, default 1 m³/s).
+    ``gain`` (a number or ``[re, im]``, default 1) is a calibration factor:
+    the source is ``gain`` times as strong as its FRFs' denominator says.
     """
     t = doc.table(key, value, EXCITATION_KEYS)
     if ("patch" in t) == ("point" in t):
@@ -383,6 +386,10 @@ def read_excitation(doc: Document, key: Key, value, dim: int) -> dict:
     kind = t.string("source", default="calibrated")
     if kind not in SOURCE_KINDS:
         raise t.error("source", f"must be one of {', '.join(SOURCE_KINDS)}, got {kind!r}")
+    if "gain" in t and kind == "uncalibrated":
+        raise t.error("gain", "an uncalibrated source's gain is fitted at every frequency; "
+                              "remove gain or make the source calibrated")  # fmt: skip
+    gain = read_complex(t, "gain", unit="")
     name = t.string("name", default="")
     return {
         "reference": read_reference(t),
@@ -392,6 +399,7 @@ def read_excitation(doc: Document, key: Key, value, dim: int) -> dict:
         "volume_velocity": volume,
         "name": name,
         "calibrated": kind == "calibrated",
+        "gain": gain,
         "line": doc.lines.get(key),
     }
 

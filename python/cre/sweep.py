@@ -28,21 +28,28 @@ def forward_sweep(
     sensor_names: Sequence[str] | None = None,
     advance: Advance | None = None,
     chunk: int = CHUNK,
+    openings=(),
 ) -> FrequencyResponse:
     """:func:`cre.forward.frequency_response` over ``freqs`` in chunks, reporting progress.
 
     Parameters are those of :func:`cre.forward.frequency_response` (frequencies
     in Hz, positions in m), plus ``advance(n)`` called after each chunk of
     ``n`` frequencies and the chunk size. An admittance may also be an array
-    of one value per frequency of ``freqs`` (m/(Pa·s)).
+    of one value per frequency of ``freqs`` (m/(Pa·s)). ``openings``: holes
+    of the model (:mod:`cre.openings`), at a place or spread over a patch.
     """
+    from cre.openings import opening_walls, point_openings
+
     freqs = np.asarray(freqs, dtype=float).ravel()
     parts = []
     for start in range(0, len(freqs), chunk):
         part = slice(start, start + chunk)
         block = freqs[part]
         values = {p: _part(v, len(freqs), part) for p, v in (admittance or {}).items()}
-        parts.append(frequency_response(model, block, sensors, excitation, values, sensor_names))
+        values = {**opening_walls(model, openings, block), **values}
+        points, y = point_openings(model, openings, block)
+        parts.append(frequency_response(model, block, sensors, excitation, values, sensor_names,
+                                        points=points, point_admittance=y))  # fmt: skip
         if advance is not None:
             advance(len(block))
     first = parts[0]

@@ -124,6 +124,7 @@ def build_context(study: Study | str | Path, model: AcousticModel | None = None)
         r=study.update.r,
         sensor_names=measured.sensors,
         free_gain=study.free_gains(),
+        openings=study.openings,
     )
     check_data(raw, functional.weights, silent=False)  # every value of the file
     check_data(measured, functional.weights)

@@ -65,14 +65,17 @@ def check_contract(result) -> None:
 
 
 def diagnose(study_path: str | Path, output=None, force: bool = False, progress=None,
-             workers: int | None = None, scheduler: str | None = None) -> dict:  # fmt: skip
+             workers: int | None = None, scheduler: str | None = None,
+             revise: bool = False, echo=print) -> dict:  # fmt: skip
     """Run the diagnosis of a study into its results folder; returns diagnosis.json.
 
     The folder may already hold the ``cre update`` results of the study: the
     diagnosis is written beside them and starts from the updated materials
     (each material's best stage-2 model). The screening and candidate fits run
     on ``workers`` local processes or the Dask cluster at ``scheduler``
-    (default: serial), with the same numbers.
+    (default: serial), with the same numbers. With ``revise``, the next
+    revision of the study (:mod:`cre.commands.revise`) is written with the
+    suggested effect added; its path is ``result["revision"]["study"]``.
     """
     run_diagnose = engine()
     from cre.results import check_outside, hold
@@ -83,14 +86,42 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     study = load_study(study_path)
     path = Path(output or study.output)
     check_outside(path, study.inputs)
+    if revise:
+        from cre.commands.revise import check_revision_free
+
+        check_revision_free(study)  # before any work
     lock = hold(path)  # a second run into this folder is refused before any work
     try:
-        return _diagnose(study, path, run_diagnose, force, progress, workers, scheduler)
+        result = _diagnose(study, path, run_diagnose, force, progress, workers, scheduler, echo)
     finally:
         lock.release()
+    if revise:
+        result["revision"] = _revise(study, path, result, echo)
+    return result
 
 
-def _diagnose(study, path: Path, run_diagnose, force, progress, workers, scheduler) -> dict:
+def _revise(study, path: Path, result: dict, echo) -> dict | None:
+    """Write the next revision of ``study`` with the suggested candidate (see
+    :mod:`cre.commands.revise`), and say how to update it."""
+    from cre.commands.revise import write_revision
+    from cre.commands.updated_materials import read_updated_materials
+
+    index = result.get("suggested")
+    if index is None:
+        echo("cre diagnose: no effect is suggested, so no revision was written")
+        return None
+    candidate = result["candidates"][index]
+    updated = read_updated_materials(study, path / "update.json") if (
+        path / "update.json").is_file() else None  # fmt: skip
+    written = write_revision(study, candidate, updated)
+    echo(f"cre diagnose: wrote revision {study.revision.number + 1} of the study, "
+         f"{written} ({candidate['effect']} on {candidate['target']} added)")  # fmt: skip
+    echo(f"  next: cre update {written}")
+    return {"study": str(written), "command": f"cre update {written}"}
+
+
+def _diagnose(study, path: Path, run_diagnose, force, progress, workers, scheduler,
+              echo=print) -> dict:  # fmt: skip
     from cre.commands.executor import open_loops
     from cre.commands.updated_materials import read_updated_materials
     from cre.limits import check_workload
@@ -123,5 +154,5 @@ def _diagnose(study, path: Path, run_diagnose, force, progress, workers, schedul
         result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
         result["sha256"] = {str(p.relative_to(folder.path)): sha256_of(p) for p in written}
         folder.write_json("diagnosis.json", result)
-    print(f"cre diagnose: wrote {folder.final / 'diagnosis.json'}")
+    echo(f"cre diagnose: wrote {folder.final / 'diagnosis.json'}")
     return result

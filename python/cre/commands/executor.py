@@ -116,7 +116,7 @@ def forward_task(study: str, freqs: np.ndarray, admittance: dict, positions: np.
     """
     loaded, model = worker_model(study)
     return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance, names,
-                         chunk=len(freqs)).values  # fmt: skip
+                         chunk=len(freqs), openings=loaded.openings).values  # fmt: skip
 
 
 def worker_problem(study: str, projected=None):
@@ -207,12 +207,14 @@ class FrequencyLoops:
         advance: Callable[[int], None] | None = None,
     ) -> np.ndarray:
         """Model FRFs (n_freqs, n_loads, n_sensors) at ``freqs`` (Hz) and ``positions`` (m)
-        with per-patch admittance arrays (m/(Pa·s), one value per frequency), chunk by chunk."""
+        with per-patch admittance arrays (m/(Pa·s), one value per frequency), chunk by chunk;
+        the study's openings (its ``[[leak]]`` tables) are added to them."""
         freqs = np.asarray(freqs, dtype=float)
         if self.executor is None:
             loaded, model = worker_model(self.study)
-            return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance,
-                                 names, advance, chunk).values  # fmt: skip
+            sweep = forward_sweep(model, freqs, positions, loaded.load_cases(), admittance,
+                                  names, advance, chunk, openings=loaded.openings)  # fmt: skip
+            return sweep.values
         blocks = [slice(i, i + chunk) for i in range(0, len(freqs), chunk)]
 
         def args(b):

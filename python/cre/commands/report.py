@@ -5,11 +5,13 @@ It reads ``update.json`` (from ``cre update``) and ``diagnosis.json`` (from
 draws the rest (error localization, the error across revisions) itself.
 
 Revisions: every sub-folder of FOLDER that holds an ``update.json`` is one
-revision of the model (e.g. ``rev1-nominal``, ``rev2-with-leak``), taken in
-the order of the folder names, then FOLDER itself if it holds one; with two
-or more, the report shows the misfit falling from one to the next. This is
-the hook for a demo that updates, diagnoses, adds the suggested effect and
-updates again.
+revision of the model (e.g. ``rev1-nominal``, ``rev2-with-leak``), and so is
+FOLDER itself if it holds one. They are taken in the order of their studies'
+revision numbers (the ``[revision]`` table that ``cre diagnose --revise``
+writes; the user's own study is revision 1), or, for updates that do not
+record one, in the order of the folder names, then FOLDER itself. With two
+or more, the report shows the misfit falling from one to the next and what
+each revision added.
 """
 
 from __future__ import annotations
@@ -66,6 +68,10 @@ def revisions(folder: Path) -> list[tuple[str, dict]]:
              if (sub / "update.json").is_file()]  # fmt: skip
     if (folder / "update.json").is_file():
         found.append((folder.name, read_update(folder / "update.json")))
+    numbers = [(u.get("revision") or {}).get("number") for _, u in found]
+    if found and all(isinstance(n, int) for n in numbers):
+        order = sorted(range(len(found)), key=lambda k: numbers[k])  # stable: names break ties
+        found = [found[k] for k in order]
     return found
 
 
@@ -255,13 +261,18 @@ def section_revisions(found: list[tuple[str, dict]]) -> str:
     ax.set_ylabel("updated e² / noise floor" if normalized else "updated e²")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    rows = [[n, u["misfit"]["nominal"]["normalized"], u["misfit"]["updated"]["normalized"],
+    rows = [[n, (u.get("revision") or {}).get("added") or "—",
+             u["misfit"]["nominal"]["normalized"], u["misfit"]["updated"]["normalized"],
              (u.get("forward_check") or {}).get("relative_error", {}).get("after")]
             for n, u in found]  # fmt: skip
     return (
         "<h2>The error across revisions</h2>"
         + image(figure_png(fig), "misfit across revisions")
-        + table(["revision", "misfit, nominal", "misfit, updated", "FRF error, updated"], rows)
+        + table(
+            ["revision", "added", "misfit, nominal", "misfit, updated", "FRF error, updated"],
+            rows,
+            text_columns=2,
+        )  # fmt: skip
     )
 
 

@@ -81,7 +81,26 @@ def summary_of(ctx, s1: Stage1Result, fits: dict[str, list[ModelFit]], check, mi
         "study": str(ctx.study.path),
         "frequencies_hz": ctx.freqs,
         "r": ctx.study.update.r,
-        "fluid": {"density": ctx.study.fluid.density, "sound_speed": ctx.study.fluid.sound_speed},
+        "fluid": {
+            "density": ctx.study.fluid.density,
+            "sound_speed": ctx.study.fluid.sound_speed,
+            "loss_factor": ctx.study.fluid.loss_factor,
+        },
+        "revision": {
+            "number": ctx.study.revision.number,
+            "of": ctx.study.revision.of,
+            "added": ctx.study.revision.added,
+        },
+        "openings": [
+            {
+                "label": o.label,
+                "patch": o.patch,
+                "area": o.area,
+                "thickness": o.thickness,
+                "position": o.position,
+            }
+            for o in ctx.study.openings
+        ],
         "start_rule": {"chain": chain, "description": START_RULE.format(chain=chain)},
         "unknowns": {
             u.name: {"material": u.material, "patches": list(u.patches)}

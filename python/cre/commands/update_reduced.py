@@ -58,6 +58,7 @@ def reduced_functional(ctx: UpdateContext) -> ReducedCreFunctional:
         r=ctx.study.update.r,
         sensor_names=ctx.measured.sensors,
         free_gain=fx.free_gain,
+        openings=fx.openings,
         basis=basis,
     )
 

@@ -22,13 +22,14 @@ from cre.diagnosis.effects import (
 from cre.diagnosis.fitting import Fit, fit_effect, objective
 from cre.diagnosis.free_wall import FreeWall, free_admittance
 from cre.diagnosis.leak import hole_impedance, leak_admittance
+from cre.diagnosis.leak_effect import Leak
 from cre.diagnosis.localize import Localization, all_walls_functional, localize
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
 from cre.diagnosis.render import export_vtu, wall_figure
 from cre.diagnosis.revisions import Revision, RevisionHistory
 from cre.diagnosis.screening import Screen, screen_effect, screen_walls
 from cre.diagnosis.suggest import Candidate, Suggestion, suggest
-from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Leak, Panel, wall_candidates
+from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Panel, SpreadLeak, wall_candidates
 
 __all__ = [
     "Comparison",
@@ -57,6 +58,7 @@ __all__ = [
     "Problem",
     "Screen",
     "SoundSpeed",
+    "SpreadLeak",
     "SourceGain",
     "StateDerivative",
     "Suggestion",

@@ -63,7 +63,7 @@ def problem_from_study(
     freqs = np.asarray(study.update.frequencies)
     args = (model, meas.positions_in(model.dim), study.load_cases(), materials)
     kw = dict(sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors,
-              free_gain=study.free_gains())  # fmt: skip
+              free_gain=study.free_gains(), openings=study.openings)  # fmt: skip
     nominal = dict(start) if start is not None else study.nominal_admittance()
     fx = None
     if projected is not None:

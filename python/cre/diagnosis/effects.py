@@ -126,9 +126,20 @@ class Effect:
         """Starting points of a fit (physical values), best guess first."""
         return [self.default()]
 
+    def locate(self, problem: Problem, state: ModelState) -> Effect:
+        """The effect with what a fit does not take by gradient settled (a hole's
+        place, see :class:`cre.diagnosis.Leak`); most effects have nothing to settle."""
+        return self
+
+    def study_edits(self, values: dict[str, float]) -> list[dict]:
+        """The study-file form of this effect at ``values`` (see :mod:`cre.study_forms`)."""
+        raise NotImplementedError
+
     def how_to_add(self, values: dict[str, float]) -> str:
         """The study-file lines and the Python call that add this effect."""
-        raise NotImplementedError
+        from cre.study_forms import edit_lines
+
+        return edit_lines(self.study_edits(values)) + "\n# or: " + self.api_call(values)
 
     def describe(self, values: dict[str, float]) -> str:
         """The fitted effect in words."""
@@ -137,9 +148,12 @@ class Effect:
         return f"{self.label} ({text})"
 
     def api_call(self, values: dict[str, float]) -> str:
+        """The Python call that adds this effect (values to the digits the study form has)."""
+        from cre.study_forms import number
+
         args = f"{self.target!r}, " if self.target else ""
         return (f"history.add(cre.diagnosis.{type(self).__name__}({args.rstrip(', ')}), "
-                f"{ {k: float(f'{v:.6g}') for k, v in values.items()} })")  # fmt: skip
+                f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
 
 
 def _fmt(v: float) -> str:
@@ -196,12 +210,10 @@ class SoundSpeed(Effect):
         t0 = self._t0(problem)
         return problem.model.fluid.sound_speed * np.sqrt(1.0 + values["temperature_change"] / t0)
 
-    def how_to_add(self, values):
-        dt = values["temperature_change"]
-        return (
-            f"[fluid] temperature = <the model's temperature {dt:+.3g} K>   (study file), or "
-            f"Fluid.air(T {dt:+.3g}) in the API; " + self.api_call(values)
-        )
+    def study_edits(self, values):
+        from cre.study_forms import temperature_edit
+
+        return [temperature_edit(values["temperature_change"])]
 
 
 class BulkDamping(Effect):
@@ -226,11 +238,10 @@ class BulkDamping(Effect):
     def starts(self, problem, state):
         return [np.array([e]) for e in (0.0, 0.01, 0.03, 0.1)]
 
-    def how_to_add(self, values):
-        eta = values["loss_factor"]
-        c = "c"
-        return (f"sound_speed = {c}·sqrt(1 + {eta:.3g}j) (complex sound speed; no study-file key "
-                f"yet) ; " + self.api_call(values))  # fmt: skip
+    def study_edits(self, values):
+        from cre.study_forms import loss_factor_edit
+
+        return [loss_factor_edit(values["loss_factor"])]
 
 
 class SourceGain(Effect):
@@ -263,12 +274,10 @@ class SourceGain(Effect):
         new = state.copy(load_gain=state.load_gain * (mu * rot)[None, :])
         return new, StateDerivative(load_gain=d)
 
-    def how_to_add(self, values):
+    def study_edits(self, values):
+        from cre.study_forms import gain_edit
+
         mags = [v for k, v in values.items() if k.startswith("magnitude")]
         phs = [v for k, v in values.items() if k.startswith("phase")]
-        lines = "; ".join(
-            f"[[excitation]] normal_velocity = [{m * np.cos(np.deg2rad(p)):.4g}, "
-            f"{m * np.sin(np.deg2rad(p)):.4g}]  (times the nominal, load {i})"
-            for i, (m, p) in enumerate(zip(mags, phs, strict=True))
-        )
-        return lines + " ; " + self.api_call(values)
+        return [gain_edit(i, m * np.exp(1j * np.deg2rad(p)))
+                for i, (m, p) in enumerate(zip(mags, phs, strict=True))]  # fmt: skip

@@ -144,6 +144,7 @@ def fit_effect(
     """
     t0 = time.perf_counter()
     count = {"n": 0}
+    effect = effect.locate(problem, state)  # a hole's place, found by a scan (leak_effect)
     params = effect.parameters
     starts = starts if starts is not None else effect.starts(problem, state)
     to_u = lambda x: np.array([p.to_internal(v) for p, v in zip(params, x, strict=True)])  # noqa: E731

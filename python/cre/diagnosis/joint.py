@@ -111,6 +111,16 @@ class WithMaterials(Effect):
         return [np.concatenate([np.asarray(s, dtype=float), *self.current])
                 for s in self.effect.starts(problem, state)]  # fmt: skip
 
+    def locate(self, problem, state):
+        # The candidate is placed on the state as it is, the materials at their
+        # current values (the scan does not move them).
+        located = self.effect.locate(problem, state)
+        if located is self.effect:
+            return self
+        out = WithMaterials(located, [], [])
+        out.materials, out.current, out.parameters = self.materials, self.current, self.parameters
+        return out
+
     def describe(self, values):
         again = "; ".join(m.describe({p.name: values[f"{m.target}.{p.name}"]
                                       for p in m.parameters}) for m in self.materials)  # fmt: skip
@@ -118,12 +128,24 @@ class WithMaterials(Effect):
         return text + (f" [materials re-fitted with it: {again}]" if again else "")
 
     def how_to_add(self, values):
-        # The materials' new values are not study-file lines: cre update after
-        # adding the effect fits them again.
+        # The materials' new values need not be pasted: cre update after adding
+        # the effect fits them again (cre diagnose --revise writes them).
         names = ", ".join(repr(m.target) for m in self.materials)
         note = (f"\n# fitted together with {names} re-fitted; run cre update after adding it"
                 if self.materials else "")  # fmt: skip
         return self.effect.how_to_add(self.own_values(values)) + note
+
+    def study_edits(self, values):
+        """The candidate's form, then each re-fitted material's values (its
+        current model first, :func:`cre.study_forms.material_edit`)."""
+        from cre.study_forms import material_edit
+
+        out = list(self.effect.study_edits(self.own_values(values)))
+        for m in self.materials:
+            own = {p.name: values[f"{m.target}.{p.name}"] for p in m.parameters}
+            free = {k: v for k, v in own.items() if k not in ("thickness", "air_gap_thickness")}
+            out.append(material_edit(m.target, m.model_name, free))
+        return out
 
 
 class MaterialsOnly(WithMaterials):
@@ -142,6 +164,9 @@ class _Nothing(Effect):
 
     def how_to_add(self, values):
         return ""
+
+    def study_edits(self, values):
+        return []
 
     def describe(self, values):
         return "nothing"

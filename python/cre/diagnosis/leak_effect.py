@@ -90,12 +90,12 @@ class Leak(Effect):
         model = problem.model
         size = model.patch_area(self.target)
         spacing = (size / SCAN_POINTS) ** (1.0 / max(model.dim - 1, 1))
-        points = grid_points(model, self.target, spacing)
+        points = grid_points(model.mesh, self.target, spacing)
         best_x, best_e, best_area = None, np.inf, None
         history = []
         for stage, radius in enumerate((None, 1.5 * spacing, 0.6 * spacing)):
             if radius is not None:
-                points = points_near(model, self.target, best_x, radius,
+                points = points_near(model.mesh, self.target, best_x, radius,
                                      REFINE_LEVELS[stage - 1])  # fmt: skip
             e2 = scan_holes(problem, state, points, SCAN_AREAS, self.length)
             k, j = np.unravel_index(int(np.argmin(e2)), e2.shape)

@@ -22,6 +22,14 @@ def _num(x: float) -> float:
     return float(x) if math.isfinite(float(x)) else 0.0
 
 
+def _study_edits(candidate) -> list[dict] | None:
+    """The study form of a candidate (:mod:`cre.study_forms`), None if it has none."""
+    try:
+        return candidate.effect.study_edits(candidate.fit.values)
+    except NotImplementedError:
+        return None
+
+
 def diagnosis_dict(suggestion: Suggestion, localization: Localization | None,
                    noise_known: bool = True) -> dict:  # fmt: skip
     """The contract dictionary of a suggestion and a localization."""
@@ -44,9 +52,13 @@ def diagnosis_dict(suggestion: Suggestion, localization: Localization | None,
                 "n_params": int(c.fit.n_params),
                 "parameters": {k: _num(v) for k, v in c.fit.values.items()},
                 "how_to_add": c.effect.how_to_add(c.fit.values),
+                "description": c.effect.describe(c.fit.values),
+                "study_edits": _study_edits(c),
             }
             for c in suggestion.candidates
         ],
+        # The candidate the diagnosis suggests (an index of candidates), if any.
+        "suggested": 0 if suggestion.best is not None else None,
         # Empty for a full-order diagnosis; with a reduced basis, its check.
         "full_order_check": [
             {"frequency": f, "e2_reduced": _num(r), "e2_full": _num(e)}

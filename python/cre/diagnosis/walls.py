@@ -129,23 +129,28 @@ class ModelWall(WallEffect):
                 jac[:, t, k] = jv[:, names.index(par.name)]
         return a, jac
 
-    def _material_lines(self, name: str, values) -> str:
+    def _material_values(self, name: str, values) -> dict:
+        """The keys of the ``[[material]]`` table of this wall at ``values``."""
+        from cre.study_forms import number
+
         fixed = next(iter(self.models.values())).fixed
         thick = {p: m.fixed.get("thickness") for p, m in self.models.items()}
-        lines = [f'[[material]]\nname = "{name}"',
-                 f"patches = {list(self.patches)!r}".replace("'", '"'),
-                 f'models = ["{self.model_name}"]']  # fmt: skip
-        if all(v is not None for v in thick.values()):
-            lines.append(
-                "thickness = { " + ", ".join(f"{p} = {v:.4g}" for p, v in thick.items()) + " }"
-            )
+        table = {"name": name, "patches": list(self.patches), "models": [self.model_name]}
+        if "thickness" in values:
+            table["thickness"] = number(values["thickness"])
+        elif all(v is not None for v in thick.values()):
+            table["thickness"] = {p: number(v) for p, v in thick.items()}
         if "air_gap_thickness" in fixed:
-            lines.append(f"air_gap = {fixed['air_gap_thickness']:.4g}")
-        free = {k: v for k, v in values.items() if k not in ("thickness", "air_gap_thickness")}
+            table["air_gap"] = number(fixed["air_gap_thickness"])
+        free = {k: number(v) for k, v in values.items()
+                if k not in ("thickness", "air_gap_thickness")}  # fmt: skip
         if free:
-            lines.append("parameters = { " + ", ".join(f"{k} = {v:.4g}" for k, v in
-                                                      free.items()) + " }")  # fmt: skip
-        return "\n".join(lines)
+            table["parameters"] = free
+        return table
+
+    def study_edits(self, values):
+        table = self._material_values(f"{self.target}_{self.kind}", values)
+        return [{"op": "append", "table": "material", "values": table}]
 
 
 class Absorber(ModelWall):
@@ -171,14 +176,6 @@ class Absorber(ModelWall):
         super().__init__({patch: m}, overrides={"thickness": (0.002, 0.3)})
         self.target = patch
 
-    def how_to_add(self, values):
-        text = self._material_lines(f"{self.target}_absorber", values)
-        if "thickness" in values:
-            text = text.replace(
-                "parameters = {", f"thickness = {values['thickness']:.4g}\nparameters = {{"
-            )
-        return text + "\n# or: " + self.api_call(values)
-
 
 class Panel(ModelWall):
     """A flexible wall panel, ``Z = jωm + r + k/(jω)`` (cre.admittance.panel_model)."""
@@ -189,10 +186,6 @@ class Panel(ModelWall):
         bounds = {"mass": (0.1, 100.0), "resistance": (1.0, 1e5), "stiffness": (1e2, 1e9)}
         super().__init__({patch: panel_model()}, overrides=bounds)
         self.target = patch
-
-    def how_to_add(self, values):
-        return (self._material_lines(f"{self.target}_panel", values) + "\n# or: "
-                + self.api_call(values))  # fmt: skip
 
 
 class AdmittanceModelFor(ModelWall):
@@ -219,15 +212,23 @@ class AdmittanceModelFor(ModelWall):
     def applicable(self, problem, state):
         return set(self.patches) == set(problem.functional.materials.get(self.target, ()))
 
-    def how_to_add(self, values):
-        text = self._material_lines(self.target, values)
-        return (f"in [[material]] {self.target!r} put {self.model_name!r} first in models:\n"
-                + text + "\n# or: history.add(cre.diagnosis.AdmittanceModelFor("
-                f"{self.target!r}, models), {values})")  # fmt: skip
+    def study_edits(self, values):
+        from cre.study_forms import material_edit
+
+        free = {k: v for k, v in values.items() if k not in ("thickness", "air_gap_thickness")}
+        return [material_edit(self.target, self.model_name, free)]
+
+    def api_call(self, values):
+        from cre.study_forms import number
+
+        return (f"history.add(cre.diagnosis.AdmittanceModelFor({self.target!r}, models), "
+                f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
 
 
-class Leak(WallEffect):
-    """An opening in a patch: one circular hole of area ``area`` (cre.diagnosis.leak).
+class SpreadLeak(WallEffect):
+    """A leak spread over a patch (along its seams): the mean admittance of one
+    circular hole of area ``area`` shared out over the patch (cre.diagnosis.leak).
+    A hole at a place is :class:`cre.diagnosis.Leak`.
 
     Parameters
     ----------
@@ -247,17 +248,26 @@ class Leak(WallEffect):
                             description="area of the hole"),
         )  # fmt: skip
 
+    @property
+    def label(self) -> str:
+        return f"leak spread over {self.target}"
+
     def admittance(self, problem, x):
         s = problem.model.patch_area(self.target)
         a, da = leak_admittance_and_derivative(problem.freqs, x[0], self.length, s,
                                                problem.model.fluid)  # fmt: skip
         return a[:, None], da[:, None, None]
 
-    def how_to_add(self, values):
-        return (f"no study-file model for a leak yet (ask for 'leak' in cre.admittance); "
-                f"API: history.add(cre.diagnosis.Leak({self.target!r}, length={self.length:g}), "
-                f"{{'area': {values['area']:.4g}}})  # m², one hole of radius "
-                f"{np.sqrt(values['area'] / np.pi) * 1e3:.3g} mm")  # fmt: skip
+    def study_edits(self, values):
+        from cre.study_forms import leak_edit
+
+        return [leak_edit(self.target, values["area"], self.length)]
+
+    def api_call(self, values):
+        from cre.study_forms import number
+
+        return (f"history.add(cre.diagnosis.SpreadLeak({self.target!r}, length={self.length:g}),"
+                f" {{'area': {number(values['area'])!r}}})")  # fmt: skip
 
 
 class SmoothWall(WallEffect):
@@ -295,9 +305,12 @@ class SmoothWall(WallEffect):
         return (phi @ c)[:, None], jac
 
 
-def wall_candidates(problem: Problem, patches: Sequence[str]) -> list[WallEffect]:
-    """Absorber, panel and leak on each of ``patches``."""
-    out: list[WallEffect] = []
+def wall_candidates(problem: Problem, patches: Sequence[str]) -> list[Effect]:
+    """Absorber, panel, a hole at a place and a leak spread over the patch, on each
+    of ``patches``."""
+    from cre.diagnosis.leak_effect import Leak
+
+    out: list[Effect] = []
     for p in patches:
-        out += [Absorber(p), Panel(p), Leak(p)]
+        out += [Absorber(p), Panel(p), Leak(p), SpreadLeak(p)]
     return out
