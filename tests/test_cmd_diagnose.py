@@ -108,7 +108,10 @@ def test_beside_an_update_the_diagnosis_starts_from_the_updated_materials(
     study = load_study(hidden_carpet)
     updated = read_updated_materials(study, folder / "update.json")
     pb, state, _ = problem_from_study(study, start=updated.admittance)
-    assert pb.evaluate(state).total == update["misfit"]["updated"]["e2"]  # the same computation
+    # The same computation, frequency by frequency (the totals are sums in different
+    # orders: numpy's pairwise one and Python's left to right).
+    rows = update["misfit"]["updated"]["per_frequency"]
+    assert pb.evaluate(state).e2.tolist() == [r["e2"] for r in rows]
     # Fitted with the headliner free again, the missing carpet is found.
     best = data["candidates"][0]
     assert (best["effect"], best["target"]) == ("absorber", "floor")

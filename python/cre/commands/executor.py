@@ -239,9 +239,11 @@ class FrequencyLoops:
 
         if self.executor is None:
             return serial_fits(problem, state, tasks, done)
-        # One projected basis per problem and basis size (the basis may grow).
+        # One projected basis per problem, basis size and covered points (the basis may
+        # grow, and a point whose correction is already in its span adds a row, no column).
         fx = problem.functional
-        key = (id(fx), fx.basis.size if problem.is_reduced else None)
+        key = (id(fx), (fx.basis.size, len(fx.basis.sensor_points)) if problem.is_reduced
+               else None)  # fmt: skip
         if self._shipped is None or self._shipped[0] != key:
             self._shipped = (key, projected_basis(problem))
         projected = self._shipped[1]

@@ -88,11 +88,13 @@ def problem_from_study(
 
 def projected_basis(problem: Problem) -> ProjectedBasis | None:
     """What a worker needs to rebuild ``problem`` from its study: the projected
-    operators of its reduced basis (None for a full-order problem)."""
+    operators of its reduced basis (None for a full-order problem), with the rows
+    of every point the basis covers (sensors, sources, the holes of the study and
+    those of the candidates, see :meth:`Problem.cover_points`)."""
     if not problem.is_reduced:
         return None
     fx = problem.functional
-    return ProjectedBasis(fx.basis, fx.sampled_points)
+    return ProjectedBasis(fx.basis, fx.basis.sensor_points)
 
 
 def run_diagnose(study: Study | str | Path, folder: ResultsFolder | str | Path,

@@ -131,6 +131,10 @@ class Effect:
         place, see :class:`cre.diagnosis.Leak`); most effects have nothing to settle."""
         return self
 
+    def hole_points(self, problem: Problem) -> np.ndarray:
+        """Positions (m) of the holes at a place this effect adds, (n, dim); none for most."""
+        return np.zeros((0, problem.model.dim))
+
     def study_edits(self, values: dict[str, float]) -> list[dict]:
         """The study-file form of this effect at ``values`` (see :mod:`cre.study_forms`)."""
         raise NotImplementedError

@@ -121,6 +121,9 @@ class WithMaterials(Effect):
         out.materials, out.current, out.parameters = self.materials, self.current, self.parameters
         return out
 
+    def hole_points(self, problem):
+        return self.effect.hole_points(problem)
+
     def describe(self, values):
         again = "; ".join(m.describe({p.name: values[f"{m.target}.{p.name}"]
                                       for p in m.parameters}) for m in self.materials)  # fmt: skip

@@ -106,6 +106,11 @@ class Leak(Effect):
                      "spacing": spacing}  # fmt: skip
         return self.located(best_x, best_area)
 
+    def hole_points(self, problem):
+        if self.position is None:
+            return np.zeros((0, problem.model.dim))
+        return np.array([self.position[: problem.model.dim]], dtype=float)
+
     def _check_located(self):
         if self.position is None:
             raise ValueError(

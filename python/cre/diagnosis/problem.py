@@ -244,6 +244,14 @@ class Problem:
         return {"points": state.points.reshape(-1, self.model.dim),
                 "point_admittance": state.point_admittance[i]}  # fmt: skip
 
+    def cover_points(self, points: np.ndarray) -> None:
+        """Give a reduced basis the static corrections of holes at ``points`` (m)
+        before the fits, so that every fit (here or on a worker, which receives
+        the basis frozen) evaluates on the same basis; nothing for full order."""
+        pts = np.asarray(points, dtype=float).reshape(-1, self.model.dim)
+        if self.is_reduced and len(pts) and not self.functional.basis.covers_sensors(pts):
+            self.functional.basis.add_sensors(pts)
+
     @property
     def is_reduced(self) -> bool:
         """Whether the functional evaluates on a reduced basis."""

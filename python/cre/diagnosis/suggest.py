@@ -167,6 +167,13 @@ def suggest(
         null_task = [FitTask(MaterialsOnly(*refit))]
     else:
         null_task = []
+    # Holes are placed here (their scans), not inside the fits: the basis of a
+    # reduced problem gets their points once, before any fit, so that the fits
+    # give the same numbers here and on workers (which cannot grow it).
+    effects = [e.locate(problem, state) for e in effects]
+    problem.cover_points(
+        np.vstack([np.zeros((0, problem.model.dim))] + [e.hole_points(problem) for e in effects])
+    )
     tasks = [FitTask(e, seeds=seeds) for e in effects] + null_task
     say("fitting candidates", 0, len(tasks))
     finished = []

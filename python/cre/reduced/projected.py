@@ -83,6 +83,11 @@ class ProjectedBasis:
         """Check that ``points`` are the sensors it was made for (it cannot add any)."""
         self._rows_of(points)
 
+    def covers_sensors(self, points: np.ndarray) -> bool:
+        """Whether ``points`` are all among the positions it was made for."""
+        known = {tuple(p) for p in self.sensor_points}
+        return all(tuple(p) in known for p in np.atleast_2d(np.asarray(points, dtype=float)))
+
     def sensor_operator_r(self, points: np.ndarray) -> np.ndarray:
         """``Π_r = Π V`` (n_sensors × r) for the sensors it was made for."""
         return self._rows_of(points).copy()
