@@ -113,7 +113,7 @@ def _revise(study, path: Path, result: dict, echo) -> dict | None:
     candidate = result["candidates"][index]
     updated = read_updated_materials(study, path / "update.json") if (
         path / "update.json").is_file() else None  # fmt: skip
-    written = write_revision(study, candidate, updated)
+    written = write_revision(study, candidate, updated, results=path)
     echo(f"cre diagnose: wrote revision {study.revision.number + 1} of the study, "
          f"{written} ({candidate['effect']} on {candidate['target']} added)")  # fmt: skip
     echo(f"  next: cre update {written}")

@@ -42,9 +42,12 @@ def check_revision_free(study: Study) -> Path:
     return path
 
 
-def _root(study: Study) -> Path:
-    """The results folder of the first revision, where every revision's results go."""
-    return study.output if study.revision.number == 1 else study.output.parent
+def _root(study: Study, results: Path | None = None) -> Path:
+    """The results folder of the first revision, where every revision's results go:
+    ``results`` (the folder diagnosed, default the study's ``[output]`` folder) for
+    the first revision, its parent for a later one (whose folder is inside it)."""
+    folder = Path(results) if results is not None else study.output
+    return folder if study.revision.number == 1 else folder.parent
 
 
 def _slug(candidate: dict) -> str:
@@ -71,12 +74,15 @@ def _material_edits(study: Study, updated, edits: list[dict]) -> list[dict]:
     return out
 
 
-def write_revision(study: Study, candidate: dict, updated=None) -> Path:
+def write_revision(study: Study, candidate: dict, updated=None,
+                   results: Path | None = None) -> Path:  # fmt: skip
     """Write the next revision of ``study`` with ``candidate`` (a diagnosis.json
     candidate with its ``study_edits``) added; returns its path.
 
     ``updated``: the :class:`~cre.commands.updated_materials.UpdatedMaterials`
     the diagnosis started from, whose values become the materials' nominal ones.
+    ``results``: the results folder that was diagnosed (default the study's
+    ``[output]`` folder); the revision's results go beside or inside it.
 
     Raises
     ------
@@ -93,7 +99,7 @@ def write_revision(study: Study, candidate: dict, updated=None) -> Path:
         )
     edits = list(edits) + _material_edits(study, updated, list(edits))
     number = study.revision.number + 1
-    output = _root(study) / f"rev{number}-{_slug(candidate)}"
+    output = _root(study, results) / f"rev{number}-{_slug(candidate)}"
     added = candidate.get("description") or f"{candidate['effect']} on {candidate['target']}"
     edits += [
         {"op": "set", "table": "output", "key": "folder",
