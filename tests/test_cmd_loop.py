@@ -1,6 +1,6 @@
 """The loop from the command line: cre update, cre diagnose --revise, cre update of the
-revision, cre report; the misfit falls from one revision to the next and the report
-lists the revisions in order with their misfits."""
+revision, its diagnosis (nothing more to add), cre report; the misfit falls from one
+revision to the next and the report lists the revisions in order with their misfits."""
 
 import json
 import re
@@ -64,6 +64,10 @@ def test_update_diagnose_revise_update_report(loop, capsys):
     # Starting from the revision's nominal values (revision 1's updated ones and the
     # diagnosed absorber) is already better than revision 1 was at its own start.
     assert update2["misfit"]["nominal"]["e2"] < update1["misfit"]["nominal"]["e2"]
+    # With the carpet added nothing is missing: no third revision is written.
+    said = run(capsys, "diagnose", rev2, "--revise")
+    assert "no effect is suggested, so no revision was written" in said
+    assert not study.with_name(f"{study.stem}-rev3.toml").exists()
     # A revision is never overwritten.
     code = main(["diagnose", str(study), "-o", str(out), "--force", "--revise"])
     assert code == 1 and "already exists" in capsys.readouterr().err
