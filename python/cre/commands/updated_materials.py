@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,16 +31,21 @@ class UpdatedMaterials:
     models : dict of str to str
         Best model of each material (lowest AIC).
     admittance : dict of str to callable
-        Patch -> ``a(f)`` (m/(Pa·s)) for frequencies ``f`` in Hz (array in, array out).
+        Patch -> ``a(f)`` (m/(Pa·s)) for frequencies ``f`` in Hz (array in, array out;
+        a number for a number).
     values : dict of str to dict
         Material -> its best model's fitted free parameters, for the materials
         whose patches share them (one build-up, or tied build-ups).
+    update : dict
+        The whole ``update.json`` (its misfits of stage 1 and stage 2 tell
+        whether a material's model is suspect, see :mod:`cre.diagnosis.buildups`).
     """
 
     source: Path
     models: dict[str, str]
     admittance: dict[str, Callable[[np.ndarray], np.ndarray]]
     values: dict[str, dict[str, float]]
+    update: dict = field(default_factory=dict, repr=False)
 
     def describe(self) -> str:
         """``"seat: wilson, carpet: miki"``."""
@@ -93,7 +98,10 @@ def read_updated_materials(study: Study, path: Path) -> UpdatedMaterials:
         for u in names:
 
             def a(f, u=u, layout=layout, x=x):
-                return layout.admittance(x, u, np.atleast_1d(np.asarray(f, float)), study.fluid)
+                values = layout.admittance(x, u, np.atleast_1d(np.asarray(f, float)), study.fluid)
+                # A frequency gives a number, as every admittance function of cre does
+                # (the reduced basis' certificate evaluates them one frequency at a time).
+                return complex(values[0]) if np.ndim(f) == 0 else values
 
             for patch in unknowns[u]["patches"]:
                 admittance[patch] = a
@@ -102,4 +110,4 @@ def read_updated_materials(study: Study, path: Path) -> UpdatedMaterials:
             # Keys are "unknown.parameter" or "a+b.parameter" for a tied group.
             values[material.name] = {k.rsplit(".", 1)[1]: float(v)
                                      for k, v in best["values"].items()}  # fmt: skip
-    return UpdatedMaterials(path, models, admittance, values)
+    return UpdatedMaterials(path, models, admittance, values, update)
