@@ -50,6 +50,9 @@
     [output]
     folder = "results"
 
+    [diagnosis]                   # optional: sizes below which an effect does not matter
+    resolution = { temperature_change = 0.5, position = 0.01 }   # K, m (cre.study_diagnosis)
+
 :func:`load_study` validates everything it can without solving: every error
 names the file, the line and the key.
 """
@@ -68,6 +71,7 @@ from cre.measurements import CONVENTIONS, FRF_UNITS, Measurements, read_measurem
 from cre.mesh_check import MeshError, check_patch_names
 from cre.mesh_data import MeshData
 from cre.sources import LoadCase, PatchVelocity, PointSource, Source
+from cre.study_diagnosis import DiagnosisSettings, read_diagnosis
 from cre.study_schema import (
     Document,
     StudyError,
@@ -89,8 +93,17 @@ __all__ = [
     "load_study",
 ]
 
-SECTIONS = ("mesh", "fluid", "excitation", "material", "measurements", "update", "forward",
-            "output")  # fmt: skip
+SECTIONS = (
+    "mesh",
+    "fluid",
+    "excitation",
+    "material",
+    "measurements",
+    "update",
+    "forward",
+    "output",
+    "diagnosis",
+)
 
 
 @dataclass(frozen=True)
@@ -259,6 +272,8 @@ class Study:
         next to the study file).
     mesh : MeshData
         The mesh, read and checked while validating.
+    diagnosis : DiagnosisSettings
+        The ``[diagnosis]`` section (:mod:`cre.study_diagnosis`).
     """
 
     path: Path
@@ -272,6 +287,7 @@ class Study:
     forward: ForwardSettings
     output: Path
     mesh: MeshData = field(compare=False, repr=False, default=None)
+    diagnosis: DiagnosisSettings = field(default_factory=DiagnosisSettings)
 
     @property
     def references(self) -> tuple[str, ...]:
@@ -480,8 +496,20 @@ def load_study(path: str | Path) -> Study:
         output = o.path("folder", must_exist=False) or output
 
     _check_passive(doc, materials, fluid, update, forward)
-    return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
-                 measurements, update, forward, output, mesh)  # fmt: skip
+    return Study(
+        doc.path,
+        mesh_file,
+        int(order),
+        fluid,
+        tuple(excitation),
+        tuple(materials),
+        measurements,
+        update,
+        forward,
+        output,
+        mesh,
+        read_diagnosis(doc, top.raw("diagnosis")),
+    )
 
 
 def _measurement_units(m: Table) -> dict:
