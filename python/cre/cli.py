@@ -200,6 +200,7 @@ def cmd_diagnose(args: argparse.Namespace) -> None:
         force=args.force,
         workers=args.workers,
         scheduler=args.scheduler,
+        reduced=args.reduced,
     )
 
 
@@ -239,8 +240,6 @@ def _add_executor(p, what: str = "solve frequencies") -> None:
 
 
 def _add_update(sub, common) -> None:
-    from cre.commands import REDUCED_ABOVE
-
     p = sub.add_parser("update", parents=[common], help="two-stage CRE updating of the study's "
                        "materials", description=cmd_update.__doc__)  # fmt: skip
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
@@ -260,13 +259,18 @@ def _add_update(sub, common) -> None:
                    "(default 1: every frequency from the nominal model). The result does "
                    "not depend on --workers or --scheduler.")  # fmt: skip
     path = p.add_mutually_exclusive_group()
-    path.add_argument("--reduced", action="store_true", default=None,
-                      help="both stages on a reduced basis (modes and static corrections), "
-                      "certified at every stage-1 result and enriched until e² (1 %%), the "
-                      "sensor pressures (0.1 %%) and every fitted parameter (0.1 %%) hold, "
-                      "then checked against the full order at the two frequencies where the "
-                      f"certificate is weakest (default above {REDUCED_ABOVE:,} unknowns); "
-                      "stage 1 then runs in this process")  # fmt: skip
+    path.add_argument(
+        "--reduced",
+        action="store_true",
+        default=None,
+        help="both stages on a reduced basis (modes and static corrections), "
+        "certified at every stage-1 result and enriched until e² (1 %%), the "
+        "sensor pressures (0.1 %%) and every fitted parameter (0.1 %%) hold, "
+        "then checked against the full order at the two frequencies where the "
+        "certificate is weakest (default: the full order or the reduced basis, "
+        "whichever is estimated cheaper for this model); stage 1 then runs in "
+        "this process",
+    )
     path.add_argument(
         "--full-order",
         dest="reduced",
@@ -321,6 +325,23 @@ def build_parser() -> argparse.ArgumentParser:
                    "holding the study's update.json is accepted)")  # fmt: skip
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
     _add_executor(p, "run the screening and candidate fits")
+    path = p.add_mutually_exclusive_group()
+    path.add_argument(
+        "--reduced",
+        action="store_true",
+        default=None,
+        help="on a reduced basis (modes and static corrections) certified at the "
+        "starting state, whose answer is checked against the full order and "
+        "enriched where the check fails (default: the full order or the reduced "
+        "basis, whichever is estimated cheaper for this model)",
+    )
+    path.add_argument(
+        "--full-order",
+        dest="reduced",
+        action="store_false",
+        default=None,
+        help="on the full-order model, whatever its size",
+    )
     p.set_defaults(run=cmd_diagnose)
 
     p = sub.add_parser("report", parents=[common], help="HTML report of a results folder",

@@ -6,9 +6,9 @@
   on a Dask cluster, with identical results;
 - :mod:`cre.commands.update`, :mod:`cre.commands.report`,
   :mod:`cre.commands.diagnose`: the commands themselves.
-"""
 
-#: Above this many unknowns ``cre update`` and ``cre diagnose`` run on a
-#: certified reduced basis: each of their many CRE evaluations then costs
-#: milliseconds instead of seconds.
-REDUCED_ABOVE = 20_000
+``cre update`` and ``cre diagnose`` run on the full-order model or on a
+certified reduced basis, whichever :mod:`cre.diagnosis.basis_choice` estimates
+cheaper for the model and its frequencies (``--full-order``/``--reduced``
+decide otherwise).
+"""

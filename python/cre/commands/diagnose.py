@@ -64,15 +64,24 @@ def check_contract(result) -> None:
                 raise ValueError(f"a {key} entry of the diagnosis lacks {', '.join(missing)}")
 
 
-def diagnose(study_path: str | Path, output=None, force: bool = False, progress=None,
-             workers: int | None = None, scheduler: str | None = None) -> dict:  # fmt: skip
+def diagnose(
+    study_path: str | Path,
+    output=None,
+    force: bool = False,
+    progress=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    reduced: bool | None = None,
+) -> dict:
     """Run the diagnosis of a study into its results folder; returns diagnosis.json.
 
     The folder may already hold the ``cre update`` results of the study: the
     diagnosis is written beside them and starts from the updated materials
     (each material's best stage-2 model). The screening and candidate fits run
     on ``workers`` local processes or the Dask cluster at ``scheduler``
-    (default: serial), with the same numbers.
+    (default: serial), with the same numbers. ``reduced``: on a certified
+    reduced basis (True), on the full order (False), or whichever is
+    estimated cheaper for this model (None, see :mod:`cre.diagnosis.basis_choice`).
     """
     run_diagnose = engine()
     from cre.results import check_outside, hold
@@ -85,12 +94,14 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     check_outside(path, study.inputs)
     lock = hold(path)  # a second run into this folder is refused before any work
     try:
-        return _diagnose(study, path, run_diagnose, force, progress, workers, scheduler)
+        return _diagnose(study, path, run_diagnose, force, progress, workers, scheduler, reduced)
     finally:
         lock.release()
 
 
-def _diagnose(study, path: Path, run_diagnose, force, progress, workers, scheduler) -> dict:
+def _diagnose(
+    study, path: Path, run_diagnose, force, progress, workers, scheduler, reduced=None
+) -> dict:
     from cre.commands.executor import open_loops
     from cre.commands.updated_materials import read_updated_materials
     from cre.limits import check_workload
@@ -98,7 +109,9 @@ def _diagnose(study, path: Path, run_diagnose, force, progress, workers, schedul
 
     model = study.acoustic_model()
     if study.update is not None:
-        check_workload(model, len(study.update.frequencies), kind="diagnose")
+        check_workload(
+            model, len(study.update.frequencies), kind="diagnose", reduced=reduced is not False
+        )
     beside_update = (path / "update.json").is_file()
     updated = read_updated_materials(study, path / "update.json") if beside_update else None
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
@@ -111,8 +124,15 @@ def _diagnose(study, path: Path, run_diagnose, force, progress, workers, schedul
     ):
         kept = {p.relative_to(folder.path) for p in folder.path.rglob("*") if p.is_file()}
         t0 = time.perf_counter()
-        result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits,
-                              updated=updated)  # fmt: skip
+        result = run_diagnose(
+            study,
+            folder,
+            progress=progress,
+            model=model,
+            fits=loops.fits,
+            updated=updated,
+            reduced=reduced,
+        )
         seconds = time.perf_counter() - t0
         check_contract(result)
         written = sorted(
@@ -123,5 +143,8 @@ def _diagnose(study, path: Path, run_diagnose, force, progress, workers, schedul
         result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
         result["sha256"] = {str(p.relative_to(folder.path)): sha256_of(p) for p in written}
         folder.write_json("diagnosis.json", result)
-    print(f"cre diagnose: wrote {folder.final / 'diagnosis.json'}")
+    basis = result.get("basis", {})
+    how = "a certified reduced basis" if basis.get("reduced") else "the full order"
+    why = " (the cheaper by the estimate)" if basis.get("chosen_by") == "cost" else ""
+    print(f"cre diagnose: on {how}{why}, {seconds:.0f} s; wrote {folder.final / 'diagnosis.json'}")
     return result

@@ -177,15 +177,21 @@ def section_stage2(folder: Path, update: dict) -> str:
 
 
 def _localization_figure(localization) -> bytes:
+    """Bars of what each wall explains (a diagnosis without its map image)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    items = sorted(localization, key=lambda d: -d["share"])[:12]
+    key = "explained" if any(d.get("explained") is not None for d in localization) else "share"
+    items = sorted(localization, key=lambda d: -(d.get(key) or 0.0))[:12]
     fig, ax = plt.subplots(figsize=(7, 0.4 * len(items) + 1.2))
-    ax.barh([d["patch"] for d in items][::-1], [100 * d["share"] for d in items][::-1])
-    ax.set_xlabel("share of the constitutive error (%)")
+    ax.barh([d["patch"] for d in items][::-1], [d.get(key) or 0.0 for d in items][::-1])
+    ax.set_xlabel(
+        "drop of e² with a wall law there (× noise floor)"
+        if key == "explained"
+        else "share of the constitutive error"
+    )
     ax.grid(True, axis="x", alpha=0.3)
     fig.tight_layout()
     return figure_png(fig)
@@ -202,35 +208,152 @@ def find_diagnosis(folder: Path, found: list[tuple[str, dict]]) -> Path | None:
     return None
 
 
+def _answer_box(diagnosis: dict) -> str:
+    m = diagnosis["misfit"]
+    answer = diagnosis.get("answer", {})
+    q = m.get("noise_quantile_99")
+    within = (
+        f" — within what noise alone explains (99 %: {num(q, 3)} × floor)"
+        if q is not None and m["normalized"] <= q
+        else ""
+    )
+    head = f"Misfit of the model: <b>{num(m['normalized'], 3)} × the noise floor</b>{within}."
+    if answer.get("found"):
+        verdict = f"Missing: <b>{esc(answer['label'])}</b>."
+    elif answer.get("negligible"):
+        verdict = (
+            "<b>Nothing worth adding</b>: the best candidate is statistically "
+            "detectable but physically negligible."
+        )
+    else:
+        verdict = "<b>Nothing worth adding</b> was found among the candidates."
+    cls = "key" if answer.get("found") or m["normalized"] < 2 else "key warn"
+    return f'<div class="{cls}">{head}<br>{verdict}</div>'
+
+
+def _candidates_table(candidates: list[dict]) -> str:
+    rows = []
+    for c in candidates:
+        own = ", ".join(f"{k} = {num(v)}" for k, v in (c.get("parameters") or {}).items())
+        mats = ", ".join(f"{k} = {num(v)}" for k, v in (c.get("materials") or {}).items())
+        size = c.get("size")
+        matters = (
+            "—" if size is None else ("negligible" if c.get("negligible") else f"{size:.3g} ×")
+        )
+        rows.append(
+            [
+                c.get("label") or c["effect"],
+                c["target"] or "—",
+                own,
+                mats or "—",
+                c["misfit_after"],
+                c.get("evidence"),
+                matters,
+            ]
+        )
+    return table(
+        [
+            "candidate",
+            "target",
+            "its parameters",
+            "materials re-fitted with it",
+            "misfit after (× floor)",
+            "evidence",
+            "size (× resolution)",
+        ],
+        rows,
+        text_columns=4,
+    )
+
+
 def section_diagnosis(diagnosis: dict | None, where: Path | None = None, root=None) -> str:
     if diagnosis is None:
         return ("<h2>Where it fails, what is missing</h2><p>No diagnosis in this folder: "
                 "<code>cre diagnose STUDY.toml</code> writes <code>diagnosis.json</code> "
                 "beside the update.</p>")  # fmt: skip
-    m = diagnosis["misfit"]
-    out = [
-        "<h2>Where it fails, what is missing</h2>",
-        f'<div class="key">Misfit of the model: <b>{num(m["normalized"], 3)}</b> '
-        f"(noise floor: {num(m['noise_floor'], 3)}).</div>",
-    ]
+    from cre.commands.report_viewer import viewer
+
+    out = ["<h2>Where it fails, what is missing</h2>", _answer_box(diagnosis)]
     if where is not None and root is not None and where != root:
         out.append(f"<p class='small'>The diagnosis of revision <code>{esc(where.name)}</code>; "
                    "the revisions below show what adding its suggestion did.</p>")  # fmt: skip
-    if where is not None:
-        out.append(_png(where, "diagnosis-error-map.png", "constitutive error on the walls"))
-    if diagnosis["localization"]:
-        out.append("<h3>Where the constitutive error sits</h3>")
-        out.append(image(_localization_figure(diagnosis["localization"]), "error by patch"))
+    best = diagnosis["candidates"][0] if diagnosis.get("answer", {}).get("found") else None
+    if best is not None:
         out.append(
-            table(["patch", "share"], [[d["patch"], d["share"]] for d in diagnosis["localization"]])
+            "<h3>What to add to the study</h3><p>The lines of the study file (or the "
+            "call) that add the missing effect; then run <code>cre update</code> "
+            "again.</p><pre>" + esc(best["how_to_add"]) + "</pre>"
+        )
+    out.append(
+        "<h3>Where it fails</h3><p>Each wall ranked by what a wall law there could "
+        "explain: the misfit left (× noise floor) when that wall alone is given a smooth "
+        "free admittance. The lower, the more likely the wall.</p>"
+    )
+    if where is not None:
+        map_file = where / "diagnosis-map.json"
+        if map_file.is_file():
+            data = json.loads(map_file.read_text(encoding="utf-8"))
+            out.append(viewer(data, diagnosis["misfit"]["normalized"]))
+        png = _png(where, "diagnosis-error-map.png", "what a wall law on each wall explains")
+        out.append(png or image(_localization_figure(diagnosis["localization"]), "walls"))
+    elif diagnosis["localization"]:
+        out.append(image(_localization_figure(diagnosis["localization"]), "walls"))
+    if diagnosis["localization"]:
+        total = diagnosis["misfit"]["normalized"]
+        rows = [
+            [
+                d["patch"],
+                None if d.get("explained") is None else max(total - d["explained"], 0),
+                d.get("explained"),
+                d["share"],
+            ]
+            for d in diagnosis["localization"]
+        ]
+        out.append(
+            table(
+                [
+                    "wall",
+                    "misfit left with a wall law there (× floor)",
+                    "drop (× floor)",
+                    "share of the constitutive error",
+                ],
+                rows,
+            )
+        )
+    if where is not None:
+        out.append(
+            "<p>Residuals per frequency and per microphone:</p>"
+            + _png(where, "diagnosis-residuals.png", "residuals")
+        )
+        out.append(
+            "<p>A second view, the constitutive-error density on the walls (every "
+            "wall declared less reliable; smeared with few microphones, so it shows "
+            "where the wall law is violated rather than which wall to change):</p>"
+            + _png(where, "diagnosis-density-map.png", "constitutive error density")
         )
     if diagnosis["candidates"]:
-        out.append("<h3>Missing effects that would explain the data, best first</h3>")
-        rows = [[c["effect"], c["target"] or "—", c["misfit_after"], c["drop"], c["n_params"],
-                 ", ".join(f"{k} = {num(v)}" for k, v in (c["parameters"] or {}).items()),
-                 c["how_to_add"]] for c in diagnosis["candidates"]]  # fmt: skip
-        out.append(table(["effect", "target", "misfit after", "drop", "parameters",
-                          "fitted values", "how to add it"], rows, text_columns=2))  # fmt: skip
+        out.append(
+            "<h3>Candidates, best first</h3><p>Each fitted to the data; misfits × the "
+            "noise floor; evidence: how much the information criterion favours it over "
+            "the model without it; size: the fitted effect in units of the resolution "
+            "below which it does not matter in practice.</p>"
+        )
+        out.append(_candidates_table(diagnosis["candidates"]))
+    rounds = diagnosis.get("check_rounds") or []
+    if rounds:
+        last = rounds[-1]
+        cls = "key" if last["agrees"] else "key warn"
+        grown = (
+            f" after {len(rounds) - 1} enrichment(s) of the basis (r = "
+            f"{rounds[0]['basis_size']} → {last['basis_size']})"
+            if len(rounds) > 1
+            else ""
+        )
+        out.append(
+            f'<div class="{cls}">Reduced basis checked against the full-order CRE at the '
+            f"leading candidates' states{grown}: e² within {num(100 * last['worst'], 2)} "
+            "%.</div>"
+        )
     return "".join(out)
 
 

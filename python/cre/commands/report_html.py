@@ -23,6 +23,7 @@ img { max-width: 100%; border: 1px solid #eee; margin: 0.5em 0; }
 .key { font-size: 1.05em; background: #f7f9fc; border-left: 4px solid #4a7bd0;
        padding: 0.6em 1em; } .warn { border-left-color: #d0704a; background: #fdf6f2; }
 .small { color: #666; font-size: 0.85em; }
+pre { background: #f6f6f6; border: 1px solid #e2e2e2; padding: 0.6em 1em; overflow-x: auto; }
 """
 
 

@@ -47,7 +47,8 @@ class UpdateOptions:
     chain: int = 1
     progress: bool | None = None
     #: Both stages on a certified reduced basis (True), on the full order
-    #: (False), or on the reduced basis above ``REDUCED_ABOVE`` unknowns (None).
+    #: (False), or on whichever is estimated cheaper (None, see
+    #: :mod:`cre.diagnosis.basis_choice`).
     reduced: bool | None = None
 
 
@@ -269,11 +270,10 @@ def _update(study, output: Path, options: UpdateOptions, echo) -> dict:
     ctx = build_context(study)
     band = ctx.raw.freqs[(ctx.raw.freqs >= ctx.freqs.min()) & (ctx.raw.freqs <= ctx.freqs.max())]
     check_study_passive(study, np.concatenate([ctx.freqs, band]))  # and the forward check's
-    reduced = options.reduced
-    if reduced is None:
-        from cre.commands import REDUCED_ABOVE
+    # On the full order or a reduced basis: the user's choice, else the cheaper by estimate.
+    from cre.diagnosis.basis_choice import choose
 
-        reduced = ctx.model.n_dofs > REDUCED_ABOVE
+    reduced, _ = choose(ctx.functional, ctx.freqs, "update", options.reduced)
     check_workload(ctx.model, len(ctx.freqs), kind="update", reduced=reduced, echo=echo)
     # The nominal models must be usable at every frequency before the folder is made.
     ctx.model.admittance_table(ctx.freqs, nominal_admittance(ctx, ctx.freqs))

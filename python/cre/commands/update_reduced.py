@@ -1,6 +1,6 @@
 """``cre update --reduced``: both stages on a certified reduced basis.
 
-Above :data:`cre.commands.REDUCED_ABOVE` unknowns (or when asked),
+When estimated cheaper (:mod:`cre.diagnosis.basis_choice`) or when asked,
 stage 1 runs on a reduced basis for the band of the updating frequencies (the
 cavity's modes and static corrections for the study's loads, sensors and
 material patches), enriched once at the nominal state, then certified at

@@ -9,6 +9,8 @@ what remains of ``e²`` relative to the noise floor; add the winner to a
 :class:`RevisionHistory` and plot the error falling.
 """
 
+from cre.diagnosis.basis_choice import CostEstimate, choose, estimate
+from cre.diagnosis.buildups import BuildUp, build_ups
 from cre.diagnosis.compare import Comparison, compare, model_frf
 from cre.diagnosis.effects import (
     EFFECT_KINDS,
@@ -23,11 +25,14 @@ from cre.diagnosis.fitting import Fit, fit_effect, objective
 from cre.diagnosis.free_wall import FreeWall, free_admittance
 from cre.diagnosis.leak import hole_impedance, leak_admittance
 from cre.diagnosis.localize import Localization, all_walls_functional, localize
+from cre.diagnosis.pairs import Combined
+from cre.diagnosis.position import SensorPosition, SourcePosition
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
-from cre.diagnosis.render import export_vtu, wall_figure
+from cre.diagnosis.ranking import Candidate
+from cre.diagnosis.render import export_vtu, residual_figure, wall_figure, wall_views
 from cre.diagnosis.revisions import Revision, RevisionHistory
-from cre.diagnosis.screening import Screen, screen_effect, screen_walls
-from cre.diagnosis.suggest import Candidate, Suggestion, suggest
+from cre.diagnosis.screening import Screen, screen_effect, screen_smooth, screen_walls
+from cre.diagnosis.suggest import Suggestion, suggest
 from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Leak, Panel, wall_candidates
 
 __all__ = [
@@ -41,6 +46,17 @@ __all__ = [
     "localize",
     "model_frf",
     "wall_figure",
+    "wall_views",
+    "residual_figure",
+    "BuildUp",
+    "Combined",
+    "CostEstimate",
+    "SensorPosition",
+    "SourcePosition",
+    "build_ups",
+    "choose",
+    "estimate",
+    "screen_smooth",
     "EFFECT_KINDS",
     "Absorber",
     "AdmittanceModelFor",

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cre.diagnosis.problem import ModelState, Problem
+from cre.study_diagnosis import Resolution
 
 #: Effect names of the diagnosis.json contract.
 EFFECT_KINDS = ("absorber", "admittance_model", "panel", "leak", "sound_speed", "bulk_damping",
@@ -72,11 +73,15 @@ class StateDerivative:
     admittance : ndarray, shape (n_freqs, n_patches, k), optional
     sound_speed : ndarray, shape (n_freqs, k), optional
     load_gain : ndarray, shape (n_freqs, n_loads, k), optional
+    sensor_offset : ndarray, shape (n_sensors, dim, k), optional
+    source_offset : ndarray, shape (n_point_sources, dim, k), optional
     """
 
     admittance: np.ndarray | None = None
     sound_speed: np.ndarray | None = None
     load_gain: np.ndarray | None = None
+    sensor_offset: np.ndarray | None = None
+    source_offset: np.ndarray | None = None
 
 
 class Effect:
@@ -85,6 +90,9 @@ class Effect:
     kind: str = ""
     target: str | None = None
     parameters: tuple[EffectParameter, ...] = ()
+    #: Whether :meth:`starts` scans ``e²`` (so a joint fit from other materials
+    #: scans again from there).
+    rescan: bool = False
 
     @property
     def n_params(self) -> int:
@@ -123,6 +131,13 @@ class Effect:
         """Starting points of a fit (physical values), best guess first."""
         return [self.default()]
 
+    def relative_size(
+        self, problem: Problem, state: ModelState, values: dict[str, float], resolution: Resolution
+    ) -> float:
+        """The fitted effect's size in units of its resolution (< 1: physically
+        negligible, see :class:`cre.study_diagnosis.Resolution`)."""
+        return float("inf")
+
     def how_to_add(self, values: dict[str, float]) -> str:
         """The study-file lines and the Python call that add this effect."""
         raise NotImplementedError
@@ -143,6 +158,29 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
+def _ratio(size: float, resolution: float) -> float:
+    """``size/resolution`` (infinite for a zero resolution unless the size is zero too)."""
+    if resolution > 0:
+        return float(size / resolution)
+    return float("inf") if size > 0 else 0.0
+
+
+def scan_minima(
+    effect: Effect, problem: Problem, state: ModelState, grid: Sequence[np.ndarray], keep: int = 2
+) -> list[np.ndarray]:
+    """The ``keep`` deepest local minima of ``Σe²`` over a one-parameter ``grid``
+    (one pass over the frequencies per point): global starts for a local fit."""
+    totals = np.array([problem.evaluate(effect.apply(problem, state, x)[0]).total for x in grid])
+    n = len(totals)
+    minima = [
+        i
+        for i in range(n)
+        if (i == 0 or totals[i] <= totals[i - 1]) and (i == n - 1 or totals[i] <= totals[i + 1])
+    ]
+    minima.sort(key=lambda i: totals[i])
+    return [np.asarray(grid[i], dtype=float) for i in minima[:keep]]
+
+
 class SoundSpeed(Effect):
     """Air at another temperature: the sound speed and the density both change.
 
@@ -154,10 +192,16 @@ class SoundSpeed(Effect):
     """
 
     kind = "sound_speed"
+    rescan = True
 
-    def __init__(self, max_change: float = 40.0):
+    #: Step of the scan that starts a fit, K: e² oscillates with the shift of each
+    #: resonance (a shift by its bandwidth is 2T/Q, 6-30 K for Q of 20-100), so a
+    #: local fit from the model's temperature ends in the nearest of its minima.
+    SCAN_STEP = 2.0
+
+    def __init__(self, lowest: float = -20.0, highest: float = 40.0):
         self.parameters = (
-            EffectParameter("temperature_change", "K", 0.0, -max_change, max_change, scale=10.0,
+            EffectParameter("temperature_change", "K", 0.0, lowest, highest, scale=10.0,
                             description="air temperature minus the model's"),
         )  # fmt: skip
 
@@ -184,8 +228,13 @@ class SoundSpeed(Effect):
         return new, d
 
     def starts(self, problem, state):
-        # e² oscillates with a resonance shift: scan, then refine the best.
-        return [np.array([t]) for t in (0.0, -20.0, -10.0, -5.0, 5.0, 10.0, 20.0)]
+        # A scan over the physical range, then the deepest local minima of it.
+        p = self.parameters[0]
+        grid = np.arange(p.lower, p.upper + 1e-9, self.SCAN_STEP)
+        return scan_minima(self, problem, state, [np.array([t]) for t in grid], keep=3)
+
+    def relative_size(self, problem, state, values, resolution):
+        return _ratio(abs(values["temperature_change"]), resolution.temperature_change)
 
     def sound_speed(self, problem: Problem, values: dict[str, float]) -> float:
         t0 = self._t0(problem)
@@ -206,6 +255,7 @@ class BulkDamping(Effect):
     """
 
     kind = "bulk_damping"
+    rescan = True
 
     def __init__(self):
         self.parameters = (
@@ -219,7 +269,12 @@ class BulkDamping(Effect):
         return new, StateDerivative(sound_speed=(state.sound_speed * 0.5j / root)[:, None])
 
     def starts(self, problem, state):
-        return [np.array([e]) for e in (0.0, 0.01, 0.03, 0.1)]
+        # Over decades: a loss factor acts on every resonance's width at once.
+        grid = (0.0, 1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4)
+        return scan_minima(self, problem, state, [np.array([e]) for e in grid], keep=2)
+
+    def relative_size(self, problem, state, values, resolution):
+        return _ratio(abs(values["loss_factor"]), resolution.loss_factor)
 
     def how_to_add(self, values):
         eta = values["loss_factor"]
@@ -232,6 +287,7 @@ class SourceGain(Effect):
     """Source strength and phase calibration: ``u → μ e^{jφ} u`` per load case."""
 
     kind = "source_gain"
+    rescan = True
 
     def __init__(self, n_loads: int = 1):
         params = []
@@ -257,6 +313,38 @@ class SourceGain(Effect):
                                         * np.pi / 180.0)  # fmt: skip
         new = state.copy(load_gain=state.load_gain * (mu * rot)[None, :])
         return new, StateDerivative(load_gain=d)
+
+    def starts(self, problem, state):
+        """The exact best constant gain of each load, and no change.
+
+        ``e²`` of a load is a quadratic form in its gain ``g``:
+        ``e²(g) = a|g|² − 2 Re(b̄ g) + c`` at every frequency, so the sum over
+        frequencies is too, and two evaluations (at ``g = 1`` with the gradient,
+        at ``g = 0``) give ``a`` and ``b`` and the minimum ``g = b/a`` of every
+        load at once.
+        """
+        at_one = problem.evaluate(state).results
+        at_zero = problem.evaluate(state.copy(load_gain=0 * state.load_gain)).results
+        e1 = np.sum([r.e2 for r in at_one], axis=0)
+        e0 = np.sum([r.e2 for r in at_zero], axis=0)
+        grad = np.sum([r.grad_load for r in at_one], axis=0)  # (n_loads, 2)
+        a = grad[:, 0] - (e1 - e0)
+        b = 0.5 * (a - e1 + e0) - 0.5j * grad[:, 1]
+        best = np.where(a > 0, b / np.where(a > 0, a, 1.0), 1.0)
+        x = np.empty(self.n_params)
+        x[0::2] = np.abs(best)
+        x[1::2] = np.rad2deg(np.angle(best))
+        lo = np.array([p.lower for p in self.parameters])
+        hi = np.array([p.upper for p in self.parameters])
+        return [np.clip(x, lo, hi), self.default()]
+
+    def relative_size(self, problem, state, values, resolution):
+        mags = [abs(v - 1.0) for k, v in values.items() if k.startswith("magnitude")]
+        phs = [abs(v) for k, v in values.items() if k.startswith("phase")]
+        return max(
+            max(_ratio(m, resolution.magnitude) for m in mags),
+            max(_ratio(p, resolution.phase) for p in phs),
+        )
 
     def how_to_add(self, values):
         mags = [v for k, v in values.items() if k.startswith("magnitude")]

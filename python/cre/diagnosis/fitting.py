@@ -22,7 +22,12 @@ import numpy as np
 import scipy.optimize as so
 
 from cre.diagnosis.effects import Effect
+from cre.diagnosis.moved import position_gradient
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
+
+#: A second group of starts is refined when its best start's Σe² is within this
+#: factor of the best start's.
+START_RATIO = 3.0
 
 
 def _pair(z: np.ndarray) -> np.ndarray:
@@ -41,7 +46,12 @@ def objective(problem: Problem, state: ModelState, effect: Effect, x: np.ndarray
     new_state : ModelState
     """
     new, d = effect.apply(problem, state, np.asarray(x, dtype=float))
-    ev = problem.evaluate(new)
+    positions = [
+        (w, o)
+        for w, o in (("sensor", d.sensor_offset), ("source", d.source_offset))
+        if o is not None
+    ]
+    ev = problem.evaluate(new, fields=bool(positions))
     grad = np.zeros(effect.n_params)
     names = problem.patch_names
     # Only the patches the effect moves: a reduced evaluation computes each
@@ -57,6 +67,8 @@ def objective(problem: Problem, state: ModelState, effect: Effect, x: np.ndarray
         if d.load_gain is not None:
             rel = d.load_gain[i] / new.load_gain[i][:, None]  # (n_l, k)
             grad += np.einsum("lc,lck->k", r.grad_load, _pair(rel).transpose(0, 2, 1))
+        for which, dx in positions:
+            grad += np.einsum("pd,pdk->k", position_gradient(problem, i, new, r, which), dx)
     return ev.total, grad, ev, new
 
 
@@ -131,7 +143,9 @@ def fit_effect(
     state : ModelState
     effect : Effect
     starts : list of ndarray, optional
-        Starting points (physical); default ``effect.starts(...)``. Each is
+        Starting points (physical); default ``effect.starts(...)``, or its
+        ``start_groups`` if it has them (a joint fit with materials: the best
+        start of each group is refined and the better end kept). Each start is
         evaluated once and the best is refined.
     max_iterations : int
         L-BFGS-B iterations of the refinement.
@@ -141,7 +155,12 @@ def fit_effect(
     t0 = time.perf_counter()
     count = {"n": 0}
     params = effect.parameters
-    starts = starts if starts is not None else effect.starts(problem, state)
+    if starts is not None:
+        groups = [starts]
+    elif hasattr(effect, "start_groups"):
+        groups = effect.start_groups(problem, state)
+    else:
+        groups = [effect.starts(problem, state)]
     to_u = lambda x: np.array([p.to_internal(v) for p, v in zip(params, x, strict=True)])  # noqa: E731
     to_x = lambda u: np.array([p.to_physical(v) for p, v in zip(params, u, strict=True)])  # noqa: E731
 
@@ -151,22 +170,36 @@ def fit_effect(
         value, grad, _, _ = objective(problem, state, effect, x)
         return value, grad * np.array([p.dphys(v) for p, v in zip(params, x, strict=True)])
 
-    scored = []
-    for x0 in starts:
-        u0 = to_u(np.clip(x0, [p.lower for p in params], [p.upper for p in params]))
-        scored.append((total(u0)[0], u0))
-    scored.sort(key=lambda t: t[0])
-    e_start, u0 = scored[0]
-    scale = max(e_start, 1e-300)
+    lo, hi = [p.lower for p in params], [p.upper for p in params]
     bounds = [p.internal_bounds() for p in params]
-    sol = so.minimize(
-        lambda u: tuple(v / scale for v in total(u)),
-        u0,
-        jac=True,
-        method="L-BFGS-B",
-        bounds=bounds,
-        options={"maxiter": max_iterations, "gtol": 1e-9, "ftol": 1e-13},
-    )
+    ends = []
+    firsts = []
+    for group in groups:
+        if not len(group):
+            continue
+        scored = sorted(
+            ((total(to_u(np.clip(x0, lo, hi)))[0], to_u(np.clip(x0, lo, hi))) for x0 in group),
+            key=lambda t: t[0],
+        )
+        firsts.append(scored[0])
+    best_start = min(e for e, _ in firsts)
+    for e_start, u0 in firsts:
+        # Another group is refined too unless it starts far worse than the best.
+        if e_start > START_RATIO * best_start:
+            continue
+        scale = max(e_start, 1e-300)
+        # ftol: relative progress of Σe² per iteration; 1e-10 of the start is far
+        # below what moves a parameter within its confidence interval.
+        sol = so.minimize(
+            lambda u, s=scale: tuple(v / s for v in total(u)),
+            u0,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+            options={"maxiter": max_iterations, "gtol": 1e-9, "ftol": 1e-10},
+        )
+        ends.append((float(sol.fun) * scale, sol))
+    _, sol = min(ends, key=lambda t: t[0])
     x = to_x(sol.x)
     value, _, ev, new = objective(problem, state, effect, x)
     std = _std_internal(problem, total, sol.x, value) if uncertainty else None
@@ -175,6 +208,24 @@ def fit_effect(
               time.perf_counter() - t0, bool(sol.success), std)  # fmt: skip
     fit.ci95 = fit.interval(0.95)
     return fit
+
+
+def reevaluate(problem: Problem, state: ModelState, fit: Fit) -> Fit:
+    """The fit at the same values, evaluated again (after the reduced basis grew)."""
+    x = fit.effect.vector(fit.values)
+    _, _, ev, new = objective(problem, state, fit.effect, x)
+    new.effects = fit.state.effects
+    return Fit(
+        fit.effect,
+        dict(fit.values),
+        dict(fit.ci95),
+        new,
+        ev,
+        fit.evaluations + 1,
+        fit.seconds,
+        fit.converged,
+        fit.std_internal,
+    )
 
 
 def add_uncertainty(problem: Problem, state: ModelState, fit: Fit) -> Fit:

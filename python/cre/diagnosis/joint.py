@@ -36,15 +36,32 @@ class WithMaterials(Effect):
         replaces it, so that material is left out).
     current : sequence of ndarray
         Their current parameter values (physical), the start of the fit.
+    nominal : sequence of ndarray, optional
+        Their nominal values (the study's): a second group of starts. An update
+        that lacked the effect may have taken the materials far from where
+        they are (a carpet driven to its largest flow resistivity to absorb
+        warm air), and the minimum with the effect may lie near the nominal
+        values instead.
     """
 
-    def __init__(self, effect: Effect, materials: Sequence[AdmittanceModelFor],
-                 current: Sequence[np.ndarray]):  # fmt: skip
-        replaced = effect.target if effect.kind == "admittance_model" else None
-        keep = [i for i, m in enumerate(materials) if m.target != replaced]
+    def __init__(
+        self,
+        effect: Effect,
+        materials: Sequence[AdmittanceModelFor],
+        current: Sequence[np.ndarray],
+        nominal: Sequence[np.ndarray] | None = None,
+    ):
+        # A candidate model for a material (alone or in a pair) replaces its current one.
+        replaced = {
+            e.target for e in getattr(effect, "parts", (effect,)) if e.kind == "admittance_model"
+        }
+        keep = [i for i, m in enumerate(materials) if m.target not in replaced]
         self.effect = effect
         self.materials = [materials[i] for i in keep]
         self.current = [np.asarray(current[i], dtype=float) for i in keep]
+        self.nominal = (
+            None if nominal is None else [np.asarray(nominal[i], dtype=float) for i in keep]
+        )
         self.kind, self.target = effect.kind, effect.target
         self.parameters = tuple(effect.parameters) + tuple(
             replace(p, name=f"{m.target}.{p.name}") for m in self.materials for p in m.parameters
@@ -72,6 +89,9 @@ class WithMaterials(Effect):
 
     def applicable(self, problem: Problem, state: ModelState) -> bool:
         return self.effect.applicable(problem, state)
+
+    def relative_size(self, problem, state, values, resolution):
+        return self.effect.relative_size(problem, state, self.own_values(values), resolution)
 
     def apply(self, problem, state, x):
         xe, xm = self._split(np.asarray(x, dtype=float))
@@ -102,11 +122,51 @@ class WithMaterials(Effect):
         if de.load_gain is not None:
             out.load_gain = np.zeros(state.load_gain.shape + (k,), dtype=complex)
             out.load_gain[..., :ke] = de.load_gain
+        for name in ("sensor_offset", "source_offset"):
+            d = getattr(de, name)
+            if d is not None:
+                padded = np.zeros(d.shape[:-1] + (k,))
+                padded[..., :ke] = d
+                setattr(out, name, padded)
         return new, out
 
     def starts(self, problem, state):
-        return [np.concatenate([np.asarray(s, dtype=float), *self.current])
-                for s in self.effect.starts(problem, state)]  # fmt: skip
+        return [x for group in self.start_groups(problem, state) for x in group]
+
+    def start_groups(self, problem, state) -> list[list[np.ndarray]]:
+        """Starts from the materials' current values and, if they differ, from their
+        nominal ones (the effect's own starts made at each); a fit refines the
+        best of each group."""
+        groups = [
+            [
+                np.concatenate([np.asarray(s, dtype=float), *self.current])
+                for s in self.effect.starts(problem, state)
+            ]
+        ]
+        if self.nominal is None or all(
+            np.allclose(a, b, rtol=1e-6) for a, b in zip(self.nominal, self.current, strict=True)
+        ):
+            return groups
+        # An effect whose starts come from a scan of e² (the air's temperature) scans
+        # again with the nominal materials; a wall law's starts (fitted to the free
+        # admittance of its patches) are kept.
+        own = (
+            self.effect.starts(problem, self._nominal_state(problem, state))
+            if getattr(self.effect, "rescan", False)
+            else [g[: self.effect.n_params] for g in groups[0]]
+        )
+        groups.append([np.concatenate([np.asarray(s, dtype=float), *self.nominal]) for s in own])
+        return groups
+
+    def _nominal_state(self, problem, state):
+        # Kept in the problem's cache: the free-wall cache is keyed by the state's id.
+        key = ("materials at nominal", id(state), tuple(m.target for m in self.materials))
+        if key not in problem.cache:
+            s = state
+            for m, x in zip(self.materials, self.nominal, strict=True):
+                s, _ = m.apply(problem, s, x)
+            problem.cache[key] = (state, s)
+        return problem.cache[key][1]
 
     def describe(self, values):
         again = "; ".join(m.describe({p.name: values[f"{m.target}.{p.name}"]
@@ -126,8 +186,13 @@ class WithMaterials(Effect):
 class MaterialsOnly(WithMaterials):
     """The materials re-fitted alone: the baseline a jointly fitted candidate must beat."""
 
-    def __init__(self, materials: Sequence[AdmittanceModelFor], current: Sequence[np.ndarray]):
-        super().__init__(_Nothing(), materials, current)
+    def __init__(
+        self,
+        materials: Sequence[AdmittanceModelFor],
+        current: Sequence[np.ndarray],
+        nominal: Sequence[np.ndarray] | None = None,
+    ):
+        super().__init__(_Nothing(), materials, current, nominal)
 
 
 class _Nothing(Effect):
@@ -144,18 +209,25 @@ class _Nothing(Effect):
         return "nothing"
 
 
-def current_materials(problem: Problem, models: dict[str, dict],
-                      values: dict[str, dict[str, float]]) -> tuple[list, list]:  # fmt: skip
-    """The materials' current models as effects, and their current values.
+def current_materials(
+    problem: Problem,
+    models: dict[str, dict],
+    values: dict[str, dict[str, float]],
+    nominal: dict[str, dict[str, float]] | None = None,
+) -> tuple:
+    """The materials' current models as effects, their current values and their
+    nominal ones.
 
-    ``models``: material -> {patch: AdmittanceModel}; ``values``: material ->
-    {parameter: value} of the free parameters.
+    ``models``: material -> {patch: AdmittanceModel}; ``values`` and
+    ``nominal``: material -> {parameter: value} of the free parameters
+    (nominal values missing from ``nominal`` are the models' defaults).
     """
-    effects, current = [], []
+    effects, current, start = [], [], []
     for material, per_patch in models.items():
         eff = AdmittanceModelFor(material, per_patch)
         if not eff.applicable(problem, None):
             continue
         effects.append(eff)
         current.append(eff.vector(values[material]))
-    return effects, current
+        start.append(eff.vector((nominal or {}).get(material, {})))
+    return effects, current, start

@@ -37,6 +37,11 @@ class ModelState:
         ``ρ``) sees as a gain on loads and admittances.
     effects : tuple of str
         Descriptions of the effects applied so far.
+    sensor_offset : ndarray, shape (n_sensors, dim), optional
+        Where each microphone really is, relative to where the study says, m
+        (None: where it says).
+    source_offset : ndarray, shape (n_point_sources, dim), optional
+        The same for the point sources.
     """
 
     admittance: np.ndarray
@@ -44,19 +49,32 @@ class ModelState:
     load_gain: np.ndarray
     density_ratio: np.ndarray | None = None
     effects: tuple[str, ...] = ()
+    sensor_offset: np.ndarray | None = None
+    source_offset: np.ndarray | None = None
 
     def __post_init__(self):
         if self.density_ratio is None:
             self.density_ratio = np.ones(len(self.sound_speed))
 
+    @property
+    def moved(self) -> bool:
+        """Whether a sensor or a point source is elsewhere than the study says."""
+        return any(o is not None and np.any(o) for o in (self.sensor_offset, self.source_offset))
+
     def copy(self, **changes) -> ModelState:
         """A copy with some fields replaced (arrays are copied)."""
+
+        def own(a):
+            return None if a is None else a.copy()
+
         base = replace(
             self,
             admittance=self.admittance.copy(),
             sound_speed=self.sound_speed.copy(),
             load_gain=self.load_gain.copy(),
             density_ratio=self.density_ratio.copy(),
+            sensor_offset=own(self.sensor_offset),
+            source_offset=own(self.source_offset),
         )
         return replace(base, **changes)
 
@@ -108,6 +126,8 @@ class Problem:
     measured: np.ndarray
     noise_known: bool = True
     cache: dict = field(default_factory=dict, repr=False)
+    #: CRE evaluations made so far (one per frequency and state).
+    evaluations: int = field(default=0, repr=False)
 
     def __post_init__(self):
         self.freqs = np.asarray(self.freqs, dtype=float).ravel()
@@ -184,7 +204,8 @@ class Problem:
         functional: CreFunctional | None = None,
     ) -> CreResult:  # fmt: skip
         """The CRE of ``state`` at the ``i``-th frequency."""
-        fx = functional or self.functional
+        fx = functional or self.functional_for(state)
+        self.evaluations += 1
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return fx.evaluate(
             self.freqs[i],
@@ -205,9 +226,32 @@ class Problem:
         """
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return CreFunctional.evaluate(
-            self.functional, self.freqs[i], self.measured[i], {}, fixed=fixed,
+            self.functional_for(state), self.freqs[i], self.measured[i], {}, fixed=fixed,
             sound_speed=state.sound_speed[i], load_gain=state.load_gain[i],
         )  # fmt: skip
+
+    def functional_for(self, state: ModelState) -> CreFunctional:
+        """The functional that samples and drives where ``state`` puts the sensors and
+        point sources (the problem's own when nothing moved; see
+        :mod:`cre.diagnosis.moved`). The last few are kept."""
+        if not state.moved:
+            return self.functional
+        from cre.diagnosis.moved import moved_functional
+
+        key = (
+            "moved",
+            _bytes(state.sensor_offset),
+            _bytes(state.source_offset),
+            getattr(getattr(self.functional, "basis", None), "size", None),
+        )
+        if key not in self.cache:
+            kept = [k for k in self.cache if isinstance(k, tuple) and k[:1] == ("moved",)]
+            for old in kept[:-3]:
+                del self.cache[old]
+            self.cache[key] = moved_functional(
+                self.functional, state.sensor_offset, state.source_offset
+            )
+        return self.cache[key]
 
     @property
     def is_reduced(self) -> bool:
@@ -217,6 +261,10 @@ class Problem:
     def evaluate(self, state: ModelState, **kw) -> Evaluation:
         """The CRE of ``state`` at every frequency."""
         return Evaluation([self.evaluate_at(i, state, **kw) for i in range(len(self.freqs))])
+
+
+def _bytes(a) -> bytes | None:
+    return None if a is None else np.ascontiguousarray(a, dtype=float).tobytes()
 
 
 def chi2_scale(problem: Problem, floor: float, best_total: float | None = None) -> float:

@@ -19,6 +19,7 @@ import numpy as np
 
 from cre.diagnosis.effects import Effect
 from cre.diagnosis.fitting import objective
+from cre.diagnosis.free_wall import smooth_key
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
 
 
@@ -107,3 +108,45 @@ def screen_effect(problem: Problem, state: ModelState, effect: Effect) -> Screen
     e_t = objective(problem, state, effect, x)[0]
     return Screen(effect.label, (), float(np.linalg.norm(gu)),
                   _parabola_drop(e0, slope2, e_t, t))  # fmt: skip
+
+
+def screen_smooth(
+    problem: Problem,
+    state: ModelState,
+    base: Evaluation,
+    patches: Sequence[str],
+    max_iterations: int = 25,
+    fits=None,
+    seeds: dict | None = None,
+) -> list[Screen]:
+    """Fit the generic :class:`~cre.diagnosis.walls.SmoothWall` to each patch alone; the
+    drop of ``Σe²`` it achieves is what a wall law there can explain.
+
+    A rigid patch gets the smooth law; a patch with an admittance (a
+    material's) gets a smooth correction of it. Each rigid patch's fitted
+    smooth admittance is kept in the problem's cache (and in ``seeds``, by
+    patch group) as the start of its free-wall fit (:mod:`cre.diagnosis.free_wall`).
+    ``fits``: the runner of the fits (default serial, see :mod:`cre.diagnosis.tasks`).
+    """
+    from cre.diagnosis.tasks import FitTask, serial_fits
+    from cre.diagnosis.walls import SmoothWall
+
+    f_c = float(np.sqrt(problem.freqs.min() * problem.freqs.max()))
+    walls = []
+    for p in patches:
+        m = problem.patch_names.index(p)
+        a = state.admittance[:, m]
+        walls.append(SmoothWall([p], f_c, a / state.density_ratio if np.any(a) else None))
+    tasks = [FitTask(w, starts=[w.default()], max_iterations=max_iterations) for w in walls]
+    out = []
+    for p, wall, fit in zip(
+        patches, walls, (fits or serial_fits)(problem, state, tasks), strict=True
+    ):
+        if wall.base is None:
+            a = wall.admittance(problem, wall.vector(fit.values))[0][:, 0]
+            problem.cache[smooth_key((p,), state)] = a
+            if seeds is not None:
+                seeds[(p,)] = a
+        sens = sum(float(np.hypot(*r.grad_patch[p])) for r in base.results) / problem.rho_c
+        out.append(Screen(p, (p,), sens, max(base.total - fit.total, 0.0)))
+    return out

@@ -1,14 +1,20 @@
 """Which effect is missing: screen every effect on every plausible target, fit the
 best, rank by what remains relative to the noise floor, and say it in words.
 
-Ranking follows the cautions of cre-math §6: error maps are smeared with few
-sensors and a wrong effect can remove most of a large error, so candidates are
-*fitted* and ranked by an information criterion on the misfit that remains,
-counted in noise-floor units: with ``χ² = n_data · Σe² / floor`` (expectation
-``n_data`` for a correct model) the score is ``χ² + (k/2) ln(2 n_data)`` (BIC in
-units of −log-likelihood for complex data, ``k`` real parameters). An effect is
-suggested only if it beats the unchanged model by ``min_evidence``; the
-probabilities quoted are the normalized ``exp(−score)`` of the fitted candidates.
+The steps (ranking: :mod:`cre.diagnosis.ranking`):
+
+1. screening: a smooth wall law on every wall alone (what each wall can
+   explain: the map of :func:`cre.diagnosis.wall_map`), the first-order drop of
+   every effect on the whole cavity, a move of every microphone;
+2. candidate fits: absorber, panel and leak on the walls that explain most,
+   the materials' other models and build-ups, the air's temperature and losses,
+   the source's gain and position, the microphones that explain most; one- and
+   two-parameter effects start from scans over their physical range;
+3. when no single candidate reaches the noise, pairs (:mod:`cre.diagnosis.pairs`);
+4. on a reduced basis, the full-order check of the leading candidates, which
+   enriches the basis and fits again where it fails (:mod:`cre.diagnosis.self_check`);
+5. the answer: the best candidate if the evidence is strong *and* its size
+   matters (:class:`cre.study_diagnosis.Resolution`), else why nothing is worth adding.
 """
 
 from __future__ import annotations
@@ -21,49 +27,22 @@ import numpy as np
 from cre.admittance import AdmittanceModel
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
 from cre.diagnosis.fitting import Fit, add_uncertainty
-from cre.diagnosis.free_wall import smooth_key
 from cre.diagnosis.joint import MaterialsOnly, WithMaterials
-from cre.diagnosis.problem import Evaluation, ModelState, Problem, chi2_scale
-from cre.diagnosis.screening import Screen, screen_effect
-from cre.diagnosis.tasks import FitRunner, FitTask, serial_fits
-from cre.diagnosis.walls import AdmittanceModelFor, SmoothWall, wall_candidates
-from cre.reduced.certificate import E2_TOLERANCE
+from cre.diagnosis.pairs import second_round
+from cre.diagnosis.position import screen_sensors, source_candidates
+from cre.diagnosis.problem import Evaluation, ModelState, Problem
+from cre.diagnosis.ranking import Candidate, noise_quantile, rank
+from cre.diagnosis.screening import Screen, screen_effect, screen_smooth
+from cre.diagnosis.self_check import CHECK_TOLERANCE, CheckRound, checked, full_order_check
+from cre.diagnosis.tasks import FitRunner, FitTask, run_tasks, serial_fits
+from cre.diagnosis.walls import AdmittanceModelFor, wall_candidates
+from cre.diagnosis.words import answer
+from cre.study_diagnosis import Resolution
 
-#: Relative difference of e² between the reduced and the full-order CRE
-#: above which a reduced diagnosis says its answer cannot be trusted (the
-#: certificate's default tolerance).
-CHECK_TOLERANCE = E2_TOLERANCE
+__all__ = ["CHECK_TOLERANCE", "Candidate", "Suggestion", "full_order_check", "suggest"]
 
-
-@dataclass
-class Candidate:
-    """A fitted candidate effect and its standing.
-
-    Attributes
-    ----------
-    fit : Fit
-    normalized : float
-        ``Σe²/floor`` after adding the effect (1: down to the noise).
-    drop : float
-        Fraction of ``Σe²`` removed, ``1 − Σe²_after/Σe²_before``.
-    explained : float
-        Fraction of the error above the noise floor that it removes (0 to 1).
-    score : float
-        ``χ² + (k/2) ln(2 n_data)``; lower is better.
-    probability : float
-        Share of ``exp(−score)`` among the fitted candidates.
-    """
-
-    fit: Fit
-    normalized: float
-    drop: float
-    explained: float
-    score: float
-    probability: float = 0.0
-
-    @property
-    def effect(self) -> Effect:
-        return self.fit.effect
+#: Microphones whose move is fitted (those whose screening predicts most).
+N_SENSORS = 2
 
 
 @dataclass
@@ -84,9 +63,12 @@ class Suggestion:
         The suggested effect, None when nothing is worth adding.
     text : str
         What was found, how sure, and how to add it.
-    full_order_check : list of tuple
-        With a reduced functional: ``(frequency, e² reduced, e² full)`` of the
-        suggested (or best) candidate at the frequencies it weighs most.
+    wall_screens : list of Screen
+        What each wall alone can explain (drop of ``Σe²`` with a smooth wall law).
+    check_rounds : list of CheckRound
+        The full-order checks of a reduced diagnosis, one per round.
+    noise_quantile : float or None
+        99 % quantile of the misfit (× floor) of noise alone.
     """
 
     baseline: Evaluation
@@ -97,14 +79,28 @@ class Suggestion:
     text: str
     baseline_score: float = 0.0
     extra: dict = field(default_factory=dict)
-    full_order_check: list[tuple[float, float, float]] = field(default_factory=list)
+    wall_screens: list[Screen] = field(default_factory=list)
+    check_rounds: list[CheckRound] = field(default_factory=list)
+    noise_quantile: float | None = None
+
+    @property
+    def full_order_check(self) -> list[tuple[float, float, float]]:
+        """``(frequency, e² reduced, e² full)`` of the best candidate in the last
+        round of the full-order check (empty for a full-order diagnosis)."""
+        if not self.check_rounds or not self.candidates:
+            return []
+        label = self.candidates[0].effect.label
+        last = self.check_rounds[-1].rows
+        return [(f, r, e) for name, f, r, e in last if name == label] or [
+            (f, r, e) for _, f, r, e in last
+        ]
 
     @property
     def full_order_agrees(self) -> bool | None:
         """Whether the full-order check held (None: a full-order diagnosis)."""
-        if not self.full_order_check:
+        if not self.check_rounds:
             return None
-        return all(abs(r - f) <= CHECK_TOLERANCE * abs(f) for _, r, f in self.full_order_check)
+        return self.check_rounds[-1].agrees
 
 
 def suggest(
@@ -117,7 +113,11 @@ def suggest(
     n_uncertain: int = 3,
     progress: Callable[[str, int, int], None] | None = None,
     fits: FitRunner | None = None,
-    refit: tuple[Sequence[AdmittanceModelFor], Sequence[np.ndarray]] | None = None,
+    refit: tuple | None = None,
+    resolution: Resolution | None = None,
+    build_ups: Sequence[Effect] = (),
+    check_rounds: int = 3,
+    pairs: bool = True,
 ) -> Suggestion:
     """Rank candidate effects and suggest the one that is missing, if any.
 
@@ -131,7 +131,8 @@ def suggest(
         For each material, alternative admittance models to try, each as
         ``{patch: AdmittanceModel}`` with its thicknesses fixed.
     n_targets : int
-        How many patches (best cheap score first) get absorber, panel and leak fits.
+        How many walls (those a smooth wall law explains most on) get absorber,
+        panel and leak fits.
     min_evidence : float
         How much the best candidate's score must beat the unchanged model's
         (−log-likelihood units; 10 is "very strong" evidence).
@@ -144,165 +145,226 @@ def suggest(
     fits : callable, optional
         Runs the screening and candidate fits (see :mod:`cre.diagnosis.tasks`);
         default :func:`~cre.diagnosis.tasks.serial_fits`, in this process.
-    refit : (materials, values), optional
+    refit : (materials, values[, nominal]), optional
         Fit every candidate together with these materials' current models
-        (:class:`~cre.diagnosis.joint.WithMaterials`), from these values: the
-        diagnosis of an updated model, whose materials may have absorbed part
-        of what is missing. The evidence is then measured against the
-        materials re-fitted alone.
+        (:class:`~cre.diagnosis.joint.WithMaterials`), from these values and
+        from their nominal ones: the diagnosis of an updated model, whose
+        materials may have absorbed part of what is missing. The evidence is
+        then measured against the materials re-fitted alone.
+    resolution : Resolution, optional
+        Sizes below which an effect does not matter (default: the defaults).
+    build_ups : sequence of Effect
+        Other build-ups of the materials (:func:`cre.diagnosis.buildups.build_ups`).
+    check_rounds : int
+        On a reduced basis, enrichments allowed when the full-order check fails.
+    pairs : bool
+        Fit two effects at once when no single one reaches the noise.
     """
     say = progress or (lambda *a: None)
     runner = fits or serial_fits
+    resolution = resolution or Resolution()
     say("screening", 0, 0)
     base = problem.evaluate(state)
-    floor = base.total_floor
     screens: list[Screen] = []
+    walls: list[Screen] = []
     seeds: dict[tuple[str, ...], np.ndarray] = {}
     if effects is None:
-        effects = _screened(problem, state, base, material_models or {}, n_targets, screens,
-                            runner, seeds)  # fmt: skip
+        effects = screened(
+            problem, state, base, material_models or {}, n_targets, screens, walls, runner, seeds
+        ) + list(build_ups)
     effects = [e for e in effects if e.applicable(problem, state)]
-    if refit is not None:
-        effects = [WithMaterials(e, *refit) for e in effects]
-        null_task = [FitTask(MaterialsOnly(*refit))]
-    else:
-        null_task = []
-    tasks = [FitTask(e, seeds=seeds) for e in effects] + null_task
+    joint = _joint(refit)
+    if joint is not None:
+        effects = [WithMaterials(e, *joint) for e in effects]
+    tasks = [FitTask(e, seeds=seeds) for e in effects]
+    null_task = [FitTask(MaterialsOnly(*joint))] if joint is not None else []
     say("fitting candidates", 0, len(tasks))
     finished = []
 
     def done(i: int, fit: Fit) -> None:
         finished.append(i)
-        say(f"fitted {fit.effect.label}", len(finished), len(tasks))
+        say(f"fitted {fit.effect.label}", len(finished), len(tasks) + len(null_task))
 
-    fitted = runner(problem, state, tasks, done)
-    # Without a refit the null model is the unchanged one; with it, the materials
-    # re-fitted alone.
-    null_total = fitted.pop().total if null_task else base.total
-    say("ranking", len(effects), len(effects))
-    best_total = min([f.total for f in fitted] + [base.total, null_total])
-    scale = chi2_scale(problem, floor, best_total)
-    penalty = 0.5 * np.log(2 * problem.n_data)
-    candidates = []
-    for f in fitted:
-        excess = max(base.total - floor, 1e-300)
-        candidates.append(Candidate(
-            fit=f,
-            normalized=f.total / (floor if problem.noise_known else best_total),
-            drop=1.0 - f.total / base.total,
-            explained=float(np.clip((base.total - f.total) / excess, 0.0, 1.0)),
-            score=scale * f.total + penalty * f.n_params,
-        ))  # fmt: skip
-    candidates.sort(key=lambda c: c.score)
-    if candidates:
-        s = np.array([c.score for c in candidates])
-        w = np.exp(-(s - s.min()))
-        for c, p in zip(candidates, w / w.sum(), strict=True):
-            c.probability = float(p)
+    fitted = run_tasks(runner, problem, state, tasks + null_task, done)
+    null = fitted.pop() if null_task else None
+    ranked = _Ranking(problem, state, base, null, fitted, resolution)
+    if pairs and effects:
+        say("pairs", 0, 0)
+        extra = second_round(
+            problem,
+            state,
+            ranked.candidates,
+            joint,
+            runner,
+            min_evidence,
+            n_targets,
+            walls=wall_map(walls, ranked.candidates, ranked.base.total, problem),
+        )
+        if extra:
+            ranked.add(extra)
+    rounds: list[CheckRound] = []
+    if problem.is_reduced and ranked.candidates:
+        rounds = checked(problem, lambda: ranked.leading(), ranked.refit, check_rounds, say=say)
+    candidates = ranked.candidates
+    walls = wall_map(walls, candidates, ranked.base.total, problem)
     for c in candidates[:n_uncertain]:
         add_uncertainty(problem, state, c.fit)
-    base_score = scale * min(base.total, null_total)
-    best = candidates[0] if candidates and base_score - candidates[0].score > min_evidence else None
-    normalized = base.total / (floor if problem.noise_known else best_total)
-    text = _words(normalized, candidates, best, base_score, problem.noise_known)
-    check = []
-    if problem.is_reduced and candidates:
-        say("full-order check", len(effects), len(effects))
-        check = full_order_check(problem, (best or candidates[0]).fit)
-        worst = max(abs(r - f) / abs(f) for _, r, f in check)
-        at = ", ".join(f"{f:g}" for f, _, _ in check)
-        if worst <= CHECK_TOLERANCE:
-            text += (f" (Reduced model checked against the full-order CRE at {at} Hz: "
-                     f"e² within {100 * worst:.2g}%.)")  # fmt: skip
-        else:
-            text += (f" WARNING: at the suggested state the reduced model's e² differs from "
-                     f"the full-order one by up to {100 * worst:.3g}% ({at} Hz): the basis is "
-                     "not accurate there and this ranking cannot be trusted. Enrich the basis "
-                     "at that state (cre.reduced.enrich) or add static corrections for the "
-                     "candidate patches, and diagnose again.")  # fmt: skip
-    return Suggestion(base, normalized, candidates, screens, best, text, base_score,
-                      full_order_check=check)  # fmt: skip
+    say("ranking", len(effects), len(effects))
+    top = candidates[0] if candidates else None
+    best = top if top is not None and top.evidence > min_evidence and not top.negligible else None
+    normalized = ranked.base.total / ranked.unit
+    quantile = noise_quantile(problem.n_data) if problem.noise_known else None
+    text = answer(
+        normalized, candidates, best, problem.noise_known, quantile, resolution, min_evidence
+    )
+    text += _check_words(rounds)
+    return Suggestion(
+        ranked.base,
+        normalized,
+        candidates,
+        screens,
+        best,
+        text,
+        ranked.base_score,
+        wall_screens=walls,
+        check_rounds=rounds,
+        noise_quantile=quantile,
+    )
 
 
-def full_order_check(problem: Problem, fit: Fit, n: int = 2) -> list[tuple[float, float, float]]:
-    """Reduced and full-order ``e²`` of a fitted state where it weighs most.
-
-    The frequencies are the ``n`` with the largest reduced ``e²`` of the fitted
-    state, where an error of the basis would change the ranking most.
-    """
-    e2 = fit.evaluation.e2
-    picks = np.sort(np.argsort(-e2)[:n])
-    out = []
-    for i in picks:
-        full = problem.evaluate_full_at(int(i), fit.state)
-        out.append((float(problem.freqs[i]), float(e2[i]), float(full.total)))
-    return out
+#: Kinds whose fitted drop counts for the map of their walls.
+_WALL_KINDS = ("absorber", "panel", "leak", "admittance_model")
 
 
-def _screened(problem, state, base, material_models, n_targets, screens, runner,
-              seeds) -> list[Effect]:  # fmt: skip
+def wall_map(
+    screens: list[Screen], candidates: Sequence[Candidate], base_total: float, problem: Problem
+) -> list[Screen]:
+    """What each wall can explain: the largest drop of ``Σe²`` that a wall law there
+    achieved alone, the screening's smooth law or a fitted candidate on it (an
+    absorber, a panel, a leak, a material's other model). A resonant panel falls
+    between the smooth law's frequencies; its fit does not."""
+    best = {s.name: s for s in screens}
+    for c in candidates:
+        if c.effect.kind not in _WALL_KINDS:
+            continue
+        inner = getattr(c.effect, "effect", c.effect)
+        for p in getattr(inner, "patches", ()):
+            drop = base_total - c.fit.total
+            s = best.get(p)
+            if s is not None and drop > s.predicted_drop:
+                best[p] = Screen(s.name, s.patches, s.sensitivity, drop)
+    return sorted(best.values(), key=lambda s: -s.predicted_drop)
+
+
+def _joint(refit):
+    """``(materials, current, nominal)`` of a refit, or None."""
+    if refit is None:
+        return None
+    materials, current, *rest = refit
+    return (materials, current, rest[0] if rest else None)
+
+
+class _Ranking:
+    """The fitted candidates, ranked, and what it takes to fit the leading ones again."""
+
+    def __init__(self, problem, state, base, null, fits, resolution):
+        self.problem, self.state, self.resolution = problem, state, resolution
+        self.base, self.null, self.fits = base, null, list(fits)
+        self._rank()
+
+    def _rank(self):
+        pb = self.problem
+        null_total = self.null.total if self.null is not None else self.base.total
+        floor = self.base.total_floor
+        self.candidates, self.base_score = rank(
+            pb, self.state, self.fits, self.base.total, null_total, floor, self.resolution
+        )
+        best_total = min([f.total for f in self.fits] + [self.base.total, null_total])
+        self.unit = floor if pb.noise_known else best_total
+
+    def add(self, fits):
+        self.fits += list(fits)
+        self._rank()
+
+    def leading(self, n: int = 3) -> list[Candidate]:
+        return self.candidates[:n]
+
+    def refit(self, lead: list[Candidate]) -> None:
+        """Fit the leading candidates (and the null model) again from their values on
+        the grown basis, and evaluate the others there."""
+        from cre.diagnosis.fitting import fit_effect, reevaluate
+
+        pb, state = self.problem, self.state
+        again = {id(c.fit) for c in lead}
+        self.fits = [
+            fit_effect(
+                pb,
+                state,
+                f.effect,
+                starts=[f.effect.vector(f.values)],
+                max_iterations=40,
+                uncertainty=False,
+            )
+            if id(f) in again
+            else reevaluate(pb, state, f)
+            for f in self.fits
+        ]
+        self.base = pb.evaluate(state)
+        if self.null is not None:
+            self.null = fit_effect(
+                pb,
+                state,
+                self.null.effect,
+                starts=[self.null.effect.vector(self.null.values)],
+                max_iterations=40,
+                uncertainty=False,
+            )
+        self._rank()
+
+
+def _check_words(rounds: list[CheckRound]) -> str:
+    if not rounds:
+        return ""
+    last = rounds[-1]
+    at = ", ".join(sorted({f"{f:g}" for _, f, _, _ in last.rows}, key=float))
+    grown = (
+        f" after {len(rounds) - 1} enrichment(s) of the basis at the candidates' states "
+        f"(r = {rounds[0].basis_size} → {last.basis_size})"
+        if len(rounds) > 1
+        else ""
+    )
+    if last.agrees:
+        return (
+            f" (Reduced model checked against the full-order CRE at {at} Hz{grown}: e² "
+            f"within {100 * last.worst:.2g}%.)"
+        )
+    return (
+        f" WARNING: at the leading candidates' states the reduced model's e² still differs "
+        f"from the full-order one by up to {100 * last.worst:.3g}% ({at} Hz){grown}: the "
+        "basis is not accurate there and this ranking cannot be trusted; diagnose on the "
+        "full order (cre diagnose --full-order)."
+    )
+
+
+def screened(
+    problem, state, base, material_models, n_targets, screens, walls, runner, seeds
+) -> list[Effect]:
+    """The candidates worth fitting; fills ``screens`` (every cheap score) and ``walls``
+    (what each wall alone explains)."""
     driven = problem.driven_patches()
-    rigid = [p for m, p in enumerate(problem.patch_names)
-             if np.all(state.admittance[:, m] == 0) and p not in driven]  # fmt: skip
-    walls = screen_smooth(problem, state, base, rigid, fits=runner, seeds=seeds)
+    candidates_walls = [p for p in problem.patch_names if p not in driven]
+    walls += screen_smooth(problem, state, base, candidates_walls, fits=runner, seeds=seeds)
+    walls.sort(key=lambda s: -s.predicted_drop)
     cavity = [SoundSpeed(), BulkDamping(), SourceGain(problem.functional.n_loads)]
+    cavity = [e for e in cavity if e.applicable(problem, state)]
     glob = [screen_effect(problem, state, e) for e in cavity]
-    screens.extend(sorted(walls + glob, key=lambda s: -s.predicted_drop))
-    chosen = sorted(walls, key=lambda s: -s.predicted_drop)[:n_targets]
-    effects: list[Effect] = wall_candidates(problem, [s.name for s in chosen])
+    sensors = screen_sensors(problem, state, base)
+    screens.extend(sorted(walls + glob + [s for s, _ in sensors], key=lambda s: -s.predicted_drop))
+    rigid = [
+        s for s in walls if np.all(state.admittance[:, problem.patch_names.index(s.name)] == 0)
+    ]
+    effects: list[Effect] = wall_candidates(problem, [s.name for s in rigid[:n_targets]])
     for material, options in material_models.items():
         effects += [AdmittanceModelFor(material, models) for models in options]
-    return effects + cavity
-
-
-def screen_smooth(problem: Problem, state: ModelState, base: Evaluation,
-                  patches: Sequence[str], max_iterations: int = 25,
-                  fits: FitRunner | None = None,
-                  seeds: dict | None = None) -> list[Screen]:  # fmt: skip
-    """Fit the generic :class:`~cre.diagnosis.walls.SmoothWall` to each patch; the
-    drop of ``Σe²`` it achieves is the patch's screening score.
-
-    Each patch's fitted smooth admittance is kept in the problem's cache (and
-    in ``seeds``, by patch group) as the start of its free-wall fit.
-    """
-    f_c = float(np.sqrt(problem.freqs.min() * problem.freqs.max()))
-    walls = [SmoothWall([p], f_c) for p in patches]
-    tasks = [FitTask(w, starts=[w.default()], max_iterations=max_iterations) for w in walls]
-    out = []
-    for p, wall, fit in zip(patches, walls, (fits or serial_fits)(problem, state, tasks),
-                            strict=True):  # fmt: skip
-        a = wall.admittance(problem, wall.vector(fit.values))[0][:, 0]
-        problem.cache[smooth_key((p,), state)] = a
-        if seeds is not None:
-            seeds[(p,)] = a
-        sens = sum(float(np.hypot(*r.grad_patch[p])) for r in base.results) / problem.rho_c
-        out.append(Screen(p, (p,), sens, base.total - fit.total))
-    return out
-
-
-def _words(normalized, candidates, best, base_score, noise_known) -> str:
-    unit = "the noise floor" if noise_known else "the best fit's misfit (noise unknown)"
-    head = f"The model's misfit is {normalized:.3g} × {unit}."
-    if best is None:
-        if normalized < 2.0 or not candidates:
-            return head + " It explains the data down to the noise: nothing to add."
-        c = candidates[0]
-        return head + (f" No candidate explains it convincingly (best: {c.effect.label}, "
-                       f"{c.normalized:.3g} × floor after); the missing effect may not be "
-                       "among the candidates.")  # fmt: skip
-    parts = [f"{c.effect.label} explains {100 * c.explained:.0f}% of the excess error "
-             f"(→ {c.normalized:.3g} × floor)" for c in candidates[:3]]  # fmt: skip
-    sure = best.probability
-    confidence = "almost certain" if sure > 0.99 else "likely" if sure > 0.8 else "uncertain"
-    fitted = best.effect.describe(best.fit.values)
-    within = (
-        " That is down to the noise."
-        if best.normalized < 2.0
-        else (" Something remains above the noise: diagnose again after adding it.")
-    )
-    return (
-        f"{head} Found: {fitted}. "
-        + "; ".join(parts)
-        + f". Confidence: {confidence} (probability {sure:.2f} among the fitted "
-        f"candidates).{within} To add it: {best.effect.how_to_add(best.fit.values)}"
-    )
+    moved = [e for s, e in sorted(sensors, key=lambda t: -t[0].predicted_drop)[:N_SENSORS]]
+    return effects + cavity + moved + source_candidates(problem)

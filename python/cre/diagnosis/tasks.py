@@ -59,6 +59,43 @@ def run_fit(problem: Problem, state: ModelState, task: FitTask) -> Fit:
                       max_iterations=task.max_iterations, uncertainty=False)  # fmt: skip
 
 
+def moves_points(effect: Effect) -> bool:
+    """Whether an effect moves a sensor or a source: its fits need the fields and
+    the basis' vectors, so they run where the problem was built."""
+    inner = getattr(effect, "effect", effect)
+    parts = getattr(inner, "parts", (inner,))
+    return any(p.kind in ("sensor_position", "source_position") for p in parts)
+
+
+def run_tasks(
+    runner: FitRunner,
+    problem: Problem,
+    state: ModelState,
+    tasks: Sequence[FitTask],
+    done: Callable[[int, Fit], None] | None = None,
+) -> list[Fit]:
+    """The fits of ``tasks`` in their order: those that move points here (see
+    :func:`moves_points`), the others with ``runner``."""
+    local = [i for i, t in enumerate(tasks) if moves_points(t.effect)]
+    away = [i for i in range(len(tasks)) if i not in local]
+    out: list = [None] * len(tasks)
+
+    def relay(order):
+        def inner(j, fit):
+            out[order[j]] = fit
+            if done is not None:
+                done(order[j], fit)
+
+        return inner
+
+    if away:
+        for j, fit in enumerate(runner(problem, state, [tasks[i] for i in away], relay(away))):
+            out[away[j]] = fit
+    for j, fit in enumerate(serial_fits(problem, state, [tasks[i] for i in local], relay(local))):
+        out[local[j]] = fit
+    return out
+
+
 def serial_fits(
     problem: Problem,
     state: ModelState,

@@ -17,7 +17,7 @@ import numpy as np
 import scipy.optimize as so
 
 from cre.admittance import AdmittanceModel, ValidityRangeWarning, get_model, panel_model
-from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative
+from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative, _ratio
 from cre.diagnosis.free_wall import free_admittance
 from cre.diagnosis.leak import leak_admittance_and_derivative
 from cre.diagnosis.problem import Problem
@@ -44,6 +44,11 @@ class WallEffect(Effect):
     def admittance(self, problem: Problem, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Admittance per frequency and patch (n_f, n_t), and ``∂A/∂θ`` (n_f, n_t, k)."""
         raise NotImplementedError
+
+    def relative_size(self, problem, state, values, resolution):
+        # The largest normalized admittance the law gives over the band.
+        a = self.admittance(problem, self.vector(values))[0]
+        return _ratio(float(np.max(np.abs(a))) * problem.rho_c, resolution.admittance)
 
     def applicable(self, problem, state):
         # A new wall law belongs on a rigid, undriven patch.
@@ -94,10 +99,29 @@ class WallEffect(Effect):
                 continue
             found.append((float(np.sum(sol.fun**2)), sol.x))
         found.sort(key=lambda t: t[0])
-        return [
+        out = [
             np.array([p.to_physical(v) for p, v in zip(self.parameters, u, strict=True)])
             for _, u in found[:3]
         ] or [self.default()]
+        return out + [self._quietest(problem)]
+
+    def _quietest(self, problem) -> np.ndarray:
+        """The corner of the parameter bounds with the smallest admittance: a law that
+        cannot vanish (a panel, an absorber) gets a start that is nearly rigid."""
+        import itertools
+
+        corners = [
+            np.array(c) for c in itertools.product(*[(p.lower, p.upper) for p in self.parameters])
+        ]
+        if len(corners) > 64:
+            return self.default()
+        sizes = []
+        for c in corners:
+            try:
+                sizes.append(float(np.max(np.abs(self.admittance(problem, c)[0]))))
+            except (ValueError, FloatingPointError, ZeroDivisionError):
+                sizes.append(np.inf)
+        return corners[int(np.argmin(sizes))]
 
 
 class ModelWall(WallEffect):
@@ -208,8 +232,8 @@ class AdmittanceModelFor(ModelWall):
 
     kind = "admittance_model"
 
-    def __init__(self, material: str, models: Mapping[str, AdmittanceModel]):
-        super().__init__(models)
+    def __init__(self, material: str, models: Mapping[str, AdmittanceModel], overrides=None):
+        super().__init__(models, overrides=overrides)
         self.target = material
 
     @property
@@ -218,6 +242,13 @@ class AdmittanceModelFor(ModelWall):
 
     def applicable(self, problem, state):
         return set(self.patches) == set(problem.functional.materials.get(self.target, ()))
+
+    def relative_size(self, problem, state, values, resolution):
+        # How far the new law moves the material's admittance from what it is.
+        a = self.admittance(problem, self.vector(values))[0]
+        idx = [problem.patch_names.index(p) for p in self.patches]
+        change = np.abs(a * state.density_ratio[:, None] - state.admittance[:, idx])
+        return _ratio(float(np.max(change)) * problem.rho_c, resolution.admittance)
 
     def how_to_add(self, values):
         text = self._material_lines(self.target, values)
@@ -273,14 +304,20 @@ class SmoothWall(WallEffect):
 
     kind = "absorber"
 
-    def __init__(self, patches: Sequence[str], f_c: float):
+    def __init__(self, patches: Sequence[str], f_c: float, base: np.ndarray | None = None):
         self.patches = tuple(patches)
         self.target = "+".join(patches)
         self.f_c = float(f_c)
+        #: The admittance the law corrects (m/(Pa·s) per diagnosis frequency; 0: rigid).
+        self.base = None if base is None else np.asarray(base, dtype=complex)
         self.parameters = tuple(
             EffectParameter(f"{part}{b}", "", 0.0, -20.0, 20.0, scale=0.05)
             for b in range(3) for part in ("re", "im")
         )  # fmt: skip
+
+    def applicable(self, problem, state):
+        # Any undriven wall: a rigid one gets a law, a material's is corrected.
+        return not set(self.patches) & set(problem.driven_patches())
 
     def basis(self, freqs):
         f = np.asarray(freqs) / self.f_c
@@ -292,7 +329,10 @@ class SmoothWall(WallEffect):
         jac = np.zeros((len(problem.freqs), 1, 6), dtype=complex)
         jac[:, 0, 0::2] = phi
         jac[:, 0, 1::2] = 1j * phi
-        return (phi @ c)[:, None], jac
+        a = phi @ c
+        if self.base is not None:
+            a = a + self.base
+        return a[:, None], jac
 
 
 def wall_candidates(problem: Problem, patches: Sequence[str]) -> list[WallEffect]:

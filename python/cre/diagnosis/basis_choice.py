@@ -1,0 +1,178 @@
+"""Full order or reduced basis: the cheaper one for this model and these frequencies.
+
+A diagnosis (and an update) makes a known order of passes over its
+frequencies, each one CRE evaluation per frequency. On the full order an
+evaluation is one sparse factorization of ``Z``; on a reduced basis it is a
+dense ``r × r`` one, after the basis is built (the cavity's modes and the
+static corrections, each a solve with one real factorization of
+``K − σM₀``) and enriched. :func:`estimate` puts numbers on both from the
+model's size, the band, the number of frequencies and, when the choice is
+close, a timed factorization of each kind on this model and this machine;
+:func:`choose` takes the cheaper.
+
+The constants below were measured with ``benches/basis_choice.py`` (3D box
+and cabin, P2, 2k to 60k unknowns, 2 cores).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from cre.limits import solve_cost
+
+#: Passes over the frequencies of a diagnosis: screening (a smooth wall law per
+#: wall, the scans, the microphones) and the candidate fits (about 15 with
+#: materials re-fitted, each refined from two groups of starts). Measured
+#: 700-1600 on the blind box and the cabin.
+PASSES_FIXED = 500
+PASSES_PER_WALL = 60
+#: Passes of an update: stage 1 (L-BFGS per frequency, measured 9-35 evaluations),
+#: the forward check and the misfits.
+UPDATE_PASSES = 30
+#: A reduced evaluation, s: the dense LDLᵀ of ``Z_r`` and its solves (``r³``) and
+#: the Python around it. Measured 1.2 ms at r = 300 on 2 cores.
+REDUCED_OVERHEAD = 4e-4
+REDUCED_AT_300 = 8e-4
+#: Building a basis, s: the Lanczos' dense work per mode, and solves per mode.
+BASIS_FIXED = 1.0
+BASIS_PER_MODE = 0.04
+SOLVES_PER_MODE = 3.0
+#: Static corrections per patch (its load and its sketch) and enrichment columns
+#: (certificate rounds, the full-order check), in solves.
+SOLVES_PER_PATCH = 17
+ENRICH_SOLVES = 150
+#: Above this ratio of the estimates the choice is clear without timing anything.
+CLEAR_RATIO = 5.0
+
+
+@dataclass(frozen=True)
+class CostEstimate:
+    """Estimated seconds of one run on each path.
+
+    Attributes
+    ----------
+    full, reduced : float
+        s.
+    n_dofs, n_freqs, n_modes, basis_size : int
+    evaluation_full, evaluation_reduced : float
+        One CRE evaluation, s (the full one timed when ``timed``).
+    timed : bool
+        Whether a factorization was timed on this machine.
+    """
+
+    full: float
+    reduced: float
+    n_dofs: int
+    n_freqs: int
+    n_modes: int
+    basis_size: int
+    evaluation_full: float
+    evaluation_reduced: float
+    timed: bool
+
+    @property
+    def reduced_is_cheaper(self) -> bool:
+        return self.reduced < self.full
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def mode_count(model, band_high: float, cutoff: float = 1.5) -> int:
+    """Weyl's estimate of the rigid-cavity modes below ``cutoff × band_high`` (Hz)."""
+    k = 2 * np.pi * cutoff * band_high / model.fluid.sound_speed
+    pts = model.mesh.points[:, : model.dim]
+    size = np.ptp(pts, axis=0)
+    measure = float(np.prod(size))  # the bounding box: a cabin is close to its box
+    if model.dim == 3:
+        return int(measure * k**3 / (6 * np.pi**2) + 1)
+    return int(measure * k**2 / (4 * np.pi) + 1)
+
+
+def _timed_full(functional, frequency: float) -> float:
+    """Seconds of one full-order CRE evaluation (the second of two: the first
+    includes the symbolic analysis)."""
+    meas = np.zeros((functional.n_loads, functional.n_sensors), dtype=complex)
+    times = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        functional.evaluate(frequency, meas, {}, fit_gain=False)
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def _timed_solve(model) -> float:
+    """Seconds of one solve with the real shifted factor (factorization amortized
+    over the basis' solves: it is one of them)."""
+    from cre.reduced.shift import ShiftedSolver
+
+    t0 = time.perf_counter()
+    solver = ShiftedSolver(model, -1.0)
+    t_factor = time.perf_counter() - t0
+    b = np.ones((model.n_dofs, 16))
+    t0 = time.perf_counter()
+    solver.solve(b)
+    return (time.perf_counter() - t0) / 16 + t_factor / 200
+
+
+def estimate(functional, freqs, kind: str = "diagnose", timed: bool | None = None) -> CostEstimate:
+    """Estimated seconds of a diagnosis (or an update) on the full order and reduced.
+
+    Parameters
+    ----------
+    functional : CreFunctional
+        The study's full-order CRE (its model, sensors, loads, materials).
+    freqs : array_like
+        The frequencies, Hz.
+    kind : {"diagnose", "update"}
+    timed : bool, optional
+        Time one full-order evaluation and one shifted solve on this machine
+        (default: only when the untimed estimates are within :data:`CLEAR_RATIO`).
+    """
+    model = functional.model
+    freqs = np.asarray(freqs, dtype=float)
+    n_f, n = len(freqs), model.n_dofs
+    n_patches = len(model.patch_names)
+    n_modes = mode_count(model, float(freqs.max()))
+    r = n_modes + SOLVES_PER_PATCH * n_patches + 4 * functional.n_sensors + 60
+    t_red = REDUCED_OVERHEAD + REDUCED_AT_300 * (r / 300.0) ** 3
+    _, t_full = solve_cost(n, model.dim)
+    t_full *= 1.5  # a CRE evaluation: the factorization and 1 + n_sensors solves
+    t_solve = t_full / 30.0
+
+    def costs(t_full, t_solve):
+        if kind == "update":
+            passes = UPDATE_PASSES
+        else:
+            passes = PASSES_FIXED + PASSES_PER_WALL * n_patches
+        solves = SOLVES_PER_MODE * n_modes + SOLVES_PER_PATCH * n_patches + ENRICH_SOLVES
+        basis = BASIS_FIXED + BASIS_PER_MODE * n_modes + solves * t_solve
+        # Both paths make a few full-order evaluations: the reduced one in its checks.
+        full = passes * n_f * t_full
+        reduced = basis + passes * n_f * t_red + 6 * t_full
+        return full, reduced
+
+    full, reduced = costs(t_full, t_solve)
+    clear = max(full, reduced) > CLEAR_RATIO * min(full, reduced)
+    do_time = (not clear) if timed is None else timed
+    if do_time:
+        t_full = _timed_full(functional, float(freqs.max()))
+        t_solve = _timed_solve(model)
+        full, reduced = costs(t_full, t_solve)
+    return CostEstimate(
+        float(full), float(reduced), n, n_f, n_modes, r, float(t_full), float(t_red), bool(do_time)
+    )
+
+
+def choose(
+    functional, freqs, kind: str = "diagnose", reduced: bool | None = None
+) -> tuple[bool, CostEstimate | None]:
+    """Whether to run on a reduced basis, and the estimate that decided (None when
+    the user chose with ``reduced``)."""
+    if reduced is not None:
+        return bool(reduced), None
+    est = estimate(functional, freqs, kind)
+    return est.reduced_is_cheaper, est
