@@ -174,12 +174,24 @@ def test_diagnosis_json_contract(box_case):
     s, pb, state = box_case
     res = suggest(pb, state, effects=[Absorber("z1"), SoundSpeed()])
     data = json.loads(json.dumps(diagnosis_dict(res, localize(pb, state))))
-    assert set(data) == {"misfit", "localization", "candidates", "full_order_check"}
-    assert data["full_order_check"] == []  # a full-order diagnosis
-    assert set(data["misfit"]) == {"normalized", "noise_floor"}
+    assert {"misfit", "localization", "candidates", "full_order_check", "answer"} <= set(data)
+    assert data["full_order_check"] == [] and data["check_rounds"] == []  # full order
+    assert {"normalized", "noise_floor", "per_frequency", "per_sensor"} <= set(data["misfit"])
     for c in data["candidates"]:
-        assert set(c) == {"effect", "target", "misfit_after", "drop", "n_params", "parameters",
-                          "how_to_add"}  # fmt: skip
+        assert {
+            "effect",
+            "target",
+            "misfit_after",
+            "drop",
+            "n_params",
+            "parameters",
+            "how_to_add",
+            "materials",
+            "evidence",
+            "size",
+            "negligible",
+        } <= set(c)
+    assert data["answer"] == {"found": True, "label": "absorber on z1", "negligible": False}
     assert data["candidates"][0]["effect"] == "absorber"
     assert data["candidates"][0]["target"] == "z1"
     assert "[[material]]" in data["candidates"][0]["how_to_add"]

@@ -204,7 +204,7 @@ def second_round(
     runner,
     min_evidence: float,
     n_targets: int = 2,
-    n_first: int = 2,
+    n_first: int = 1,
     walls=(),
 ) -> list:
     """Pairs of effects, when no single candidate brings the misfit to the noise.
