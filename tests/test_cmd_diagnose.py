@@ -71,16 +71,11 @@ def test_dask_cluster_gives_the_serial_diagnosis(serial, hidden_carpet, tmp_path
     assert data == serial[1]
 
 
-def test_workers_get_the_reduced_basis_and_give_the_serial_numbers(
-    hidden_carpet, tmp_path, capsys, monkeypatch
-):
-    import cre.diagnosis.command
-
-    # Any size is "large": the diagnosis runs on a certified reduced basis, which the
-    # workers receive as projected operators (they do not build one of their own).
-    monkeypatch.setattr(cre.diagnosis.command, "REDUCED_ABOVE", 0)
-    run(capsys, "diagnose", hidden_carpet, "-o", tmp_path / "serial")
-    run(capsys, "diagnose", hidden_carpet, "-o", tmp_path / "w2", "--workers", 2)
+def test_workers_get_the_reduced_basis_and_give_the_serial_numbers(hidden_carpet, tmp_path, capsys):
+    # The diagnosis runs on a certified reduced basis, which the workers receive as
+    # projected operators (they do not build one of their own).
+    run(capsys, "diagnose", hidden_carpet, "-o", tmp_path / "serial", "--reduced")
+    run(capsys, "diagnose", hidden_carpet, "-o", tmp_path / "w2", "--workers", 2, "--reduced")
     (_, serial), (timing, data) = diagnosis(tmp_path / "serial"), diagnosis(tmp_path / "w2")
     assert "Reduced model checked against the full-order CRE" in serial["summary"]
     assert timing["executor"].startswith("2 local processes")
@@ -108,11 +103,15 @@ def test_beside_an_update_the_diagnosis_starts_from_the_updated_materials(
     study = load_study(hidden_carpet)
     updated = read_updated_materials(study, folder / "update.json")
     pb, state, _ = problem_from_study(study, start=updated.admittance)
-    assert pb.evaluate(state).total == update["misfit"]["updated"]["e2"]  # the same computation
+    # The update sums e² in frequency order (NumPy's sum would group the terms otherwise).
+    e2 = sum(pb.evaluate(state).e2.tolist())
+    assert e2 == update["misfit"]["updated"]["e2"]  # the same computation
     # Fitted with the headliner free again, the missing carpet is found.
     best = data["candidates"][0]
     assert (best["effect"], best["target"]) == ("absorber", "floor")
-    assert "headliner.flow_resistivity" in best["parameters"]
+    # Its own parameters apart from the materials re-fitted with it.
+    assert set(best["parameters"]) == {"flow_resistivity", "thickness"}
+    assert "headliner.flow_resistivity" in best["materials"]
 
 
 def test_an_update_of_another_study_is_refused(hidden_carpet, tmp_path, capsys):
@@ -128,3 +127,18 @@ def test_an_update_of_another_study_is_refused(hidden_carpet, tmp_path, capsys):
     assert code == 1 and err.count("\n") == 1
     assert "is the update of" in err and "other.toml" in err
     assert sorted(p.name for p in folder.iterdir()) == before
+
+
+def test_beside_an_update_on_a_reduced_basis_on_workers(hidden_carpet, tmp_path, capsys):
+    # The documented workflow with both commands on a reduced basis: the updated
+    # materials' admittances are evaluated one frequency at a time by the certificate.
+    folder = tmp_path / "results"
+    run(capsys, "update", hidden_carpet, "-o", folder, "--reduced")
+    run(capsys, "diagnose", hidden_carpet, "-o", folder, "--reduced", "--workers", 2)
+    timing, data = diagnosis(folder)
+    assert timing["executor"].startswith("2 local processes")
+    assert data["basis"]["reduced"] and data["basis"]["chosen_by"] == "user"
+    assert data["start"]["from"] == "update.json"
+    assert data["check_rounds"] and data["check_rounds"][-1]["agrees"]
+    best = data["candidates"][0]
+    assert (best["effect"], best["target"]) == ("absorber", "floor")

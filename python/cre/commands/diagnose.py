@@ -140,7 +140,8 @@ def _diagnose(
             for p in folder.path.rglob("*")
             if p.is_file() and p.relative_to(folder.path) not in kept and p.name != "diagnosis.json"
         )
-        result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
+        timing = {**result.get("timing", {}), "executor": loops.label, "seconds": seconds}
+        result = {**result, "timing": timing}
         result["sha256"] = {str(p.relative_to(folder.path)): sha256_of(p) for p in written}
         folder.write_json("diagnosis.json", result)
     basis = result.get("basis", {})

@@ -217,9 +217,11 @@ def run_diagnose(
         "size": pb.functional.basis.size if pb.is_reduced else None,
         **choice,
     }
-    data["evaluations"] = {
-        "total": pb.evaluations,
-        "passes": pb.evaluations / len(pb.freqs),
+    # What this process did and how long it took: not part of the answer, which is the
+    # same whether the fits ran here or on workers.
+    data["timing"] = {
+        "evaluations_here": pb.evaluations,
+        "passes_here": pb.evaluations / len(pb.freqs),
         "problem_seconds": t_problem,
     }
     _write_maps(folder, pb, loc)
