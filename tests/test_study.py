@@ -271,3 +271,29 @@ def test_measurement_units_and_convention(case, example, tmp_path):
         ),
     ]:
         fails(case(base + pair + f"{key} = {value}\n"), "line 29", message)
+
+
+def test_diagnosis_section_defaults_and_overrides(case):
+    from cre.study_diagnosis import Resolution
+
+    assert load_study(case(BASE)).diagnosis.resolution == Resolution()
+    study = load_study(case(BASE + "\n[diagnosis]\nresolution = { temperature_change = 1.5, "
+                            "position = 0.02 }\ncheck_rounds = 5\n"))  # fmt: skip
+    r = study.diagnosis.resolution
+    assert (r.temperature_change, r.position, r.loss_factor) == (1.5, 0.02, 1e-3)
+    assert study.diagnosis.check_rounds == 5
+
+
+@pytest.mark.parametrize(
+    "section, expected",
+    [
+        ("resolution = { temperature = 1.0 }", ["line 28", "temperature", "temperature_change"]),
+        ("resolution = { position = -0.01 }", ["line 28", "position", "must be ≥ 0"]),
+        ("check_rounds = 2.5", ["line 28", "check_rounds", "whole number"]),
+        ("check_rounds = 50", ["line 28", "check_rounds", "outside the allowed range"]),
+        ("rounds = 2", ["line 28", "[diagnosis] rounds", "check_rounds"]),
+    ],
+)
+def test_diagnosis_section_mistakes(case, section, expected):
+    message = fails(case(BASE + f"\n[diagnosis]\n{section}\n"), *expected)
+    assert message.count("\n") == 0

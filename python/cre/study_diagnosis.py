@@ -3,10 +3,15 @@
 .. code-block:: toml
 
     [diagnosis]
-    # Sizes below which a fitted effect does not matter in practice (defaults shown):
-    resolution = { temperature_change = 0.5, loss_factor = 1e-3, magnitude = 0.02,
-                   phase = 2.0, admittance = 0.01, position = 0.01 }
     check_rounds = 3      # enrichments of a reduced basis whose full-order check fails
+
+    [diagnosis.resolution]  # sizes below which a fitted effect does not matter (defaults)
+    temperature_change = 0.5  # K
+    loss_factor = 1e-3
+    magnitude = 0.02          # relative
+    phase = 2.0               # degrees
+    admittance = 0.01         # largest |ρc·a| of a new wall law over the band
+    position = 0.01           # m
 
 An effect the data can detect but whose fitted size stays below its
 resolution (air 0.08 K warmer, a source 0.5 % stronger) is reported as
