@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import re
 import subprocess
 import sys
 
@@ -206,7 +207,12 @@ def test_demo_quick_tells_the_whole_story(capsys, tmp_path):
     html = (folder / "report.html").read_text()
     assert "rev2-absorber-roof" in html and "data:image/png;base64," in html
     # The story's middle: the diagnosis of revision 1, shown in the report of the folder.
-    assert "Missing effects that would explain the data" in html and "rev1-nominal" in html
+    assert "Where it fails, what is missing" in html and "rev1-nominal" in html
+    assert "Missing: <b>absorber on roof</b>" in html
+    # The walls in a view the reader can turn, drawn by the page itself: no library, no network.
+    assert '<canvas id="cre-walls"' in html and "roof: misfit left with a wall law there" in html
+    assert not re.search(r'(src|href)\s*=\s*["\']?\s*(https?:|//|file:)', html, re.I)
+    assert "import(" not in html and "fetch(" not in html
     assert "report:" in out
 
 

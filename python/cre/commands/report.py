@@ -208,9 +208,21 @@ def find_diagnosis(folder: Path, found: list[tuple[str, dict]]) -> Path | None:
     return None
 
 
+def _answer(diagnosis: dict) -> dict:
+    """The diagnosis' answer; one without it (the contract does not require it)
+    suggests its first candidate."""
+    if "answer" in diagnosis:
+        return diagnosis["answer"]
+    first = diagnosis["candidates"][0] if diagnosis["candidates"] else None
+    if first is None:
+        return {"found": False, "label": None, "negligible": False}
+    label = first.get("label") or " on ".join(x for x in (first["effect"], first["target"]) if x)
+    return {"found": True, "label": label, "negligible": False}
+
+
 def _answer_box(diagnosis: dict) -> str:
     m = diagnosis["misfit"]
-    answer = diagnosis.get("answer", {})
+    answer = _answer(diagnosis)
     q = m.get("noise_quantile_99")
     within = (
         f" — within what noise alone explains (99 %: {num(q, 3)} × floor)"
@@ -277,7 +289,7 @@ def section_diagnosis(diagnosis: dict | None, where: Path | None = None, root=No
     if where is not None and root is not None and where != root:
         out.append(f"<p class='small'>The diagnosis of revision <code>{esc(where.name)}</code>; "
                    "the revisions below show what adding its suggestion did.</p>")  # fmt: skip
-    best = diagnosis["candidates"][0] if diagnosis.get("answer", {}).get("found") else None
+    best = diagnosis["candidates"][0] if _answer(diagnosis)["found"] else None
     if best is not None:
         out.append(
             "<h3>What to add to the study</h3><p>The lines of the study file (or the "
