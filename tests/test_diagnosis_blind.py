@@ -173,4 +173,6 @@ def test_nothing_is_found_in_a_control(noise, tmp_path):
     data = update_then_diagnose(tmp_path, Truth(), noise=noise, seed=3)
     print(summary(f"control {100 * noise:g} %", data))
     assert not data["answer"]["found"], data["summary"]
+    # Nothing is detectable either: not "detectable but physically negligible".
+    assert not data["answer"]["negligible"] and data["candidates"][0]["evidence"] < 10.0
     assert "Nothing worth adding" in data["summary"] or "nothing worth adding" in data["summary"]

@@ -95,13 +95,13 @@ def diagnosis_dict(suggestion: Suggestion, localization: Localization | None,
         misfit["per_frequency"] = [float(v) for v in loc.frequency_misfit]
         misfit["per_sensor"] = [float(v) for v in loc.sensor_misfit]
     best = suggestion.best
-    top = suggestion.candidates[0] if suggestion.candidates else None
     return {
         "misfit": misfit,
         "answer": {
             "found": best is not None,
             "label": best.effect.label if best else None,
-            "negligible": bool(best is None and top is not None and top.negligible),
+            # Detectable but physically negligible (not: nothing detectable at all).
+            "negligible": bool(suggestion.negligible),
         },
         "localization": [
             {

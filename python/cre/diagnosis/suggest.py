@@ -69,6 +69,9 @@ class Suggestion:
         The full-order checks of a reduced diagnosis, one per round.
     noise_quantile : float or None
         99 % quantile of the misfit (× floor) of noise alone.
+    negligible : bool
+        Nothing suggested because the best candidate, statistically detectable,
+        is physically negligible (below its resolution).
     """
 
     baseline: Evaluation
@@ -82,6 +85,7 @@ class Suggestion:
     wall_screens: list[Screen] = field(default_factory=list)
     check_rounds: list[CheckRound] = field(default_factory=list)
     noise_quantile: float | None = None
+    negligible: bool = False
 
     @property
     def full_order_check(self) -> list[tuple[float, float, float]]:
@@ -229,6 +233,9 @@ def suggest(
         wall_screens=walls,
         check_rounds=rounds,
         noise_quantile=quantile,
+        negligible=bool(
+            best is None and top is not None and top.evidence > min_evidence and top.negligible
+        ),
     )
 
 
