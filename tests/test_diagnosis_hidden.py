@@ -137,7 +137,7 @@ def test_no_hidden_effect_gets_no_suggestion():
     print(res.text)
     assert res.normalized < 2.0
     assert res.best is None
-    assert "nothing to add" in res.text
+    assert "nothing worth adding" in res.text
 
 
 def test_hidden_effect_is_found_in_the_cabin():
@@ -152,7 +152,9 @@ def test_hidden_effect_is_found_in_the_cabin():
     assert res.best.normalized < 2.0
 
 
-def test_two_hidden_effects_are_found_in_two_rounds():
+def test_two_hidden_effects_are_found_together():
+    # An absorber and a source gain at once: no single effect reaches the noise, so
+    # the pair is fitted and suggested; once it is added, nothing is left to add.
     from cre.diagnosis import RevisionHistory
 
     s = setup("box", 21, n_sensors=12, n_freqs=7)
@@ -161,23 +163,18 @@ def test_two_hidden_effects_are_found_in_two_rounds():
     measured, sigma = measure(s, adm, NOISE, 21, gain=1.15 * np.exp(0.25j))
     pb = problem(s, measured, sigma)
     history = RevisionHistory(pb, pb.nominal_state(s.nominal()))
-    found = []
-    for _ in range(2):
-        res = suggest(pb, history.current.state)
-        assert res.best is not None, res.text
-        found.append((res.best.effect.kind, res.best.effect.target))
-        history.add(res.best)
-    print(found, target, [r.normalized for r in history.revisions])
-    assert set(found) == {("absorber", target), ("source_gain", None)}
-    history.refit()
-    print([r.normalized for r in history.revisions])
-    assert history.current.normalized < 2.0
-    assert history.revisions[1].normalized < history.revisions[0].normalized
+    res = suggest(pb, history.current.state)
+    assert res.best is not None, res.text
+    print(res.best.effect.label, res.best.normalized, res.best.fit.values)
+    assert set(res.best.effect.kind.split("+")) == {"absorber", "source_gain"}
+    assert res.best.effect.target == target
+    assert res.best.normalized < 2.0
+    history.add(res.best)
     final = suggest(pb, history.current.state)
-    assert final.best is None
+    assert final.best is None, final.text
 
 
-def test_a_reduced_basis_that_fails_at_the_suggested_state_says_so():
+def test_a_reduced_basis_that_fails_at_the_suggested_state_repairs_itself_or_says_so():
     # Candidate patches with no boundary sketch: certified at the nominal
     # state, but not where an absorber is added; the full-order check shows it.
     from cre.diagnosis import Problem
@@ -186,15 +183,32 @@ def test_a_reduced_basis_that_fails_at_the_suggested_state_says_so():
     s = setup("box", 11, n_sensors=10, n_freqs=7)
     adm, extra, truth, target = _hidden("absorber", s, np.random.default_rng(11))
     measured, sigma = measure(s, adm, NOISE, 11, **extra)
-    basis = build_basis(s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors,
-                        patches=s.material_patches)  # fmt: skip
-    basis.add_patches(s.model.patch_names, patch_vectors=0)
-    fx, done = certified_functional(s.model, s.sensors, s.loads,
-                                    {s.material: s.material_patches}, s.freqs, measured,
-                                    fixed=s.nominal(), basis=basis, sigma=sigma)  # fmt: skip
-    assert done.converged
-    pb = Problem(fx, s.freqs, measured)
+
+    def poor_problem():
+        basis = build_basis(s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors,
+                            patches=s.material_patches)  # fmt: skip
+        basis.add_patches(s.model.patch_names, patch_vectors=0)
+        fx, done = certified_functional(s.model, s.sensors, s.loads,
+                                        {s.material: s.material_patches}, s.freqs, measured,
+                                        fixed=s.nominal(), basis=basis, sigma=sigma)  # fmt: skip
+        assert done.converged
+        return Problem(fx, s.freqs, measured)
+
+    # Without enrichments allowed, the answer says the ranking cannot be trusted.
+    pb = poor_problem()
+    state = pb.nominal_state(s.nominal())
+    alone = suggest(pb, state, material_models=_alternatives(s), check_rounds=0, pairs=False)
+    print(alone.full_order_check)
+    assert alone.full_order_agrees is False
+    assert "WARNING" in alone.text and "cannot be trusted" in alone.text
+    # With them, the check repairs itself: the basis is enriched at the leading
+    # candidates' states until the reduced e² agrees with the full-order one within 1 %.
+    pb = poor_problem()
     res = suggest(pb, pb.nominal_state(s.nominal()), material_models=_alternatives(s))
-    print(res.full_order_check)
-    assert res.full_order_agrees is False
-    assert "WARNING" in res.text and "cannot be trusted" in res.text
+    print([(r.basis_size, r.worst) for r in res.check_rounds])
+    assert not res.check_rounds[0].agrees and len(res.check_rounds) > 1
+    assert res.full_order_agrees and res.check_rounds[-1].worst < 0.01
+    for _, _, e2_red, e2_full in res.check_rounds[-1].rows:
+        assert e2_red == pytest.approx(e2_full, rel=0.01)
+    assert (res.best.effect.kind, res.best.effect.target) == ("absorber", target)
+    assert "WARNING" not in res.text
