@@ -64,6 +64,9 @@
     [plan]                        # optional: where microphones may go (cre plan),
     clearance = 0.1               # see cre.study_plan
 
+    [diagnosis]                   # optional: sizes below which an effect does not matter
+    resolution = { temperature_change = 0.5, position = 0.01 }   # K, m (cre.study_diagnosis)
+
 :func:`load_study` validates everything it can without solving: every error
 names the file, the line and the key.
 """
@@ -83,6 +86,7 @@ from cre.mesh_check import MeshError, check_patch_names
 from cre.mesh_data import MeshData
 from cre.openings import Opening
 from cre.sources import LoadCase, PatchVelocity, PointSource, Source
+from cre.study_diagnosis import DiagnosisSettings, read_diagnosis
 from cre.study_effects import (
     Revision,
     read_leak,
@@ -113,7 +117,7 @@ __all__ = [
 ]
 
 SECTIONS = ("mesh", "fluid", "excitation", "material", "leak", "measurements", "sensor_offsets",
-            "update", "forward", "output", "revision", "plan")  # fmt: skip
+            "update", "forward", "output", "revision", "plan", "diagnosis")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -295,6 +299,8 @@ class Study:
         ``[revision]``: which revision of the model this study is (1: the user's).
     plan : PlanSettings
         The ``[plan]`` table of ``cre plan`` (defaults when absent).
+    diagnosis : DiagnosisSettings
+        The ``[diagnosis]`` section (:mod:`cre.study_diagnosis`).
     """
 
     path: Path
@@ -312,6 +318,7 @@ class Study:
     sensor_offsets: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     revision: Revision = field(default_factory=Revision)
     plan: PlanSettings = PlanSettings()
+    diagnosis: DiagnosisSettings = field(default_factory=DiagnosisSettings)
 
     @property
     def references(self) -> tuple[str, ...]:
@@ -544,7 +551,8 @@ def load_study(path: str | Path) -> Study:
     return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
                  measurements, update, forward, output, mesh, openings,
                  MappingProxyType(offsets), revision,
-                 read_plan(doc, top.raw("plan"), mesh.dim, mesh.patches))  # fmt: skip
+                 read_plan(doc, top.raw("plan"), mesh.dim, mesh.patches),
+                 read_diagnosis(doc, top.raw("diagnosis")))  # fmt: skip
 
 
 def _measurement_units(m: Table) -> dict:

@@ -42,6 +42,11 @@ class ModelState:
         Positions of the holes at a place (point admittances), m.
     point_admittance : ndarray of complex, shape (n_freqs, n_points)
         Their volume-velocity admittances ``Y``, m³/(Pa·s).
+    sensor_offset : ndarray, shape (n_sensors, dim), optional
+        Where each microphone really is, relative to where the study says, m
+        (None: where it says).
+    source_offset : ndarray, shape (n_point_sources, dim), optional
+        The same for the point sources.
     """
 
     admittance: np.ndarray
@@ -51,6 +56,8 @@ class ModelState:
     effects: tuple[str, ...] = ()
     points: np.ndarray | None = None
     point_admittance: np.ndarray | None = None
+    sensor_offset: np.ndarray | None = None
+    source_offset: np.ndarray | None = None
 
     def __post_init__(self):
         if self.density_ratio is None:
@@ -60,8 +67,17 @@ class ModelState:
         if self.point_admittance is None:
             self.point_admittance = np.zeros((len(self.sound_speed), len(self.points)), complex)
 
+    @property
+    def moved(self) -> bool:
+        """Whether a sensor or a point source is elsewhere than the study says."""
+        return any(o is not None and np.any(o) for o in (self.sensor_offset, self.source_offset))
+
     def copy(self, **changes) -> ModelState:
         """A copy with some fields replaced (arrays are copied)."""
+
+        def own(a):
+            return None if a is None else a.copy()
+
         base = replace(
             self,
             admittance=self.admittance.copy(),
@@ -70,6 +86,8 @@ class ModelState:
             density_ratio=self.density_ratio.copy(),
             points=self.points.copy(),
             point_admittance=self.point_admittance.copy(),
+            sensor_offset=own(self.sensor_offset),
+            source_offset=own(self.source_offset),
         )
         return replace(base, **changes)
 
@@ -128,6 +146,8 @@ class Problem:
     measured: np.ndarray
     noise_known: bool = True
     cache: dict = field(default_factory=dict, repr=False)
+    #: CRE evaluations made so far (one per frequency and state).
+    evaluations: int = field(default=0, repr=False)
 
     def __post_init__(self):
         self.freqs = np.asarray(self.freqs, dtype=float).ravel()
@@ -212,7 +232,8 @@ class Problem:
         functional: CreFunctional | None = None,
     ) -> CreResult:  # fmt: skip
         """The CRE of ``state`` at the ``i``-th frequency."""
-        fx = functional or self.functional
+        fx = functional or self.functional_for(state)
+        self.evaluations += 1
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return fx.evaluate(
             self.freqs[i],
@@ -234,7 +255,7 @@ class Problem:
         """
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return CreFunctional.evaluate(
-            self.functional, self.freqs[i], self.measured[i], {}, fixed=fixed,
+            self.functional_for(state), self.freqs[i], self.measured[i], {}, fixed=fixed,
             sound_speed=state.sound_speed[i], load_gain=state.load_gain[i],
             **self.point_arguments(i, state),
         )  # fmt: skip
@@ -252,6 +273,29 @@ class Problem:
         if self.is_reduced and len(pts) and not self.functional.basis.covers_sensors(pts):
             self.functional.basis.add_sensors(pts)
 
+    def functional_for(self, state: ModelState) -> CreFunctional:
+        """The functional that samples and drives where ``state`` puts the sensors and
+        point sources (the problem's own when nothing moved; see
+        :mod:`cre.diagnosis.moved`). The last few are kept."""
+        if not state.moved:
+            return self.functional
+        from cre.diagnosis.moved import moved_functional
+
+        key = (
+            "moved",
+            _bytes(state.sensor_offset),
+            _bytes(state.source_offset),
+            getattr(getattr(self.functional, "basis", None), "size", None),
+        )
+        if key not in self.cache:
+            kept = [k for k in self.cache if isinstance(k, tuple) and k[:1] == ("moved",)]
+            for old in kept[:-3]:
+                del self.cache[old]
+            self.cache[key] = moved_functional(
+                self.functional, state.sensor_offset, state.source_offset
+            )
+        return self.cache[key]
+
     @property
     def is_reduced(self) -> bool:
         """Whether the functional evaluates on a reduced basis."""
@@ -260,6 +304,10 @@ class Problem:
     def evaluate(self, state: ModelState, **kw) -> Evaluation:
         """The CRE of ``state`` at every frequency."""
         return Evaluation([self.evaluate_at(i, state, **kw) for i in range(len(self.freqs))])
+
+
+def _bytes(a) -> bytes | None:
+    return None if a is None else np.ascontiguousarray(a, dtype=float).tobytes()
 
 
 def chi2_scale(problem: Problem, floor: float, best_total: float | None = None) -> float:
