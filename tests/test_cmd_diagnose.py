@@ -143,3 +143,21 @@ def test_beside_an_update_on_a_reduced_basis_on_workers(hidden_carpet, tmp_path,
     assert data["check_rounds"] and data["check_rounds"][-1]["agrees"]
     best = data["candidates"][0]
     assert (best["effect"], best["target"]) == ("absorber", "floor")
+
+
+def test_the_console_line_gives_the_misfit_and_what_to_add():
+    from cre.commands.diagnose import answer_line
+
+    found = {
+        "misfit": {"normalized": 1270.0},
+        "suggested": 1,
+        "candidates": [
+            {"effect": "panel", "target": "roof", "misfit_after": 1.3, "label": "panel on roof"},
+            {"effect": "absorber", "target": "roof", "misfit_after": 0.71},
+        ],
+    }
+    assert answer_line(found) == (
+        "  misfit 1.27e+03 × the noise floor; missing: absorber on roof (→ 0.71 × with it)"
+    )
+    nothing = {"misfit": {"normalized": 1.1}, "suggested": None, "candidates": []}
+    assert "nothing worth adding" in answer_line(nothing)

@@ -182,4 +182,16 @@ def _diagnose(
     how = "a certified reduced basis" if basis.get("reduced") else "the full order"
     why = " (the cheaper by the estimate)" if basis.get("chosen_by") == "cost" else ""
     echo(f"cre diagnose: on {how}{why}, {seconds:.0f} s; wrote {folder.final / 'diagnosis.json'}")
+    echo(answer_line(result))
     return result
+
+
+def answer_line(result: dict) -> str:
+    """The diagnosis in one line for the console: the misfit and what to add, if anything."""
+    misfit = f"misfit {result['misfit']['normalized']:.3g} × the noise floor"
+    index = result.get("suggested")
+    if index is None:
+        return f"  {misfit}; nothing worth adding (see summary in diagnosis.json)"
+    best = result["candidates"][index]
+    label = best.get("label") or f"{best['effect']} on {best['target']}"
+    return f"  {misfit}; missing: {label} (→ {best['misfit_after']:.3g} × with it)"
