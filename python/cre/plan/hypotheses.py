@@ -18,11 +18,11 @@ import numpy as np
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, StateDerivative
 from cre.diagnosis.fitting import fit_effect
 from cre.diagnosis.problem import ModelState, Problem
-from cre.diagnosis.walls import Absorber, Leak, Panel
+from cre.diagnosis.walls import Absorber, Panel, SpreadLeak
 
 #: The effects a plan can tell apart, by their diagnosis.json name; those on a
 #: patch take it as their target.
-WALL_EFFECTS = {"absorber": Absorber, "panel": Panel, "leak": Leak}
+WALL_EFFECTS = {"absorber": Absorber, "panel": Panel, "leak": SpreadLeak}
 CAVITY_EFFECTS = {"sound_speed": SoundSpeed, "bulk_damping": BulkDamping}
 
 
