@@ -161,14 +161,23 @@ def check(name, data):
         assert data["check_rounds"][-1]["agrees"] and data["check_rounds"][-1]["worst"] < 0.01
 
 
-@pytest.mark.parametrize("name", list(CASES))
+#: The cases of every run; the others (about an hour on two cores) run with ``-m slow``.
+EVERY_RUN = {"absorber"}
+
+
+@pytest.mark.parametrize(
+    "name", [n if n in EVERY_RUN else pytest.param(n, marks=pytest.mark.slow) for n in CASES]
+)
 def test_blind_case_is_diagnosed(name, tmp_path):
     data = update_then_diagnose(tmp_path, CASES[name][0])
     print(summary(name, data))
     check(name, data)
 
 
-@pytest.mark.parametrize("noise", [0.01, 0.02, 0.05])
+@pytest.mark.parametrize(
+    "noise",
+    [pytest.param(0.01, marks=pytest.mark.slow), 0.02, pytest.param(0.05, marks=pytest.mark.slow)],
+)
 def test_nothing_is_found_in_a_control(noise, tmp_path):
     data = update_then_diagnose(tmp_path, Truth(), noise=noise, seed=3)
     print(summary(f"control {100 * noise:g} %", data))
