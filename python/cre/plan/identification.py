@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cre.commands import REDUCED_ABOVE
 from cre.functional import CreFunctional
 from cre.plan.candidates import Positions
 from cre.plan.information import INFORMATION_KINDS, Design, condition, criterion, gains
@@ -296,8 +295,8 @@ def _new_positions(problem: PlanProblem, chosen, sigma) -> Positions:
 
 
 def layout_functional(problem: PlanProblem, rows, sigma):
-    """The CRE functional of a layout (points ``rows``), as ``cre update`` would build
-    it: on the reduced basis above ``REDUCED_ABOVE`` unknowns, else on the full order."""
+    """The CRE functional of a layout (points ``rows``): on the plan's reduced basis
+    when the plan runs on one, else on the full order."""
     rows = np.asarray(rows, dtype=int)
     args = (
         problem.model,
@@ -306,7 +305,7 @@ def layout_functional(problem: PlanProblem, rows, sigma):
         {u.name: list(u.patches) for u in problem.unknowns.values()},
     )
     r = problem.beta / (1 + problem.beta)
-    if problem.is_reduced and problem.model.n_dofs > REDUCED_ABOVE:
+    if problem.is_reduced:
         from cre.reduced import ReducedCreFunctional
 
         return ReducedCreFunctional(*args, sigma=sigma[rows], r=r, basis=problem.functional.basis)
