@@ -151,7 +151,9 @@ def _forward(args, study, output: Path) -> None:
 
             for f in args.fields:
                 fields = {
-                    f"load{k + 1}": pressure_field(model, f, case, admittance)
+                    f"load{k + 1}": pressure_field(
+                        model, f, case, admittance, openings=study.openings
+                    )
                     for k, case in enumerate(study.load_cases())
                 }
                 with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
@@ -207,6 +209,8 @@ def cmd_diagnose(args: argparse.Namespace) -> None:
         force=args.force,
         workers=args.workers,
         scheduler=args.scheduler,
+        revise=args.revise,
+        reduced=args.reduced,
     )
 
 
@@ -301,8 +305,6 @@ def _add_executor(p, what: str = "solve frequencies") -> None:
 
 
 def _add_update(sub, common) -> None:
-    from cre.commands import REDUCED_ABOVE
-
     p = sub.add_parser("update", parents=[common], help="two-stage CRE updating of the study's "
                        "materials", description=cmd_update.__doc__)  # fmt: skip
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
@@ -322,13 +324,18 @@ def _add_update(sub, common) -> None:
                    "(default 1: every frequency from the nominal model). The result does "
                    "not depend on --workers or --scheduler.")  # fmt: skip
     path = p.add_mutually_exclusive_group()
-    path.add_argument("--reduced", action="store_true", default=None,
-                      help="both stages on a reduced basis (modes and static corrections), "
-                      "certified at every stage-1 result and enriched until e² (1 %%), the "
-                      "sensor pressures (0.1 %%) and every fitted parameter (0.1 %%) hold, "
-                      "then checked against the full order at the two frequencies where the "
-                      f"certificate is weakest (default above {REDUCED_ABOVE:,} unknowns); "
-                      "stage 1 then runs in this process")  # fmt: skip
+    path.add_argument(
+        "--reduced",
+        action="store_true",
+        default=None,
+        help="both stages on a reduced basis (modes and static corrections), "
+        "certified at every stage-1 result and enriched until e² (1 %%), the "
+        "sensor pressures (0.1 %%) and every fitted parameter (0.1 %%) hold, "
+        "then checked against the full order at the two frequencies where the "
+        "certificate is weakest (default: the full order or the reduced basis, "
+        "whichever is estimated cheaper for this model); stage 1 then runs in "
+        "this process",
+    )
     path.add_argument(
         "--full-order",
         dest="reduced",
@@ -384,7 +391,29 @@ def build_parser() -> argparse.ArgumentParser:
                    help="results folder (default: [output] folder of the study; a folder "
                    "holding the study's update.json is accepted)")  # fmt: skip
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
+    p.add_argument("--revise", action="store_true",
+                   help="also write the next revision of the study, <name>-revN.toml beside it, "
+                   "with the suggested effect added and the materials' updated values (from "
+                   "the update in the folder), and print the command that updates it; an "
+                   "existing file is never overwritten")  # fmt: skip
     _add_executor(p, "run the screening and candidate fits")
+    path = p.add_mutually_exclusive_group()
+    path.add_argument(
+        "--reduced",
+        action="store_true",
+        default=None,
+        help="on a reduced basis (modes and static corrections) certified at the "
+        "starting state, whose answer is checked against the full order and "
+        "enriched where the check fails (default: the full order or the reduced "
+        "basis, whichever is estimated cheaper for this model)",
+    )
+    path.add_argument(
+        "--full-order",
+        dest="reduced",
+        action="store_false",
+        default=None,
+        help="on the full-order model, whatever its size",
+    )
     p.set_defaults(run=cmd_diagnose)
 
     _add_plan(sub, common)

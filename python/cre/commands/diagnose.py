@@ -64,15 +64,29 @@ def check_contract(result) -> None:
                 raise ValueError(f"a {key} entry of the diagnosis lacks {', '.join(missing)}")
 
 
-def diagnose(study_path: str | Path, output=None, force: bool = False, progress=None,
-             workers: int | None = None, scheduler: str | None = None) -> dict:  # fmt: skip
+def diagnose(
+    study_path: str | Path,
+    output=None,
+    force: bool = False,
+    progress=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    reduced: bool | None = None,
+    revise: bool = False,
+    echo=print,
+) -> dict:
     """Run the diagnosis of a study into its results folder; returns diagnosis.json.
 
     The folder may already hold the ``cre update`` results of the study: the
     diagnosis is written beside them and starts from the updated materials
     (each material's best stage-2 model). The screening and candidate fits run
     on ``workers`` local processes or the Dask cluster at ``scheduler``
-    (default: serial), with the same numbers.
+    (default: serial), with the same numbers. ``reduced``: on a certified
+    reduced basis (True), on the full order (False), or whichever is
+    estimated cheaper for this model (None, see :mod:`cre.diagnosis.basis_choice`).
+    With ``revise``, the next revision of the study (:mod:`cre.commands.revise`)
+    is written with the suggested effect added; its path is
+    ``result["revision"]["study"]``.
     """
     run_diagnose = engine()
     from cre.results import check_outside, hold
@@ -83,14 +97,45 @@ def diagnose(study_path: str | Path, output=None, force: bool = False, progress=
     study = load_study(study_path)
     path = Path(output or study.output)
     check_outside(path, study.inputs)
+    if revise:
+        from cre.commands.revise import check_revision_free
+
+        check_revision_free(study)  # before any work
     lock = hold(path)  # a second run into this folder is refused before any work
     try:
-        return _diagnose(study, path, run_diagnose, force, progress, workers, scheduler)
+        result = _diagnose(
+            study, path, run_diagnose, force, progress, workers, scheduler, reduced, echo
+        )
     finally:
         lock.release()
+    if revise:
+        result["revision"] = _revise(study, path, result, echo)
+    return result
 
 
-def _diagnose(study, path: Path, run_diagnose, force, progress, workers, scheduler) -> dict:
+def _revise(study, path: Path, result: dict, echo) -> dict | None:
+    """Write the next revision of ``study`` with the suggested candidate (see
+    :mod:`cre.commands.revise`), and say how to update it."""
+    from cre.commands.revise import write_revision
+    from cre.commands.updated_materials import read_updated_materials
+
+    index = result.get("suggested")
+    if index is None:
+        echo("cre diagnose: no effect is suggested, so no revision was written")
+        return None
+    candidate = result["candidates"][index]
+    updated = read_updated_materials(study, path / "update.json") if (
+        path / "update.json").is_file() else None  # fmt: skip
+    written = write_revision(study, candidate, updated, results=path)
+    echo(f"cre diagnose: wrote revision {study.revision.number + 1} of the study, "
+         f"{written} ({candidate['effect']} on {candidate['target']} added)")  # fmt: skip
+    echo(f"  next: cre update {written}")
+    return {"study": str(written), "command": f"cre update {written}"}
+
+
+def _diagnose(
+    study, path: Path, run_diagnose, force, progress, workers, scheduler, reduced=None, echo=print
+) -> dict:
     from cre.commands.executor import open_loops
     from cre.commands.updated_materials import read_updated_materials
     from cre.limits import check_workload
@@ -98,7 +143,9 @@ def _diagnose(study, path: Path, run_diagnose, force, progress, workers, schedul
 
     model = study.acoustic_model()
     if study.update is not None:
-        check_workload(model, len(study.update.frequencies), kind="diagnose")
+        check_workload(
+            model, len(study.update.frequencies), kind="diagnose", reduced=reduced is not False
+        )
     beside_update = (path / "update.json").is_file()
     updated = read_updated_materials(study, path / "update.json") if beside_update else None
     # The executor before the folder: a scheduler that cannot be reached leaves nothing.
@@ -111,8 +158,15 @@ def _diagnose(study, path: Path, run_diagnose, force, progress, workers, schedul
     ):
         kept = {p.relative_to(folder.path) for p in folder.path.rglob("*") if p.is_file()}
         t0 = time.perf_counter()
-        result = run_diagnose(study, folder, progress=progress, model=model, fits=loops.fits,
-                              updated=updated)  # fmt: skip
+        result = run_diagnose(
+            study,
+            folder,
+            progress=progress,
+            model=model,
+            fits=loops.fits,
+            updated=updated,
+            reduced=reduced,
+        )
         seconds = time.perf_counter() - t0
         check_contract(result)
         written = sorted(
@@ -120,8 +174,24 @@ def _diagnose(study, path: Path, run_diagnose, force, progress, workers, schedul
             for p in folder.path.rglob("*")
             if p.is_file() and p.relative_to(folder.path) not in kept and p.name != "diagnosis.json"
         )
-        result = {**result, "timing": {"executor": loops.label, "seconds": seconds}}
+        timing = {**result.get("timing", {}), "executor": loops.label, "seconds": seconds}
+        result = {**result, "timing": timing}
         result["sha256"] = {str(p.relative_to(folder.path)): sha256_of(p) for p in written}
         folder.write_json("diagnosis.json", result)
-    print(f"cre diagnose: wrote {folder.final / 'diagnosis.json'}")
+    basis = result.get("basis", {})
+    how = "a certified reduced basis" if basis.get("reduced") else "the full order"
+    why = " (the cheaper by the estimate)" if basis.get("chosen_by") == "cost" else ""
+    echo(f"cre diagnose: on {how}{why}, {seconds:.0f} s; wrote {folder.final / 'diagnosis.json'}")
+    echo(answer_line(result))
     return result
+
+
+def answer_line(result: dict) -> str:
+    """The diagnosis in one line for the console: the misfit and what to add, if anything."""
+    misfit = f"misfit {result['misfit']['normalized']:.3g} × the noise floor"
+    index = result.get("suggested")
+    if index is None:
+        return f"  {misfit}; nothing worth adding (see summary in diagnosis.json)"
+    best = result["candidates"][index]
+    label = best.get("label") or f"{best['effect']} on {best['target']}"
+    return f"  {misfit}; missing: {label} (→ {best['misfit_after']:.3g} × with it)"

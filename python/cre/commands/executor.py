@@ -116,7 +116,7 @@ def forward_task(study: str, freqs: np.ndarray, admittance: dict, positions: np.
     """
     loaded, model = worker_model(study)
     return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance, names,
-                         chunk=len(freqs)).values  # fmt: skip
+                         chunk=len(freqs), openings=loaded.openings).values  # fmt: skip
 
 
 def worker_problem(study: str, projected=None):
@@ -207,12 +207,14 @@ class FrequencyLoops:
         advance: Callable[[int], None] | None = None,
     ) -> np.ndarray:
         """Model FRFs (n_freqs, n_loads, n_sensors) at ``freqs`` (Hz) and ``positions`` (m)
-        with per-patch admittance arrays (m/(Pa·s), one value per frequency), chunk by chunk."""
+        with per-patch admittance arrays (m/(Pa·s), one value per frequency), chunk by chunk;
+        the study's openings (its ``[[leak]]`` tables) are added to them."""
         freqs = np.asarray(freqs, dtype=float)
         if self.executor is None:
             loaded, model = worker_model(self.study)
-            return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance,
-                                 names, advance, chunk).values  # fmt: skip
+            sweep = forward_sweep(model, freqs, positions, loaded.load_cases(), admittance,
+                                  names, advance, chunk, openings=loaded.openings)  # fmt: skip
+            return sweep.values
         blocks = [slice(i, i + chunk) for i in range(0, len(freqs), chunk)]
 
         def args(b):
@@ -237,9 +239,11 @@ class FrequencyLoops:
 
         if self.executor is None:
             return serial_fits(problem, state, tasks, done)
-        # One projected basis per problem and basis size (the basis may grow).
+        # One projected basis per problem, basis size and covered points (the basis may
+        # grow, and a point whose correction is already in its span adds a row, no column).
         fx = problem.functional
-        key = (id(fx), fx.basis.size if problem.is_reduced else None)
+        key = (id(fx), (fx.basis.size, len(fx.basis.sensor_points)) if problem.is_reduced
+               else None)  # fmt: skip
         if self._shipped is None or self._shipped[0] != key:
             self._shipped = (key, projected_basis(problem))
         projected = self._shipped[1]

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from cre.functional import CreFunctional, CreResult
+from cre.openings import opening_walls, point_openings
 from cre.reduced import ReducedCreFunctional
 
 
@@ -37,6 +38,15 @@ class ModelState:
         ``ρ``) sees as a gain on loads and admittances.
     effects : tuple of str
         Descriptions of the effects applied so far.
+    points : ndarray, shape (n_points, dim)
+        Positions of the holes at a place (point admittances), m.
+    point_admittance : ndarray of complex, shape (n_freqs, n_points)
+        Their volume-velocity admittances ``Y``, m³/(Pa·s).
+    sensor_offset : ndarray, shape (n_sensors, dim), optional
+        Where each microphone really is, relative to where the study says, m
+        (None: where it says).
+    source_offset : ndarray, shape (n_point_sources, dim), optional
+        The same for the point sources.
     """
 
     admittance: np.ndarray
@@ -44,21 +54,49 @@ class ModelState:
     load_gain: np.ndarray
     density_ratio: np.ndarray | None = None
     effects: tuple[str, ...] = ()
+    points: np.ndarray | None = None
+    point_admittance: np.ndarray | None = None
+    sensor_offset: np.ndarray | None = None
+    source_offset: np.ndarray | None = None
 
     def __post_init__(self):
         if self.density_ratio is None:
             self.density_ratio = np.ones(len(self.sound_speed))
+        if self.points is None:
+            self.points = np.zeros((0, 3))
+        if self.point_admittance is None:
+            self.point_admittance = np.zeros((len(self.sound_speed), len(self.points)), complex)
+
+    @property
+    def moved(self) -> bool:
+        """Whether a sensor or a point source is elsewhere than the study says."""
+        return any(o is not None and np.any(o) for o in (self.sensor_offset, self.source_offset))
 
     def copy(self, **changes) -> ModelState:
         """A copy with some fields replaced (arrays are copied)."""
+
+        def own(a):
+            return None if a is None else a.copy()
+
         base = replace(
             self,
             admittance=self.admittance.copy(),
             sound_speed=self.sound_speed.copy(),
             load_gain=self.load_gain.copy(),
             density_ratio=self.density_ratio.copy(),
+            points=self.points.copy(),
+            point_admittance=self.point_admittance.copy(),
+            sensor_offset=own(self.sensor_offset),
+            source_offset=own(self.source_offset),
         )
         return replace(base, **changes)
+
+    def with_point(self, position, admittance: np.ndarray) -> ModelState:
+        """A copy with one more point admittance at ``position`` (m), ``Y`` per frequency."""
+        pos = np.asarray(position, dtype=float).reshape(1, -1)
+        points = np.vstack([self.points.reshape(-1, pos.shape[1]), pos])
+        y = np.column_stack([self.point_admittance, np.asarray(admittance, dtype=complex)])
+        return self.copy(points=points, point_admittance=y)
 
 
 @dataclass
@@ -108,6 +146,8 @@ class Problem:
     measured: np.ndarray
     noise_known: bool = True
     cache: dict = field(default_factory=dict, repr=False)
+    #: CRE evaluations made so far (one per frequency and state).
+    evaluations: int = field(default=0, repr=False)
 
     def __post_init__(self):
         self.freqs = np.asarray(self.freqs, dtype=float).ravel()
@@ -149,21 +189,28 @@ class Problem:
         admittance: Mapping[str, complex | Callable] | None = None,
         sound_speed: complex | None = None,
     ) -> ModelState:
-        """The state of given patch admittances (constants or functions of Hz).
+        """The state of given patch admittances (constants or functions of Hz),
+        with the functional's openings (holes, :mod:`cre.openings`).
 
         Parameters
         ----------
         admittance : mapping of str to complex or callable, optional
-            Admittance per patch, m/(Pa·s); patches not named are rigid.
+            Admittance per patch, m/(Pa·s); patches not named are rigid (or
+            carry their spread openings).
         sound_speed : complex, optional
             Default: the model fluid's.
         """
-        table = self.model.admittance_table(self.freqs, admittance or {})
-        c = self.model.fluid.sound_speed if sound_speed is None else sound_speed
+        fx = self.functional
+        walls = opening_walls(self.model, getattr(fx, "openings", ()), self.freqs)
+        table = self.model.admittance_table(self.freqs, {**walls, **(admittance or {})})
+        c = self.model.fluid.wave_speed if sound_speed is None else sound_speed
+        points, y = point_openings(self.model, getattr(fx, "openings", ()), self.freqs)
         return ModelState(
             admittance=table,
             sound_speed=np.full(len(self.freqs), complex(c)),
-            load_gain=np.ones((len(self.freqs), self.functional.n_loads), dtype=complex),
+            load_gain=np.ones((len(self.freqs), fx.n_loads), dtype=complex),
+            points=points,
+            point_admittance=y,
         )
 
     def set_data_levels(self, state: ModelState) -> None:
@@ -177,14 +224,16 @@ class Problem:
         for i, f in enumerate(self.freqs):
             fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
             fx.set_data_level(f, self.measured[i], {}, fixed=fixed,
-                              sound_speed=state.sound_speed[i])  # fmt: skip
+                              sound_speed=state.sound_speed[i],
+                              **self.point_arguments(i, state))  # fmt: skip
 
     def evaluate_at(
         self, i: int, state: ModelState, fields: bool = False, densities: bool = False,
         functional: CreFunctional | None = None,
     ) -> CreResult:  # fmt: skip
         """The CRE of ``state`` at the ``i``-th frequency."""
-        fx = functional or self.functional
+        fx = functional or self.functional_for(state)
+        self.evaluations += 1
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return fx.evaluate(
             self.freqs[i],
@@ -195,6 +244,7 @@ class Problem:
             load_gain=state.load_gain[i],
             fields=fields,
             densities=densities,
+            **self.point_arguments(i, state),
         )
 
     def evaluate_full_at(self, i: int, state: ModelState) -> CreResult:
@@ -205,9 +255,46 @@ class Problem:
         """
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return CreFunctional.evaluate(
-            self.functional, self.freqs[i], self.measured[i], {}, fixed=fixed,
+            self.functional_for(state), self.freqs[i], self.measured[i], {}, fixed=fixed,
             sound_speed=state.sound_speed[i], load_gain=state.load_gain[i],
+            **self.point_arguments(i, state),
         )  # fmt: skip
+
+    def point_arguments(self, i: int, state: ModelState) -> dict:
+        """The state's point admittances at the ``i``-th frequency, as evaluate takes them."""
+        return {"points": state.points.reshape(-1, self.model.dim),
+                "point_admittance": state.point_admittance[i]}  # fmt: skip
+
+    def cover_points(self, points: np.ndarray) -> None:
+        """Give a reduced basis the static corrections of holes at ``points`` (m)
+        before the fits, so that every fit (here or on a worker, which receives
+        the basis frozen) evaluates on the same basis; nothing for full order."""
+        pts = np.asarray(points, dtype=float).reshape(-1, self.model.dim)
+        if self.is_reduced and len(pts) and not self.functional.basis.covers_sensors(pts):
+            self.functional.basis.add_sensors(pts)
+
+    def functional_for(self, state: ModelState) -> CreFunctional:
+        """The functional that samples and drives where ``state`` puts the sensors and
+        point sources (the problem's own when nothing moved; see
+        :mod:`cre.diagnosis.moved`). The last few are kept."""
+        if not state.moved:
+            return self.functional
+        from cre.diagnosis.moved import moved_functional
+
+        key = (
+            "moved",
+            _bytes(state.sensor_offset),
+            _bytes(state.source_offset),
+            getattr(getattr(self.functional, "basis", None), "size", None),
+        )
+        if key not in self.cache:
+            kept = [k for k in self.cache if isinstance(k, tuple) and k[:1] == ("moved",)]
+            for old in kept[:-3]:
+                del self.cache[old]
+            self.cache[key] = moved_functional(
+                self.functional, state.sensor_offset, state.source_offset
+            )
+        return self.cache[key]
 
     @property
     def is_reduced(self) -> bool:
@@ -217,6 +304,10 @@ class Problem:
     def evaluate(self, state: ModelState, **kw) -> Evaluation:
         """The CRE of ``state`` at every frequency."""
         return Evaluation([self.evaluate_at(i, state, **kw) for i in range(len(self.freqs))])
+
+
+def _bytes(a) -> bytes | None:
+    return None if a is None else np.ascontiguousarray(a, dtype=float).tobytes()
 
 
 def chi2_scale(problem: Problem, floor: float, best_total: float | None = None) -> float:

@@ -17,7 +17,7 @@ import numpy as np
 import scipy.optimize as so
 
 from cre.admittance import AdmittanceModel, ValidityRangeWarning, get_model, panel_model
-from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative
+from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative, _ratio
 from cre.diagnosis.free_wall import free_admittance
 from cre.diagnosis.leak import leak_admittance_and_derivative
 from cre.diagnosis.problem import Problem
@@ -44,6 +44,11 @@ class WallEffect(Effect):
     def admittance(self, problem: Problem, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Admittance per frequency and patch (n_f, n_t), and ``∂A/∂θ`` (n_f, n_t, k)."""
         raise NotImplementedError
+
+    def relative_size(self, problem, state, values, resolution):
+        # The largest normalized admittance the law gives over the band.
+        a = self.admittance(problem, self.vector(values))[0]
+        return _ratio(float(np.max(np.abs(a))) * problem.rho_c, resolution.admittance)
 
     def applicable(self, problem, state):
         # A new wall law belongs on a rigid, undriven patch.
@@ -94,10 +99,29 @@ class WallEffect(Effect):
                 continue
             found.append((float(np.sum(sol.fun**2)), sol.x))
         found.sort(key=lambda t: t[0])
-        return [
+        out = [
             np.array([p.to_physical(v) for p, v in zip(self.parameters, u, strict=True)])
             for _, u in found[:3]
         ] or [self.default()]
+        return out + [self._quietest(problem)]
+
+    def _quietest(self, problem) -> np.ndarray:
+        """The corner of the parameter bounds with the smallest admittance: a law that
+        cannot vanish (a panel, an absorber) gets a start that is nearly rigid."""
+        import itertools
+
+        corners = [
+            np.array(c) for c in itertools.product(*[(p.lower, p.upper) for p in self.parameters])
+        ]
+        if len(corners) > 64:
+            return self.default()
+        sizes = []
+        for c in corners:
+            try:
+                sizes.append(float(np.max(np.abs(self.admittance(problem, c)[0]))))
+            except (ValueError, FloatingPointError, ZeroDivisionError):
+                sizes.append(np.inf)
+        return corners[int(np.argmin(sizes))]
 
 
 class ModelWall(WallEffect):
@@ -129,23 +153,28 @@ class ModelWall(WallEffect):
                 jac[:, t, k] = jv[:, names.index(par.name)]
         return a, jac
 
-    def _material_lines(self, name: str, values) -> str:
+    def _material_values(self, name: str, values) -> dict:
+        """The keys of the ``[[material]]`` table of this wall at ``values``."""
+        from cre.study_forms import number
+
         fixed = next(iter(self.models.values())).fixed
         thick = {p: m.fixed.get("thickness") for p, m in self.models.items()}
-        lines = [f'[[material]]\nname = "{name}"',
-                 f"patches = {list(self.patches)!r}".replace("'", '"'),
-                 f'models = ["{self.model_name}"]']  # fmt: skip
-        if all(v is not None for v in thick.values()):
-            lines.append(
-                "thickness = { " + ", ".join(f"{p} = {v:.4g}" for p, v in thick.items()) + " }"
-            )
+        table = {"name": name, "patches": list(self.patches), "models": [self.model_name]}
+        if "thickness" in values:
+            table["thickness"] = number(values["thickness"])
+        elif all(v is not None for v in thick.values()):
+            table["thickness"] = {p: number(v) for p, v in thick.items()}
         if "air_gap_thickness" in fixed:
-            lines.append(f"air_gap = {fixed['air_gap_thickness']:.4g}")
-        free = {k: v for k, v in values.items() if k not in ("thickness", "air_gap_thickness")}
+            table["air_gap"] = number(fixed["air_gap_thickness"])
+        free = {k: number(v) for k, v in values.items()
+                if k not in ("thickness", "air_gap_thickness")}  # fmt: skip
         if free:
-            lines.append("parameters = { " + ", ".join(f"{k} = {v:.4g}" for k, v in
-                                                      free.items()) + " }")  # fmt: skip
-        return "\n".join(lines)
+            table["parameters"] = free
+        return table
+
+    def study_edits(self, values):
+        table = self._material_values(f"{self.target}_{self.kind}", values)
+        return [{"op": "append", "table": "material", "values": table}]
 
 
 class Absorber(ModelWall):
@@ -171,14 +200,6 @@ class Absorber(ModelWall):
         super().__init__({patch: m}, overrides={"thickness": (0.002, 0.3)})
         self.target = patch
 
-    def how_to_add(self, values):
-        text = self._material_lines(f"{self.target}_absorber", values)
-        if "thickness" in values:
-            text = text.replace(
-                "parameters = {", f"thickness = {values['thickness']:.4g}\nparameters = {{"
-            )
-        return text + "\n# or: " + self.api_call(values)
-
 
 class Panel(ModelWall):
     """A flexible wall panel, ``Z = jωm + r + k/(jω)`` (cre.admittance.panel_model)."""
@@ -189,10 +210,6 @@ class Panel(ModelWall):
         bounds = {"mass": (0.1, 100.0), "resistance": (1.0, 1e5), "stiffness": (1e2, 1e9)}
         super().__init__({patch: panel_model()}, overrides=bounds)
         self.target = patch
-
-    def how_to_add(self, values):
-        return (self._material_lines(f"{self.target}_panel", values) + "\n# or: "
-                + self.api_call(values))  # fmt: skip
 
 
 class AdmittanceModelFor(ModelWall):
@@ -208,8 +225,8 @@ class AdmittanceModelFor(ModelWall):
 
     kind = "admittance_model"
 
-    def __init__(self, material: str, models: Mapping[str, AdmittanceModel]):
-        super().__init__(models)
+    def __init__(self, material: str, models: Mapping[str, AdmittanceModel], overrides=None):
+        super().__init__(models, overrides=overrides)
         self.target = material
 
     @property
@@ -219,15 +236,30 @@ class AdmittanceModelFor(ModelWall):
     def applicable(self, problem, state):
         return set(self.patches) == set(problem.functional.materials.get(self.target, ()))
 
-    def how_to_add(self, values):
-        text = self._material_lines(self.target, values)
-        return (f"in [[material]] {self.target!r} put {self.model_name!r} first in models:\n"
-                + text + "\n# or: history.add(cre.diagnosis.AdmittanceModelFor("
-                f"{self.target!r}, models), {values})")  # fmt: skip
+    def study_edits(self, values):
+        from cre.study_forms import material_edit
+
+        free = {k: v for k, v in values.items() if k not in ("thickness", "air_gap_thickness")}
+        return [material_edit(self.target, self.model_name, free)]
+
+    def api_call(self, values):
+        from cre.study_forms import number
+
+        return (f"history.add(cre.diagnosis.AdmittanceModelFor({self.target!r}, models), "
+                f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
+
+    def relative_size(self, problem, state, values, resolution):
+        # How far the new law moves the material's admittance from what it is.
+        a = self.admittance(problem, self.vector(values))[0]
+        idx = [problem.patch_names.index(p) for p in self.patches]
+        change = np.abs(a * state.density_ratio[:, None] - state.admittance[:, idx])
+        return _ratio(float(np.max(change)) * problem.rho_c, resolution.admittance)
 
 
-class Leak(WallEffect):
-    """An opening in a patch: one circular hole of area ``area`` (cre.diagnosis.leak).
+class SpreadLeak(WallEffect):
+    """A leak spread over a patch (along its seams): the mean admittance of one
+    circular hole of area ``area`` shared out over the patch (cre.diagnosis.leak).
+    A hole at a place is :class:`cre.diagnosis.Leak`.
 
     Parameters
     ----------
@@ -247,17 +279,26 @@ class Leak(WallEffect):
                             description="area of the hole"),
         )  # fmt: skip
 
+    @property
+    def label(self) -> str:
+        return f"leak spread over {self.target}"
+
     def admittance(self, problem, x):
         s = problem.model.patch_area(self.target)
         a, da = leak_admittance_and_derivative(problem.freqs, x[0], self.length, s,
                                                problem.model.fluid)  # fmt: skip
         return a[:, None], da[:, None, None]
 
-    def how_to_add(self, values):
-        return (f"no study-file model for a leak yet (ask for 'leak' in cre.admittance); "
-                f"API: history.add(cre.diagnosis.Leak({self.target!r}, length={self.length:g}), "
-                f"{{'area': {values['area']:.4g}}})  # m², one hole of radius "
-                f"{np.sqrt(values['area'] / np.pi) * 1e3:.3g} mm")  # fmt: skip
+    def study_edits(self, values):
+        from cre.study_forms import leak_edit
+
+        return [leak_edit(self.target, values["area"], self.length)]
+
+    def api_call(self, values):
+        from cre.study_forms import number
+
+        return (f"history.add(cre.diagnosis.SpreadLeak({self.target!r}, length={self.length:g}),"
+                f" {{'area': {number(values['area'])!r}}})")  # fmt: skip
 
 
 class SmoothWall(WallEffect):
@@ -273,14 +314,20 @@ class SmoothWall(WallEffect):
 
     kind = "absorber"
 
-    def __init__(self, patches: Sequence[str], f_c: float):
+    def __init__(self, patches: Sequence[str], f_c: float, base: np.ndarray | None = None):
         self.patches = tuple(patches)
         self.target = "+".join(patches)
         self.f_c = float(f_c)
+        #: The admittance the law corrects (m/(Pa·s) per diagnosis frequency; 0: rigid).
+        self.base = None if base is None else np.asarray(base, dtype=complex)
         self.parameters = tuple(
             EffectParameter(f"{part}{b}", "", 0.0, -20.0, 20.0, scale=0.05)
             for b in range(3) for part in ("re", "im")
         )  # fmt: skip
+
+    def applicable(self, problem, state):
+        # Any undriven wall: a rigid one gets a law, a material's is corrected.
+        return not set(self.patches) & set(problem.driven_patches())
 
     def basis(self, freqs):
         f = np.asarray(freqs) / self.f_c
@@ -292,12 +339,18 @@ class SmoothWall(WallEffect):
         jac = np.zeros((len(problem.freqs), 1, 6), dtype=complex)
         jac[:, 0, 0::2] = phi
         jac[:, 0, 1::2] = 1j * phi
-        return (phi @ c)[:, None], jac
+        a = phi @ c
+        if self.base is not None:
+            a = a + self.base
+        return a[:, None], jac
 
 
-def wall_candidates(problem: Problem, patches: Sequence[str]) -> list[WallEffect]:
-    """Absorber, panel and leak on each of ``patches``."""
-    out: list[WallEffect] = []
+def wall_candidates(problem: Problem, patches: Sequence[str]) -> list[Effect]:
+    """Absorber, panel, a hole at a place and a leak spread over the patch, on each
+    of ``patches``."""
+    from cre.diagnosis.leak_effect import Leak
+
+    out: list[Effect] = []
     for p in patches:
-        out += [Absorber(p), Panel(p), Leak(p)]
+        out += [Absorber(p), Panel(p), Leak(p), SpreadLeak(p)]
     return out
