@@ -202,10 +202,10 @@ def render(
     lines = [
         "# Benchmarks",
         "",
-        "Written by `python benches/run_all.py" + (" --quick" if quick else "") + "`; "
-        "every figure below comes from that run. Each contender is measured beside its "
-        "reference in the same run, alternating; read the ratios, which vary less than "
-        "the times between runs.",
+        "Written by `python benches/run_all.py" + (" --quick" if quick else "") + "` "
+        "(a section can be run again alone with `--only KEY --keep`). Each contender is "
+        "measured beside its reference in the same run, alternating; read the ratios, which "
+        "vary less than the times between runs.",
         "",
         *machine(),
         "",
