@@ -57,13 +57,16 @@ def _rows(path: Path, columns: Sequence[str], optional: Sequence[str] = ()):
         yield line, {h: v.strip() for h, v in zip(header, values, strict=True)}
 
 
-def _number(path: Path, line: int, column: str, text: str) -> float:
+def number_field(
+    path: Path, line: int, column: str, text: str, error: type[ValueError] = MeasurementError
+) -> float:
+    """The finite number in a CSV field, or ``error`` naming the file, line and column."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not math.isfinite(value):
-        raise MeasurementError(f"{path}, line {line}, column {column!r}: {text!r} is not a number")
+        raise error(f"{path}, line {line}, column {column!r}: {text!r} is not a number")
     return value
 
 
@@ -113,15 +116,15 @@ def read_csv_pair(
         if row["sensor"] in names:
             raise MeasurementError(f"{sensors}, line {line}: sensor {row['sensor']!r} repeated")
         names.append(row["sensor"])
-        positions.append([_number(sensors, line, c, row[c]) for c in "xyz"])
+        positions.append([number_field(sensors, line, c, row[c]) for c in "xyz"])
         if "sigma" in row:
-            sigmas.append(_number(sensors, line, "sigma", row["sigma"]))
+            sigmas.append(number_field(sensors, line, "sigma", row["sigma"]))
     if not names:
         raise MeasurementError(f"{sensors}: no sensors")
     values: dict[tuple[float, str, str], complex] = {}
     refs: list[str] = []
     for line, row in _rows(frf, FRF_COLUMNS):
-        f = _number(frf, line, "frequency", row["frequency"])
+        f = number_field(frf, line, "frequency", row["frequency"])
         if f < 0:
             raise MeasurementError(f"{frf}, line {line}, column 'frequency': {f:g} Hz is < 0")
         if row["sensor"] not in names:
@@ -133,7 +136,7 @@ def read_csv_pair(
         if key in values:
             raise MeasurementError(f"{frf}, line {line}: a second row for {key}")
         values[key] = complex(
-            _number(frf, line, "re", row["re"]), _number(frf, line, "im", row["im"])
+            number_field(frf, line, "re", row["re"]), number_field(frf, line, "im", row["im"])
         )
         if row["reference"] not in refs:
             refs.append(row["reference"])

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.csv_pair import SENSOR_COLUMNS
+from cre.csv_pair import SENSOR_COLUMNS, number_field
 from cre.mesh_data import MeshData
 from cre.plan.cavity import inside, wall_distance
 from cre.study_plan import Exclusion
@@ -226,10 +226,4 @@ def file_candidates(
 
 
 def _number(path: Path, line: int, column: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise CandidateError(f"{path}, line {line}, column {column!r}: {text!r} is not a number")
-    return value
+    return number_field(path, line, column, text, CandidateError)
