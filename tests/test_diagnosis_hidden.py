@@ -13,6 +13,7 @@ from diagnosis_cases import FLUID, measure, problem, setup
 
 from cre.admittance import ValidityRangeWarning, get_model, panel_model
 from cre.diagnosis import leak_admittance, suggest
+from cre.diagnosis.self_check import CHECK_TOLERANCE  # the full-order check's agreement
 from cre.fluid import Fluid
 
 NOISE = 0.02
@@ -125,7 +126,7 @@ def test_hidden_effect_is_found_on_a_reduced_basis(kind, geometry):
     # The reduced answer is checked against the full-order CRE, and it holds.
     assert len(res.full_order_check) == 2
     for _, e2_red, e2_full in res.full_order_check:
-        assert e2_red == pytest.approx(e2_full, rel=0.01)
+        assert e2_red == pytest.approx(e2_full, rel=CHECK_TOLERANCE)
     assert "checked against the full-order CRE" in res.text
 
 
@@ -209,6 +210,6 @@ def test_a_reduced_basis_that_fails_at_the_suggested_state_repairs_itself_or_say
     assert not res.check_rounds[0].agrees and len(res.check_rounds) > 1
     assert res.full_order_agrees and res.check_rounds[-1].worst < 0.01
     for _, _, e2_red, e2_full in res.check_rounds[-1].rows:
-        assert e2_red == pytest.approx(e2_full, rel=0.01)
+        assert e2_red == pytest.approx(e2_full, rel=CHECK_TOLERANCE)
     assert (res.best.effect.kind, res.best.effect.target) == ("absorber", target)
     assert "WARNING" not in res.text

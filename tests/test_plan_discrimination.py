@@ -19,6 +19,7 @@ from cre.plan.hypotheses import (
     parse_named,
     read_candidates,
 )
+from cre.plan.information import PRIOR
 from cre.plan.problem import plan_problem
 from cre.study import load_study
 
@@ -119,7 +120,7 @@ def _direct(pair, rows):
             q += np.real(r.conj() @ ainv @ r)
             b += np.real(j.conj().T @ ainv @ r)
             g += np.real(j.conj().T @ ainv @ j)
-    return q - b @ np.linalg.solve(g + 1e-6 * np.eye(k), b)
+    return q - b @ np.linalg.solve(g + PRIOR * np.eye(k), b)
 
 
 def test_the_separation_and_its_increments_are_the_dense_least_squares(problem, hypotheses):
@@ -129,6 +130,7 @@ def test_the_separation_and_its_increments_are_the_dense_least_squares(problem, 
     pair = _Pair(sampled[0], sampled[1], sigma, problem.beta)
     rows = [*problem.kept_index, *(int(i) for i in problem.candidate_index[[3, 11, 20]])]
     base, lam = pair.separations(rows)
+    # The same algebra, whitened against dense: they differ by rounding only.
     assert base == pytest.approx(_direct(pair, rows), rel=1e-8)
     for c in problem.candidate_index[[0, 7, 15]]:
         assert lam[c] == pytest.approx(_direct(pair, [*rows, int(c)]), rel=1e-8)

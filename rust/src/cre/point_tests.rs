@@ -154,6 +154,8 @@ fn the_three_paths_agree_with_point_admittances() {
         let e = enlarged::evaluate(&pb).unwrap();
         for other in [&b, &e] {
             let rel = (total(other) - total(&c)).abs() / total(&c);
+            // The three paths solve the same equations exactly: they differ by the
+            // rounding of their factorizations only (κ ε on these small systems).
             assert!(rel < 1e-9, "order {order}: e² differs by {rel:e}");
             for k in 0..2 {
                 for i in 0..2 {
