@@ -34,12 +34,12 @@ class ReviseError(ValueError):
     """A study edit that cannot be applied to this study's text."""
 
 
-def _split_comment(line: str) -> tuple[str, str]:
-    """``(code, comment)`` of a TOML line (``#`` inside strings is not a comment)."""
+def _outside_strings(code: str):
+    """``(index, character)`` of a piece of TOML code, skipping what is inside strings."""
     quote = None
     i = 0
-    while i < len(line):
-        ch = line[i]
+    while i < len(code):
+        ch = code[i]
         if quote:
             if ch == "\\" and quote == '"':
                 i += 2
@@ -48,9 +48,16 @@ def _split_comment(line: str) -> tuple[str, str]:
                 quote = None
         elif ch in "\"'":
             quote = ch
-        elif ch == "#":
-            return line[:i].rstrip(), line[i:]
+        else:
+            yield i, ch
         i += 1
+
+
+def _split_comment(line: str) -> tuple[str, str]:
+    """``(code, comment)`` of a TOML line (``#`` inside strings is not a comment)."""
+    for i, ch in _outside_strings(line):
+        if ch == "#":
+            return line[:i].rstrip(), line[i:]
     return line.rstrip(), ""
 
 
@@ -164,23 +171,7 @@ class _Text:
 
 def _depth(code: str) -> int:
     """Net bracket depth of a piece of TOML code (brackets inside strings ignored)."""
-    depth, quote, i = 0, None, 0
-    while i < len(code):
-        ch = code[i]
-        if quote:
-            if ch == "\\" and quote == '"':
-                i += 2
-                continue
-            if ch == quote:
-                quote = None
-        elif ch in "\"'":
-            quote = ch
-        elif ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth -= 1
-        i += 1
-    return depth
+    return sum((ch in "[{") - (ch in "]}") for _, ch in _outside_strings(code))
 
 
 def _complex(value, default: complex = 1.0) -> complex:
