@@ -34,8 +34,8 @@ import numpy as np  # noqa: E402
 from cabin_study import EXCITATION, MATERIALS, cabin_study  # noqa: E402
 
 from cre.functional import CreFunctional  # noqa: E402
-from cre.reduced import ReducedCreFunctional, build_basis, enrich  # noqa: E402
-from cre.update import stage1  # noqa: E402
+from cre.reduced import EnrichOptions, ReducedCreFunctional, build_basis, enrich  # noqa: E402
+from cre.update import OperatingPoint, stage1  # noqa: E402
 
 
 def differences(fn, f, meas, adm, h_rel=1e-4) -> np.ndarray:
@@ -89,7 +89,7 @@ def main() -> None:
     full = CreFunctional(model, mics, EXCITATION, MATERIALS)
     basis = build_basis(model, band, sensors=mics)
     reduced = ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis)
-    enrich(reduced, freqs, meas, start, strict=False)
+    enrich(reduced, OperatingPoint(freqs, meas, start), EnrichOptions(strict=False))
     mid = len(freqs) // 2
 
     print(f"cabin_3d h = {args.mesh_size} m: {model.n_dofs} P2 dofs, "
@@ -114,7 +114,9 @@ def main() -> None:
     print(f"\nreduced against full-order Hessian: {gap:.1e} of its largest entry")
 
     sel = freqs[mid : mid + args.stage1_freqs]
-    t, res = _timed(lambda: stage1(full, sel, meas[mid : mid + args.stage1_freqs], start))
+    t, res = _timed(
+        lambda: stage1(full, OperatingPoint(sel, meas[mid : mid + args.stage1_freqs], start))
+    )
     evals = [p.evaluations for p in res.points]
     n_fd = 4 * len(MATERIALS)
     print(f"\nstage 1, full order, {len(sel)} frequencies: {t:.1f} s, evaluations per frequency "

@@ -27,8 +27,9 @@ import scipy.linalg as sla  # noqa: E402
 from cabin_study import EXCITATION, MATERIALS, cabin_study  # noqa: E402
 
 from cre.functional import CreFunctional  # noqa: E402
-from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify  # noqa: E402
+from cre.reduced import EnrichOptions, ReducedCreFunctional, build_basis, enrich, verify  # noqa: E402
 from cre.reduced.pathc import DENSE_SOLVERS  # noqa: E402
+from cre.update import OperatingPoint  # noqa: E402
 from cre.update.stage1 import Stage1Options, stage1  # noqa: E402
 
 DEFAULT_SIZES = (0.105, 0.072)
@@ -54,7 +55,8 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
     reduced = ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis)
     t1 = time.perf_counter()
     size0 = basis.size
-    done = enrich(reduced, freqs, meas, start, strict=False)
+    point = OperatingPoint(freqs, meas, start)
+    done = enrich(reduced, point, EnrichOptions(strict=False))
     t2 = time.perf_counter()
     full = CreFunctional(model, mics, EXCITATION, MATERIALS)
 
@@ -77,7 +79,7 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
         gr = np.concatenate([r.grad_material[k] for k in MATERIALS])
         gf = np.concatenate([fo.grad_material[k] for k in MATERIALS])
         g_err.append(np.linalg.norm(gr - gf) / np.linalg.norm(gf))
-    check = verify(reduced, freqs, meas, start, certificate=done.certificate)
+    check = verify(reduced, point, certificate=done.certificate)
     size = basis.size  # before the padding of evaluation_by_size
     by_size = evaluation_by_size(model, mics, basis, study)
     return {
@@ -156,7 +158,8 @@ def _in_fit(functional, study) -> dict:
         for _ in range(2):
             times.clear()
             t = time.perf_counter()
-            stage1(functional, study.freqs[picked], study.measured[picked], study.start,
+            stage1(functional, OperatingPoint(study.freqs[picked], study.measured[picked],
+                                              study.start),
                    options=Stage1Options(uncertainty=False))  # fmt: skip
             wall = time.perf_counter() - t
     finally:

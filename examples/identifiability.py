@@ -25,7 +25,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_2d
 from cre.model import AcousticModel
-from cre.update import fit_stage2, stage1
+from cre.update import OperatingPoint, fit_stage2, stage1
 
 TRUTH = {"porosity": 0.95, "tortuosity": 1.2, "flow_resistivity": 1.2e4, "shape_factor": 1.0}
 THICKNESS = 0.04  # m
@@ -43,7 +43,7 @@ def study(model, wall, sensors, freqs, noise, seed):
     ) / np.sqrt(2)
     functional = CreFunctional(model, sensors, {"dashboard": 1.0}, {"roof": ["roof"]}, sigma=sigma)
     start = {"roof": wall.admittance(np.array([freqs[0]]), flow_resistivity=2e4)[0]}
-    s1 = stage1(functional, freqs, noisy, start)
+    s1 = stage1(functional, OperatingPoint(freqs, noisy, start))
     return fit_stage2(s1, {"roof": wall}, n_starts=4, seed=seed)
 
 

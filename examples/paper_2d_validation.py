@@ -26,7 +26,7 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import cabin_2d
 from cre.model import AcousticModel
-from cre.update import fit_stage2, one_stage, stage1
+from cre.update import OperatingPoint, fit_stage2, one_stage, stage1
 
 THICKNESS = {"roof": 0.03, "floor": 0.04, "rear": 0.05, "rear_shelf": 0.06}  # m
 TRUTH = {"porosity": 0.95, "tortuosity": 1.0, "flow_resistivity": 1.0e4, "shape_factor": 1.0}
@@ -67,7 +67,7 @@ def run(
 
     t0 = time.perf_counter()
     start_adm = {p: models[p].admittance(np.array([coarse[0]]), **START)[0] for p in materials}
-    s1 = stage1(functional, coarse, pick(coarse), start_adm)
+    s1 = stage1(functional, OperatingPoint(coarse, pick(coarse), start_adm))
     t1 = time.perf_counter()
     fits = {
         p: fit_stage2(s1, {p: models[p]}, start={f"{p}.{k}": v for k, v in START.items()})

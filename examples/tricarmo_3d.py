@@ -33,6 +33,8 @@ from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.model import AcousticModel
 from cre.reduced import (
     PARAMETER_TOLERANCE,
+    CertifiedFitOptions,
+    EnrichOptions,
     ReducedCreFunctional,
     build_basis,
     certified_fit,
@@ -41,6 +43,7 @@ from cre.reduced import (
 )
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.update import (
+    OperatingPoint,
     accumulated_error,
     comparison_table,
     fit_stage2,
@@ -152,8 +155,8 @@ def run(
         # that has seen the band's residuals. Whether it holds there is not
         # checked: the certificates that decide are those at the stage-1
         # results (certified_fit), and one confirmation here cost 3 s at 59k.
-        enriched = enrich(functional, freqs, measured, initial, tol_e2=tol_e2,
-                          tol_pressure=tol_pressure, max_rounds=1, strict=False)  # fmt: skip
+        once = EnrichOptions(tol_e2=tol_e2, tol_pressure=tol_pressure, max_rounds=1, strict=False)
+        enriched = enrich(functional, OperatingPoint(freqs, measured, initial), once)
         basis_info = {
             "size": basis.size,
             "modes": basis.n_modes,
@@ -178,8 +181,10 @@ def run(
     if reduced:
         # Certified at the stage-1 result (the basis was enriched at the start)
         # and enriched further until the fitted parameters are certified.
-        done = certified_fit(functional, freqs, measured, start, fit_models, tol_e2=tol_e2,
-                             tol_pressure=tol_pressure, tol_parameters=tol_parameters)  # fmt: skip
+        tolerances = CertifiedFitOptions(tol_e2=tol_e2, tol_pressure=tol_pressure,
+                                         tol_parameters=tol_parameters)  # fmt: skip
+        done = certified_fit(functional, OperatingPoint(freqs, measured, start), fit_models,
+                             tolerances)  # fmt: skip
         s1, fits, basis_error = done.stage1, done.fits, done.basis_error
         t1 = time.perf_counter() - sum(seconds.values())
         basis_info["size"] = basis.size
@@ -190,10 +195,10 @@ def run(
         found = {p.frequency: p.admittance for p in s1.points}
         final = {m: (lambda f, m=m: found[float(f)][m]) for m in MATERIALS}
         # The last certification was made at this state.
-        check = verify(functional, freqs, measured, final,
+        check = verify(functional, OperatingPoint(freqs, measured, final),
                        certificate=done.certifications[-1].certificate)  # fmt: skip
     else:
-        s1 = stage1(functional, freqs, measured, start)
+        s1 = stage1(functional, OperatingPoint(freqs, measured, start))
         t1 = time.perf_counter()
         fits = fit_models(s1)
         check = None

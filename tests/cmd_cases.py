@@ -14,7 +14,7 @@ from cre.cli import main
 from cre.functional import CreFunctional
 from cre.model import AcousticModel
 from cre.study import load_study
-from cre.update import Stage1Result, fit_stage2, stage1
+from cre.update import OperatingPoint, Stage1Result, fit_stage2, stage1
 
 #: What a UFF 58 round trip keeps of a double: all of it (cre writes binary 58b,
 #: whose frequencies and values are IEEE doubles).
@@ -80,7 +80,7 @@ def api_update(study_path: Path, chain: int = 1) -> dict:
     for i in range(0, len(freqs), chain):
         block = freqs[i : i + chain]
         start = {m.name: complex(nominal[m.patches[0]](block[:1])[0]) for m in study.materials}
-        points += stage1(functional, block, data.frf[i : i + chain], start).points
+        points += stage1(functional, OperatingPoint(block, data.frf[i : i + chain], start)).points
     s1 = Stage1Result(points, list(materials))
     fits = {}
     for m in study.materials:

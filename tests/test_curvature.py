@@ -9,7 +9,7 @@ from reduced_cases import band_case
 
 from cre.functional import CreFunctional
 from cre.reduced import ReducedCreFunctional
-from cre.update import Stage1Options, stage1
+from cre.update import OperatingPoint, Stage1Options, stage1
 
 
 def _difference(fn, f, meas, adm, h_rel, **kw):
@@ -101,7 +101,7 @@ def test_stage1_uncertainty_is_that_of_the_exact_curvature():
     fn = CreFunctional(base.model, base.sensors, {"x0": 1.0}, base.materials, sigma=sigma)
     rng = np.random.default_rng(3)
     meas = case.measured + sigma * (rng.standard_normal(10) + 1j * rng.standard_normal(10))
-    res = stage1(fn, [case.frequency], meas[None], case.start)
+    res = stage1(fn, OperatingPoint([case.frequency], meas[None], case.start))
     point = res.points[0]
     # With W = 1/σ² the covariance is β H⁻¹ (in a); its inversion in ρc·a
     # units by stage 1 and here differ by rounding, κ(H) ε per entry.
@@ -112,7 +112,7 @@ def test_stage1_uncertainty_is_that_of_the_exact_curvature():
     kappa = np.linalg.cond(hess)
     assert np.all(np.abs(got - expected) <= 16 * kappa * np.finfo(float).eps * expected)
     # No evaluation beyond the optimizer's (central differences took four per material).
-    plain = stage1(fn, [case.frequency], meas[None], case.start,
+    plain = stage1(fn, OperatingPoint([case.frequency], meas[None], case.start),
                    options=Stage1Options(uncertainty=False)).points[0]  # fmt: skip
     assert point.evaluations == plain.evaluations
     assert all(np.isnan(complex(u).real) for u in plain.uncertainty.values())

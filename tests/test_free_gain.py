@@ -18,7 +18,7 @@ from cre.model import AcousticModel
 from cre.reduced import certified_functional
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.sources import PointSource
-from cre.update import stage1
+from cre.update import OperatingPoint, stage1
 
 LENGTHS = (1.0, 0.8, 0.6)
 FLUID = Fluid(density=1.2, sound_speed=340.0)
@@ -150,7 +150,7 @@ def test_stage1_fits_gains_and_admittances_with_calibrated_uncertainties(model):
     err_a, err_g, sig_a, sig_g = [], [], [], []
     for _ in range(n):
         noise = rng.standard_normal(clean.shape) + 1j * rng.standard_normal(clean.shape)
-        s1 = stage1(fx, freqs, clean + sigma * noise / np.sqrt(2), {"c": 1e-3})
+        s1 = stage1(fx, OperatingPoint(freqs, clean + sigma * noise / np.sqrt(2), {"c": 1e-3}))
         p = s1.points[0]
         err_a.append(p.admittance["c"] - A_TRUE)
         sig_a.append(p.uncertainty["c"])

@@ -27,7 +27,7 @@ from cre.geometry import box
 from cre.model import AcousticModel
 from cre.reduced import certified_functional
 from cre.sources import PointSource
-from cre.update import stage1
+from cre.update import OperatingPoint, stage1
 
 LENGTHS = (1.0, 0.8, 0.6)
 FLUID = Fluid.air(20.0)
@@ -152,7 +152,9 @@ def test_a_hidden_absorber_is_found_with_point_sources(truth, model, free):
     points = []
     for i, f in enumerate(FREQS):
         start = {"carpet": complex(CARPET.admittance(np.array([f]), FLUID, **CARPET_VALUES)[0])}
-        points += stage1(fx, [f], measured[i : i + 1], start, fixed={"x1": fixed["x1"][i]}).points
+        points += stage1(
+            fx, OperatingPoint([f], measured[i : i + 1], start, fixed={"x1": fixed["x1"][i]})
+        ).points
     z = []
     for p, f in zip(points, FREQS, strict=True):
         for k in range(len(SOURCES)):

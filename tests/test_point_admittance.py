@@ -15,6 +15,7 @@ from cre.geometry import box
 from cre.model import AcousticModel
 from cre.openings import Opening
 from cre.reduced import ReducedCreFunctional, build_basis, certify
+from cre.update import OperatingPoint
 
 _MODEL = {}
 
@@ -130,7 +131,7 @@ def test_reduced_holes_match_the_full_order_and_are_certified():
                                  basis=build_basis(m, (60.0, 220.0), sensors=SENSORS))  # fmt: skip
     full_o = functional(1, openings=openings)
     freqs = [90.0, 150.0]
-    cert = certify(red_o, freqs, np.stack([MEAS, MEAS]), {"floor": 3e-4})
+    cert = certify(red_o, OperatingPoint(freqs, np.stack([MEAS, MEAS]), {"floor": 3e-4}))
     for f, err in zip(freqs, cert.e2_error, strict=True):
         true = abs(red_o.evaluate(f, MEAS, {"floor": 3e-4}).total
                    - full_o.evaluate(f, MEAS, {"floor": 3e-4}).total)  # fmt: skip

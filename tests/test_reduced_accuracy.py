@@ -8,7 +8,7 @@ from scipy.optimize import minimize
 
 from cre.reduced import certify, enrich, verify
 from cre.reduced.certificate import E2_TOLERANCE
-from cre.update import Stage1Options, stage1
+from cre.update import OperatingPoint, Stage1Options, stage1
 
 TOL_E2, TOL_P = 0.01, 1e-3
 EPS = np.finfo(float).eps
@@ -18,7 +18,7 @@ EPS = np.finfo(float).eps
 def enriched(request):
     band = (50.0, 400.0) if request.param == "cabin_2d" else (60.0, 300.0)
     case = band_case(request.param, band=band, n_loads=2)
-    out = enrich(case.reduced, case.freqs, case.measured, case.start)
+    out = enrich(case.reduced, OperatingPoint(case.freqs, case.measured, case.start))
     return case, out
 
 
@@ -34,7 +34,7 @@ def test_enrichment_meets_the_tolerance(enriched):
 
 def test_certificate_bounds_the_true_error_within_2x():
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=9)
-    cert = certify(case.reduced, case.freqs, case.measured, case.start)
+    cert = certify(case.reduced, OperatingPoint(case.freqs, case.measured, case.start))
     e2_err, _ = true_errors(case, case.start)
     assert e2_err.max() > TOL_E2  # the initial basis is not yet good enough
     assert np.all(cert.e2_error >= 0.5 * e2_err)
@@ -47,7 +47,7 @@ def test_certificate_away_from_the_enrichment_state(enriched):
     """At other parameters the estimate still tracks the true error."""
     case, _ = enriched
     other = {k: v * (0.6 + 0.3j) for k, v in case.truth.items()}
-    cert = certify(case.reduced, case.freqs, case.measured, other)
+    cert = certify(case.reduced, OperatingPoint(case.freqs, case.measured, other))
     e2_err, _ = true_errors(case, other)
     big = e2_err > 1e-9
     assert np.all(cert.e2_error[big] >= 0.5 * e2_err[big])
@@ -55,7 +55,7 @@ def test_certificate_away_from_the_enrichment_state(enriched):
 
 def test_verify_reports_the_weakest_frequencies(enriched):
     case, out = enriched
-    v = verify(case.reduced, case.freqs, case.measured, case.start, n=1)
+    v = verify(case.reduced, OperatingPoint(case.freqs, case.measured, case.start), n=1)
     assert len(v.freqs) == 2  # at least two, whatever is asked
     weakest = case.freqs[out.certificate.weakest(2)]
     assert set(v.freqs) == set(weakest)
@@ -103,7 +103,9 @@ def test_admittance_shift_estimates_the_stage1_error_within_2x():
         xf, xr = _stage1(case.full, f, meas, x0), _stage1(case.reduced, f, meas, x0)
         a_full = np.array([xf[0] + 1j * xf[1], xf[2] + 1j * xf[3]]) / rc
         a_red = np.array([xr[0] + 1j * xr[1], xr[2] + 1j * xr[3]]) / rc
-        cert = certify(case.reduced, [f], meas[None], {"roof": a_red[0], "floor": a_red[1]})
+        cert = certify(
+            case.reduced, OperatingPoint([f], meas[None], {"roof": a_red[0], "floor": a_red[1]})
+        )
         true, est = a_full - a_red, cert.admittance_shift[0]
         big = np.abs(true) > 1e-5 * np.abs(a_full)
         assert np.all(np.abs(est[big] - true[big]) <= 0.5 * np.abs(true[big]))
@@ -124,9 +126,10 @@ def test_uncertainty_shift_estimates_the_change_of_the_stage1_uncertainties_with
     tight = Stage1Options(gtol=TIGHT["gtol"], ftol=TIGHT["ftol"], max_iterations=TIGHT["maxiter"])
     for i, f in enumerate(case.freqs):
         meas = case.measured[i][None]
-        full = stage1(case.full, [f], meas, case.start, options=tight).points[0]
-        red = stage1(case.reduced, [f], meas, case.start, options=tight).points[0]
-        cert = certify(case.reduced, [f], meas, red.admittance)
+        start = OperatingPoint([f], meas, case.start)
+        full = stage1(case.full, start, options=tight).points[0]
+        red = stage1(case.reduced, start, options=tight).points[0]
+        cert = certify(case.reduced, start.with_admittance(red.admittance))
         materials = list(case.reduced.materials)
         true = np.array([full.uncertainty[m] - red.uncertainty[m] for m in materials])
         rel = np.abs(true) / np.array([abs(full.uncertainty[m]) for m in materials])
@@ -141,7 +144,7 @@ def test_admittance_shift_is_nan_for_a_material_without_admittance():
     # the Hessian, cannot be estimated, and say so instead of giving numbers.
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=3)
     state = {"roof": 0.0, "floor": case.start["floor"]}
-    cert = certify(case.reduced, case.freqs, case.measured, state)
+    cert = certify(case.reduced, OperatingPoint(case.freqs, case.measured, state))
     shift = cert.admittance_shift
     assert shift.shape == (3, 2) and np.all(np.isnan(shift))
     assert cert.uncertainty_shift.shape == (3, 2) and np.all(np.isnan(cert.uncertainty_shift))
@@ -167,9 +170,10 @@ def test_certified_stage1_holds_at_its_own_result():
     # at the result and stage 1 run again.
     case = band_case("cabin_2d", n_freqs=6)
     far = {k: v * 0.05 for k, v in case.truth.items()}
-    assert enrich(case.reduced, case.freqs, case.measured, far).converged
+    point = OperatingPoint(case.freqs, case.measured, far)
+    assert enrich(case.reduced, point).converged
     r_start = case.reduced.basis.size
-    result, rounds = certified_stage1(case.reduced, case.freqs, case.measured, far)
+    result, rounds = certified_stage1(case.reduced, point)
     # Enriched at the first result, and not certified again at that state.
     assert len(rounds) >= 2 and not rounds[0].converged and rounds[0].rounds == 1
     assert rounds[0].history[0][3]  # the frequencies it was enriched at
@@ -192,7 +196,7 @@ def test_residual_directions_solve_the_full_order_residual_of_every_field():
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=3)
     fn, model, f = case.reduced, case.model, float(case.freqs[1])
     adm = case.start
-    got = residual_directions(fn, [f], case.measured[1:2], adm)[f]
+    got = residual_directions(fn, OperatingPoint([f], case.measured[1:2], adm))[f]
     n_loads, n_sensors = fn.n_loads, fn._pi.shape[0]
     assert got.shape == (model.n_dofs, 2 * (n_loads + n_sensors))
 

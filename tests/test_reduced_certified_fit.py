@@ -1,13 +1,15 @@
 """Both stages on a reduced basis, enriched until the fitted parameters are certified."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from reduced_cases import band_case
 
 from cre.admittance import get_model
-from cre.reduced import EnrichmentError, certified_fit, enrich
+from cre.reduced import CertifiedFitOptions, EnrichmentError, certified_fit, enrich
 from cre.reduced.certified_fit import covering_frequencies
-from cre.update import fit_stage2, stage1
+from cre.update import OperatingPoint, fit_stage2, stage1
 
 MODELS = {
     "roof": get_model("delany-bazley").fix(thickness=0.03),
@@ -24,7 +26,7 @@ def _fit(s1, previous=None):
 @pytest.fixture(scope="module")
 def full_order_fit():
     case = band_case("cabin_2d", n_freqs=6)
-    return _fit(stage1(case.full, case.freqs, case.measured, case.start))["walls"]
+    return _fit(stage1(case.full, OperatingPoint(case.freqs, case.measured, case.start)))["walls"]
 
 
 def _relative(full, reduced):
@@ -35,9 +37,9 @@ def test_estimated_parameter_error_tracks_the_full_order_within_2x(full_order_fi
     """With the certificate's default tolerances the parameters are 1e-4 off;
     the largest error is estimated within a factor 2 without the full order."""
     case = band_case("cabin_2d", n_freqs=6)
-    enrich(case.reduced, case.freqs, case.measured, case.start)
-    done = certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
-                         tol_parameters=1.0)  # fmt: skip
+    point = OperatingPoint(case.freqs, case.measured, case.start)
+    enrich(case.reduced, point)
+    done = certified_fit(case.reduced, point, _fit, CertifiedFitOptions(tol_parameters=1.0))
     fit = done.fits["walls"]
     true = _relative(full_order_fit, fit)
     est = {k: v / fit.values[k] for k, v in done.basis_error["walls"].items()}
@@ -48,10 +50,10 @@ def test_estimated_parameter_error_tracks_the_full_order_within_2x(full_order_fi
 
 def test_parameters_are_enriched_to_their_tolerance(full_order_fit):
     case = band_case("cabin_2d", n_freqs=6)
-    enrich(case.reduced, case.freqs, case.measured, case.start)
+    point = OperatingPoint(case.freqs, case.measured, case.start)
+    enrich(case.reduced, point)
     r_start = case.reduced.basis.size
-    done = certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
-                         tol_parameters=1e-5)  # fmt: skip
+    done = certified_fit(case.reduced, point, _fit, CertifiedFitOptions(tol_parameters=1e-5))
     assert done.converged and len(done.history) >= 2  # it had to enrich for them
     assert done.history[0][1] > 1e-5 >= done.history[-1][1]
     assert case.reduced.basis.size > r_start
@@ -62,12 +64,12 @@ def test_parameters_are_enriched_to_their_tolerance(full_order_fit):
 
 def test_unreachable_parameter_tolerance_is_an_error():
     case = band_case("cabin_2d", n_freqs=6)
-    enrich(case.reduced, case.freqs, case.measured, case.start)
+    point = OperatingPoint(case.freqs, case.measured, case.start)
+    enrich(case.reduced, point)
+    strict = CertifiedFitOptions(tol_parameters=1e-15, max_rounds=1)
     with pytest.raises(EnrichmentError, match="fitted parameters did not reach .* within 1e-15"):
-        certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
-                      tol_parameters=1e-15, max_rounds=1)  # fmt: skip
-    out = certified_fit(case.reduced, case.freqs, case.measured, case.start, _fit,
-                        tol_parameters=1e-15, max_rounds=1, strict=False)  # fmt: skip
+        certified_fit(case.reduced, point, _fit, strict)
+    out = certified_fit(case.reduced, point, _fit, replace(strict, strict=False))
     assert not out.converged and np.isfinite(out.history[-1][1])
 
 

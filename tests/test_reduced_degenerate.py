@@ -10,9 +10,10 @@ from cre.forward import frequency_response
 from cre.functional import CreFunctional
 from cre.geometry import box
 from cre.model import AcousticModel
-from cre.reduced import EnrichmentError, ReducedCreFunctional, build_basis, enrich
+from cre.reduced import EnrichmentError, EnrichOptions, ReducedCreFunctional, build_basis, enrich
 from cre.reduced.certificate import E2_TOLERANCE
 from cre.reduced.orthonormal import m_orthonormalize, m_orthonormalize_blocks
+from cre.update import OperatingPoint
 
 
 def test_band_below_the_first_nonzero_mode():
@@ -21,7 +22,7 @@ def test_band_below_the_first_nonzero_mode():
     basis = case.reduced.basis
     assert basis.n_modes >= 6  # the floor on the count, the constant mode included
     assert abs(basis.eigenvalues[0]) < 1e-8
-    out = enrich(case.reduced, case.freqs, case.measured, case.start)
+    out = enrich(case.reduced, OperatingPoint(case.freqs, case.measured, case.start))
     assert out.converged
     e2_err, p_err = true_errors(case, case.start)
     assert e2_err.max() < 0.01 and p_err.max() < 1e-3
@@ -45,7 +46,7 @@ def test_cube_repeated_eigenvalues():
     freqs = np.array([150.0, 245.0, 350.0])
     meas = frequency_response(model, freqs, sensors, loads, {"y1": a["wall"] * 1.1}).values
     rf = ReducedCreFunctional(model, sensors, loads, mats, basis=basis)
-    out = enrich(rf, freqs, meas, a)
+    out = enrich(rf, OperatingPoint(freqs, meas, a))
     assert out.converged
     full = CreFunctional(model, sensors, loads, mats)
     for i, fr in enumerate(freqs):
@@ -126,7 +127,8 @@ def test_enrichment_terminates_on_a_band_with_many_modes():
     case = band_case("cabin_2d", band=(50.0, 900.0), n_freqs=40, cutoff=1.2)
     n_band = int(np.sum(case.reduced.basis.eigenvalues <= (2 * np.pi * 900 / 343.2) ** 2))
     assert n_band >= 50
-    out = enrich(case.reduced, case.freqs, case.measured, case.start, per_round=3)
+    point = OperatingPoint(case.freqs, case.measured, case.start)
+    out = enrich(case.reduced, point, EnrichOptions(per_round=3))
     assert out.converged and out.certificate.holds()
     e2_err, _ = true_errors(case, case.start)
     assert e2_err.max() < 0.01
@@ -134,8 +136,8 @@ def test_enrichment_terminates_on_a_band_with_many_modes():
 
 def test_enrichment_reports_failure():
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=8)
+    point = OperatingPoint(case.freqs, case.measured, case.start)
     with pytest.raises(EnrichmentError, match="did not reach"):
-        enrich(case.reduced, case.freqs, case.measured, case.start, max_rounds=1)
-    out = enrich(case.reduced, case.freqs, case.measured, case.start, max_rounds=1,
-                 tol_e2=1e-14, strict=False)  # fmt: skip
+        enrich(case.reduced, point, EnrichOptions(max_rounds=1))
+    out = enrich(case.reduced, point, EnrichOptions(max_rounds=1, tol_e2=1e-14, strict=False))
     assert not out.converged

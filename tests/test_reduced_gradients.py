@@ -6,6 +6,7 @@ import pytest
 from reduced_cases import band_case
 
 from cre.reduced import enrich
+from cre.update import OperatingPoint
 
 LOADS = [{"x0": 1.0}, {"y1": 0.5j}]
 MATS = {"roof": ["z1"], "floor": ["z0"]}
@@ -14,7 +15,7 @@ MATS = {"roof": ["z1"], "floor": ["z0"]}
 @pytest.fixture(scope="module")
 def case():
     c = band_case("box", band=(60.0, 300.0), n_freqs=8, n_loads=2)
-    enrich(c.reduced, c.freqs, c.measured, c.start)
+    enrich(c.reduced, OperatingPoint(c.freqs, c.measured, c.start))
     return c
 
 

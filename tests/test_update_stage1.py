@@ -5,7 +5,7 @@ import pytest
 from cre_cases import make_case
 
 from cre.admittance import get_model
-from cre.update import Stage1Options, Stage1Point, one_stage, stage1
+from cre.update import OperatingPoint, Stage1Options, Stage1Point, one_stage, stage1
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def sweep():
 
 def test_stage1_recovers_constant_admittances(sweep):
     functional, freqs, measured, cases = sweep
-    res = stage1(functional, freqs, measured, cases[0].start)
+    res = stage1(functional, OperatingPoint(freqs, measured, cases[0].start))
     assert res.all_converged
     for m, a in cases[0].truth.items():
         assert np.allclose(res.admittance(m), a, rtol=1e-6)
@@ -34,13 +34,11 @@ def test_stage1_recovers_constant_admittances(sweep):
 
 def test_stage1_reuses_done_points_and_reports_each_new_one(sweep):
     functional, freqs, measured, cases = sweep
-    full = stage1(functional, freqs, measured, cases[0].start)
+    full = stage1(functional, OperatingPoint(freqs, measured, cases[0].start))
     seen = []
     again = stage1(
         functional,
-        freqs,
-        measured,
-        cases[0].start,
+        OperatingPoint(freqs, measured, cases[0].start),
         done={120.0: full.points[0]},
         on_point=seen.append,
     )
@@ -55,7 +53,7 @@ def test_stage1_starts_where_it_is_told_and_still_converges(sweep):
     # At 160 Hz a given start (an earlier run's result, say) replaces the
     # neighbour's solution; the other frequencies keep the chain.
     given = {m: a * (1.05 + 0.02j) for m, a in cases[1].truth.items()}
-    res = stage1(functional, freqs, measured, cases[0].start, starts={160.0: given})
+    res = stage1(functional, OperatingPoint(freqs, measured, cases[0].start), starts={160.0: given})
     at_given = functional.evaluate(160.0, measured[1], given).total
     # The start goes through ρc·a and back: at most 2 ulps on each part of a,
     # and 5 % from the minimum e² moves about 2/0.05 = 40 times as much as a
@@ -64,22 +62,24 @@ def test_stage1_starts_where_it_is_told_and_still_converges(sweep):
     # The chain would have started at 120 Hz's answer, the truth of these
     # noise-free constant admittances, where e² is at the optimizer's floor
     # (the 1e-6 of the warm-start check above): the given start was used.
-    chained = stage1(functional, freqs, measured, cases[0].start)
+    chained = stage1(functional, OperatingPoint(freqs, measured, cases[0].start))
     assert chained.points[1].e2_start < 1e-6 * at_given
     assert res.all_converged
     for m, a in cases[0].truth.items():  # the recovery bound of the test above, same options
         assert np.allclose(res.admittance(m), a, rtol=1e-6)
     with pytest.raises(ValueError, match="start at 160 Hz has no admittance for material.*m1"):
-        stage1(functional, freqs, measured, cases[0].start, starts={160.0: {"m0": 1e-3}})
+        stage1(
+            functional,
+            OperatingPoint(freqs, measured, cases[0].start),
+            starts={160.0: {"m0": 1e-3}},
+        )
 
 
 def test_non_convergence_is_reported_not_hidden(sweep):
     functional, freqs, measured, cases = sweep
     res = stage1(
         functional,
-        freqs[:1],
-        measured[:1],
-        cases[0].start,
+        OperatingPoint(freqs[:1], measured[:1], cases[0].start),
         options=Stage1Options(max_iterations=1, uncertainty=False),
     )
     point = res.points[0]
@@ -90,9 +90,12 @@ def test_non_convergence_is_reported_not_hidden(sweep):
 def test_stage1_rejects_missing_start_and_bad_shapes(sweep):
     functional, freqs, measured, cases = sweep
     with pytest.raises(ValueError, match="no starting admittance for material.*m1"):
-        stage1(functional, freqs, measured, {"m0": 1e-3})
+        stage1(functional, OperatingPoint(freqs, measured, {"m0": 1e-3}))
     with pytest.raises(ValueError, match=r"expected \(3 frequencies, 1 load cases, 10 sensors\)"):
-        stage1(functional, freqs, measured[:2], cases[0].start)
+        stage1(functional, OperatingPoint(freqs, measured[:2], cases[0].start))
+    gains = OperatingPoint(freqs, measured, cases[0].start, load_gain=np.ones(1))
+    with pytest.raises(ValueError, match="stage 1 takes no load gains"):
+        stage1(functional, gains)
 
 
 def test_one_stage_recovers_model_parameters():

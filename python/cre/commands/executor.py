@@ -43,7 +43,7 @@ from cre.commands.worker_setup import Numerics, apply_numerics, die_with_parent,
 from cre.model import AcousticModel
 from cre.study import Study, load_study
 from cre.sweep import CHUNK, forward_sweep
-from cre.update import Stage1Point, stage1
+from cre.update import OperatingPoint, Stage1Point, stage1
 
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT = 10
@@ -97,8 +97,8 @@ def solve_chain(
 ) -> list[Stage1Point]:
     """Stage 1 over one chain, reusing the points in ``done`` exactly as computed."""
     idx = ctx.index(freqs)
-    result = stage1(ctx.functional, ctx.freqs[idx], ctx.measured.frf[idx],
-                    ctx.nominal_start(freqs[0]), done=done, on_point=on_point)  # fmt: skip
+    start = OperatingPoint(ctx.freqs[idx], ctx.measured.frf[idx], ctx.nominal_start(freqs[0]))
+    result = stage1(ctx.functional, start, done=done, on_point=on_point)
     return result.points
 
 

@@ -26,7 +26,9 @@ from cre.commands.context import UpdateContext
 from cre.commands.executor import chains
 from cre.reduced import (
     PARAMETER_TOLERANCE,
+    CertifiedFitOptions,
     EnrichmentError,
+    EnrichOptions,
     ReducedCreFunctional,
     build_basis,
     certified_fit,
@@ -34,7 +36,7 @@ from cre.reduced import (
     verify,
 )
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.update import ModelFit, Stage1Result
+from cre.update import ModelFit, OperatingPoint, Stage1Result
 
 #: Key separating a material from a model's label in the flat names of the fits.
 _SEP = " / "
@@ -107,8 +109,9 @@ def reduced_update(
     # One round at the nominal state so that stage 1 starts on a basis that has
     # seen the band's residuals; the certificates that decide come later, at
     # the stage-1 results.
-    enrich(functional, freqs, measured, nominal, tol_e2=tol_e2, tol_pressure=tol_pressure,
-           max_rounds=1, strict=False)  # fmt: skip
+    point = OperatingPoint(freqs, measured, nominal)
+    once = EnrichOptions(tol_e2=tol_e2, tol_pressure=tol_pressure, max_rounds=1, strict=False)
+    enrich(functional, point, once)
     firsts = [g[0] for g in chains(freqs, chain)]
 
     def fit_flat(s1: Stage1Result, previous: Mapping[str, ModelFit] | None):
@@ -116,11 +119,12 @@ def reduced_update(
         return {f"{m}{_SEP}{f.label}": f for m, fs in by_material.items() for f in fs}
 
     try:
-        done = certified_fit(functional, freqs, measured, ctx.nominal_start(freqs[0]), fit_flat,
-                             tol_e2=tol_e2, tol_pressure=tol_pressure,
-                             tol_parameters=tol_parameters,
-                             starts={float(f): ctx.nominal_start(f) for f in firsts},
-                             strict=False)  # fmt: skip
+        done = certified_fit(functional,
+                             point.with_admittance(ctx.nominal_start(freqs[0])),
+                             fit_flat,
+                             CertifiedFitOptions(tol_e2=tol_e2, tol_pressure=tol_pressure,
+                                                 tol_parameters=tol_parameters, strict=False),
+                             starts={float(f): ctx.nominal_start(f) for f in firsts})  # fmt: skip
     except EnrichmentError as exc:
         # Not a tolerance missed (that is reported, strict=False) but an
         # estimate that cannot be made: the full order is the way on.
@@ -130,7 +134,7 @@ def reduced_update(
     found = {p.frequency: p.admittance for p in s1.points}
     final = {u: (lambda f, u=u: found[float(f)][u]) for u in ctx.unknowns}
     seconds = time.perf_counter() - t0
-    check = verify(functional, freqs, measured, final,
+    check = verify(functional, point.with_admittance(final),
                    certificate=done.certifications[-1].certificate)  # fmt: skip
     cert = done.certifications[-1].certificate
     info = {

@@ -22,6 +22,7 @@ from cre.diagnosis.fitting import Fit
 from cre.diagnosis.problem import ModelState, Problem
 from cre.reduced.certificate import E2_TOLERANCE
 from cre.reduced.enrich import add_directions
+from cre.update import OperatingPoint
 
 #: Relative difference of e² between the reduced and the full-order CRE that the
 #: check accepts (the certificate's tolerance: 1 % of e² does not move a ranking).
@@ -83,9 +84,8 @@ def enrich_at(problem: Problem, state: ModelState, freqs: Sequence[float]) -> in
     # The air and the source gains of a diagnosis state do not depend on frequency.
     c = complex(state.sound_speed[picked[0]])
     gain = np.asarray(state.load_gain[picked[0]], dtype=complex)
-    return add_directions(
-        fx, problem.freqs, problem.measured, picked, {}, fixed=fixed, sound_speed=c, load_gain=gain
-    )
+    point = OperatingPoint(problem.freqs, problem.measured, {}, fixed, c, gain)
+    return add_directions(fx, point, picked)
 
 
 def checked(

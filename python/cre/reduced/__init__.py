@@ -12,10 +12,15 @@ parameters are certified too.
 
 from cre.reduced.basis import ReducedBasis, build_basis
 from cre.reduced.certificate import Certificate, certify
-from cre.reduced.certified_fit import PARAMETER_TOLERANCE, CertifiedFit, certified_fit
+from cre.reduced.certified_fit import (
+    PARAMETER_TOLERANCE,
+    CertifiedFit,
+    CertifiedFitOptions,
+    certified_fit,
+)
 from cre.reduced.certified_functional import certified_functional
 from cre.reduced.certified_stage1 import certified_stage1
-from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
+from cre.reduced.enrich import Enrichment, EnrichmentError, EnrichOptions, enrich
 from cre.reduced.functional import ReducedCreFunctional
 from cre.reduced.projected import ProjectedBasis
 from cre.reduced.verify import Verification, verify
@@ -25,6 +30,8 @@ __all__ = [
     "ProjectedBasis",
     "Certificate",
     "CertifiedFit",
+    "CertifiedFitOptions",
+    "EnrichOptions",
     "Enrichment",
     "EnrichmentError",
     "ReducedBasis",

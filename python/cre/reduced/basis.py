@@ -61,6 +61,20 @@ class ReducedBasis:
     def n_modes(self) -> int:
         return len(self.eigenvalues)
 
+    @property
+    def stiffness(self):
+        """The full-order stiffness ``K`` (N × N), applied to blocks of vectors by the core."""
+        return self._k
+
+    @property
+    def unit_mass(self):
+        """The full-order unit mass ``M₀`` (N × N), the basis' metric, applied as ``K`` is."""
+        return self._m0
+
+    def boundary_mass(self, patch: str):
+        """The full-order boundary mass ``B_m`` of ``patch`` (N × N, sparse)."""
+        return self._bm[patch]
+
     def add(self, directions: np.ndarray, label: str, tol: float = 1e-6) -> int:
         """M₀-orthonormalize new real directions against ``V`` and append them.
 

@@ -23,7 +23,6 @@ what :func:`cre.reduced.enrich` adds to the basis.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +33,7 @@ from cre.reduced.curvature import reduced_hessian
 from cre.reduced.functional import ReducedCreFunctional, admittance_gradient
 from cre.reduced.orthonormal import m_orthonormalize_blocks
 from cre.reduced.pathc import ReducedOperators, solve_path_c
+from cre.update.operating_point import OperatingPoint
 from cre.update.stage1 import admittance_uncertainty
 
 #: Default accuracy a certified basis must reach: relative error of ``e²`` and
@@ -41,9 +41,6 @@ from cre.update.stage1 import admittance_uncertainty
 #: 1 % of it does not move a fit; pressures feed the FRF checks directly.
 E2_TOLERANCE = 0.01
 PRESSURE_TOLERANCE = 1e-3
-
-#: An admittance per material: a constant or a function of frequency (Hz).
-Parameter = complex | Callable[[float], complex]
 
 
 @dataclass
@@ -113,32 +110,19 @@ class Certificate:
         return np.argsort(-self.ratio(tol_e2, tol_pressure), kind="stable")[:n]
 
 
-def certify(
-    functional: ReducedCreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    admittance: Mapping[str, Parameter],
-    fixed: Mapping[str, Parameter] | None = None,
-    sound_speed: complex | None = None,
-    load_gain: np.ndarray | None = None,
-) -> Certificate:
+def certify(functional: ReducedCreFunctional, point: OperatingPoint) -> Certificate:
     """Residuals and estimated errors of the reduced CRE at each frequency.
 
     Parameters
     ----------
     functional : ReducedCreFunctional
-    freqs : array_like, shape (n_freqs,)
-        Hz.
-    measured : array_like, shape (n_freqs, n_loads, n_sensors) or (n_freqs, n_sensors)
-        Measured FRFs at each frequency.
-    admittance, fixed : mapping
-        Per material / per patch, a constant admittance (m/(Pa·s)) or a function
-        of frequency (Hz) returning one.
-    sound_speed, load_gain
-        As in :meth:`ReducedCreFunctional.evaluate`.
+    point : OperatingPoint
+        The frequencies (Hz), the measured FRFs there, and the state: per
+        material and per patch a constant admittance (m/(Pa·s)) or a function
+        of frequency, the sound speed and load gains as in
+        :meth:`ReducedCreFunctional.evaluate`.
     """
-    freqs, states = _states(functional, freqs, measured, admittance, fixed, sound_speed,
-                            load_gain)  # fmt: skip
+    freqs, states = point.freqs, _states(functional, point)
     # The work over the full-order dofs is batched over the frequencies: one
     # pass over the basis vectors, one wide sparse product and few shifted
     # solves serve them all; only the small reduced algebra is per frequency.
@@ -148,7 +132,8 @@ def certify(
     # E is (K − σM₀)-orthogonal to V already (Galerkin: R ⟂ V), so one pass of
     # M₀-orthogonalization conditions span(V, E) well.
     basis = functional.basis
-    w, mw, kept = m_orthonormalize_blocks(basis.vectors, corrections, widths, basis._m0, passes=1)
+    w, mw, kept = m_orthonormalize_blocks(basis.vectors, corrections, widths, basis.unit_mass,
+                                          passes=1)  # fmt: skip
     del corrections
     projected = _projected(functional, states, w, mw, kept)
     del w, mw
@@ -156,24 +141,18 @@ def certify(
     return Certificate(
         freqs=freqs,
         basis_size=functional.basis.size,
-        e2=np.array([r[0] for r in rows]),
-        e2_error=np.array([r[1] for r in rows]),
-        pressure_error=np.array([r[2] for r in rows]),
-        forward_residual=np.array([r[3] for r in rows]),
-        adjoint_residual=np.array([r[4] for r in rows]),
-        admittance_shift=np.array([r[5] for r in rows]).reshape(len(freqs), -1),
-        uncertainty_shift=np.array([r[6] for r in rows]).reshape(len(freqs), -1),
+        e2=np.array([r.e2 for r in rows]),
+        e2_error=np.array([r.e2_error for r in rows]),
+        pressure_error=np.array([r.pressure_error for r in rows]),
+        forward_residual=np.array([r.forward_residual for r in rows]),
+        adjoint_residual=np.array([r.adjoint_residual for r in rows]),
+        admittance_shift=np.array([r.admittance_shift for r in rows]).reshape(len(freqs), -1),
+        uncertainty_shift=np.array([r.uncertainty_shift for r in rows]).reshape(len(freqs), -1),
     )
 
 
 def residual_directions(
-    functional: ReducedCreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    admittance: Mapping[str, Parameter],
-    fixed: Mapping[str, Parameter] | None = None,
-    sound_speed: complex | None = None,
-    load_gain: np.ndarray | None = None,
+    functional: ReducedCreFunctional, point: OperatingPoint
 ) -> dict[float, np.ndarray]:
     """The directions that enrich the basis at each frequency: ``(K − σM₀)⁻¹ R``.
 
@@ -184,35 +163,28 @@ def residual_directions(
     Returns, per frequency (Hz), the real directions (N × 2(n_loads + n_sensors)),
     not orthonormalized.
     """
-    freqs, states = _states(functional, freqs, measured, admittance, fixed, sound_speed,
-                            load_gain)  # fmt: skip
+    freqs, states = point.freqs, _states(functional, point)
     residuals, widths = _residuals(functional, states, all_adjoints=True)
     corrections = _corrections(functional.basis.solver, residuals, widths)
     starts = np.cumsum([0, *widths])
     return {float(f): corrections[:, starts[i] : starts[i + 1]] for i, f in enumerate(freqs)}
 
 
-def _states(functional, freqs, measured, admittance, fixed, sound_speed, load_gain):
-    """The frequencies as an array and the reduced solution at each of them."""
-    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
-    meas_all = np.asarray(measured, dtype=complex).reshape(len(freqs), functional.n_loads, -1)
-    states = [
+def _states(functional, point: OperatingPoint) -> list[_ReducedState]:
+    """The reduced solution at each frequency of ``point``."""
+    meas_all = point.measured_by_load(functional.n_loads)
+    return [
         _reduced_state(
             functional,
             f,
             meas_all[i],
-            _at(admittance, f),
-            _at(fixed or {}, f),
-            sound_speed,
-            load_gain,
+            point.admittance_at(f),
+            point.fixed_at(f),
+            point.sound_speed,
+            point.load_gain,
         )  # fmt: skip
-        for i, f in enumerate(freqs)
+        for i, f in enumerate(point.freqs)
     ]
-    return freqs, states
-
-
-def _at(params: Mapping[str, Parameter], f: float) -> dict[str, complex]:
-    return {k: complex(v(f)) if callable(v) else complex(v) for k, v in params.items()}
 
 
 @dataclass
@@ -280,9 +252,9 @@ def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
         [np.hstack([st.solution["x0"], g]) for st, (g, _) in zip(states, adjoints, strict=True)]
     )
     fields = basis.vectors @ coef.real + 1j * (basis.vectors @ coef.imag)
-    k_fields, m_fields = basis._k @ fields, basis._m0 @ fields
+    k_fields, m_fields = basis.stiffness @ fields, basis.unit_mass @ fields
     loaded = sorted({int(m) for st in states for m in np.flatnonzero(st.admittance)})
-    b_fields = {m: basis._bm[model.patch_names[m]] @ fields for m in loaded}
+    b_fields = {m: basis.boundary_mass(model.patch_names[m]) @ fields for m in loaded}
     n_dofs = fields.shape[0]
     del fields
     loads = fn.full_unit_loads
@@ -334,7 +306,20 @@ def _corrections(solver, residuals: np.ndarray, widths: list[int]) -> np.ndarray
     return out
 
 
-def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
+@dataclass
+class _Estimate:
+    """One frequency's row of the :class:`Certificate` (the attributes of the same name)."""
+
+    e2: float
+    e2_error: float
+    pressure_error: float
+    forward_residual: float
+    adjoint_residual: float
+    admittance_shift: np.ndarray
+    uncertainty_shift: np.ndarray
+
+
+def _estimate(fn, state: _ReducedState, ops: ReducedOperators) -> _Estimate:
     """The hierarchical estimate: the reduced CRE re-solved on ``[V, W]``."""
     out, a = state.solution, state.admittance
     rho, nl = fn.model.fluid.density, fn.n_loads
@@ -344,13 +329,18 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators):
         points=state.point_terms(state.extended_rows),
     )  # fmt: skip
     e2, e2p = out["e2"].sum(), out_p["e2"].sum()
-    e2_err = abs(e2p - e2) / max(abs(e2p), 1e-300)
     dp = np.linalg.norm(out_p["p0"] - out["p0"], axis=0)
-    p_err = float(np.max(dp / np.maximum(np.linalg.norm(out_p["p0"], axis=0), 1e-300)))
     rel = state.relative_residual
     shift = _minimizer_shift(fn, out, fn.operators, out_p, ops)
-    sigma_shift = _uncertainty_shift(fn, state, ops, shift)
-    return e2, e2_err, p_err, float(rel[:nl].max()), float(rel[nl:].max()), shift, sigma_shift
+    return _Estimate(
+        e2=e2,
+        e2_error=abs(e2p - e2) / max(abs(e2p), 1e-300),
+        pressure_error=float(np.max(dp / np.maximum(np.linalg.norm(out_p["p0"], axis=0), 1e-300))),
+        forward_residual=float(rel[:nl].max()),
+        adjoint_residual=float(rel[nl:].max()),
+        admittance_shift=shift,
+        uncertainty_shift=_uncertainty_shift(fn, state, ops, shift),
+    )
 
 
 def _minimizer_shift(fn, out, ops, out_p, ops_p) -> np.ndarray:
@@ -429,11 +419,11 @@ def _projected(
     """
     basis, names, ops = fn.basis, fn.model.patch_names, fn.operators
     v = basis.vectors
-    kw_all = basis._k @ w_all
+    kw_all = basis.stiffness @ w_all
     vk_all, vm_all = v.T @ kw_all, v.T @ mw_all
     lr = [names[m] for m in range(len(names)) if fn.less_reliable[m]]
-    terms = [basis._bm[p] for p in lr]
-    bl = sum(terms[1:], terms[0]) if terms else sp.csc_matrix(basis._m0.shape)
+    terms = [basis.boundary_mass(p) for p in lr]
+    bl = sum(terms[1:], terms[0]) if terms else sp.csc_matrix(basis.unit_mass.shape)
     bl_rows = np.unique(np.concatenate([basis.boundary_rows(p) for p in lr])) if lr else None
     loads = fn.full_unit_loads
     out, start = [], 0
@@ -452,7 +442,7 @@ def _projected(
                 boundary_mass={
                     m: grown(
                         ops.boundary_mass[m],
-                        basis._bm[names[m]],
+                        basis.boundary_mass(names[m]),
                         v,
                         w,
                         basis.boundary_rows(names[m]),

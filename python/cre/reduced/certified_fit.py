@@ -32,7 +32,7 @@ from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 from cre.reduced.certified_stage1 import certified_stage1, state_at
 from cre.reduced.enrich import Enrichment, EnrichmentError, add_directions
 from cre.reduced.functional import ReducedCreFunctional
-from cre.update import ModelFit, Stage1Options, Stage1Result, parameter_shift
+from cre.update import ModelFit, OperatingPoint, Stage1Options, Stage1Result, parameter_shift
 
 #: Default relative error allowed on every fitted parameter (0.1 %).
 PARAMETER_TOLERANCE = 1e-3
@@ -69,6 +69,37 @@ def covering_frequencies(parts: np.ndarray, limit: int | None = None) -> list[in
     return picked
 
 
+@dataclass(frozen=True)
+class CertifiedFitOptions:
+    """Tolerances and limits of :func:`certified_fit`.
+
+    Attributes
+    ----------
+    stage1 : Stage1Options, optional
+        Stage 1's convergence criterion.
+    tol_e2, tol_pressure : float
+        Tolerances of the certificate at every stage-1 result.
+    tol_parameters : float
+        Relative error allowed on every fitted parameter (a parameter of value
+        zero is compared in its own unit).
+    per_round : int, optional
+        Most frequencies enriched per round (default: as many as the rule of
+        :func:`covering_frequencies` picks).
+    max_rounds : int
+        Enrichments for the parameters allowed.
+    strict : bool
+        Raise :class:`cre.reduced.EnrichmentError` if the tolerance is not met.
+    """
+
+    stage1: Stage1Options | None = None
+    tol_e2: float = E2_TOLERANCE
+    tol_pressure: float = PRESSURE_TOLERANCE
+    tol_parameters: float = PARAMETER_TOLERANCE
+    per_round: int | None = None
+    max_rounds: int = 8
+    strict: bool = True
+
+
 @dataclass
 class CertifiedFit:
     """Outcome of :func:`certified_fit`.
@@ -101,25 +132,16 @@ class CertifiedFit:
 
 def certified_fit(
     functional: ReducedCreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    start: Mapping[str, complex],
+    point: OperatingPoint,
     fit: Callable[[Stage1Result, Mapping[str, ModelFit] | None], Mapping[str, ModelFit]],
-    fixed: Mapping[str, complex] | None = None,
-    options: Stage1Options | None = None,
-    tol_e2: float = E2_TOLERANCE,
-    tol_pressure: float = PRESSURE_TOLERANCE,
-    tol_parameters: float = PARAMETER_TOLERANCE,
-    per_round: int | None = None,
-    max_rounds: int = 8,
-    strict: bool = True,
+    options: CertifiedFitOptions | None = None,
     starts: Mapping[float, Mapping[str, complex]] | None = None,
 ) -> CertifiedFit:
     """Certified stage 1, then the fits of ``fit``, until their parameters are certified.
 
     Parameters
     ----------
-    functional, freqs, measured, start, fixed, options, starts
+    functional, point, starts
         As in :func:`cre.reduced.certified_stage1` (``starts`` serves the first
         stage-1 run; later runs start from the previous solution).
     fit : callable
@@ -128,23 +150,18 @@ def certified_fit(
         fitted with ``weighted=True``). ``previous`` is None at the first call,
         then the fits of the previous round, on stage-1 values that moved
         little: a refit can start from them instead of searching again.
-    tol_e2, tol_pressure : float
-        Tolerances of the certificate at every stage-1 result.
-    tol_parameters : float
-        Relative error allowed on every fitted parameter (a parameter of value
-        zero is compared in its own unit).
-    per_round : int, optional
-        Most frequencies enriched per round (default: as many as the rule
-        above picks).
-    max_rounds : int
-        Enrichments for the parameters allowed.
-    strict : bool
-        Raise :class:`cre.reduced.EnrichmentError` if the tolerance is not met.
+    options : CertifiedFitOptions, optional
+        Tolerances and limits (default: :class:`CertifiedFitOptions`).
     """
-    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
-    result, certifications = certified_stage1(functional, freqs, measured, start, fixed, options,
-                                              tol_e2=tol_e2, tol_pressure=tol_pressure,
-                                              starts=starts)  # fmt: skip
+    opt = options or CertifiedFitOptions()
+    tol_parameters, max_rounds = opt.tol_parameters, opt.max_rounds
+    freqs = point.freqs
+
+    def stage1_certified(starts):
+        return certified_stage1(functional, point, opt.stage1, tol_e2=opt.tol_e2,
+                                tol_pressure=opt.tol_pressure, starts=starts)  # fmt: skip
+
+    result, certifications = stage1_certified(starts)
     history: list[tuple[int, float, list[float]]] = []
     fits: dict[str, ModelFit] | None = None
     for rounds in range(max_rounds + 1):
@@ -174,19 +191,19 @@ def certified_fit(
         if worst <= tol_parameters:
             history.append((functional.basis.size, worst, []))
             return CertifiedFit(result, fits, error, True, certifications, history)
-        picked = covering_frequencies(np.array(scaled), per_round) if rounds < max_rounds else []
+        picked = (
+            covering_frequencies(np.array(scaled), opt.per_round) if rounds < max_rounds else []
+        )
         chosen = [float(freqs[i]) for i in picked]
         history.append((functional.basis.size, worst, chosen))
         if not picked:
             break
         found, at_result = state_at(result)
-        if add_directions(functional, freqs, measured, picked, at_result, fixed) == 0:
+        if add_directions(functional, point.with_admittance(at_result), picked) == 0:
             break
-        result, more = certified_stage1(functional, freqs, measured, start, fixed, options,
-                                        tol_e2=tol_e2, tol_pressure=tol_pressure,
-                                        starts=found)  # fmt: skip
+        result, more = stage1_certified(found)
         certifications += more
-    if strict:
+    if opt.strict:
         raise EnrichmentError(
             f"the fitted parameters did not reach a relative error within {tol_parameters:g} "
             f"after {len(history)} fits (r = {functional.basis.size}; worst estimated relative "

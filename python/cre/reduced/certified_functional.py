@@ -8,9 +8,9 @@ import numpy as np
 
 from cre.model import AcousticModel
 from cre.reduced.basis import ReducedBasis, build_basis
-from cre.reduced.certificate import Parameter
-from cre.reduced.enrich import Enrichment, enrich
+from cre.reduced.enrich import Enrichment, EnrichOptions, enrich
 from cre.reduced.functional import ReducedCreFunctional
+from cre.update.operating_point import OperatingPoint, Parameter
 
 
 def certified_functional(
@@ -56,5 +56,6 @@ def certified_functional(
     if basis is None:
         basis = build_basis(model, (freqs.min(), freqs.max()), sensors=sensors, patches=patches)
     fx = ReducedCreFunctional(model, sensors, excitation, materials, basis=basis, **functional_kw)
-    done = enrich(fx, freqs, measured, admittance or {}, fixed=fixed, strict=strict)
+    point = OperatingPoint(freqs, measured, admittance or {}, fixed)
+    done = enrich(fx, point, EnrichOptions(strict=strict))
     return fx, done

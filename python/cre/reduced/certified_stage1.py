@@ -17,12 +17,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import numpy as np
-
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
+from cre.reduced.enrich import Enrichment, EnrichmentError, EnrichOptions, enrich
 from cre.reduced.functional import ReducedCreFunctional
-from cre.update import Stage1Options, Stage1Result, stage1
+from cre.update import OperatingPoint, Stage1Options, Stage1Result, stage1
 
 
 def state_at(result: Stage1Result):
@@ -35,10 +33,7 @@ def state_at(result: Stage1Result):
 
 def certified_stage1(
     functional: ReducedCreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    start: Mapping[str, complex],
-    fixed: Mapping[str, complex] | None = None,
+    point: OperatingPoint,
     options: Stage1Options | None = None,
     max_rounds: int = 8,
     tol_e2: float = E2_TOLERANCE,
@@ -51,8 +46,9 @@ def certified_stage1(
     ----------
     functional : ReducedCreFunctional
         Its basis is enriched in place.
-    freqs, measured, start, fixed, options
-        As in :func:`cre.update.stage1`.
+    point, options
+        As in :func:`cre.update.stage1`; the basis is certified at the point's
+        frequencies and measurements, at the stage-1 admittances.
     max_rounds : int
         Stage-1 runs allowed after the first (each follows one enrichment round).
     tol_e2, tol_pressure : float
@@ -69,18 +65,18 @@ def certified_stage1(
         adding columns.
     """
     history = []
-    result = stage1(functional, freqs, measured, start, fixed, options, starts=starts)
+    once = EnrichOptions(tol_e2=tol_e2, tol_pressure=tol_pressure, max_rounds=1, strict=False)
+    result = stage1(functional, point, options, starts=starts)
     for _ in range(max_rounds + 1):
         found, at_result = state_at(result)
         size = functional.basis.size
-        done = enrich(functional, freqs, measured, at_result, fixed=fixed, tol_e2=tol_e2,
-                      tol_pressure=tol_pressure, max_rounds=1, strict=False)  # fmt: skip
+        done = enrich(functional, point.with_admittance(at_result), once)
         history.append(done)
         if done.converged:
             return result, history
         if functional.basis.size == size or len(history) > max_rounds:
             break  # nothing new to add, or out of re-runs
-        result = stage1(functional, freqs, measured, start, fixed, options, starts=found)
+        result = stage1(functional, point, options, starts=found)
     raise EnrichmentError(
         f"stage 1 did not settle on a certified basis after {len(history) - 1} re-runs "
         f"(r = {functional.basis.size}; worst estimated errors of the last certification: "

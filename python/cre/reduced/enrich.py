@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,15 +10,43 @@ from cre.reduced.certificate import (
     E2_TOLERANCE,
     PRESSURE_TOLERANCE,
     Certificate,
-    Parameter,
     certify,
     residual_directions,
 )
 from cre.reduced.functional import ReducedCreFunctional
+from cre.update.operating_point import OperatingPoint
 
 
 class EnrichmentError(RuntimeError):
     """The basis could not be enriched to the requested tolerance."""
+
+
+@dataclass(frozen=True)
+class EnrichOptions:
+    """Tolerances and limits of :func:`enrich`.
+
+    Attributes
+    ----------
+    tol_e2 : float
+        Relative error allowed on ``e²`` (default 1%).
+    tol_pressure : float
+        Relative error allowed on the forward sensor pressures (default 0.1%).
+    per_round : int
+        Frequencies enriched per round.
+    max_rounds : int
+        Certification rounds allowed.
+    max_size : int, optional
+        Largest basis allowed.
+    strict : bool
+        Raise :class:`EnrichmentError` when the tolerance is not met.
+    """
+
+    tol_e2: float = E2_TOLERANCE
+    tol_pressure: float = PRESSURE_TOLERANCE
+    per_round: int = 2
+    max_rounds: int = 30
+    max_size: int | None = None
+    strict: bool = True
 
 
 @dataclass
@@ -59,38 +86,21 @@ def worst_frequencies(ratio: np.ndarray, freqs: np.ndarray, per_round: int) -> l
 
 
 def add_directions(
-    functional: ReducedCreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    picked: list[int],
-    admittance: Mapping[str, Parameter],
-    fixed: Mapping[str, Parameter] | None = None,
-    sound_speed: complex | None = None,
-    load_gain: np.ndarray | None = None,
+    functional: ReducedCreFunctional, point: OperatingPoint, picked: list[int]
 ) -> int:
-    """Add the residual directions of the state at ``freqs[picked]`` to the basis;
-    returns the number of columns added (arguments as in :func:`enrich`)."""
-    chosen = [float(freqs[i]) for i in picked]
-    meas = np.asarray(measured).reshape(len(freqs), functional.n_loads, -1)[picked]
-    directions = residual_directions(functional, chosen, meas, admittance, fixed,
-                                     sound_speed, load_gain)  # fmt: skip
-    return sum(functional.basis.add(directions[f], f"residual@{f:g}Hz") for f in chosen)
+    """Add the residual directions of ``point`` at its frequencies ``picked`` to the
+    basis; returns the number of columns added."""
+    chosen = point.subset(picked, functional.n_loads)
+    directions = residual_directions(functional, chosen)
+    return sum(
+        functional.basis.add(directions[f], f"residual@{f:g}Hz") for f in map(float, chosen.freqs)
+    )
 
 
 def enrich(
     functional: ReducedCreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    admittance: Mapping[str, Parameter],
-    fixed: Mapping[str, Parameter] | None = None,
-    sound_speed: complex | None = None,
-    load_gain: np.ndarray | None = None,
-    tol_e2: float = E2_TOLERANCE,
-    tol_pressure: float = PRESSURE_TOLERANCE,
-    per_round: int = 2,
-    max_rounds: int = 30,
-    max_size: int | None = None,
-    strict: bool = True,
+    point: OperatingPoint,
+    options: EnrichOptions | None = None,
 ) -> Enrichment:
     """Add residual directions at the worst frequencies until the certificate holds.
 
@@ -104,44 +114,35 @@ def enrich(
     ----------
     functional : ReducedCreFunctional
         Its basis is grown in place.
-    freqs : array_like
-        Certification frequencies (Hz), e.g. the updating frequencies.
-    measured, admittance, fixed, sound_speed, load_gain
-        As in :func:`certify`: the state at which the certificate must hold.
-    tol_e2 : float
-        Relative error allowed on ``e²`` (default 1%).
-    tol_pressure : float
-        Relative error allowed on the forward sensor pressures (default 0.1%).
-    per_round : int
-        Frequencies enriched per round.
-    max_rounds : int
-    max_size : int, optional
-        Largest basis allowed.
-    strict : bool
-        Raise :class:`EnrichmentError` when the tolerance is not met.
+    point : OperatingPoint
+        As in :func:`certify`: the certification frequencies (Hz; e.g. the
+        updating frequencies) and the state at which the certificate must hold.
+    options : EnrichOptions, optional
+        Tolerances and limits (default: :class:`EnrichOptions`).
     """
-    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
+    opt = options or EnrichOptions()
+    tol_e2, tol_pressure = opt.tol_e2, opt.tol_pressure
+    freqs = point.freqs
     basis = functional.basis
     history = []
     cert = None
-    for rounds in range(1, max_rounds + 1):
-        cert = certify(functional, freqs, measured, admittance, fixed, sound_speed, load_gain)
+    for rounds in range(1, opt.max_rounds + 1):
+        cert = certify(functional, point)
         ratio = cert.ratio(tol_e2, tol_pressure)
         worst_e2, worst_p = float(cert.e2_error.max()), float(cert.pressure_error.max())
         if np.all(ratio <= 1.0):
             history.append((basis.size, worst_e2, worst_p, []))
             return Enrichment(cert, True, rounds, history)
-        if max_size is not None and basis.size >= max_size:
+        if opt.max_size is not None and basis.size >= opt.max_size:
             break
-        picked = worst_frequencies(ratio, freqs, per_round)
+        picked = worst_frequencies(ratio, freqs, opt.per_round)
         chosen = [float(freqs[i]) for i in picked]
-        added = add_directions(functional, freqs, measured, picked, admittance, fixed,
-                               sound_speed, load_gain)  # fmt: skip
+        added = add_directions(functional, point, picked)
         history.append((basis.size, worst_e2, worst_p, chosen))
         if added == 0:
             break
     assert cert is not None
-    if strict:
+    if opt.strict:
         raise EnrichmentError(
             f"the reduced basis did not reach e2 within {tol_e2:g} and pressures within "
             f"{tol_pressure:g} after {len(history)} rounds (r = {basis.size}; worst estimated "

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from cre.functional import CreFunctional
-from cre.reduced.certificate import Certificate, Parameter, _at, certify
+from cre.reduced.certificate import Certificate, certify
 from cre.reduced.functional import ReducedCreFunctional
+from cre.update.operating_point import OperatingPoint
 
 
 @dataclass
@@ -57,12 +57,7 @@ class Verification:
 
 def verify(
     functional: ReducedCreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    admittance: Mapping[str, Parameter],
-    fixed: Mapping[str, Parameter] | None = None,
-    sound_speed: complex | None = None,
-    load_gain: np.ndarray | None = None,
+    point: OperatingPoint,
     n: int = 2,
     all_freqs: bool = False,
     certificate: Certificate | None = None,
@@ -72,7 +67,7 @@ def verify(
     Parameters
     ----------
     functional : ReducedCreFunctional
-    freqs, measured, admittance, fixed, sound_speed, load_gain
+    point : OperatingPoint
         As in :func:`cre.reduced.certify` (typically the final parameters of an
         update run on the reduced model).
     n : int
@@ -82,19 +77,17 @@ def verify(
     certificate : Certificate, optional
         A certificate of this state, to avoid recomputing it.
     """
-    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
-    meas = np.asarray(measured, dtype=complex).reshape(len(freqs), functional.n_loads, -1)
+    freqs, meas = point.freqs, point.measured_by_load(functional.n_loads)
     cert = certificate
     if cert is None or cert.basis_size != functional.basis.size:
-        cert = certify(functional, freqs, meas, admittance, fixed, sound_speed, load_gain)
+        cert = certify(functional, point)
     picks = np.arange(len(freqs)) if all_freqs else np.sort(cert.weakest(max(n, 2)))
     rows = []
     for i in picks:
         f = float(freqs[i])
-        kw = dict(
-            fixed=_at(fixed or {}, f), sound_speed=sound_speed, load_gain=load_gain, fields=True
-        )
-        adm = _at(admittance, f)
+        kw = dict(fixed=point.fixed_at(f), sound_speed=point.sound_speed,
+                  load_gain=point.load_gain, fields=True)  # fmt: skip
+        adm = point.admittance_at(f)
         red = functional.evaluate(f, meas[i], adm, **kw)
         full = CreFunctional.evaluate(functional, f, meas[i], adm, **kw)
         pi = functional._pi

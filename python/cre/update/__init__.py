@@ -1,5 +1,6 @@
 """Two-stage CRE updating of wall admittances, and the one-stage baseline.
 
+- :class:`OperatingPoint`: the frequencies, the measurements and the model state there;
 - :func:`stage1`: one complex admittance per material per frequency;
 - :func:`fit_stage2`: an admittance model's physical parameters fitted to them
   (single materials or tied groups), with confidence intervals and AIC/BIC;
@@ -13,6 +14,7 @@ from cre.update.compare import compare_models, comparison_table, plot_comparison
 from cre.update.forward_check import accumulated_error
 from cre.update.layout import ParameterLayout
 from cre.update.one_stage import OneStageResult, one_stage
+from cre.update.operating_point import OperatingPoint
 from cre.update.stage1 import Stage1Options, Stage1Point, Stage1Result, stage1
 from cre.update.stage2 import ModelFit, NotPassive, fit_stage2, parameter_shift
 
@@ -20,6 +22,7 @@ __all__ = [
     "ModelFit",
     "NotPassive",
     "OneStageResult",
+    "OperatingPoint",
     "ParameterLayout",
     "Stage1Options",
     "Stage1Point",

@@ -16,6 +16,7 @@ import numpy as np
 import scipy.optimize as so
 
 from cre.functional import CreFunctional
+from cre.update.operating_point import OperatingPoint, values_at
 
 
 @dataclass
@@ -177,12 +178,8 @@ class Stage1Options:
 
 def stage1(
     functional: CreFunctional,
-    freqs: np.ndarray,
-    measured: np.ndarray,
-    start: Mapping[str, complex],
-    fixed: Mapping[str, complex] | None = None,
+    point: OperatingPoint,
     options: Stage1Options | None = None,
-    sound_speed: complex | None = None,
     done: Mapping[float, Stage1Point] | None = None,
     on_point: Callable[[Stage1Point], None] | None = None,
     starts: Mapping[float, Mapping[str, complex]] | None = None,
@@ -193,19 +190,16 @@ def stage1(
     ----------
     functional : CreFunctional
         The CRE of the model (its materials are the unknowns).
-    freqs : array_like, shape (n_freqs,)
-        Updating frequencies, Hz, in the order they are solved.
-    measured : array_like, shape (n_freqs, n_loads, n_sensors)
-        Measured FRFs at those frequencies.
-    start : mapping of str to complex
-        Starting admittance of each material at the first frequency
-        (m/(Pa·s)); later frequencies start from the previous solution.
-    fixed : mapping of str to complex, optional
-        Admittances of patches that are not updated.
+    point : OperatingPoint
+        The updating frequencies (Hz, in the order they are solved), the
+        measured FRFs there, shape (n_freqs, n_loads, n_sensors), and the
+        start: the admittance of each material at the first frequency
+        (m/(Pa·s); later frequencies start from the previous solution), the
+        admittances of the patches that are not updated (``fixed``) and the
+        sound speed (default: the fluid's). Its ``load_gain`` must be None:
+        stage 1 fits or keeps the gains as the functional says.
     options : Stage1Options, optional
         Convergence criterion.
-    sound_speed : complex, optional
-        Overrides the fluid's sound speed.
     done : mapping of float to Stage1Point, optional
         Points already computed (from checkpoints): reused, not recomputed.
     on_point : callable, optional
@@ -216,15 +210,16 @@ def stage1(
         at the frequencies they cover.
     """
     options = options or Stage1Options()
-    freqs = np.asarray(freqs, dtype=float)
-    measured = np.asarray(measured, dtype=complex)
+    freqs, measured, sound_speed = point.freqs, point.measured, point.sound_speed
+    if point.load_gain is not None:
+        raise ValueError("stage 1 takes no load gains: the functional fits or keeps them")
     if measured.ndim != 3 or measured.shape[0] != len(freqs):
         raise ValueError(
             f"measurements have shape {measured.shape}; expected ({len(freqs)} frequencies, "
             f"{functional.n_loads} load cases, {functional.n_sensors} sensors)"
         )
     materials = list(functional.materials)
-    missing = [m for m in materials if m not in start]
+    missing = [m for m in materials if m not in point.admittance]
     if missing:
         raise ValueError(f"no starting admittance for material(s) {', '.join(missing)}")
     for f, given in (starts or {}).items():
@@ -233,19 +228,21 @@ def stage1(
             raise ValueError(
                 f"the start at {f:g} Hz has no admittance for material(s) {', '.join(missing)}"
             )
-    current = {m: complex(start[m]) for m in materials}
+    start = {m: point.admittance[m] for m in materials}
+    current = values_at(start, freqs[0]) if len(freqs) else {}
     points = []
     for i, f in enumerate(freqs):
         if done and float(f) in done:
-            point = done[float(f)]
+            solved = done[float(f)]
         else:
             if starts and float(f) in starts:
                 current = {m: complex(starts[float(f)][m]) for m in materials}
-            point = _solve_one(functional, f, measured[i], current, fixed, options, sound_speed)
+            solved = _solve_one(functional, f, measured[i], current, point.fixed_at(f), options,
+                                sound_speed)  # fmt: skip
             if on_point is not None:
-                on_point(point)
-        points.append(point)
-        current = dict(point.admittance)
+                on_point(solved)
+        points.append(solved)
+        current = dict(solved.admittance)
     return Stage1Result(points, materials)
 
 
