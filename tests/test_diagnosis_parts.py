@@ -32,6 +32,13 @@ from cre.diagnosis import (
 )
 from cre.diagnosis.leak import END_CORRECTION, leak_admittance_and_derivative
 from cre.diagnosis.report_json import diagnosis_dict
+from cre.diagnosis.suggest import (
+    check_candidates,
+    explain,
+    fit_candidates,
+    rank_candidates,
+    screen,
+)
 
 
 def test_leak_end_correction_and_radiation_match_the_flanged_piston():
@@ -201,6 +208,38 @@ def test_diagnosis_json_contract(box_case):
     assert data["candidates"][0]["effect"] == "absorber"
     assert data["candidates"][0]["target"] == "z1"
     assert "[[material]]" in data["candidates"][0]["how_to_add"]
+
+
+def test_screening_puts_the_hidden_absorbers_wall_first(box_case):
+    s, pb, state = box_case
+    found = screen(pb, state)
+    assert found.walls[0].name == "z1"  # the absorber is hidden on z1
+    assert "absorber on z1" in [e.label for e in found.effects]
+    drops = [x.predicted_drop for x in found.screens]
+    assert drops == sorted(drops, reverse=True)
+    given = screen(pb, state, effects=[SoundSpeed()])
+    assert [e.label for e in given.effects] == ["sound speed"] and not given.screens
+    assert given.base.total == pytest.approx(found.base.total, rel=1e-12)
+
+
+def test_suggest_stages_fit_rank_check_and_explain_alone(box_case):
+    s, pb, state = box_case
+    effects = [Absorber("z1"), SoundSpeed()]
+    found = screen(pb, state, effects=effects)
+    fitted = fit_candidates(pb, state, found)
+    assert [f.effect.label for f in fitted.fits] == ["absorber on z1", "sound speed"]
+    assert fitted.null is None and fitted.joint is None
+    # At the truth's effect the misfit falls to the noise (floor: its expectation).
+    assert fitted.fits[0].total < 1.5 * found.base.total_floor < fitted.fits[1].total
+    ranked = rank_candidates(pb, state, found, fitted, pairs=False)
+    assert ranked.candidates[0].effect.label == "absorber on z1"
+    assert ranked.candidates[0].evidence > 10.0
+    assert check_candidates(pb, ranked) == []  # full order: nothing to check
+    answer = explain(pb, found, ranked)
+    assert answer.best is ranked.candidates[0] and not answer.negligible
+    assert answer.normalized == pytest.approx(found.base.total / found.base.total_floor)
+    whole = suggest(pb, state, effects=effects, pairs=False, n_uncertain=0)
+    assert whole.text == answer.text
 
 
 def test_run_diagnose_on_the_example_study(tmp_path):

@@ -1,20 +1,25 @@
 """Which effect is missing: screen every effect on every plausible target, fit the
 best, rank by what remains relative to the noise floor, and say it in words.
 
-The steps (ranking: :mod:`cre.diagnosis.ranking`):
+The steps, each a function of its own that :func:`suggest` runs in turn
+(ranking: :mod:`cre.diagnosis.ranking`):
 
-1. screening: a smooth wall law on every wall alone (what each wall can
+1. :func:`screen`: a smooth wall law on every wall alone (what each wall can
    explain: the map of :func:`cre.diagnosis.wall_map`), the first-order drop of
    every effect on the whole cavity, a move of every microphone;
-2. candidate fits: absorber, panel and leak on the walls that explain most,
-   the materials' other models and build-ups, the air's temperature and losses,
-   the source's gain and position, the microphones that explain most; one- and
-   two-parameter effects start from scans over their physical range;
-3. when no single candidate reaches the noise, pairs (:mod:`cre.diagnosis.pairs`);
-4. on a reduced basis, the full-order check of the leading candidates, which
-   enriches the basis and fits again where it fails (:mod:`cre.diagnosis.self_check`);
-5. the answer: the best candidate if the evidence is strong *and* its size
-   matters (:class:`cre.study_diagnosis.Resolution`), else why nothing is worth adding.
+2. :func:`fit_candidates`: absorber, panel and leak on the walls that explain
+   most, the materials' other models and build-ups, the air's temperature and
+   losses, the source's gain and position, the microphones that explain most;
+   one- and two-parameter effects start from scans over their physical range;
+3. :func:`rank_candidates`: the fits ranked and, when no single candidate
+   reaches the noise, pairs (:mod:`cre.diagnosis.pairs`);
+4. :func:`check_candidates`: on a reduced basis, the full-order check of the
+   leading candidates, which enriches the basis and fits again where it fails
+   (:mod:`cre.diagnosis.self_check`); then the leading candidates' intervals;
+5. :func:`explain`: the answer: the best candidate if the evidence is strong
+   *and* its size matters (:class:`cre.study_diagnosis.Resolution`), else why
+   nothing is worth adding. It comes after the check, whose refits can change
+   the ranking and whose outcome it reports.
 """
 
 from __future__ import annotations
@@ -39,7 +44,21 @@ from cre.diagnosis.walls import AdmittanceModelFor, wall_candidates
 from cre.diagnosis.words import answer
 from cre.study_diagnosis import Resolution
 
-__all__ = ["CHECK_TOLERANCE", "Candidate", "Suggestion", "full_order_check", "suggest"]
+__all__ = [
+    "CHECK_TOLERANCE",
+    "Candidate",
+    "Fitted",
+    "Ranking",
+    "Screening",
+    "Suggestion",
+    "check_candidates",
+    "explain",
+    "fit_candidates",
+    "full_order_check",
+    "rank_candidates",
+    "screen",
+    "suggest",
+]
 
 #: Microphones whose move is fitted (those whose screening predicts most).
 N_SENSORS = 2
@@ -164,19 +183,105 @@ def suggest(
     pairs : bool
         Fit two effects at once when no single one reaches the noise.
     """
-    say = progress or (lambda *a: None)
+    say = progress or _silent
     runner = fits or serial_fits
     resolution = resolution or Resolution()
     say("screening", 0, 0)
-    base = problem.evaluate(state)
-    screens: list[Screen] = []
-    walls: list[Screen] = []
-    seeds: dict[tuple[str, ...], np.ndarray] = {}
+    found = screen(problem, state, material_models, n_targets, effects, build_ups, runner)
+    fitted = fit_candidates(problem, state, found, refit, runner, say)
+    ranked = rank_candidates(problem, state, found, fitted, resolution, pairs, min_evidence,
+                             n_targets, runner, say)  # fmt: skip
+    rounds = check_candidates(problem, ranked, check_rounds, say)
+    for c in ranked.candidates[:n_uncertain]:
+        add_uncertainty(problem, state, c.fit)
+    say("ranking", len(fitted.effects), len(fitted.effects))
+    return explain(problem, found, ranked, rounds, min_evidence, resolution)
+
+
+def _silent(step: str, done: int, total: int) -> None:
+    """A progress callback that says nothing."""
+
+
+@dataclass
+class Screening:
+    """What :func:`screen` found.
+
+    Attributes
+    ----------
+    base : Evaluation
+        The unchanged model's ``e²`` at every frequency.
+    effects : list of Effect
+        The candidates worth fitting (or the ones asked for), not yet located.
+    screens : list of Screen
+        Cheap scores of every target, largest predicted drop first (empty when
+        the effects were given).
+    walls : list of Screen
+        What each wall alone can explain with a smooth wall law.
+    seeds : dict
+        The smooth laws' fitted admittances per patch group, which seed the
+        candidate fits on those walls.
+    """
+
+    base: Evaluation
+    effects: list[Effect]
+    screens: list[Screen] = field(default_factory=list)
+    walls: list[Screen] = field(default_factory=list)
+    seeds: dict[tuple[str, ...], np.ndarray] = field(default_factory=dict)
+
+
+def screen(
+    problem: Problem,
+    state: ModelState,
+    material_models: Mapping[str, Sequence[Mapping[str, AdmittanceModel]]] | None = None,
+    n_targets: int = 2,
+    effects: Sequence[Effect] | None = None,
+    build_ups: Sequence[Effect] = (),
+    runner: FitRunner = serial_fits,
+) -> Screening:
+    """Step 1: the model's misfit and, unless ``effects`` are given, the cheap scores
+    of every target and the candidates worth fitting (arguments as in :func:`suggest`)."""
+    found = Screening(problem.evaluate(state), [])
     if effects is None:
-        effects = screened(
-            problem, state, base, material_models or {}, n_targets, screens, walls, runner, seeds
-        ) + list(build_ups)
-    effects = [e for e in effects if e.applicable(problem, state)]
+        effects = screened(problem, state, found.base, material_models or {}, n_targets,
+                           found.screens, found.walls, runner, found.seeds)  # fmt: skip
+        effects += list(build_ups)
+    found.effects = list(effects)
+    return found
+
+
+@dataclass
+class Fitted:
+    """The candidates of a screening as :func:`fit_candidates` fitted them.
+
+    Attributes
+    ----------
+    effects : list of Effect
+        The applicable candidates, located (holes placed) and, for a refit,
+        fitted together with the materials.
+    fits : list of Fit
+        Their fits, in the same order.
+    null : Fit or None
+        For a refit, the materials re-fitted alone (the model to beat).
+    joint : tuple or None
+        ``(materials, current, nominal)`` of a refit.
+    """
+
+    effects: list[Effect]
+    fits: list[Fit]
+    null: Fit | None = None
+    joint: tuple | None = None
+
+
+def fit_candidates(
+    problem: Problem,
+    state: ModelState,
+    found: Screening,
+    refit: tuple | None = None,
+    runner: FitRunner = serial_fits,
+    say: Callable[[str, int, int], None] = _silent,
+) -> Fitted:
+    """Step 2: fit every applicable candidate of ``found`` (arguments as in :func:`suggest`)."""
+    effects = [e for e in found.effects if e.applicable(problem, state)]
     joint = _joint(refit)
     if joint is not None:
         effects = [WithMaterials(e, *joint) for e in effects]
@@ -187,7 +292,7 @@ def suggest(
     problem.cover_points(
         np.vstack([np.zeros((0, problem.model.dim))] + [e.hole_points(problem) for e in effects])
     )
-    tasks = [FitTask(e, seeds=seeds) for e in effects]
+    tasks = [FitTask(e, seeds=found.seeds) for e in effects]
     null_task = [FitTask(MaterialsOnly(*joint))] if joint is not None else []
     say("fitting candidates", 0, len(tasks))
     finished = []
@@ -196,53 +301,92 @@ def suggest(
         finished.append(i)
         say(f"fitted {fit.effect.label}", len(finished), len(tasks) + len(null_task))
 
-    fitted = run_tasks(runner, problem, state, tasks + null_task, done)
-    null = fitted.pop() if null_task else None
-    ranked = _Ranking(problem, state, base, null, fitted, resolution)
-    if pairs and effects:
+    fits = run_tasks(runner, problem, state, tasks + null_task, done)
+    null = fits.pop() if null_task else None
+    return Fitted(effects, fits, null, joint)
+
+
+def rank_candidates(
+    problem: Problem,
+    state: ModelState,
+    found: Screening,
+    fitted: Fitted,
+    resolution: Resolution | None = None,
+    pairs: bool = True,
+    min_evidence: float = 10.0,
+    n_targets: int = 2,
+    runner: FitRunner = serial_fits,
+    say: Callable[[str, int, int], None] = _silent,
+) -> Ranking:
+    """Step 3: rank the fits and, with ``pairs``, add the pairs of effects fitted when
+    no single one reaches the noise (arguments as in :func:`suggest`)."""
+    ranked = Ranking(problem, state, found.base, fitted.null, fitted.fits,
+                     resolution or Resolution())  # fmt: skip
+    if pairs and fitted.effects:
         say("pairs", 0, 0)
         extra = second_round(
             problem,
             state,
             ranked.candidates,
-            joint,
+            fitted.joint,
             runner,
             min_evidence,
             n_targets,
-            walls=wall_map(walls, ranked.candidates, ranked.base.total, problem),
+            walls=wall_map(found.walls, ranked.candidates, ranked.base.total, problem),
         )
         if extra:
             ranked.add(extra)
-    rounds: list[CheckRound] = []
-    if problem.is_reduced and ranked.candidates:
-        rounds = checked(problem, lambda: ranked.leading(), ranked.refit, check_rounds, say=say)
+    return ranked
+
+
+def check_candidates(
+    problem: Problem,
+    ranked: Ranking,
+    check_rounds: int = 3,
+    say: Callable[[str, int, int], None] = _silent,
+) -> list[CheckRound]:
+    """Step 4: on a reduced basis, the full-order check of the leading candidates,
+    which enriches the basis and fits them again where it fails (``ranked`` is
+    updated); nothing on the full order."""
+    if not (problem.is_reduced and ranked.candidates):
+        return []
+    return checked(problem, lambda: ranked.leading(), ranked.refit, check_rounds, say=say)
+
+
+def explain(
+    problem: Problem,
+    found: Screening,
+    ranked: Ranking,
+    rounds: Sequence[CheckRound] = (),
+    min_evidence: float = 10.0,
+    resolution: Resolution | None = None,
+) -> Suggestion:
+    """Step 5: the answer: the best candidate if its evidence is strong and its size
+    matters, and the words that say what was found (arguments as in :func:`suggest`)."""
+    resolution = resolution or Resolution()
     candidates = ranked.candidates
-    walls = wall_map(walls, candidates, ranked.base.total, problem)
-    for c in candidates[:n_uncertain]:
-        add_uncertainty(problem, state, c.fit)
-    say("ranking", len(effects), len(effects))
+    walls = wall_map(found.walls, candidates, ranked.base.total, problem)
     top = candidates[0] if candidates else None
-    best = top if top is not None and top.evidence > min_evidence and not top.negligible else None
+    strong = top is not None and top.evidence > min_evidence
+    best = top if strong and not top.negligible else None
     normalized = ranked.base.total / ranked.unit
     quantile = noise_quantile(problem.n_data) if problem.noise_known else None
     text = answer(
         normalized, candidates, best, problem.noise_known, quantile, resolution, min_evidence
     )
-    text += _check_words(rounds)
+    text += _check_words(list(rounds))
     return Suggestion(
         ranked.base,
         normalized,
         candidates,
-        screens,
+        found.screens,
         best,
         text,
         ranked.base_score,
         wall_screens=walls,
-        check_rounds=rounds,
+        check_rounds=list(rounds),
         noise_quantile=quantile,
-        negligible=bool(
-            best is None and top is not None and top.evidence > min_evidence and top.negligible
-        ),
+        negligible=bool(best is None and strong and top.negligible),
     )
 
 
@@ -278,8 +422,21 @@ def _joint(refit):
     return (materials, current, rest[0] if rest else None)
 
 
-class _Ranking:
-    """The fitted candidates, ranked, and what it takes to fit the leading ones again."""
+class Ranking:
+    """The fitted candidates, ranked, and what it takes to fit the leading ones again.
+
+    Attributes
+    ----------
+    candidates : list of Candidate
+        Best first.
+    base : Evaluation
+        ``e²`` of the model as it is (on the current basis).
+    base_score : float
+        The unchanged model's score.
+    unit : float
+        What ``Σe²`` is normalized by: the noise floor, or with unknown noise
+        the best fit's ``Σe²``.
+    """
 
     def __init__(self, problem, state, base, null, fits, resolution):
         self.problem, self.state, self.resolution = problem, state, resolution
