@@ -12,6 +12,7 @@ does, and its notes go to ``update.json``, the console and the report.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -21,6 +22,9 @@ from cre.update.layout import ParameterLayout
 #: a fitted value counts as on it: the optimizer's step tolerance is 1e-14 and
 #: bounded variables land within a few ulps of their bound.
 ON_BOUND = 1e-8
+
+#: Which end of its range a parameter is on.
+BoundSide = Literal["lower", "upper"]
 
 
 @dataclass(frozen=True)
@@ -44,7 +48,7 @@ class BoundHit:
 
     parameter: str
     value: float
-    side: str
+    side: BoundSide
     limit: float
     unit: str = ""
     passive: str = ""
@@ -83,7 +87,11 @@ def bounds_hit(layout: ParameterLayout, u: np.ndarray) -> list[BoundHit]:
     out = []
     for i, p in enumerate(layout.parameters):
         tol = ON_BOUND * max(1.0, float(hi[i] - lo[i]))
-        for side, edge, limit in (("lower", lo[i], p.lower), ("upper", hi[i], p.upper)):
+        ends: tuple[tuple[BoundSide, float, float], ...] = (
+            ("lower", lo[i], p.lower),
+            ("upper", hi[i], p.upper),
+        )
+        for side, edge, limit in ends:
             if abs(u[i] - edge) <= tol:
                 passive = p.passive.describe() if side == "upper" and p.passive else ""
                 out.append(BoundHit(p.key, float(x[i]), side, float(limit), p.unit, passive))
