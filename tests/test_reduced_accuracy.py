@@ -29,7 +29,7 @@ def test_enrichment_meets_the_tolerance(enriched):
     assert e2_err.max() < TOL_E2
     assert p_err.max() < TOL_P  # the CRE field P = Z⁻¹(F + B_L Λ) at the sensors
     # A case where the tolerance is not trivially met by the initial basis.
-    assert out.history[0][1] > TOL_E2 or out.history[0][2] > TOL_P
+    assert out.history[0].e2_error > TOL_E2 or out.history[0].pressure_error > TOL_P
 
 
 def test_certificate_bounds_the_true_error_within_2x():
@@ -176,7 +176,7 @@ def test_certified_stage1_holds_at_its_own_result():
     result, rounds = certified_stage1(case.reduced, point)
     # Enriched at the first result, and not certified again at that state.
     assert len(rounds) >= 2 and not rounds[0].converged and rounds[0].rounds == 1
-    assert rounds[0].history[0][3]  # the frequencies it was enriched at
+    assert rounds[0].history[0].enriched_at
     assert case.reduced.basis.size > r_start
     assert rounds[-1].rounds == 1 and rounds[-1].converged
     found = {p.frequency: p.admittance for p in result.points}

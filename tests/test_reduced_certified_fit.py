@@ -55,7 +55,7 @@ def test_parameters_are_enriched_to_their_tolerance(full_order_fit):
     r_start = case.reduced.basis.size
     done = certified_fit(case.reduced, point, _fit, CertifiedFitOptions(tol_parameters=1e-5))
     assert done.converged and len(done.history) >= 2  # it had to enrich for them
-    assert done.history[0][1] > 1e-5 >= done.history[-1][1]
+    assert done.history[0].parameter_error > 1e-5 >= done.history[-1].parameter_error
     assert case.reduced.basis.size > r_start
     assert done.certifications[-1].converged  # e² and pressures still certified
     true = _relative(full_order_fit, done.fits["walls"])
@@ -70,7 +70,7 @@ def test_unreachable_parameter_tolerance_is_an_error():
     with pytest.raises(EnrichmentError, match="fitted parameters did not reach .* within 1e-15"):
         certified_fit(case.reduced, point, _fit, strict)
     out = certified_fit(case.reduced, point, _fit, replace(strict, strict=False))
-    assert not out.converged and np.isfinite(out.history[-1][1])
+    assert not out.converged and np.isfinite(out.history[-1].parameter_error)
 
 
 def test_covering_frequencies_leaves_no_room_for_cancelling_parts():

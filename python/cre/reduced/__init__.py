@@ -16,11 +16,12 @@ from cre.reduced.certified_fit import (
     PARAMETER_TOLERANCE,
     CertifiedFit,
     CertifiedFitOptions,
+    FitRound,
     certified_fit,
 )
 from cre.reduced.certified_functional import certified_functional
 from cre.reduced.certified_stage1 import certified_stage1
-from cre.reduced.enrich import Enrichment, EnrichmentError, EnrichOptions, enrich
+from cre.reduced.enrich import Enrichment, EnrichmentError, EnrichmentRound, EnrichOptions, enrich
 from cre.reduced.functional import ReducedCreFunctional
 from cre.reduced.projected import ProjectedBasis
 from cre.reduced.verify import Verification, verify
@@ -32,6 +33,8 @@ __all__ = [
     "CertifiedFit",
     "CertifiedFitOptions",
     "EnrichOptions",
+    "EnrichmentRound",
+    "FitRound",
     "Enrichment",
     "EnrichmentError",
     "ReducedBasis",

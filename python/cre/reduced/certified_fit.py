@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -100,6 +101,17 @@ class CertifiedFitOptions:
     strict: bool = True
 
 
+class FitRound(NamedTuple):
+    """One fit of the models in :func:`certified_fit` (a tuple, so JSON writes it as a list)."""
+
+    #: ``r`` when fitted.
+    basis_size: int
+    #: Worst estimated relative error of a fitted parameter.
+    parameter_error: float
+    #: Frequencies (Hz) whose residual directions were added after it.
+    enriched_at: list[float]
+
+
 @dataclass
 class CertifiedFit:
     """Outcome of :func:`certified_fit`.
@@ -117,9 +129,9 @@ class CertifiedFit:
         Every estimated relative parameter error is within the tolerance.
     certifications : list of Enrichment
         Every certification at a stage-1 result, in order.
-    history : list of tuple
-        Per fit of the models: ``(basis size, worst estimated relative parameter
-        error, frequencies enriched at)``.
+    history : list of FitRound
+        Per fit of the models: basis size, worst estimated relative parameter
+        error, frequencies enriched at.
     """
 
     stage1: Stage1Result
@@ -127,7 +139,7 @@ class CertifiedFit:
     basis_error: dict[str, dict[str, float]]
     converged: bool
     certifications: list[Enrichment] = field(default_factory=list)
-    history: list[tuple[int, float, list[float]]] = field(default_factory=list)
+    history: list[FitRound] = field(default_factory=list)
 
 
 def certified_fit(
@@ -162,7 +174,7 @@ def certified_fit(
                                 tol_pressure=opt.tol_pressure, starts=starts)  # fmt: skip
 
     result, certifications = stage1_certified(starts)
-    history: list[tuple[int, float, list[float]]] = []
+    history: list[FitRound] = []
     fits: dict[str, ModelFit] | None = None
     for rounds in range(max_rounds + 1):
         fits = dict(fit(result, fits))
@@ -189,13 +201,13 @@ def certified_fit(
                 worst = max(worst, abs(part.sum()) / scale)
         error = {name: {k: float(v.sum()) for k, v in p.items()} for name, p in parts.items()}
         if worst <= tol_parameters:
-            history.append((functional.basis.size, worst, []))
+            history.append(FitRound(functional.basis.size, worst, []))
             return CertifiedFit(result, fits, error, True, certifications, history)
         picked = (
             covering_frequencies(np.array(scaled), opt.per_round) if rounds < max_rounds else []
         )
         chosen = [float(freqs[i]) for i in picked]
-        history.append((functional.basis.size, worst, chosen))
+        history.append(FitRound(functional.basis.size, worst, chosen))
         if not picked:
             break
         found, at_result = state_at(result)
@@ -207,6 +219,6 @@ def certified_fit(
         raise EnrichmentError(
             f"the fitted parameters did not reach a relative error within {tol_parameters:g} "
             f"after {len(history)} fits (r = {functional.basis.size}; worst estimated relative "
-            f"error {history[-1][1]:.2e})"
+            f"error {history[-1].parameter_error:.2e})"
         )
     return CertifiedFit(result, fits, error, False, certifications, history)

@@ -77,8 +77,9 @@ def certified_stage1(
         if functional.basis.size == size or len(history) > max_rounds:
             break  # nothing new to add, or out of re-runs
         result = stage1(functional, point, options, starts=found)
+    last = history[-1].history[-1]
     raise EnrichmentError(
         f"stage 1 did not settle on a certified basis after {len(history) - 1} re-runs "
         f"(r = {functional.basis.size}; worst estimated errors of the last certification: "
-        f"e2 {history[-1].history[-1][1]:.2e}, pressures {history[-1].history[-1][2]:.2e})"
+        f"e2 {last.e2_error:.2e}, pressures {last.pressure_error:.2e})"
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -49,6 +50,19 @@ class EnrichOptions:
     strict: bool = True
 
 
+class EnrichmentRound(NamedTuple):
+    """One certification round of :func:`enrich` (a tuple, so JSON writes it as a list)."""
+
+    #: ``r`` when certified.
+    basis_size: int
+    #: Worst estimated relative error of ``e²`` over the frequencies.
+    e2_error: float
+    #: Worst estimated relative error of the forward sensor pressures.
+    pressure_error: float
+    #: Frequencies (Hz) whose residual directions were added after it.
+    enriched_at: list[float]
+
+
 @dataclass
 class Enrichment:
     """Outcome of :func:`enrich`.
@@ -60,15 +74,15 @@ class Enrichment:
     converged : bool
     rounds : int
         Certification rounds made.
-    history : list of tuple
-        Per round: ``(basis size, worst e² error, worst pressure error,
-        frequencies enriched at)``.
+    history : list of EnrichmentRound
+        Per round: basis size, worst e² error, worst pressure error,
+        frequencies enriched at.
     """
 
     certificate: Certificate
     converged: bool
     rounds: int
-    history: list[tuple[int, float, float, list[float]]] = field(default_factory=list)
+    history: list[EnrichmentRound] = field(default_factory=list)
 
 
 def worst_frequencies(ratio: np.ndarray, freqs: np.ndarray, per_round: int) -> list[int]:
@@ -124,21 +138,21 @@ def enrich(
     tol_e2, tol_pressure = opt.tol_e2, opt.tol_pressure
     freqs = point.freqs
     basis = functional.basis
-    history = []
+    history: list[EnrichmentRound] = []
     cert = None
     for rounds in range(1, opt.max_rounds + 1):
         cert = certify(functional, point)
         ratio = cert.ratio(tol_e2, tol_pressure)
         worst_e2, worst_p = float(cert.e2_error.max()), float(cert.pressure_error.max())
         if np.all(ratio <= 1.0):
-            history.append((basis.size, worst_e2, worst_p, []))
+            history.append(EnrichmentRound(basis.size, worst_e2, worst_p, []))
             return Enrichment(cert, True, rounds, history)
         if opt.max_size is not None and basis.size >= opt.max_size:
             break
         picked = worst_frequencies(ratio, freqs, opt.per_round)
         chosen = [float(freqs[i]) for i in picked]
         added = add_directions(functional, point, picked)
-        history.append((basis.size, worst_e2, worst_p, chosen))
+        history.append(EnrichmentRound(basis.size, worst_e2, worst_p, chosen))
         if added == 0:
             break
     assert cert is not None
@@ -146,6 +160,6 @@ def enrich(
         raise EnrichmentError(
             f"the reduced basis did not reach e2 within {tol_e2:g} and pressures within "
             f"{tol_pressure:g} after {len(history)} rounds (r = {basis.size}; worst estimated "
-            f"errors {history[-1][1]:.2e} and {history[-1][2]:.2e})"
+            f"errors {history[-1].e2_error:.2e} and {history[-1].pressure_error:.2e})"
         )
     return Enrichment(cert, False, len(history), history)
