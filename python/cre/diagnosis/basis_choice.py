@@ -33,9 +33,16 @@ PASSES_PER_WALL = 60
 #: the forward check and the misfits.
 UPDATE_PASSES = 30
 #: A reduced evaluation, s: the dense LDLᵀ of ``Z_r`` and its solves (``r³``) and
-#: the Python around it. Measured 1.2 ms at r = 300 on 2 cores.
-REDUCED_OVERHEAD = 4e-4
-REDUCED_AT_300 = 8e-4
+#: the Python around it. Measured 4.4 ms at r = 296 on 2 cores (the demo's basis:
+#: 3.0 ms in the core, the rest in the gradients and the result around it).
+REDUCED_OVERHEAD = 1.4e-3
+REDUCED_AT_300 = 3.0e-3
+#: The Python around the core's reduced path C (the result's gradients, the
+#: problem's bookkeeping), as a share of the core's time: measured 0.47 in the
+#: demo's diagnosis.
+REDUCED_PYTHON_SHARE = 0.5
+#: The reduced evaluation is timed at most at this order; larger ones scale as ``r³``.
+TIMED_ORDER_MAX = 600
 #: Building a basis, s: the Lanczos' dense work per mode, and solves per mode.
 BASIS_FIXED = 1.0
 BASIS_PER_MODE = 0.04
@@ -75,7 +82,8 @@ class CostEstimate:
 
     @property
     def reduced_is_cheaper(self) -> bool:
-        return self.reduced < self.full
+        # A basis as large as the model has nothing to gain, whatever the estimates.
+        return self.basis_size < self.n_dofs and self.reduced < self.full
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -118,6 +126,38 @@ def _timed_solve(model) -> float:
     return (time.perf_counter() - t0) / 16 + t_factor / 200
 
 
+def _timed_reduced(r: int, n_patches: int, n_sensors: int, n_loads: int) -> float:
+    """Seconds of one reduced CRE evaluation of order ``r``: the core's path C on
+    dense operators of that order (well-conditioned synthetic ones, as the
+    flops do not depend on the values), the best of three calls, with the
+    Python around it (:data:`REDUCED_PYTHON_SHARE`)."""
+    from cre import _core
+
+    order = min(r, TIMED_ORDER_MAX)
+    rng = np.random.default_rng(0)
+
+    def symmetric(scale: float) -> np.ndarray:
+        a = rng.standard_normal((order, order)) * (scale / order)
+        return np.ascontiguousarray(a + a.T)
+
+    matrices = [np.eye(order) + symmetric(0.1)] + [symmetric(0.1) for _ in range(1 + n_patches)]
+    coefficients = np.full(len(matrices), 0.1 + 0.05j)
+    coefficients[0] = 1.0
+    loads = np.ascontiguousarray(rng.standard_normal((order, n_loads)) + 0j)
+    sensors = np.ascontiguousarray(rng.standard_normal((n_sensors, order)))
+    measured = np.ascontiguousarray(rng.standard_normal((n_loads, n_sensors)) + 0j)
+    forms = matrices[1:3]
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        _core.reduced_path_c(
+            matrices, coefficients, loads, sensors, matrices[2], measured,
+            np.ones(n_sensors), 1.0, forms, float(order), 100.0,
+        )  # fmt: skip
+        times.append(time.perf_counter() - t0)
+    return min(times) * (r / order) ** 3 * (1 + REDUCED_PYTHON_SHARE)
+
+
 def estimate(functional, freqs, kind: str = "diagnose", timed: bool | None = None) -> CostEstimate:
     """Estimated seconds of a diagnosis (or an update) on the full order and reduced.
 
@@ -158,9 +198,12 @@ def estimate(functional, freqs, kind: str = "diagnose", timed: bool | None = Non
     full, reduced = costs(t_full, t_solve)
     clear = max(full, reduced) > CLEAR_RATIO * min(full, reduced)
     do_time = (not clear) if timed is None else timed
+    if r >= n:
+        do_time = False  # no basis smaller than the model: nothing to time
     if do_time:
         t_full = _timed_full(functional, float(freqs.max()))
         t_solve = _timed_solve(model)
+        t_red = _timed_reduced(r, n_patches, functional.n_sensors, functional.n_loads)
         full, reduced = costs(t_full, t_solve)
     return CostEstimate(
         float(full), float(reduced), n, n_f, n_modes, r, float(t_full), float(t_red), bool(do_time)
