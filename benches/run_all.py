@@ -96,6 +96,13 @@ JOBS = (
         ("--mesh-size", "0.4", "--freqs", "4", "--sensors", "8"),
     ),
     Job(
+        "evaluation-breakdown",
+        "One evaluation of the demo's diagnosis by layer: core, Python, optimizer",
+        "benches/evaluation_breakdown.py",
+        (),
+        ("--repeats", "1"),
+    ),
+    Job(
         "demo",
         "`cre demo`, the main job on the built-in example, end to end",
         "benches/demo_time.py",

@@ -133,3 +133,17 @@ def test_run_all_writes_the_whole_page_with_the_machine_and_every_section(tmp_pa
     assert "| 3 |" in both and "| 1 | 2 |" in both and "| a | b |" in both
     with pytest.raises(SystemExit):
         run_all.main(["--only", "no-such-benchmark", "--output", str(tmp_path / "b.md")])
+
+
+def test_evaluation_breakdown_prints_every_layer_for_both_paths():
+    script = Path(__file__).parent.parent / "benches" / "evaluation_breakdown.py"
+    done = subprocess.run([sys.executable, str(script), "--repeats", "1"], capture_output=True,
+                          text=True, timeout=1200)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = [line for line in done.stdout.splitlines() if line.startswith("| ")]
+    assert [r.split("|")[1].strip() for r in rows[1:]] == ["core", "functional", "problem", "fit"]
+    for row in rows[1:]:
+        cells = [c.strip() for c in row.split("|")[2:-1]]
+        full, reduced, ratio = float(cells[0]), float(cells[2]), float(cells[4])
+        assert full > 0 and reduced > 0
+        assert ratio == pytest.approx(reduced / full, rel=0.05, abs=0.01)

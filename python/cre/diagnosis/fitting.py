@@ -25,6 +25,7 @@ import scipy.optimize as so
 from cre.diagnosis.effects import Effect
 from cre.diagnosis.moved import position_gradient
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
+from cre.reduced.blas import one_blas_thread
 
 #: A second group of starts is refined when its best start's Σe² is within this
 #: factor of the best start's.
@@ -156,6 +157,21 @@ def fit_effect(
     uncertainty : bool
         Compute the confidence intervals (2k more passes over the frequencies).
     """
+    # The optimizer's and the gradients' algebra is on vectors of a few to a few
+    # dozen entries, which OpenBLAS's threads slow down (measured 1.4x on the
+    # demo's fits); the core's factorizations do not use BLAS.
+    with one_blas_thread():
+        return _fit_effect(problem, state, effect, starts, max_iterations, uncertainty)
+
+
+def _fit_effect(
+    problem: Problem,
+    state: ModelState,
+    effect: Effect,
+    starts: list[np.ndarray] | None,
+    max_iterations: int,
+    uncertainty: bool,
+) -> Fit:
     t0 = time.perf_counter()
     count = {"n": 0}
     effect = effect.locate(problem, state)  # a hole's place, found by a scan (leak_effect)
@@ -243,7 +259,8 @@ def add_uncertainty(problem: Problem, state: ModelState, fit: Fit) -> Fit:
         return 0.0, grad * np.array([p.dphys(v) for p, v in zip(params, x, strict=True)])
 
     u = np.array([p.to_internal(fit.values[p.name]) for p in params])
-    fit.std_internal = _std_internal(problem, total, u, fit.total)
+    with one_blas_thread():  # small vectors, as in fit_effect
+        fit.std_internal = _std_internal(problem, total, u, fit.total)
     fit.evaluations += 2 * len(u)
     fit.ci95 = fit.interval(0.95)
     return fit

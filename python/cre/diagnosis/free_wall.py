@@ -18,6 +18,7 @@ import numpy as np
 import scipy.optimize as so
 
 from cre.diagnosis.problem import ModelState, Problem
+from cre.reduced.blas import one_blas_thread
 
 
 @dataclass
@@ -92,14 +93,15 @@ def free_admittance(problem: Problem, state: ModelState, patches: Sequence[str])
         else:
             x0 = np.array([max(own.real, 0.0), own.imag])
         scale = max(fun(x0)[0], 1e-300)
-        sol = so.minimize(
-            lambda x, s=scale: tuple(v / s for v in fun(x)),
-            x0,
-            jac=True,
-            method="L-BFGS-B",
-            bounds=[(0.0, None), (None, None)],
-            options={"maxiter": 40, "gtol": 1e-9, "ftol": 1e-12},
-        )
+        with one_blas_thread():  # two parameters: threads only slow it
+            sol = so.minimize(
+                lambda x, s=scale: tuple(v / s for v in fun(x)),
+                x0,
+                jac=True,
+                method="L-BFGS-B",
+                bounds=[(0.0, None), (None, None)],
+                options={"maxiter": 40, "gtol": 1e-9, "ftol": 1e-12},
+            )
         best = (sol.fun * scale, sol.x)
         e2[i], warm = best
         out[i] = (warm[0] + 1j * warm[1]) / rho_c

@@ -21,6 +21,7 @@ from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative, _rat
 from cre.diagnosis.free_wall import free_admittance
 from cre.diagnosis.leak import leak_admittance_and_derivative
 from cre.diagnosis.problem import Problem
+from cre.reduced.blas import one_blas_thread
 
 _N_STARTS = 12
 
@@ -94,7 +95,8 @@ class WallEffect(Effect):
         found = []
         for u in u0:
             try:
-                sol = so.least_squares(residual, u, jac=jacobian, bounds=(lo, hi), max_nfev=100)
+                with one_blas_thread():  # a few parameters: threads only slow it
+                    sol = so.least_squares(residual, u, jac=jacobian, bounds=(lo, hi), max_nfev=100)
             except (ValueError, FloatingPointError):
                 continue
             found.append((float(np.sum(sol.fun**2)), sol.x))
