@@ -96,6 +96,13 @@ JOBS = (
         ("--mesh-size", "0.4", "--freqs", "4", "--sensors", "8"),
     ),
     Job(
+        "plan-time",
+        "`cre plan` on the TRICARMO-like cabin: its time at 21k and 59k P2 unknowns",
+        "benches/plan_time.py",
+        (),
+        ("--sizes", "0.3", "--random", "3"),
+    ),
+    Job(
         "evaluation-breakdown",
         "One evaluation of the demo's diagnosis by layer: core, Python, optimizer",
         "benches/evaluation_breakdown.py",

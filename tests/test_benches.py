@@ -147,3 +147,17 @@ def test_evaluation_breakdown_prints_every_layer_for_both_paths():
         full, reduced, ratio = float(cells[0]), float(cells[2]), float(cells[4])
         assert full > 0 and reduced > 0
         assert ratio == pytest.approx(reduced / full, rel=0.05, abs=0.01)
+
+
+def test_plan_time_prints_one_row_per_size_with_every_phase():
+    script = Path(__file__).parent.parent / "benches" / "plan_time.py"
+    done = subprocess.run([sys.executable, str(script), "--sizes", "0.3", "--random", "2",
+                           "--microphones", "4"], capture_output=True, text=True,
+                          timeout=1200)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = [line for line in done.stdout.splitlines() if line.startswith("| 0.3 ")]
+    assert len(rows) == 1
+    cells = [c.strip() for c in rows[0].split("|")[1:-1]]
+    assert int(cells[1].replace(",", "")) > 1000 and int(cells[2]) > 4
+    total, phases = float(cells[3]), [float(c) for c in cells[4:9]]
+    assert all(t >= 0 for t in phases) and sum(phases) <= total

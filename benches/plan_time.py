@@ -1,0 +1,138 @@
+"""The time of ``cre plan`` on the TRICARMO-like cabin at the sizes users model.
+
+    python benches/plan_time.py                       # 21k and 59k P2 unknowns
+    python benches/plan_time.py --sizes 0.105         # cabin mesh sizes, m
+    python benches/plan_time.py --microphones 11 --random 20
+
+For each size the demo's cabin is meshed (P2), its seat given the paper's
+two-layer build-up at the initial guess, and measured at the demo's 12
+microphones with 1 % noise (the layout the plan is compared with). ``cre plan
+--microphones N`` then chooses N positions from the candidate grid (10 cm
+from every wall, 10 cm step, the seat's neighbourhood excluded) on the
+reduced basis, and scores ``--random`` random layouts beside it. The table
+gives the model's size, the candidate positions, the time of ``cre plan`` as a
+whole (study read, reduced basis, planning, files) and of the planning's
+phases (the sensitivities on the basis, the greedy selection with its
+exchanges, the random layouts, the CRE intervals, the full-order check).
+The goal is under a minute at 59k unknowns. (``benches/plan_measured.py``
+measures what the plans are worth.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, SEAT_TOP_THICKNESS, seat_model
+from cre.forward import frequency_response
+from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.measurements import Measurements, write_csv_pair
+from cre.mesh_io import write_mesh
+from cre.model import AcousticModel
+from cre.plan.command import PlanOptions, plan
+
+#: Mesh sizes of the 3D cabin giving about 21k and 59k P2 unknowns.
+SIZES = (0.105, 0.07)
+SEAT_TRUTH = {
+    "top_porosity": 0.98, "top_tortuosity": 1.16, "top_flow_resistivity": 7282.0,
+    "top_shape_factor": 1.0, "bottom_porosity": 0.98, "bottom_tortuosity": 1.28,
+    "bottom_flow_resistivity": 9053.0, "bottom_shape_factor": 1.0,
+}  # fmt: skip
+FREQS = np.arange(50.0, 351.0, 50.0)
+
+_STUDY = """\
+[mesh]
+file = "cabin.msh"
+order = 2
+
+[[excitation]]
+patch = "dashboard"
+normal_velocity = 1.0
+reference = "1"
+
+[[material]]
+name = "seat"
+patches = ["seat_cushion", "seat_backrest"]
+models = ["two-layer-wilson"]
+thickness = {{ seat_cushion = {cushion}, seat_backrest = {backrest} }}
+top_thickness = {top}
+parameters = {{ top_porosity = 1.0, top_tortuosity = 1.0, top_flow_resistivity = 10000.0, \
+top_shape_factor = 1.0, bottom_porosity = 1.0, bottom_tortuosity = 1.0, \
+bottom_flow_resistivity = 10000.0, bottom_shape_factor = 1.0 }}
+
+[measurements]
+sensors = "sensors.csv"
+frf = "frf.csv"
+
+[update]
+frequencies = {{ start = 50, stop = 350, step = 50 }}
+
+[plan]
+spacing = 0.1
+clearance = 0.1
+exclude = [{{ patches = ["seat_cushion", "seat_backrest"], distance = 0.1 }}]
+noise = 0.01
+"""
+
+
+def write_study(folder: Path, mesh_size: float) -> int:
+    """The study at this mesh size in ``folder``; returns its number of unknowns."""
+    mesh = cabin_3d(mesh_size=mesh_size)
+    write_mesh(mesh, folder / "cabin.msh")
+    model = AcousticModel(mesh, order=2)
+    fluid = model.fluid
+    seats = {"seat_cushion": seat_model(CUSHION_THICKNESS),
+             "seat_backrest": seat_model(BACKREST_THICKNESS)}  # fmt: skip
+    truth = {p: (lambda f, m=m: m.admittance(f, fluid, **SEAT_TRUTH)) for p, m in seats.items()}
+    sensors = np.vstack([cabin_3d_microphones(11, seed=3), driver_ear()])
+    names = [str(i + 1) for i in range(len(sensors))]
+    h = frequency_response(model, FREQS, sensors, {"dashboard": 1.0}, truth, names).values
+    rng = np.random.default_rng(7)
+    sigma = 0.01 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
+    noise = rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)
+    data = Measurements(FREQS, h + sigma * noise / np.sqrt(2), tuple(names), sensors, ("1",),
+                        sigma=sigma, source="synthetic, the paper's seat")  # fmt: skip
+    write_csv_pair(data, folder / "sensors.csv", folder / "frf.csv")
+    text = _STUDY.format(cushion=CUSHION_THICKNESS, backrest=BACKREST_THICKNESS,
+                         top=SEAT_TOP_THICKNESS)  # fmt: skip
+    (folder / "study.toml").write_text(text, encoding="utf-8")
+    return model.n_dofs
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default=",".join(str(s) for s in SIZES),
+                        help="cabin mesh sizes, m, comma-separated")  # fmt: skip
+    parser.add_argument("--microphones", type=int, default=11)
+    parser.add_argument("--random", type=int, default=20)
+    args = parser.parse_args(argv)
+    rows = []
+    for size in (float(s) for s in args.sizes.split(",")):
+        with tempfile.TemporaryDirectory() as tmp:
+            folder = Path(tmp)
+            n = write_study(folder, size)
+            t0 = time.perf_counter()
+            out = plan(folder / "study.toml",
+                       PlanOptions(microphones=args.microphones, n_random=args.random))  # fmt: skip
+            seconds = time.perf_counter() - t0
+            summary = json.loads((out / "plan.json").read_text())
+        rows.append((size, n, summary, seconds))
+    print(f"cre plan --microphones {args.microphones}, {args.random} random layouts, "
+          f"{len(FREQS)} frequencies, on the reduced basis\n")  # fmt: skip
+    phases = ("sensitivities", "selection", "random layouts", "CRE intervals", "full-order check")
+    print("| mesh size, m | P2 unknowns | candidates | cre plan, s | "
+          + " | ".join(f"{p}, s" for p in phases) + " | goal, s |")  # fmt: skip
+    print("|---" * (5 + len(phases)) + "|")
+    for size, n, summary, seconds in rows:
+        cells = [f"{summary['seconds'].get(p, float('nan')):.1f}" for p in phases]
+        print(f"| {size:g} | {n:,} | {summary['n_candidates']} | {seconds:.1f} | "
+              + " | ".join(cells) + " | 60 at 59k |")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
