@@ -24,11 +24,11 @@ import numpy as np
 
 from cre.admittance import get_model
 from cre.diagnosis import Problem, estimate, suggest
-from cre.fluid import Fluid
-from cre.forward import frequency_response
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_3d, cabin_3d_microphones
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import cabin_3d, cabin_3d_microphones
-from cre.model import AcousticModel
 from cre.reduced import certified_functional
 
 FREQS = np.linspace(40.0, 300.0, 14)

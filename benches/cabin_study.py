@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cre.forward import frequency_response
-from cre.geometry import cabin_3d, cabin_3d_microphones
-from cre.model import AcousticModel
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_3d, cabin_3d_microphones
+from cre.fem.model import AcousticModel
 
 RHO_C = 1.204 * 343.2
 MATERIALS = {"roof": ["roof"], "floor": ["floor"], "seat": ["seat_cushion", "seat_backrest"]}

@@ -2,7 +2,7 @@
 
 Prints a Markdown table: for each mesh size, the time of one forward frequency
 solve (numeric LU of ``Z`` + one solve, through
-:meth:`cre.model.AcousticModel.solve`), of the same LU with ``2 + Ns``
+:meth:`cre.fem.model.AcousticModel.solve`), of the same LU with ``2 + Ns``
 right-hand sides (the solves path C makes), and of one
 :meth:`cre.functional.CreFunctional.evaluate` by path C (sensor space), B
 (eliminated 2N system) and A (the paper's enlarged system); the ratios A/C,
@@ -69,10 +69,10 @@ LABELS = {
 # -- worker side: one task, one process ------------------------------------------------------
 def _load(folder: str):
     """Mesh, model (with its symbolic LU), sensors and the functional of a prepared size."""
+    from cre.fem.geometry import cabin_3d_microphones, driver_ear
+    from cre.fem.mesh_data import MeshData
+    from cre.fem.model import AcousticModel
     from cre.functional import CreFunctional
-    from cre.geometry import cabin_3d_microphones, driver_ear
-    from cre.mesh_data import MeshData
-    from cre.model import AcousticModel
 
     data = np.load(Path(folder) / "mesh.npz")
     patches = {k[len("patch:") :]: data[k] for k in data.files if k.startswith("patch:")}
@@ -91,7 +91,7 @@ def _patch_admittance(functional, per_material: dict) -> dict:
 
 def prepare(folder: str) -> dict:
     """Measurements at the sensors from the true admittances (saved for the timed tasks)."""
-    from cre.forward import frequency_response
+    from cre.fem.forward import frequency_response
 
     model, sensors, functional = _load(folder)
     true = _patch_admittance(functional, TRUE_ADMITTANCE)
@@ -136,7 +136,7 @@ def _worker(args: list[str], timeout: float | None = None) -> dict:
 
 def save_size(mesh_size: float, folder: Path) -> int:
     """Mesh the cabin, save it and its measurements; returns the number of P2 dofs."""
-    from cre.geometry import cabin_3d
+    from cre.fem.geometry import cabin_3d
 
     folder.mkdir(parents=True, exist_ok=True)
     mesh = cabin_3d(mesh_size, order=1)

@@ -16,11 +16,11 @@ import numpy as np
 
 from cre.admittance import get_model
 from cre.diagnosis import Problem, suggest
-from cre.fluid import Fluid
-from cre.forward import frequency_response
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_3d, cabin_3d_microphones
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import cabin_3d, cabin_3d_microphones
-from cre.model import AcousticModel
 from cre.reduced import build_basis, certified_functional
 
 

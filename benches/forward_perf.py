@@ -2,7 +2,7 @@
 
 Prints Markdown tables: assembly of ``K`` and ``M₀`` (cre vs scikit-fem, P2
 tetrahedra, same mesh), the symbolic LU analysis, one numeric LU + solve of
-``Z`` (faer through :meth:`cre.model.AcousticModel.solve` vs
+``Z`` (faer through :meth:`cre.fem.model.AcousticModel.solve` vs
 ``scipy.sparse.linalg.splu``), the peak memory of each step, how each time
 grows with the number of unknowns, and SuperLU's fill under a column (COLAMD)
 and a symmetric (MMD on AᵀA + A) ordering.
@@ -47,7 +47,7 @@ TASKS = ("cre_assembly", "skfem_assembly", "symbolic", "faer_ldlt", "faer_lu", "
 
 # -- worker side: one task, one process ------------------------------------------------------
 def _load_mesh(path: str):
-    from cre.mesh_data import MeshData
+    from cre.fem.mesh_data import MeshData
 
     data = np.load(path)
     patches = {k[len("patch:") :]: data[k] for k in data.files if k.startswith("patch:")}
@@ -56,7 +56,7 @@ def _load_mesh(path: str):
 
 def _model(mesh):
     # Imported by run_task before any clock starts: importing scipy is not assembly.
-    from cre.model import AcousticModel
+    from cre.fem.model import AcousticModel
 
     return AcousticModel(mesh, order=2)
 
@@ -111,7 +111,7 @@ def _superlu(model, symmetric: bool) -> dict:
 
 def run_task(task: str, mesh_path: str) -> dict:
     """Measure one step on the saved mesh; the setup it needs is not timed."""
-    import cre.model  # noqa: F401
+    import cre.fem.model  # noqa: F401
 
     mesh = _load_mesh(mesh_path)
     if task == "skfem_assembly":
@@ -161,7 +161,7 @@ def run_task(task: str, mesh_path: str) -> dict:
 # -- driver side: meshes, repeats, statistics, tables ----------------------------------------
 def save_mesh(mesh_size: float, folder: Path) -> Path:
     """Mesh the cabin once per size; every worker loads the same file."""
-    from cre.geometry import cabin_3d
+    from cre.fem.geometry import cabin_3d
 
     mesh = cabin_3d(mesh_size, order=1)
     path = folder / f"cabin_{mesh_size:g}.npz"

@@ -27,8 +27,8 @@ import time
 
 import numpy as np
 
-from cre.geometry import cabin_3d
-from cre.model import AcousticModel
+from cre.fem.geometry import cabin_3d
+from cre.fem.model import AcousticModel
 from cre.reduced.shift import ShiftedSolver
 
 ORDERINGS = ("amd", "nested-dissection")

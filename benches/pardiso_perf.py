@@ -52,8 +52,8 @@ TASKS = ("cre", "pardiso", "superlu")
 
 
 def _system(mesh_size: float):
-    from cre.geometry import cabin_3d
-    from cre.model import AcousticModel
+    from cre.fem.geometry import cabin_3d
+    from cre.fem.model import AcousticModel
 
     model = AcousticModel(cabin_3d(mesh_size=mesh_size), order=2)
     rhs = 1j * 2 * np.pi * FREQ * model.fluid.density * model.boundary_load("dashboard")

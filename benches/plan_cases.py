@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import get_model
+from cre.fem.mesh_io import write_mesh
 from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
 
 
 def measure(truth, points, names, seed: int, clean: np.ndarray | None = None) -> Measurements:
@@ -116,7 +116,7 @@ class BoxTruthCase:
     def frf(self, points) -> np.ndarray:
         from threadpoolctl import threadpool_limits
 
-        from cre.fluid import Fluid
+        from cre.fem.fluid import Fluid
 
         fluid = Fluid.air(20.0)
         carpet = get_model("miki").fix(thickness=0.015)
@@ -164,7 +164,7 @@ def write_box_study(
     spacing: float = 0.1,
 ) -> Path:
     """Write the box study (mesh, measurements of ``truth``, ``study.toml``) into ``folder``."""
-    from cre.geometry import box
+    from cre.fem.geometry import box
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

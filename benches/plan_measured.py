@@ -105,7 +105,7 @@ def truth_frf(points: np.ndarray, cells) -> np.ndarray:
     from threadpoolctl import threadpool_limits
 
     from cre.admittance import get_model
-    from cre.fluid import Fluid
+    from cre.fem.fluid import Fluid
 
     fluid = Fluid.air(20.0)
     adm = {}
@@ -158,9 +158,9 @@ def widths(update_json: Path) -> dict[str, float]:
 
 def run(args) -> None:
     from cre.cli import main
-    from cre.geometry import box
+    from cre.fem.geometry import box
+    from cre.fem.mesh_io import write_mesh
     from cre.measurements import write_csv_pair
-    from cre.mesh_io import write_mesh
     from cre.plan.candidates import read_positions
     from cre.results import from_json
 

@@ -22,8 +22,8 @@ import time
 
 import numpy as np
 
-from cre.geometry import cabin_3d
-from cre.model import AcousticModel
+from cre.fem.geometry import cabin_3d
+from cre.fem.model import AcousticModel
 
 COLUMNS = (1, 8, 16, 64, 200)
 

@@ -27,7 +27,7 @@ try:
 except ImportError:  # run without PYTHONPATH: use the checkout's package
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
     import cre.admittance as ad
-from cre.fluid import Fluid  # noqa: E402
+from cre.fem.fluid import Fluid  # noqa: E402
 
 FLUID = Fluid()
 FREQS = np.geomspace(50.0, 5000.0, 400)

@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import get_model
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_2d
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import cabin_2d
-from cre.model import AcousticModel
 from cre.update import fit_stage2, stage1
 
 TRUTH = {"porosity": 0.95, "tortuosity": 1.2, "flow_resistivity": 1.2e4, "shape_factor": 1.0}

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import get_model
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_2d
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import cabin_2d
-from cre.model import AcousticModel
 from cre.update import fit_stage2, one_stage, stage1
 
 THICKNESS = {"roof": 0.03, "floor": 0.04, "rear": 0.05, "rear_shelf": 0.06}  # m

@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, seat_model
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
-from cre.model import AcousticModel
 from cre.reduced import (
     PARAMETER_TOLERANCE,
     ReducedCreFunctional,

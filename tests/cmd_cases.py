@@ -11,8 +11,8 @@ import numpy as np
 
 from cre._examples import write_example_study
 from cre.cli import main
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.model import AcousticModel
 from cre.study import load_study
 from cre.update import Stage1Result, fit_stage2, stage1
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from cre.geometry import box, rectangle
+from cre.fem.geometry import box, rectangle
 
 
 @pytest.fixture(scope="session")

@@ -5,10 +5,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box, rectangle
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import box, rectangle
-from cre.model import AcousticModel
 
 RHO_C = 1.204 * 343.2
 

@@ -1,6 +1,6 @@
 """Synthetic measurements with a hidden effect, for the diagnosis tests.
 
-The reference ("true") FRFs are computed with :func:`cre.forward.frequency_response`
+The reference ("true") FRFs are computed with :func:`cre.fem.forward.frequency_response`
 from admittances, fluid, sound speed and loads written out explicitly, not
 through the diagnosis' own state machinery, so a test of an effect compares
 two independent routes to the same physics.
@@ -14,11 +14,11 @@ import numpy as np
 
 from cre.admittance import get_model
 from cre.diagnosis import Problem
-from cre.fluid import Fluid
-from cre.forward import frequency_response
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box, cabin_3d, cabin_3d_microphones
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import box, cabin_3d, cabin_3d_microphones
-from cre.model import AcousticModel
 from cre.reduced import certified_functional
 
 FLUID = Fluid.air(20.0)

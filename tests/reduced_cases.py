@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS before it is pinned below)
 
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box, cabin_2d
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import box, cabin_2d
-from cre.model import AcousticModel
 from cre.reduced import ReducedCreFunctional, build_basis
 from cre.reduced.pathc import ReducedOperators
 

@@ -5,7 +5,7 @@ structured tetrahedral mesh (not gmsh's), the element matrices are scikit-fem's,
 the point loads are its probes (``N(x₀)``), the wall admittances its facet
 mass matrices, and the system is solved by SciPy's SuperLU. Only the physics
 is shared: ``e^{+jωt}``, ``(K − k²M + jωρ Σ a_m B_m) p = jωρ Q N(x₀)``
-(see :mod:`cre.sources`), a complex sound speed for bulk damping.
+(see :mod:`cre.fem.sources`), a complex sound speed for bulk damping.
 
 Patches are whole faces (``FACES``) or parts of faces cut along ``x``
 (``HALVES``): a patch is ``(axis, side, x-range)``.
@@ -19,7 +19,7 @@ import skfem
 from skfem.models.poisson import laplace, mass
 from threadpoolctl import threadpool_limits
 
-#: The box faces by name, as cre.geometry.box names them: (axis, side).
+#: The box faces by name, as cre.fem.geometry.box names them: (axis, side).
 FACES = {"x0": (0, 0), "x1": (0, 1), "y0": (1, 0), "y1": (1, 1), "z0": (2, 0), "z1": (2, 1)}
 
 

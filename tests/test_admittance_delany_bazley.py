@@ -5,7 +5,7 @@ import pytest
 from scipy.optimize import brentq
 
 import cre.admittance as ad
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 # Reference figures (as quoted to the project) for a 5 cm rigid-backed layer, σ = 10 000 N·s/m⁴.
 FIGURE_FLUID = Fluid(density=1.213, sound_speed=342.2)

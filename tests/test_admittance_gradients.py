@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import cre.admittance as ad
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 FLUID = Fluid()
 FREQS = np.geomspace(30.0, 6000.0, 25)

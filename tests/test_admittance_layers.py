@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import cre.admittance as ad
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 FLUID = Fluid()
 FREQS = np.geomspace(20.0, 8000.0, 60)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import cre.admittance as ad
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 FLUID = Fluid()
 FREQS = np.geomspace(50.0, 5000.0, 30)
@@ -195,7 +195,7 @@ def test_import_does_not_need_the_compiled_core():
     import sys
 
     code = (
-        "import sys, cre.admittance, cre.fluid; "
+        "import sys, cre.admittance, cre.fem.fluid; "
         "assert 'cre._core' not in sys.modules, 'cre._core was imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -16,7 +16,7 @@ import pytest
 from scipy.optimize import brentq
 
 import cre.admittance as ad
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 FLUID = Fluid()
 FREQS = np.geomspace(10.0, 10000.0, 80)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import cre.admittance as ad
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 FREQS = np.geomspace(50.0, 5000.0, 40)
 RTOL = 1e-6

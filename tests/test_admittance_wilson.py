@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import cre.admittance as ad
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 # ρc² = γP₀ exactly, so that Wilson's (ρc² based) and JCA's (γP₀ based) bulk
 # moduli have the same limits.

@@ -12,9 +12,9 @@ from cmd_cases import UFF_RTOL
 
 from cre._examples import write_example_study
 from cre.cli import main
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.model import AcousticModel
 from cre.measurements import read_csv_pair
-from cre.model import AcousticModel
 from cre.study import load_study
 from cre.uff import read_uff
 
@@ -236,8 +236,8 @@ def test_forward_writes_pressure_fields_for_paraview(capsys, example, tmp_path):
     """--fields: the P2 field on the FE mesh, equal to a direct solve at the dofs."""
     import meshio
 
+    from cre.fem.model import AcousticModel
     from cre.fields_vtu import pressure_field
-    from cre.model import AcousticModel
     from cre.study import load_study
 
     code, out, err = run(capsys, "forward", example, "-o", tmp_path / "f", "--fields", "120")

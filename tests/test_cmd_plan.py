@@ -9,7 +9,7 @@ import pytest
 
 from cre._examples import write_example_study
 from cre.cli import main
-from cre.mesh_io import read_mesh
+from cre.fem.mesh_io import read_mesh
 from cre.plan.candidates import read_positions
 from cre.plan.cavity import inside, wall_distance
 

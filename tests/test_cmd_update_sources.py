@@ -16,12 +16,12 @@ from cmd_cases import run_cli
 
 from cre._examples import EXAMPLE_MATERIALS, write_example_study
 from cre.admittance import get_model
-from cre.fluid import Fluid
-from cre.forward import frequency_response
-from cre.geometry import cabin_2d
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_2d
+from cre.fem.model import AcousticModel
+from cre.fem.sources import PointSource
 from cre.measurements import Measurements, write_csv_pair
-from cre.model import AcousticModel
-from cre.sources import PointSource
 from cre.uff import read_uff
 
 SOURCE = (0.55, 0.45)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from cre_cases import make_case
 
+from cre.fem.model import SingularSystemError
 from cre.functional import CreFunctional
-from cre.model import SingularSystemError
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ import numpy as np
 import scipy.optimize as so
 from cre_cases import RHO_C, make_case
 
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import rectangle
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import rectangle
-from cre.model import AcousticModel
 
 
 def test_zero_at_the_truth():

@@ -14,7 +14,7 @@ from diagnosis_cases import FLUID, measure, problem, setup
 from cre.admittance import ValidityRangeWarning, get_model, panel_model
 from cre.diagnosis import leak_admittance, suggest
 from cre.diagnosis.self_check import CHECK_TOLERANCE  # the full-order check's agreement
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 NOISE = 0.02
 

@@ -14,11 +14,11 @@ from skfem_hole import HoleBoxTruth, hole_impedance
 
 from cre.admittance import ValidityRangeWarning, get_model
 from cre.diagnosis import Problem, suggest
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
+from cre.fem.sources import NearSourceWarning, PointSource
 from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
-from cre.sources import NearSourceWarning, PointSource
 
 FLUID = Fluid.air(20.0)
 LENGTHS = (1.0, 0.8, 0.6)

@@ -8,10 +8,10 @@ P2 at six elements per wavelength must be within 0.5 %.
 import numpy as np
 import pytest
 
-from cre.fluid import Fluid
-from cre.forward import frequency_response
-from cre.geometry import duct, rectangle
-from cre.model import AcousticModel
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import duct, rectangle
+from cre.fem.model import AcousticModel
 
 FLUID = Fluid(density=1.2, sound_speed=340.0)
 RHO_C = FLUID.density * FLUID.sound_speed

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as sla
 
-from cre.geometry import box
-from cre.model import AcousticModel
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
 
 C = 343.2
 EXACT = np.array([171.600, 214.500, 274.694, 286.000, 333.530, 343.200, 357.500, 396.551])

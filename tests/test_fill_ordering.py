@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-import cre.fill_ordering as fo
-from cre.geometry import cabin_3d
-from cre.model import AcousticModel
+import cre.fem.fill_ordering as fo
+from cre.fem.geometry import cabin_3d
+from cre.fem.model import AcousticModel
 from cre.reduced.shift import ShiftedSolver
 
 ADMITTANCE = {"seat_cushion": 2e-3 + 1e-3j, "seat_backrest": 1e-3 - 5e-4j}

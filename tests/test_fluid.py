@@ -1,10 +1,10 @@
-"""cre.fluid: air properties from temperature and pressure, and validation."""
+"""cre.fem.fluid: air properties from temperature and pressure, and validation."""
 
 import math
 
 import pytest
 
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 
 def test_air_at_20_celsius_matches_the_textbook_formulas():

@@ -10,14 +10,14 @@ and uncertainties against the spread over noise draws.
 import numpy as np
 import pytest
 
-from cre.fluid import Fluid
-from cre.forward import frequency_response
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
+from cre.fem.sources import PointSource
 from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
 from cre.reduced import certified_functional
 from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.sources import PointSource
 from cre.update import stage1
 
 LENGTHS = (1.0, 0.8, 0.6)

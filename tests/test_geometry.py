@@ -4,8 +4,8 @@ import gmsh
 import numpy as np
 import pytest
 
-from cre import geometry
-from cre.mesh_check import boundary_facets
+from cre.fem import geometry
+from cre.fem.mesh_check import boundary_facets
 
 SECTION_NAMES = [
     "floor",
@@ -79,7 +79,7 @@ def test_duct_is_a_long_box():
     assert cell_measures(mesh).sum() == pytest.approx(0.5 * 0.05 * 0.04, rel=1e-12)
     assert facet_measure(mesh, mesh.patches["x0"]) == pytest.approx(0.05 * 0.04, rel=1e-12)
     assert np.ptp(mesh.points, axis=0) == pytest.approx([0.5, 0.05, 0.04])
-    assert mesh.source.startswith("cre.geometry.duct(")
+    assert mesh.source.startswith("cre.fem.geometry.duct(")
 
 
 @pytest.mark.parametrize("order", [1, 2])

@@ -21,12 +21,12 @@ from skfem_truth import BoxTruth
 
 from cre.admittance import ValidityRangeWarning, get_model
 from cre.diagnosis import Problem, suggest
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
+from cre.fem.sources import PointSource
 from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
 from cre.reduced import certified_functional
-from cre.sources import PointSource
 from cre.update import stage1
 
 LENGTHS = (1.0, 0.8, 0.6)

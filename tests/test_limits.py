@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from cre.limits import MAX_FREQUENCIES, check_workload, grid_size, solve_cost
+from cre.util.limits import MAX_FREQUENCIES, check_workload, grid_size, solve_cost
 
 
 def _model(n_dofs, dim=3):
@@ -28,7 +28,7 @@ def test_the_estimates_follow_the_measured_points():
 
 
 def test_a_run_that_cannot_fit_in_memory_is_refused(monkeypatch):
-    monkeypatch.setattr("cre.limits.available_memory", lambda: 8 * 2**30)
+    monkeypatch.setattr("cre.util.limits.available_memory", lambda: 8 * 2**30)
     with pytest.raises(ValueError, match=r"2,000,000 unknowns need about .* GiB .* 8.0 GiB"):
         check_workload(_model(2_000_000), 10)
     with pytest.raises(ValueError, match="at most 20,000"):

@@ -369,7 +369,7 @@ def test_positions_for_a_2d_model(data):
     ],
 )
 def test_units_are_parsed_and_converted_to_si(label, quantity, factor):
-    from cre.units import quantity_of
+    from cre.util.units import quantity_of
 
     found, value = quantity_of(label)
     # pint computes prefixed factors in floating point: one or two roundings.
@@ -377,7 +377,7 @@ def test_units_are_parsed_and_converted_to_si(label, quantity, factor):
 
 
 def test_frf_units_and_their_denominators():
-    from cre.units import frf_unit
+    from cre.util.units import frf_unit
 
     assert frf_unit("Pa/(m/s)") == ("velocity", 1.0)
     assert frf_unit("Pa s/m") == ("velocity", 1.0)
@@ -395,14 +395,14 @@ def test_frf_units_and_their_denominators():
 
 @pytest.mark.parametrize("label", ["dB", "dB re 20 uPa", "dB(A)"])
 def test_decibels_are_refused(label):
-    from cre.units import UnitError, quantity_of
+    from cre.util.units import UnitError, quantity_of
 
     with pytest.raises(UnitError, match="level in dB; cre needs complex FRFs in linear units"):
         quantity_of(label)
 
 
 def test_unreadable_labels_are_refused_not_guessed():
-    from cre.units import UnitError, length_factor, quantity_of
+    from cre.util.units import UnitError, length_factor, quantity_of
 
     # A byte lost to the writer's encoding: pint alone would drop it and read m/(N s).
     with pytest.raises(UnitError, match="cannot be read as a unit \\(character '\ufffd'\\)"):

@@ -6,9 +6,9 @@ import gmsh
 import numpy as np
 import pytest
 
-from cre.mesh_check import MeshError, boundary_facets, check_mesh, check_patch_names
-from cre.mesh_data import MeshData
-from cre.mesh_io import read_mesh, write_mesh
+from cre.fem.mesh_check import MeshError, boundary_facets, check_mesh, check_patch_names
+from cre.fem.mesh_data import MeshData
+from cre.fem.mesh_io import read_mesh, write_mesh
 
 # Two tetrahedra sharing the face (1, 2, 3); both positively oriented.
 TET_POINTS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float)

@@ -6,9 +6,9 @@ import gmsh
 import numpy as np
 import pytest
 
-from cre.mesh_check import MeshError
-from cre.mesh_data import MeshData
-from cre.mesh_io import MeshUnitWarning, read_mesh, write_mesh
+from cre.fem.mesh_check import MeshError
+from cre.fem.mesh_data import MeshData
+from cre.fem.mesh_io import MeshUnitWarning, read_mesh, write_mesh
 
 FORMATS = [("2.2", 0), ("2.2", 1), ("4.1", 0), ("4.1", 1)]
 EDGES = {
@@ -166,8 +166,8 @@ def scaled_copy(mesh, factor, path):
 
 
 def test_a_mesh_in_mm_with_its_unit_is_the_mesh_in_m(tmp_path, box_coarse):
-    from cre.forward import frequency_response
-    from cre.model import AcousticModel
+    from cre.fem.forward import frequency_response
+    from cre.fem.model import AcousticModel
 
     in_m = scaled_copy(box_coarse, 1.0, tmp_path / "m.msh")
     in_mm = scaled_copy(box_coarse, 1000.0, tmp_path / "mm.msh")

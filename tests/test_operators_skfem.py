@@ -8,7 +8,7 @@ to rounding once the dofs are matched by their coordinates.
 import numpy as np
 import pytest
 
-from cre.model import AcousticModel
+from cre.fem.model import AcousticModel
 
 skfem = pytest.importorskip("skfem", reason="scikit-fem is the reference implementation")
 from skfem.models.poisson import laplace, mass  # noqa: E402

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cre.geometry import box
-from cre.model import AcousticModel
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
 
 
 @pytest.fixture(scope="module")

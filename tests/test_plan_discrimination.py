@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from cre.diagnosis.walls import Absorber, Panel
-from cre.forward import frequency_response
-from cre.geometry import box
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box
+from cre.fem.mesh_io import write_mesh
 from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
 from cre.plan.candidates import read_positions
 from cre.plan.discrimination import ROUNDS, _Pair, plan_discrimination
 from cre.plan.hypotheses import (
@@ -67,7 +67,7 @@ def study(tmp_path_factory):
     folder = tmp_path_factory.mktemp("disc")
     mesh = box(mesh_size=0.2)
     write_mesh(mesh, folder / "box.msh")
-    from cre.model import AcousticModel
+    from cre.fem.model import AcousticModel
 
     model = AcousticModel(mesh, order=1)
     fluid = model.fluid
@@ -79,7 +79,7 @@ def study(tmp_path_factory):
     }
     rng = np.random.default_rng(1)
     pts = rng.uniform([0.3, 0.2, 0.1], [0.85, 0.65, 0.3], (4, 3))
-    from cre.sources import PointSource
+    from cre.fem.sources import PointSource
 
     h = frequency_response(model, FREQS, pts, [PointSource(SOURCE, 1e-3)], adm).values
     sigma = 0.01 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))

@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from cre.diagnosis.problem import ModelState
-from cre.forward import frequency_response
-from cre.geometry import box, cabin_3d, clearance_3d, rectangle
-from cre.model import AcousticModel
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box, cabin_3d, clearance_3d, rectangle
+from cre.fem.model import AcousticModel
+from cre.fem.sources import PointSource, load_cases
 from cre.plan.candidates import grid_candidates, read_positions
 from cre.plan.cavity import inside, wall_distance
 from cre.plan.information import Design, condition, criterion, gains
 from cre.plan.response import FullOrderResponse, ReducedResponse, unknown_derivative
 from cre.plan.selection import select
 from cre.reduced import ReducedCreFunctional, build_basis
-from cre.sources import PointSource, load_cases
 from cre.study_plan import Exclusion
 
 

@@ -8,12 +8,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from cre.admittance import hole_admittance
-from cre.fluid import Fluid
-from cre.forward import frequency_response
+from cre.admittance.openings import Opening
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
-from cre.openings import Opening
 from cre.reduced import ReducedCreFunctional, build_basis, certify
 
 _MODEL = {}

@@ -13,18 +13,18 @@ import numpy as np
 import pytest
 from exact_box import point_source_pressure
 
-from cre.fluid import Fluid
-from cre.forward import frequency_response
-from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
-from cre.sources import (
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
+from cre.fem.sources import (
     NearSourceWarning,
     PatchVelocity,
     PointSource,
     load_cases,
     load_distribution,
 )
+from cre.functional import CreFunctional
 
 LENGTHS = (1.0, 0.8, 0.6)
 FLUID = Fluid(density=1.2, sound_speed=340.0)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from reduced_cases import band_case, true_errors
 
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
 from cre.reduced import EnrichmentError, ReducedCreFunctional, build_basis, enrich
 from cre.reduced.certificate import E2_TOLERANCE
 from cre.reduced.orthonormal import m_orthonormalize, m_orthonormalize_blocks

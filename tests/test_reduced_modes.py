@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from cre.geometry import box
-from cre.model import AcousticModel
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
 from cre.reduced.modes import BLOCK, DENSE_LIMIT, block_lanczos
 from cre.reduced.shift import ShiftedSolver
 

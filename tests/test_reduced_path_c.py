@@ -7,7 +7,7 @@ import scipy.linalg as sla
 from reduced_cases import random_operators
 
 from cre import _core
-from cre.model import SingularSystemError
+from cre.fem.model import SingularSystemError
 from cre.reduced.pathc import growth_limit, solve_path_c
 
 EPS = np.finfo(float).eps

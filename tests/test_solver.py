@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as sla
 
-from cre.forward import frequency_response
-from cre.model import AcousticModel, SingularSystemError
+from cre.fem.forward import frequency_response
+from cre.fem.model import AcousticModel, SingularSystemError
 
 ADMITTANCE = {"x1": 1 / (413.0 * (2.0 - 1.0j)), "y0": 1 / (413.0 * (0.5 + 3.0j))}
 

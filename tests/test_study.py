@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from cre._examples import write_example_study
+from cre.fem.sources import PatchVelocity
 from cre.measurements import MeasurementNote
-from cre.sources import PatchVelocity
 from cre.study import StudyError, load_study
 
 BASE = """\
@@ -210,8 +210,8 @@ def test_syntax_error_and_missing_file(case, tmp_path):
 def test_mesh_unit(case, tmp_path):
     metres = load_study(case(BASE))
     mm = tmp_path / "mm.msh"
-    from cre.mesh_data import MeshData
-    from cre.mesh_io import write_mesh
+    from cre.fem.mesh_data import MeshData
+    from cre.fem.mesh_io import write_mesh
 
     m = metres.mesh
     write_mesh(

@@ -18,9 +18,9 @@ from cre.diagnosis import (
     SpreadLeak,
 )
 from cre.diagnosis.command import problem_from_study
-from cre.geometry import box
+from cre.fem.geometry import box
+from cre.fem.mesh_io import write_mesh
 from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
 from cre.study import StudyError, load_study
 from cre.study_forms import edit_lines, number, sensor_offset_edit, sensor_offset_lines
 from cre.study_revise import revise_text

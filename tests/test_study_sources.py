@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cre._examples import write_example_study
-from cre.sources import PatchVelocity, PointSource
+from cre.fem.sources import PatchVelocity, PointSource
 from cre.study import StudyError, load_study
 
 HEAD = """\

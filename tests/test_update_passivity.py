@@ -10,7 +10,7 @@ from scipy.optimize import brentq
 
 from cre.admittance import get_model
 from cre.admittance.passivity import flow_resistivity_limit, passive_bounds
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 from cre.study import StudyError, load_study
 from cre.update import NotPassive, Stage1Point, Stage1Result, fit_stage2
 

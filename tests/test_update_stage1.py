@@ -97,10 +97,10 @@ def test_stage1_rejects_missing_start_and_bad_shapes(sweep):
 
 def test_one_stage_recovers_model_parameters():
     """A Delany-Bazley wall whose flow resistivity is found from the CRE directly."""
-    from cre.forward import frequency_response
+    from cre.fem.forward import frequency_response
+    from cre.fem.geometry import rectangle
+    from cre.fem.model import AcousticModel
     from cre.functional import CreFunctional
-    from cre.geometry import rectangle
-    from cre.model import AcousticModel
 
     model = AcousticModel(rectangle(lx=1.0, ly=0.5, mesh_size=0.1), order=2)
     wall = get_model("delany-bazley").fix(thickness=0.05)

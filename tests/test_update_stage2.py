@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cre.admittance import get_model, seat_model
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 from cre.update import Stage1Point, Stage1Result, compare_models, fit_stage2
 from cre.update.layout import ParameterLayout
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cre.geometry._generate import add_named_groups, bounding_box, generate
-from cre.mesh_data import MeshData
+from cre.fem.geometry._generate import add_named_groups, bounding_box, generate
+from cre.fem.mesh_data import MeshData
 
 LENGTHS = (1.0, 0.8, 0.6)
 

@@ -25,9 +25,9 @@ from skfem_truth import BoxTruth, halves
 from truth_box import LENGTHS, split_box
 
 from cre.admittance import get_model
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
+from cre.fem.mesh_io import write_mesh
 from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
 
 FREQS = np.linspace(50.0, 250.0, 8)
 CELLS = (10, 8, 6)

@@ -3,7 +3,7 @@ constitutive relation error (CRE).
 
 The numerical core (finite elements, sparse LU, CRE) lives in the compiled
 extension ``cre._core``; this package is the thin Python layer on top.
-Sub-packages that are pure physics (``cre.fluid``, ``cre.admittance``) import
+Sub-packages that are pure physics (``cre.fem.fluid``, ``cre.admittance``) import
 without the extension.
 """
 

@@ -1,6 +1,6 @@
 """A small complete example study, written to a folder: for tests and documentation.
 
-The case is the 2D cabin section (:func:`cre.geometry.cabin_2d`) driven by
+The case is the 2D cabin section (:func:`cre.fem.geometry.cabin_2d`) driven by
 the dashboard, with a headliner on the roof and a carpet on the floor whose
 "true" parameters are known. Its "measurements" are the forward model's FRFs
 with those materials plus complex Gaussian noise, written both as a Universal
@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import get_model
-from cre.fluid import Fluid
-from cre.forward import frequency_response
-from cre.geometry import cabin_2d
+from cre.fem.fluid import Fluid
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_2d
+from cre.fem.mesh_io import write_mesh
+from cre.fem.model import AcousticModel
 from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
-from cre.model import AcousticModel
 from cre.results import to_json
 from cre.uff import write_uff
 

@@ -105,14 +105,14 @@ def cmd_forward(args: argparse.Namespace) -> None:
 
 def _forward(args, study, output: Path) -> None:
     from cre.commands.executor import open_loops
-    from cre.forward import FrequencyResponse
-    from cre.limits import check_workload
+    from cre.fem.forward import FrequencyResponse
+    from cre.fem.sources import case_label
     from cre.manifest import sha256_of
-    from cre.progress import progress_bar
     from cre.results import ResultsFolder
-    from cre.sources import case_label
     from cre.study_checks import check_study_passive
     from cre.sweep import as_measurements, plot_levels, write_frfs
+    from cre.util.limits import check_workload
+    from cre.util.progress import progress_bar
 
     freqs, names, positions, measured = _forward_inputs(study)
     check_study_passive(study, freqs)
@@ -179,7 +179,7 @@ def _probe(output: str | None) -> None:
     """Refuse at once, before the heavy imports, a folder that another run is writing
     (the command takes the lock for good a moment later)."""
     if output:
-        from cre.folder_lock import FolderBusy, FolderLock
+        from cre.util.folder_lock import FolderBusy, FolderLock
 
         try:
             FolderLock(Path(output)).release()

@@ -8,7 +8,7 @@
     and reference.
 
 Positions are in ``length_unit`` (default m), FRFs and ``sigma`` in
-``frf_unit`` (default Pa/(m/s)); both are parsed by pint (:mod:`cre.units`)
+``frf_unit`` (default Pa/(m/s)); both are parsed by pint (:mod:`cre.util.units`)
 and converted to SI, and ``frf_unit`` gives the denominator of every
 reference (velocity, volume velocity or voltage). Rows at 0 Hz are dropped
 with a note. Errors name the file, the line, the column and the value.
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cre import units
 from cre.measurements import MeasurementError, Measurements, lines_note, note
+from cre.util import units
 
 SENSOR_COLUMNS = ("sensor", "x", "y", "z")
 FRF_COLUMNS = ("frequency", "sensor", "reference", "re", "im")

@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, seat_model
-from cre.fluid import Fluid
-from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.fem.fluid import Fluid
+from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.fem.model import AcousticModel
 from cre.measurements import Measurements
-from cre.model import AcousticModel
-from cre.progress import progress_bar
 from cre.results import ResultsFolder
 from cre.sweep import as_measurements, forward_sweep, plot_levels, write_frfs
+from cre.util.progress import progress_bar
 
 #: (mesh size m, frequency step Hz) of the full and the quick demo, P2 elements.
 #: 0.2 m gives about 4 100 unknowns and five P2 elements per wavelength at 350 Hz

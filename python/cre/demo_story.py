@@ -24,10 +24,10 @@ import numpy as np
 
 from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, SEAT_TOP_THICKNESS, get_model
 from cre.demo import DemoRun
-from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.fem.mesh_io import write_mesh
+from cre.fem.model import AcousticModel
 from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
-from cre.model import AcousticModel
 
 #: The reference seat (paper Table 3, "measured") and the hidden headliner.
 SEAT_TRUTH = {
@@ -80,7 +80,7 @@ r = 0.5
 def write_study(run: DemoRun) -> None:
     """Mesh, synthetic measurements and ``study.toml`` in ``<folder>/study``."""
     from cre.admittance import seat_model
-    from cre.forward import frequency_response
+    from cre.fem.forward import frequency_response
 
     mesh_size, order, step = STORY_SETTINGS[run.quick]
     folder = run.folder.path / "study"

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.model import AcousticModel
-from cre.sources import as_load_case, load_distribution
+from cre.fem.model import AcousticModel
+from cre.fem.sources import as_load_case, load_distribution
 
 _VTK_CELL = {(2, 1): "triangle", (2, 2): "triangle6", (3, 1): "tetra", (3, 2): "tetra10"}
 
@@ -28,10 +28,10 @@ def pressure_field(
 ) -> np.ndarray:
     """Nodal pressure (Pa for the sources as given) of one load case at one frequency.
 
-    ``excitation`` is one load case (see :func:`cre.sources.as_load_case`);
-    ``openings`` the model's holes (:mod:`cre.openings`).
+    ``excitation`` is one load case (see :func:`cre.fem.sources.as_load_case`);
+    ``openings`` the model's holes (:mod:`cre.admittance.openings`).
     """
-    from cre.openings import opening_walls, point_openings
+    from cre.admittance.openings import opening_walls, point_openings
 
     case = as_load_case(excitation)
     omega = 2 * np.pi * frequency

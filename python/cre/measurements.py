@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cre import units
+from cre.util import units
 
 #: Relative tolerance under which two frequency grids are the same grid.
 SAME_GRID_RTOL = 1e-9

@@ -2,7 +2,7 @@
 
 A command's run writes into a staging folder beside its results folder
 (``.<name>.staging``) and swaps it into place when everything is written
-(:func:`cre.folder_lock.exchange`), so that the folder always holds the
+(:func:`cre.util.folder_lock.exchange`), so that the folder always holds the
 complete results of one run; an advisory lock (``.<name>.lock``) makes a
 second run into the same folder fail at once. Every file is written to a
 temporary file, flushed to disk and renamed over its final name
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.folder_lock import FolderBusy, FolderLock, exchange
+from cre.util.folder_lock import FolderBusy, FolderLock, exchange
 
 CHECKPOINTS = "checkpoints"
 _KEY = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
@@ -209,7 +209,7 @@ class ResultsFolder:
 
     Notes
     -----
-    While the object lives it holds the folder's lock (:mod:`cre.folder_lock`),
+    While the object lives it holds the folder's lock (:mod:`cre.util.folder_lock`),
     so a second run into the same folder fails at once, naming this one.
     """
 

@@ -80,12 +80,12 @@ from types import MappingProxyType
 
 from cre.admittance import available_models, get_model
 from cre.admittance.model import AdmittanceModel
-from cre.fluid import Fluid
+from cre.admittance.openings import Opening
+from cre.fem.fluid import Fluid
+from cre.fem.mesh_check import MeshError, check_patch_names
+from cre.fem.mesh_data import MeshData
+from cre.fem.sources import LoadCase, PatchVelocity, PointSource, Source
 from cre.measurements import CONVENTIONS, FRF_UNITS, Measurements, read_measurements
-from cre.mesh_check import MeshError, check_patch_names
-from cre.mesh_data import MeshData
-from cre.openings import Opening
-from cre.sources import LoadCase, PatchVelocity, PointSource, Source
 from cre.study_diagnosis import DiagnosisSettings, read_diagnosis
 from cre.study_effects import (
     Revision,
@@ -171,7 +171,7 @@ class Excitation:
         return "velocity" if self.normal_velocity is not None else "volume_velocity"
 
     def source(self) -> Source:
-        """The :mod:`cre.sources` source of this excitation."""
+        """The :mod:`cre.fem.sources` source of this excitation."""
         g = complex(self.gain)
         if self.point is not None:
             return PointSource(self.point, g * self.volume_velocity, name=self.name)
@@ -354,8 +354,9 @@ class Study:
         return (self.path, self.mesh_file, *extra)
 
     def acoustic_model(self):
-        """The study's :class:`cre.model.AcousticModel` (mesh, element order, fluid), assembled."""
-        from cre.model import AcousticModel
+        """The study's :class:`cre.fem.model.AcousticModel` (mesh, element order, fluid),
+        assembled."""
+        from cre.fem.model import AcousticModel
 
         return AcousticModel(self.mesh, order=self.order, fluid=self.fluid)
 
@@ -404,7 +405,7 @@ class Study:
 
 
 def _read_mesh(doc: Document, mesh_table: Table, path: Path, unit: str = "m") -> MeshData:
-    from cre.mesh_io import read_mesh
+    from cre.fem.mesh_io import read_mesh
 
     try:
         return read_mesh(path, unit=unit)
@@ -453,7 +454,7 @@ def load_study(path: str | Path) -> Study:
     order = mesh_t.raw("order") if "order" in mesh_t else 2
     if order not in (1, 2) or isinstance(order, bool):
         raise mesh_t.error("order", f"must be 1 or 2, got {order!r}")
-    from cre.mesh_io import MESH_UNITS
+    from cre.fem.mesh_io import MESH_UNITS
 
     unit = mesh_t.string("unit", default="m")
     if unit not in MESH_UNITS:
@@ -557,7 +558,7 @@ def load_study(path: str | Path) -> Study:
 
 def _measurement_units(m: Table) -> dict:
     """``convention``, ``length_unit`` and ``frf_unit`` of ``[measurements]``, checked."""
-    from cre import units
+    from cre.util import units
 
     convention = m.string("convention", default="e+jwt")
     if convention not in CONVENTIONS:

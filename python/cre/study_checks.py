@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cre.admittance.passivity import active_frequencies, passive_bounds
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 __all__ = ["NominalActivity", "check_study_passive", "nominal_activity"]
 

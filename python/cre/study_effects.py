@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.mesh_data import MeshData
-from cre.openings import Opening, position_problem
+from cre.admittance.openings import Opening, position_problem
+from cre.fem.mesh_data import MeshData
 from cre.study_schema import Document, Key, StudyError, Table, key_lines
 
 __all__ = ["Revision", "read_leak", "read_revision", "read_sensor_offsets", "with_sensor_offsets"]
@@ -76,7 +76,7 @@ def read_leak(doc: Document, key: Key, value, mesh: MeshData, driven: Iterable[s
     ``driven``: the patches of the excitation; ``fitted``: the materials'
     patches (a spread leak cannot share one).
     """
-    from cre.mesh_check import MeshError, check_patch_names
+    from cre.fem.mesh_check import MeshError, check_patch_names
 
     t = doc.table(key, value, LEAK_KEYS)
     patch = t.string("patch", required=True)

@@ -137,7 +137,7 @@ def read_plan(doc: Document, value, dim: int, patches) -> PlanSettings:
     if "length_unit" in t and "candidates" not in t:
         raise t.error("length_unit", "only goes with candidates (a CSV of positions)")
     if length_unit != "m":
-        from cre import units
+        from cre.util import units
 
         try:
             units.length_factor(length_unit)

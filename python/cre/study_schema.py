@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.limits import MAX_FREQUENCIES, grid_size
+from cre.util.limits import MAX_FREQUENCIES, grid_size
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -7,14 +7,14 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.forward import FrequencyResponse, frequency_response
+from cre.fem.forward import FrequencyResponse, frequency_response
+from cre.fem.model import AcousticModel
 from cre.measurements import FRF_UNITS, Measurements, write_csv_pair
-from cre.model import AcousticModel
-from cre.progress import Advance
 from cre.results import ResultsFolder
 from cre.uff import write_uff
+from cre.util.progress import Advance
 
-#: Frequencies solved per call of :func:`cre.forward.frequency_response`: small enough
+#: Frequencies solved per call of :func:`cre.fem.forward.frequency_response`: small enough
 #: for a live progress bar, large enough that the per-call cost does not show.
 CHUNK = 4
 
@@ -30,15 +30,15 @@ def forward_sweep(
     chunk: int = CHUNK,
     openings=(),
 ) -> FrequencyResponse:
-    """:func:`cre.forward.frequency_response` over ``freqs`` in chunks, reporting progress.
+    """:func:`cre.fem.forward.frequency_response` over ``freqs`` in chunks, reporting progress.
 
-    Parameters are those of :func:`cre.forward.frequency_response` (frequencies
+    Parameters are those of :func:`cre.fem.forward.frequency_response` (frequencies
     in Hz, positions in m), plus ``advance(n)`` called after each chunk of
     ``n`` frequencies and the chunk size. An admittance may also be an array
     of one value per frequency of ``freqs`` (m/(Pa·s)). ``openings``: holes
-    of the model (:mod:`cre.openings`), at a place or spread over a patch.
+    of the model (:mod:`cre.admittance.openings`), at a place or spread over a patch.
     """
-    from cre.openings import opening_walls, point_openings
+    from cre.admittance.openings import opening_walls, point_openings
 
     freqs = np.asarray(freqs, dtype=float).ravel()
     parts = []

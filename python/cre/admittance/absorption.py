@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
 
 __all__ = [
     "reflection_coefficient",

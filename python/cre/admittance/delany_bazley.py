@@ -6,7 +6,8 @@ import warnings
 
 import numpy as np
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
+
 from ._checks import ValidityRangeWarning, as_frequencies
 from .equivalent_fluid import EquivalentFluid
 from .parameters import FORMULA_FLOW_RESISTIVITY

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 __all__ = ["END_CORRECTION", "hole_admittance", "hole_admittance_and_derivative",
            "hole_impedance"]  # fmt: skip

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
+
 from ._checks import as_frequencies
 from .equivalent_fluid import EquivalentFluid
 from .media import equivalent_fluid

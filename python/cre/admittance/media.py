@@ -9,7 +9,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
+
 from .delany_bazley import delany_bazley, delany_bazley_properties, warn_outside_validity
 from .equivalent_fluid import EquivalentFluid
 from .jca import jca, jca_properties

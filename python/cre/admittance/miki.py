@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
+
 from ._checks import as_frequencies
 from .equivalent_fluid import EquivalentFluid
 from .parameters import FORMULA_FLOW_RESISTIVITY

@@ -15,7 +15,8 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
+
 from ._checks import as_frequencies
 from ._dual import Dual, seed
 from .parameters import Parameter

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
+
 from .media import FLUID_MODELS, FluidModel
 
 __all__ = ["PassiveBound", "flow_resistivity_limit", "medium_is_passive", "passive_bounds"]

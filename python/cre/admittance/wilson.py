@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fluid import Fluid
+from cre.fem.fluid import Fluid
+
 from ._checks import as_frequencies, check_range
 from .equivalent_fluid import EquivalentFluid, impedance_and_wavenumber
 from .parameters import FORMULA_FLOW_RESISTIVITY, FORMULA_TORTUOSITY, POROSITY, SHAPE_FACTOR

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
 from cre.measurements import Measurements
-from cre.model import AcousticModel
 from cre.study import Material, Study, StudyError, load_study
 
 

@@ -138,8 +138,8 @@ def _diagnose(
 ) -> dict:
     from cre.commands.executor import open_loops
     from cre.commands.updated_materials import read_updated_materials
-    from cre.limits import check_workload
     from cre.manifest import sha256_of
+    from cre.util.limits import check_workload
 
     model = study.acoustic_model()
     if study.update is not None:

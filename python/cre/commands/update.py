@@ -24,12 +24,12 @@ import numpy as np
 from cre.commands.context import UpdateContext, build_context
 from cre.commands.executor import chains, open_loops
 from cre.commands.source_gains import source_gains
-from cre.limits import check_workload
-from cre.progress import progress_bar
 from cre.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside, hold
 from cre.study import load_study
 from cre.study_checks import check_study_passive
 from cre.update import ModelFit, NotPassive, Stage1Point, Stage1Result, fit_stage2
+from cre.util.limits import check_workload
+from cre.util.progress import progress_bar
 
 #: Checkpoint holding what the run was started with; ``--resume`` checks it.
 RUN_KEY = "update-run"

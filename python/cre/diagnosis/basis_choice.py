@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cre.limits import solve_cost
+from cre.util.limits import solve_cost
 
 #: Passes over the frequencies of a diagnosis: screening (a smooth wall law per
 #: wall, the scans, the microphones) and the candidate fits (about 15 with

@@ -18,8 +18,8 @@ from cre.diagnosis.render import export_vtu, residual_figure, wall_figure, wall_
 from cre.diagnosis.report_json import diagnosis_dict, map_dict
 from cre.diagnosis.suggest import suggest
 from cre.diagnosis.tasks import FitRunner
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.model import AcousticModel
 from cre.reduced import ReducedCreFunctional, certified_functional
 from cre.reduced.projected import ProjectedBasis
 from cre.results import ResultsFolder

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cre.diagnosis.problem import ModelState, Problem
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
 from cre.update import accumulated_error
 
 

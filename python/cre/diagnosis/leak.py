@@ -19,7 +19,7 @@ from cre.admittance.hole import (
     hole_admittance_and_derivative,
     hole_impedance,
 )
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 __all__ = ["END_CORRECTION", "hole_impedance", "leak_admittance",
            "leak_admittance_and_derivative"]  # fmt: skip

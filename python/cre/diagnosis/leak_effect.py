@@ -20,7 +20,7 @@ from cre.admittance.hole import hole_admittance_and_derivative
 from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative
 from cre.diagnosis.leak_scan import scan_holes
 from cre.diagnosis.problem import ModelState, Problem
-from cre.patch_geometry import grid_points, points_near
+from cre.fem.patch_geometry import grid_points, points_near
 
 #: About this many candidate points on the patch in the first scan.
 SCAN_POINTS = 150
@@ -82,7 +82,7 @@ class Leak(Effect):
         A first scan over points about √(S/:data:`SCAN_POINTS`) apart on the
         patch of area ``S``, then two on finer lattices of points within 1.5
         and 0.6 of that spacing of the best point so far (see
-        :func:`cre.patch_geometry.points_near`); each scan takes every
+        :func:`cre.fem.patch_geometry.points_near`); each scan takes every
         candidate at every area of :data:`SCAN_AREAS`.
         """
         if self.position is not None:

@@ -20,7 +20,7 @@ from dataclasses import replace
 import numpy as np
 import scipy.sparse as sp
 
-from cre.sources import PointSource, load_distribution, point_sources
+from cre.fem.sources import PointSource, load_distribution, point_sources
 
 #: Step of the central differences of ``N(x)``, m (``N`` is a polynomial of degree
 #: ≤ 2 inside an element, so the difference is exact up to rounding, ~1e-16/h).

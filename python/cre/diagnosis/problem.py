@@ -16,8 +16,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from cre.admittance.openings import opening_walls, point_openings
 from cre.functional import CreFunctional, CreResult
-from cre.openings import opening_walls, point_openings
 from cre.reduced import ReducedCreFunctional
 
 
@@ -190,7 +190,7 @@ class Problem:
         sound_speed: complex | None = None,
     ) -> ModelState:
         """The state of given patch admittances (constants or functions of Hz),
-        with the functional's openings (holes, :mod:`cre.openings`).
+        with the functional's openings (holes, :mod:`cre.admittance.openings`).
 
         Parameters
         ----------

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from cre.csv_pair import SENSOR_COLUMNS, number_field
-from cre.mesh_data import MeshData
+from cre.fem.mesh_data import MeshData
 from cre.plan.cavity import inside, wall_distance
 from cre.study_plan import Exclusion
 
@@ -147,7 +147,7 @@ def read_positions(path: str | Path, dim: int, length_unit: str = "m") -> Positi
     CandidateError
         Naming the file, the line and the column.
     """
-    from cre import units
+    from cre.util import units
 
     path = Path(path)
     if not path.is_file():

@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cre.mesh_check import SIMPLEX_FACETS
-from cre.mesh_data import MeshData
+from cre.fem.mesh_check import SIMPLEX_FACETS
+from cre.fem.mesh_data import MeshData
 
 #: Relative tolerance of the barycentric test of point location.
 _INSIDE_TOL = 1e-9

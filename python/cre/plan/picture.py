@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cre.mesh_data import MeshData
+from cre.fem.mesh_data import MeshData
 from cre.plan.candidates import Positions
 from cre.plan.cavity import boundary_facets
 

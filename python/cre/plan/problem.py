@@ -16,12 +16,12 @@ import numpy as np
 
 from cre.commands.context import Unknown, unknowns_of
 from cre.diagnosis.problem import ModelState
+from cre.fem.model import AcousticModel
+from cre.fem.sources import NEAR_SOURCE_DIAMETERS, point_sources
 from cre.measurements import Measurements
-from cre.model import AcousticModel
 from cre.plan.candidates import Positions, file_candidates, grid_candidates
 from cre.plan.noise import NoiseModel, noise_model
 from cre.plan.response import FullOrderResponse, ReducedResponse
-from cre.sources import NEAR_SOURCE_DIAMETERS, point_sources
 from cre.study import Study, StudyError
 
 #: Memory the static corrections of the points may add to the reduced basis (one
@@ -287,7 +287,7 @@ def plan_problem(
 
 def _away_from_sources(model, study, candidates: Positions, notes: list[str]) -> Positions:
     """The candidates farther than two elements from every point source (the model's
-    pressure is not converged nearer; see :data:`cre.sources.NEAR_SOURCE_DIAMETERS`)."""
+    pressure is not converged nearer; see :data:`cre.fem.sources.NEAR_SOURCE_DIAMETERS`)."""
     sources = point_sources(study.load_cases())
     if not sources:
         return candidates

@@ -32,9 +32,9 @@ import scipy.sparse as sp
 
 from cre.diagnosis.effects import StateDerivative
 from cre.diagnosis.problem import ModelState
-from cre.model import AcousticModel
+from cre.fem.model import AcousticModel
+from cre.fem.sources import load_distribution
 from cre.reduced.pathc import factor_system, real_times
-from cre.sources import load_distribution
 
 
 @dataclass

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cre.diagnosis.effects import StateDerivative
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 from cre.update import ModelFit, NotPassive, Stage1Point, Stage1Result, fit_stage2
 
 TARGETS = ("stage1", "stage2")

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from cre.model import AcousticModel
+from cre.fem.model import AcousticModel
 from cre.reduced.modes import cavity_modes
 from cre.reduced.orthonormal import m_orthonormalize
 from cre.reduced.shift import ShiftedSolver

@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from cre.model import AcousticModel
+from cre.fem.model import AcousticModel
 from cre.reduced.basis import ReducedBasis, build_basis
 from cre.reduced.certificate import Parameter
 from cre.reduced.enrich import Enrichment, enrich

@@ -16,13 +16,13 @@ from functools import cached_property
 import numpy as np
 
 from cre import _core
+from cre.fem.model import AcousticModel
+from cre.fem.sources import PatchVelocity, point_sources
 from cre.functional import CreFunctional, CreResult
-from cre.model import AcousticModel
 from cre.reduced.basis import ReducedBasis
 from cre.reduced.blas import one_blas_thread
 from cre.reduced.curvature import reduced_hessian
 from cre.reduced.pathc import ReducedOperators, check_dense_solver, real_times, solve_path_c
-from cre.sources import PatchVelocity, point_sources
 
 
 class ReducedCreFunctional(CreFunctional):

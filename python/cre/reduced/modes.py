@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from cre.model import AcousticModel
+from cre.fem.model import AcousticModel
 from cre.reduced.orthonormal import m_orthonormalize
 from cre.reduced.shift import ShiftedSolver
 

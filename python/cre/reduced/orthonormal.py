@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import solve_triangular
 
-from cre.pattern_operator import PatternOperator
+from cre.fem.pattern_operator import PatternOperator
 
 
 def m_orthonormalize(

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from cre import _core
-from cre.model import SingularSystemError
+from cre.fem.model import SingularSystemError
 from cre.reduced.blas import lu_threads, one_blas_thread
 
 #: Most sums of boundary masses kept by :class:`ReducedOperators` (one per

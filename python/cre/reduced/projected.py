@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cre.model import AcousticModel
+from cre.fem.model import AcousticModel
 from cre.reduced.basis import ReducedBasis
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from cre import _core
-from cre.model import AcousticModel
+from cre.fem.model import AcousticModel
 
 
 class ShiftedSolver:

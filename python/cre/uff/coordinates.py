@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cre import units
 from cre.measurements import MeasurementError
 from cre.uff.files import Dataset
 from cre.uff.functions import unit_system
+from cre.util import units
 
 #: Sensors spanning more than this (m) in a file without units look like millimetres.
 PLAUSIBLE_EXTENT = 50.0

@@ -3,7 +3,7 @@
 Record 6 gives the function type and the response and reference DOFs,
 records 8-11 the data types and units of abscissa, numerator and denominator.
 Units labels take precedence over data types, as the UFF specification says;
-labels are parsed by pint (:mod:`cre.units`). Without a label a side's unit
+labels are parsed by pint (:mod:`cre.util.units`). Without a label a side's unit
 follows from its data type, the unit exponents of the UFF table (or of the
 file, for data type "general") and the unit factors of the file's dataset 164;
 without a dataset 164 the file is taken to be in SI units, and a note says so.
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cre import units
 from cre.measurements import MeasurementError
 from cre.uff.files import Dataset
+from cre.util import units
 
 #: Function types (record 6, field 1) cre accepts: general or unknown, FRF.
 FRF_TYPES = (0, 4)
@@ -67,7 +67,7 @@ DATA_TYPES = {
     22: "sound intensity",
     23: "sound power",
 }
-#: The quantity (a key of cre.units.QUANTITIES) of the data types cre can convert.
+#: The quantity (a key of cre.util.units.QUANTITIES) of the data types cre can convert.
 QUANTITY_OF_TYPE = {
     8: "displacement",
     9: "force",

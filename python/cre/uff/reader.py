@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 
-from cre import units
 from cre.measurements import (
     LengthUnitWarning,
     MeasurementError,
@@ -18,6 +17,7 @@ from cre.uff.coordinates import read_nodes, sensor_positions
 from cre.uff.files import read_datasets
 from cre.uff.functions import Frf, read_frf, unit_system
 from cre.uff.names import names_in_id_lines, one_to_one, reference_names
+from cre.util import units
 
 #: Relative tolerance under which the frequency grids of two datasets are the same:
 #: ASCII abscissas have 6 significant digits (E13.5).

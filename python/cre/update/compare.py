@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from cre.admittance import AdmittanceModel
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 from cre.update.stage1 import Stage1Result
 from cre.update.stage2 import ModelFit, fit_stage2
 

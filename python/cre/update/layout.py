@@ -17,7 +17,7 @@ import numpy as np
 
 from cre.admittance import AdmittanceModel
 from cre.admittance.passivity import PassiveBound
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 
 #: How far inside an open bound a fitter may go (relative to the span).
 _OPEN_MARGIN = 1e-9

@@ -19,7 +19,7 @@ import scipy.stats as st
 
 from cre.admittance import AdmittanceModel, ValidityRangeWarning
 from cre.admittance.passivity import passive_bounds
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 from cre.update.bounds import BoundHit, bounds_hit
 from cre.update.layout import ParameterLayout
 from cre.update.stage1 import Stage1Result

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cre.geometry._generate import GEOMETRY_TOL, add_named_groups, bounding_box, generate
-from cre.mesh_data import MeshData
+from cre.fem.geometry._generate import GEOMETRY_TOL, add_named_groups, bounding_box, generate
+from cre.fem.mesh_data import MeshData
 
 #: Vertices (x, height) in metres of the cabin side section, counter-clockwise,
 #: each with the name of the segment from it to the next vertex.
@@ -75,7 +75,7 @@ def cabin_2d(mesh_size: float = 0.05, order: int = 1) -> MeshData:
         add_named_groups(gmsh, 1, lines)
         gmsh.model.addPhysicalGroup(2, [surface], name="cabin")
 
-    source = f"cre.geometry.cabin_2d(mesh_size={mesh_size}, order={order})"
+    source = f"cre.fem.geometry.cabin_2d(mesh_size={mesh_size}, order={order})"
     return generate(build, dim=2, mesh_size=mesh_size, order=order, source=source)
 
 
@@ -160,5 +160,5 @@ def cabin_3d(mesh_size: float = 0.1, order: int = 1) -> MeshData:
         add_named_groups(gmsh, 2, names)
         gmsh.model.addPhysicalGroup(3, [volume[1]], name="cabin")
 
-    source = f"cre.geometry.cabin_3d(mesh_size={mesh_size}, order={order})"
+    source = f"cre.fem.geometry.cabin_3d(mesh_size={mesh_size}, order={order})"
     return generate(build, dim=3, mesh_size=mesh_size, order=order, source=source)

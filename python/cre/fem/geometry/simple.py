@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cre.geometry._generate import add_named_groups, bounding_box, generate
-from cre.mesh_data import MeshData
+from cre.fem.geometry._generate import add_named_groups, bounding_box, generate
+from cre.fem.mesh_data import MeshData
 
 
 def _name_axis_faces(gmsh, dim: int, lengths: tuple[float, ...]) -> None:
@@ -51,7 +51,8 @@ def box(
         gmsh.model.occ.synchronize()
         _name_axis_faces(gmsh, 3, (lx, ly, lz))
 
-    source = f"cre.geometry.box(lx={lx}, ly={ly}, lz={lz}, mesh_size={mesh_size}, order={order})"
+    source = (f"cre.fem.geometry.box(lx={lx}, ly={ly}, lz={lz}, mesh_size={mesh_size}, "
+              f"order={order})")  # fmt: skip
     return generate(build, dim=3, mesh_size=mesh_size, order=order, source=source)
 
 
@@ -68,7 +69,7 @@ def duct(
     """
     mesh = box(length, width, height, mesh_size=mesh_size, order=order)
     mesh.source = (
-        f"cre.geometry.duct(length={length}, width={width}, height={height}, "
+        f"cre.fem.geometry.duct(length={length}, width={width}, height={height}, "
         f"mesh_size={mesh_size}, order={order})"
     )
     return mesh
@@ -100,5 +101,5 @@ def rectangle(
         gmsh.model.occ.synchronize()
         _name_axis_faces(gmsh, 2, (lx, ly))
 
-    source = f"cre.geometry.rectangle(lx={lx}, ly={ly}, mesh_size={mesh_size}, order={order})"
+    source = f"cre.fem.geometry.rectangle(lx={lx}, ly={ly}, mesh_size={mesh_size}, order={order})"
     return generate(build, dim=2, mesh_size=mesh_size, order=order, source=source)

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from cre.mesh_data import CELL_NODES, MeshData
+from cre.fem.mesh_data import CELL_NODES, MeshData
 
 #: How many offending cells, nodes or facets a message lists.
 N_SHOWN = 5

@@ -1,12 +1,12 @@
 """Built-in parametric geometries, meshed with gmsh.
 
-Every generator returns a checked :class:`cre.mesh_data.MeshData` with named
+Every generator returns a checked :class:`cre.fem.mesh_data.MeshData` with named
 patches; ``mesh_size`` (m) sets a uniform element size and ``order`` the
 geometric order (1: straight cells, 2: cells with midside nodes). Meshing is
 quiet, single-threaded and seeded, so the same arguments give the same mesh.
 """
 
-from cre.geometry.cabin import (
+from cre.fem.geometry.cabin import (
     CABIN_SECTION,
     CABIN_WIDTH,
     SEAT_BACKREST,
@@ -14,8 +14,8 @@ from cre.geometry.cabin import (
     cabin_2d,
     cabin_3d,
 )
-from cre.geometry.microphones import cabin_3d_microphones, clearance_3d, driver_ear
-from cre.geometry.simple import box, duct, rectangle
+from cre.fem.geometry.microphones import cabin_3d_microphones, clearance_3d, driver_ear
+from cre.fem.geometry.simple import box, duct, rectangle
 
 __all__ = [
     "CABIN_SECTION",

@@ -15,10 +15,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from cre import _core
-from cre.fill_ordering import nested_dissection, wants_nested_dissection
-from cre.fluid import Fluid
-from cre.mesh_data import MeshData
-from cre.pattern_operator import PatternOperator
+from cre.fem.fill_ordering import nested_dissection, wants_nested_dissection
+from cre.fem.fluid import Fluid
+from cre.fem.mesh_data import MeshData
+from cre.fem.pattern_operator import PatternOperator
 
 #: A patch admittance: a constant (m/(Pa·s)) or a function of frequency (Hz).
 AdmittanceSpec = complex | Callable[[np.ndarray], np.ndarray]
@@ -30,8 +30,8 @@ class AcousticModel:
     Parameters
     ----------
     mesh : MeshData
-        The cavity mesh (see :func:`cre.mesh_io.read_mesh` and
-        :mod:`cre.geometry`).
+        The cavity mesh (see :func:`cre.fem.mesh_io.read_mesh` and
+        :mod:`cre.fem.geometry`).
     order : {1, 2}
         Polynomial order of the elements. P2 on a linear mesh creates midside
         nodes; on a quadratic (curved) mesh it follows the curved cells.
@@ -41,7 +41,7 @@ class AcousticModel:
         The fill-reducing order of the sparse factorizations: METIS's nested
         dissection (computed once, about 2 s at 59k dofs) or the core's AMD.
         ``"auto"`` takes the nested dissection from
-        :data:`cre.fill_ordering.NESTED_DISSECTION_FROM` dofs on.
+        :data:`cre.fem.fill_ordering.NESTED_DISSECTION_FROM` dofs on.
     """
 
     def __init__(
@@ -161,7 +161,7 @@ class AcousticModel:
         """Interpolation ``Π`` of nodal pressures at sensor positions.
 
         Row ``i`` holds the shape functions ``N(x_i)``: the same row is the
-        load of a point source at ``x_i`` (see :mod:`cre.sources`).
+        load of a point source at ``x_i`` (see :mod:`cre.fem.sources`).
 
         Parameters
         ----------
@@ -243,7 +243,7 @@ class AcousticModel:
         once for all columns. ``points`` (n, dim, m) and ``point_admittance``
         (n, m³/(Pa·s)) add point admittances ``jωρ Y N(x)N(x)ᵀ`` to ``Z``.
         """
-        from cre.forward import point_arguments
+        from cre.fem.forward import point_arguments
 
         _check_frequencies(np.array([frequency]))
         b = np.asarray(rhs, dtype=complex)

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.mesh_data import MeshData
-from cre.mesh_io import gmsh_session, read_mesh
+from cre.fem.mesh_data import MeshData
+from cre.fem.mesh_io import gmsh_session, read_mesh
 
 #: Tolerance (m) for matching faces to planes and boxes; OpenCASCADE pads
 #: bounding boxes by about 1e-7 m, and every feature here is far larger.

@@ -22,8 +22,8 @@ from pathlib import Path
 import meshio
 import numpy as np
 
-from cre.mesh_check import MeshError, check_mesh
-from cre.mesh_data import MeshData
+from cre.fem.mesh_check import MeshError, check_mesh
+from cre.fem.mesh_data import MeshData
 
 #: Volume cell types (meshio names) read for each dimension.
 VOLUME_TYPES = {3: ("tetra", "tetra10"), 2: ("triangle", "triangle6")}
@@ -160,7 +160,7 @@ def mesh_from_meshio(mesh: meshio.Mesh, source: str) -> MeshData:
     Returns
     -------
     MeshData
-        Not yet checked: see :func:`cre.mesh_check.check_mesh`.
+        Not yet checked: see :func:`cre.fem.mesh_check.check_mesh`.
     """
     dim, volume = _volume_blocks(mesh, source)
     blocks = mesh.cells
@@ -271,7 +271,7 @@ def read_mesh(path: str | Path, unit: str = "m") -> MeshData:
 def _metres_per(unit: str, source: str) -> float:
     if unit == "m":  # the default: no need to build pint's registry
         return 1.0
-    from cre.units import UnitError, length_factor
+    from cre.util.units import UnitError, length_factor
 
     try:
         return length_factor(unit)

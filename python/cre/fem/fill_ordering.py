@@ -6,7 +6,7 @@ minimum degree), which on 3D meshes leaves about twice the fill of a nested
 dissection: on the 59k-dof cabin METIS's order gives 20.1M factor entries
 against AMD's 38.4M, and the numeric Cholesky of ``K − σM₀`` 2.6 times
 faster. METIS (through pymetis) computes it in about 2 s there, once per
-model, so :class:`~cre.model.AcousticModel` uses it from
+model, so :class:`~cre.fem.model.AcousticModel` uses it from
 :data:`NESTED_DISSECTION_FROM` dofs on.
 """
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.path import Path as Polygon
 
-from cre.geometry.cabin import (
+from cre.fem.geometry.cabin import (
     CABIN_SECTION,
     CABIN_WIDTH,
     DRIVER_EAR,

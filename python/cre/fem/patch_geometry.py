@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cre.mesh_data import MeshData
+from cre.fem.mesh_data import MeshData
 
 __all__ = ["distance_to_patch", "facet_vertices", "grid_points", "patch_size", "points_near"]
 
