@@ -23,13 +23,15 @@ import warnings
 import numpy as np
 
 from cre.admittance import get_model
-from cre.diagnosis import Problem, estimate, suggest
+from cre.diagnosis.basis_choice import estimate
+from cre.diagnosis.problem import Problem
+from cre.diagnosis.suggest import suggest
 from cre.fem.fluid import Fluid
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.reduced import certified_functional
+from cre.update import certified_functional
 
 FREQS = np.linspace(40.0, 300.0, 14)
 SEAT = ("seat_cushion", "seat_backrest")

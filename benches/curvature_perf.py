@@ -34,8 +34,11 @@ import numpy as np  # noqa: E402
 from cabin_study import EXCITATION, MATERIALS, cabin_study  # noqa: E402
 
 from cre.functional import CreFunctional  # noqa: E402
-from cre.reduced import ReducedCreFunctional, build_basis, enrich  # noqa: E402
-from cre.update import stage1  # noqa: E402
+from cre.reduced import ReducedCreFunctional, build_basis  # noqa: E402
+from cre.update import (
+    enrich,
+    stage1,  # noqa: E402
+)
 
 
 def differences(fn, f, meas, adm, h_rel=1e-4) -> np.ndarray:

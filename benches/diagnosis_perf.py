@@ -15,13 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import get_model
-from cre.diagnosis import Problem, suggest
+from cre.diagnosis.problem import Problem
+from cre.diagnosis.suggest import suggest
 from cre.fem.fluid import Fluid
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.reduced import build_basis, certified_functional
+from cre.reduced import build_basis
+from cre.update import certified_functional
 
 
 def main():

@@ -16,7 +16,8 @@ import numpy as np
 
 from cre.admittance import get_model
 from cre.fem.mesh_io import write_mesh
-from cre.measurements import Measurements, write_csv_pair
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
 
 
 def measure(truth, points, names, seed: int, clean: np.ndarray | None = None) -> Measurements:

@@ -70,10 +70,10 @@ def run(args) -> None:
     from plan_cases import box_truth, write_box_study, write_box_study_file
 
     from cre.cli import main
-    from cre.measurements import write_csv_pair
+    from cre.io.csv_pair import write_csv_pair
+    from cre.io.results import from_json
     from cre.plan.candidates import read_positions
     from cre.plan.problem import plan_problem
-    from cre.results import from_json
     from cre.study import load_study
 
     warnings.simplefilter("ignore")  # the near-source notes of every fit

@@ -118,7 +118,7 @@ def truth_frf(points: np.ndarray, cells) -> np.ndarray:
 
 
 def measure(clean: np.ndarray, points: np.ndarray, names, seed: int):
-    from cre.measurements import Measurements
+    from cre.io.measurements import Measurements
 
     sigma = NOISE * np.sqrt(np.mean(np.abs(clean) ** 2, axis=(0, 1)))
     rng = np.random.default_rng(seed)
@@ -131,7 +131,7 @@ def measure(clean: np.ndarray, points: np.ndarray, names, seed: int):
 def widths(update_json: Path) -> dict[str, float]:
     """Stage 2's ``ln(high/low)`` of each flow resistivity and stage 1's median 95 %
     half-width of ``|ρc·a|`` of each material, from an update.json."""
-    from cre.results import from_json
+    from cre.io.results import from_json
 
     data = from_json(update_json.read_text())
     rho_c = data["fluid"]["density"] * data["fluid"]["sound_speed"]
@@ -160,9 +160,9 @@ def run(args) -> None:
     from cre.cli import main
     from cre.fem.geometry import box
     from cre.fem.mesh_io import write_mesh
-    from cre.measurements import write_csv_pair
+    from cre.io.csv_pair import write_csv_pair
+    from cre.io.results import from_json
     from cre.plan.candidates import read_positions
-    from cre.results import from_json
 
     root = Path(tempfile.mkdtemp(prefix="plan_measured_"))
     case = root / "case"

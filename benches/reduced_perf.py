@@ -27,8 +27,9 @@ import scipy.linalg as sla  # noqa: E402
 from cabin_study import EXCITATION, MATERIALS, cabin_study  # noqa: E402
 
 from cre.functional import CreFunctional  # noqa: E402
-from cre.reduced import ReducedCreFunctional, build_basis, enrich, verify  # noqa: E402
+from cre.reduced import ReducedCreFunctional, build_basis  # noqa: E402
 from cre.reduced.pathc import DENSE_SOLVERS  # noqa: E402
+from cre.update import enrich, verify
 from cre.update.stage1 import Stage1Options, stage1  # noqa: E402
 
 DEFAULT_SIZES = (0.105, 0.072)

@@ -13,7 +13,10 @@ sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
 from diagnosis_cases import FLUID, measure, problem, setup  # noqa: E402
 
 from cre.admittance import get_model  # noqa: E402
-from cre.diagnosis import RevisionHistory, localize, suggest, wall_figure  # noqa: E402
+from cre.diagnosis.localize import localize  # noqa: E402
+from cre.diagnosis.render import wall_figure
+from cre.diagnosis.revisions import RevisionHistory
+from cre.diagnosis.suggest import suggest
 
 warnings.simplefilter("ignore")
 out = Path(__file__).parent / "img"

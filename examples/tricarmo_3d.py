@@ -31,23 +31,20 @@ from cre.fem.forward import frequency_response
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.reduced import (
-    PARAMETER_TOLERANCE,
-    ReducedCreFunctional,
-    build_basis,
-    certified_fit,
-    enrich,
-    verify,
-)
-from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
+from cre.reduced import ReducedCreFunctional, build_basis
 from cre.update import (
+    PARAMETER_TOLERANCE,
     accumulated_error,
+    certified_fit,
     comparison_table,
+    enrich,
     fit_stage2,
     one_stage,
     plot_comparison,
     stage1,
+    verify,
 )
+from cre.update.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 
 MATERIALS = {"cushion": ["seat_cushion"], "backrest": ["seat_backrest"]}
 TOTAL = {"cushion": CUSHION_THICKNESS, "backrest": BACKREST_THICKNESS}
@@ -100,7 +97,7 @@ def run(
     With ``reduced=True`` both stages run on a reduced basis (built for the
     band, enriched once at the starting point), certified at every stage-1
     result and enriched until the fitted parameters are certified too
-    (:func:`cre.reduced.certified_fit`); the result is checked against the
+    (:func:`cre.update.certified_fit`); the result is checked against the
     full-order CRE at the frequencies where the certificate is weakest. With
     ``one_stage_baseline=True`` the paper's former one-stage method fits the
     same two-layer Wilson model to the same frequencies on the same

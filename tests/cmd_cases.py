@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cre._examples import write_example_study
 from cre.cli import main
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
 from cre.study import load_study
+from cre.study._examples import write_example_study
 from cre.update import Stage1Result, fit_stage2, stage1
 
 #: What a UFF 58 round trip keeps of a double: all of it (cre writes binary 58b,

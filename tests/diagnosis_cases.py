@@ -13,13 +13,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cre.admittance import get_model
-from cre.diagnosis import Problem
+from cre.diagnosis.problem import Problem
 from cre.fem.fluid import Fluid
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import box, cabin_3d, cabin_3d_microphones
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.reduced import certified_functional
+from cre.update import certified_functional
 
 FLUID = Fluid.air(20.0)
 _MESHES = {}

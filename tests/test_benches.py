@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from cre.reduced import PARAMETER_TOLERANCE
-from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
+from cre.update import PARAMETER_TOLERANCE
+from cre.update.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benches" / "forward_perf.py"
 

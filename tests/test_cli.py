@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from cmd_cases import UFF_RTOL
 
-from cre._examples import write_example_study
 from cre.cli import main
 from cre.fem.forward import frequency_response
 from cre.fem.model import AcousticModel
-from cre.measurements import read_csv_pair
+from cre.io.csv_pair import read_csv_pair
+from cre.io.uff import read_uff
 from cre.study import load_study
-from cre.uff import read_uff
+from cre.study._examples import write_example_study
 
 
 @pytest.fixture(scope="module")
@@ -237,7 +237,7 @@ def test_forward_writes_pressure_fields_for_paraview(capsys, example, tmp_path):
     import meshio
 
     from cre.fem.model import AcousticModel
-    from cre.fields_vtu import pressure_field
+    from cre.io.fields_vtu import pressure_field
     from cre.study import load_study
 
     code, out, err = run(capsys, "forward", example, "-o", tmp_path / "f", "--fields", "120")

@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 import pytest
 
-from cre._examples import write_example_study
 from cre.cli import main
+from cre.study._examples import write_example_study
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from cmd_cases import digest, numbers, run_cli
 
 from cre.demo import DemoRun
 from cre.demo_story import write_study
-from cre.results import ResultsFolder
+from cre.io.results import ResultsFolder
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import tomllib
 
-from cre._examples import write_example_study
 from cre.cli import main
+from cre.study._examples import write_example_study
 
 
 def run(capsys, *argv):

@@ -7,11 +7,11 @@ import re
 import numpy as np
 import pytest
 
-from cre._examples import write_example_study
 from cre.cli import main
 from cre.fem.mesh_io import read_mesh
 from cre.plan.candidates import read_positions
 from cre.plan.cavity import inside, wall_distance
+from cre.study._examples import write_example_study
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from cmd_cases import UFF_RTOL, api_update, digest, numbers, run_cli, small_study
 
-from cre.measurements import read_csv_pair
-from cre.uff import read_uff
+from cre.io.csv_pair import read_csv_pair
+from cre.io.uff import read_uff
 
 FREQS = [60, 100, 140, 180, 220, 260, 300]
 CHAIN = 3  # chains [60 100 140] [180 220 260] [300]: warm starts inside chains

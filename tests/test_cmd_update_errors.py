@@ -110,7 +110,7 @@ def test_a_point_with_unknown_uncertainty_is_checkpointed_and_read_back():
     import math
 
     from cre.commands.update import point_from_record, point_record
-    from cre.results import from_json, to_json
+    from cre.io.results import from_json, to_json
     from cre.update import Stage1Point
 
     p = Stage1Point(

@@ -6,8 +6,8 @@ import json
 import pytest
 from cmd_cases import numbers, run_cli, small_study
 
-from cre.reduced import PARAMETER_TOLERANCE
-from cre.reduced.certificate import E2_TOLERANCE
+from cre.update import PARAMETER_TOLERANCE
+from cre.update.certificate import E2_TOLERANCE
 
 FREQS = [60, 100, 140, 180, 220, 260, 300]
 CHAIN = 3
@@ -124,7 +124,7 @@ def test_an_estimate_that_cannot_be_made_is_one_line_that_points_to_the_full_ord
     example, tmp_path, capsys, monkeypatch
 ):
     import cre.commands.update_reduced as command
-    from cre.reduced import EnrichmentError
+    from cre.update import EnrichmentError
 
     def cannot(*args, **kwargs):
         raise EnrichmentError("the basis error of x cannot be estimated at 60 Hz")

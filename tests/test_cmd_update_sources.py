@@ -14,15 +14,16 @@ import numpy as np
 import pytest
 from cmd_cases import run_cli
 
-from cre._examples import EXAMPLE_MATERIALS, write_example_study
 from cre.admittance import get_model
 from cre.fem.fluid import Fluid
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import cabin_2d
 from cre.fem.model import AcousticModel
 from cre.fem.sources import PointSource
-from cre.measurements import Measurements, write_csv_pair
-from cre.uff import read_uff
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
+from cre.io.uff import read_uff
+from cre.study._examples import EXAMPLE_MATERIALS, write_example_study
 
 SOURCE = (0.55, 0.45)
 SENSORS = np.array(

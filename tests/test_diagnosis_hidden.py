@@ -12,8 +12,9 @@ import pytest
 from diagnosis_cases import FLUID, measure, problem, setup
 
 from cre.admittance import ValidityRangeWarning, get_model, panel_model
-from cre.diagnosis import leak_admittance, suggest
+from cre.diagnosis.leak import leak_admittance
 from cre.diagnosis.self_check import CHECK_TOLERANCE  # the full-order check's agreement
+from cre.diagnosis.suggest import suggest
 from cre.fem.fluid import Fluid
 
 NOISE = 0.02
@@ -156,7 +157,7 @@ def test_hidden_effect_is_found_in_the_cabin():
 def test_two_hidden_effects_are_found_together():
     # An absorber and a source gain at once: no single effect reaches the noise, so
     # the pair is fitted and suggested; once it is added, nothing is left to add.
-    from cre.diagnosis import RevisionHistory
+    from cre.diagnosis.revisions import RevisionHistory
 
     s = setup("box", 21, n_sensors=12, n_freqs=7)
     rng = np.random.default_rng(21)
@@ -178,8 +179,9 @@ def test_two_hidden_effects_are_found_together():
 def test_a_reduced_basis_that_fails_at_the_suggested_state_repairs_itself_or_says_so():
     # Candidate patches with no boundary sketch: certified at the nominal
     # state, but not where an absorber is added; the full-order check shows it.
-    from cre.diagnosis import Problem
-    from cre.reduced import build_basis, certified_functional
+    from cre.diagnosis.problem import Problem
+    from cre.reduced import build_basis
+    from cre.update import certified_functional
 
     s = setup("box", 11, n_sensors=10, n_freqs=7)
     adm, extra, truth, target = _hidden("absorber", s, np.random.default_rng(11))

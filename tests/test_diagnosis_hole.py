@@ -13,7 +13,8 @@ import pytest
 from skfem_hole import HoleBoxTruth, hole_impedance
 
 from cre.admittance import ValidityRangeWarning, get_model
-from cre.diagnosis import Problem, suggest
+from cre.diagnosis.problem import Problem
+from cre.diagnosis.suggest import suggest
 from cre.fem.fluid import Fluid
 from cre.fem.geometry import box
 from cre.fem.model import AcousticModel

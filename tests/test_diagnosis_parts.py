@@ -11,27 +11,22 @@ import scipy.special as sps
 from diagnosis_cases import FLUID, measure, problem, setup
 
 from cre.admittance import ValidityRangeWarning, get_model
-from cre.diagnosis import (
-    Absorber,
-    AdmittanceModelFor,
-    BulkDamping,
-    Leak,
-    Panel,
-    RevisionHistory,
-    SoundSpeed,
-    SourceGain,
-    SpreadLeak,
-    compare,
-    export_vtu,
+from cre.diagnosis.compare import compare
+from cre.diagnosis.effects import BulkDamping, SoundSpeed, SourceGain
+from cre.diagnosis.fitting import objective
+from cre.diagnosis.leak import (
+    END_CORRECTION,
     hole_impedance,
     leak_admittance,
-    localize,
-    objective,
-    suggest,
-    wall_figure,  # fmt: skip
+    leak_admittance_and_derivative,
 )
-from cre.diagnosis.leak import END_CORRECTION, leak_admittance_and_derivative
+from cre.diagnosis.leak_effect import Leak
+from cre.diagnosis.localize import localize
+from cre.diagnosis.render import export_vtu, wall_figure
 from cre.diagnosis.report_json import diagnosis_dict
+from cre.diagnosis.revisions import RevisionHistory
+from cre.diagnosis.suggest import suggest
+from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Panel, SpreadLeak  # fmt: skip
 
 
 def test_leak_end_correction_and_radiation_match_the_flanged_piston():
@@ -204,8 +199,8 @@ def test_diagnosis_json_contract(box_case):
 
 
 def test_run_diagnose_on_the_example_study(tmp_path):
-    from cre._examples import write_example_study
     from cre.diagnosis.command import run_diagnose
+    from cre.study._examples import write_example_study
 
     study = write_example_study(tmp_path / "in", mesh_size=0.25, order=1,
                                 freqs=np.arange(50.0, 351.0, 25.0))  # fmt: skip
@@ -221,10 +216,10 @@ def test_run_diagnose_on_the_example_study(tmp_path):
 
 
 def test_study_diagnosis_on_a_reduced_basis_matches_the_full_order_one(tmp_path):
-    from cre._examples import write_example_study
     from cre.diagnosis.command import problem_from_study
     from cre.reduced import ReducedCreFunctional
     from cre.study import load_study
+    from cre.study._examples import write_example_study
 
     study = load_study(write_example_study(tmp_path, mesh_size=0.25, order=1,
                                            freqs=np.arange(50.0, 351.0, 50.0)))  # fmt: skip

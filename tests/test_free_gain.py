@@ -16,9 +16,8 @@ from cre.fem.geometry import box
 from cre.fem.model import AcousticModel
 from cre.fem.sources import PointSource
 from cre.functional import CreFunctional
-from cre.reduced import certified_functional
-from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.update import stage1
+from cre.update import certified_functional, stage1
+from cre.update.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 
 LENGTHS = (1.0, 0.8, 0.6)
 FLUID = Fluid(density=1.2, sound_speed=340.0)

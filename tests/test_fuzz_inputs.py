@@ -19,8 +19,8 @@ hypothesis = pytest.importorskip("hypothesis", reason="pip install hypothesis (t
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from cre._examples import write_example_study  # noqa: E402
 from cre.cli import main  # noqa: E402
+from cre.study._examples import write_example_study  # noqa: E402
 
 #: Values a user might type or a broken exporter might write.
 VALUES = [

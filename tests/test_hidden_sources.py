@@ -20,14 +20,14 @@ import pytest
 from skfem_truth import BoxTruth
 
 from cre.admittance import ValidityRangeWarning, get_model
-from cre.diagnosis import Problem, suggest
+from cre.diagnosis.problem import Problem
+from cre.diagnosis.suggest import suggest
 from cre.fem.fluid import Fluid
 from cre.fem.geometry import box
 from cre.fem.model import AcousticModel
 from cre.fem.sources import PointSource
 from cre.functional import CreFunctional
-from cre.reduced import certified_functional
-from cre.update import stage1
+from cre.update import certified_functional, stage1
 
 LENGTHS = (1.0, 0.8, 0.6)
 FLUID = Fluid.air(20.0)
@@ -114,7 +114,7 @@ def test_the_user_model_agrees_with_the_truth_below_the_noise(truth, model):
     sensors = _sensors()
     clean, _ = _measure(truth, sensors, None, noise=0.0)
     pb, state = _problem(model, sensors, clean, np.abs(clean).mean(), free=False, reduced=False)
-    from cre.diagnosis import model_frf
+    from cre.diagnosis.compare import model_frf
 
     h = model_frf(pb, state)
     rel = np.sqrt(np.mean(np.abs(h - clean) ** 2)) / np.sqrt(np.mean(np.abs(clean) ** 2))

@@ -8,16 +8,15 @@ import numpy as np
 import pytest
 import pyuff
 
-from cre.measurements import (
+from cre.io.csv_pair import read_csv_pair, write_csv_pair
+from cre.io.measurement_files import read_measurements
+from cre.io.measurements import (
     InterpolationWarning,
     MeasurementError,
     MeasurementNote,
     Measurements,
-    read_csv_pair,
-    read_measurements,
-    write_csv_pair,
 )
-from cre.uff import read_uff, write_uff
+from cre.io.uff import read_uff, write_uff
 
 
 def digest(folder):

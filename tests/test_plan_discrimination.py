@@ -9,7 +9,8 @@ from cre.diagnosis.walls import Absorber, Panel
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import box
 from cre.fem.mesh_io import write_mesh
-from cre.measurements import Measurements, write_csv_pair
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
 from cre.plan.candidates import read_positions
 from cre.plan.discrimination import ROUNDS, _Pair, plan_discrimination
 from cre.plan.hypotheses import (

@@ -14,7 +14,7 @@ from cre.plan.information import Design, condition, criterion, gains
 from cre.plan.response import FullOrderResponse, ReducedResponse, unknown_derivative
 from cre.plan.selection import select
 from cre.reduced import ReducedCreFunctional, build_basis
-from cre.study_plan import Exclusion
+from cre.study.plan import Exclusion
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,9 @@ import shutil
 import numpy as np
 import pytest
 
-from cre._examples import write_example_study
 from cre.study import StudyError, load_study
-from cre.study_plan import DEFAULT_CLEARANCE, DEFAULT_SPACING, Exclusion
+from cre.study._examples import write_example_study
+from cre.study.plan import DEFAULT_CLEARANCE, DEFAULT_SPACING, Exclusion
 
 BASE = """\
 [mesh]

@@ -14,7 +14,8 @@ from cre.fem.forward import frequency_response
 from cre.fem.geometry import box
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.reduced import ReducedCreFunctional, build_basis, certify
+from cre.reduced import ReducedCreFunctional, build_basis
+from cre.update import certify
 
 _MODEL = {}
 

@@ -6,9 +6,8 @@ import scipy.sparse as sp
 from reduced_cases import band_case, true_errors
 from scipy.optimize import minimize
 
-from cre.reduced import certify, enrich, verify
-from cre.reduced.certificate import E2_TOLERANCE
-from cre.update import Stage1Options, stage1
+from cre.update import Stage1Options, certify, enrich, stage1, verify
+from cre.update.certificate import E2_TOLERANCE
 
 TOL_E2, TOL_P = 0.01, 1e-3
 EPS = np.finfo(float).eps
@@ -160,7 +159,7 @@ def test_stage1_parameters_match_the_full_model(enriched):
 
 
 def test_certified_stage1_holds_at_its_own_result():
-    from cre.reduced import certified_stage1
+    from cre.update import certified_stage1
 
     # Nearly rigid walls at the start: a basis certified there is not
     # certified at the absorbing walls stage 1 finds, so it must be enriched
@@ -186,8 +185,8 @@ def test_certified_stage1_holds_at_its_own_result():
 def test_residual_directions_solve_the_full_order_residual_of_every_field():
     """The enrichment directions are (K − σM₀)⁻¹ [Re R, Im R] for every load's forward
     field and every sensor's adjoint field, R built here from the full-order Z."""
-    from cre.reduced.certificate import residual_directions
     from cre.reduced.pathc import solve_path_c
+    from cre.update.certificate import residual_directions
 
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=3)
     fn, model, f = case.reduced, case.model, float(case.freqs[1])

@@ -5,9 +5,8 @@ import pytest
 from reduced_cases import band_case
 
 from cre.admittance import get_model
-from cre.reduced import EnrichmentError, certified_fit, enrich
-from cre.reduced.certified_fit import covering_frequencies
-from cre.update import fit_stage2, stage1
+from cre.update import EnrichmentError, certified_fit, enrich, fit_stage2, stage1
+from cre.update.certified_fit import covering_frequencies
 
 MODELS = {
     "roof": get_model("delany-bazley").fix(thickness=0.03),

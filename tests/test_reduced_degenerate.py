@@ -10,9 +10,10 @@ from cre.fem.forward import frequency_response
 from cre.fem.geometry import box
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.reduced import EnrichmentError, ReducedCreFunctional, build_basis, enrich
-from cre.reduced.certificate import E2_TOLERANCE
+from cre.reduced import ReducedCreFunctional, build_basis
 from cre.reduced.orthonormal import m_orthonormalize, m_orthonormalize_blocks
+from cre.update import EnrichmentError, enrich
+from cre.update.certificate import E2_TOLERANCE
 
 
 def test_band_below_the_first_nonzero_mode():

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from reduced_cases import band_case
 
-from cre.reduced import enrich
+from cre.update import enrich
 
 LOADS = [{"x0": 1.0}, {"y1": 0.5j}]
 MATS = {"roof": ["z1"], "floor": ["z0"]}

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cre.results import FILE_MODE, ResultsError, ResultsFolder, from_json, to_json
+from cre.io.results import FILE_MODE, ResultsError, ResultsFolder, from_json, to_json
 
 
 def test_new_folder_and_atomic_files(tmp_path):
@@ -115,7 +115,7 @@ def test_a_second_run_into_a_locked_folder_fails_at_once_naming_the_first(tmp_pa
 
     final = tmp_path / "out"
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from cre.results import ResultsFolder; "
+        [sys.executable, "-c", "import sys, time; from cre.io.results import ResultsFolder; "
          f"f = ResultsFolder({str(final)!r}, staged=True); print('held', flush=True); "
          "time.sleep(30)"],
         stdout=subprocess.PIPE, text=True,

@@ -6,10 +6,10 @@ import shutil
 import numpy as np
 import pytest
 
-from cre._examples import write_example_study
 from cre.fem.sources import PatchVelocity
-from cre.measurements import MeasurementNote
+from cre.io.measurements import MeasurementNote
 from cre.study import StudyError, load_study
+from cre.study._examples import write_example_study
 
 BASE = """\
 [mesh]
@@ -274,7 +274,7 @@ def test_measurement_units_and_convention(case, example, tmp_path):
 
 
 def test_diagnosis_section_defaults_and_overrides(case):
-    from cre.study_diagnosis import Resolution
+    from cre.diagnosis.settings import Resolution
 
     assert load_study(case(BASE)).diagnosis.resolution == Resolution()
     study = load_study(case(BASE + "\n[diagnosis]\nresolution = { temperature_change = 1.5, "

@@ -8,22 +8,17 @@ import numpy as np
 import pytest
 
 from cre.commands.revise import revision_path, write_revision
-from cre.diagnosis import (
-    Absorber,
-    AdmittanceModelFor,
-    BulkDamping,
-    Leak,
-    SoundSpeed,
-    SourceGain,
-    SpreadLeak,
-)
 from cre.diagnosis.command import problem_from_study
+from cre.diagnosis.effects import BulkDamping, SoundSpeed, SourceGain
+from cre.diagnosis.forms import edit_lines, number, sensor_offset_edit, sensor_offset_lines
+from cre.diagnosis.leak_effect import Leak
+from cre.diagnosis.walls import Absorber, AdmittanceModelFor, SpreadLeak
 from cre.fem.geometry import box
 from cre.fem.mesh_io import write_mesh
-from cre.measurements import Measurements, write_csv_pair
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
 from cre.study import StudyError, load_study
-from cre.study_forms import edit_lines, number, sensor_offset_edit, sensor_offset_lines
-from cre.study_revise import revise_text
+from cre.study.revise import revise_text
 
 STUDY = """\
 # A box with an absorbing floor: the round trips of the study forms.

@@ -5,9 +5,9 @@ import shutil
 import numpy as np
 import pytest
 
-from cre._examples import write_example_study
 from cre.fem.sources import PatchVelocity, PointSource
 from cre.study import StudyError, load_study
+from cre.study._examples import write_example_study
 
 HEAD = """\
 [mesh]

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import pyuff
 
-from cre.measurements import LengthUnitWarning, MeasurementError, MeasurementNote
-from cre.uff import read_datasets, read_uff, write_uff
+from cre.io.measurements import LengthUnitWarning, MeasurementError, MeasurementNote
+from cre.io.uff import read_datasets, read_uff, write_uff
 
 #: The real files, next to the repository (CI has them; a missing folder fails the tests).
 REAL = Path(__file__).parents[2] / "shared" / "data" / "real-uff"

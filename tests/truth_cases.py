@@ -27,7 +27,8 @@ from truth_box import LENGTHS, split_box
 from cre.admittance import get_model
 from cre.fem.fluid import Fluid
 from cre.fem.mesh_io import write_mesh
-from cre.measurements import Measurements, write_csv_pair
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
 
 FREQS = np.linspace(50.0, 250.0, 8)
 CELLS = (10, 8, 6)

@@ -90,7 +90,7 @@ def _frequency_list(text: str) -> list[float]:
 
 def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
-    from cre.results import check_outside, hold
+    from cre.io.results import check_outside, hold
     from cre.study import load_study
 
     study = load_study(args.study)
@@ -107,10 +107,10 @@ def _forward(args, study, output: Path) -> None:
     from cre.commands.executor import open_loops
     from cre.fem.forward import FrequencyResponse
     from cre.fem.sources import case_label
-    from cre.manifest import sha256_of
-    from cre.results import ResultsFolder
-    from cre.study_checks import check_study_passive
-    from cre.sweep import as_measurements, plot_levels, write_frfs
+    from cre.io.manifest import sha256_of
+    from cre.io.results import ResultsFolder
+    from cre.io.sweep import as_measurements, plot_levels, write_frfs
+    from cre.study.checks import check_study_passive
     from cre.util.limits import check_workload
     from cre.util.progress import progress_bar
 
@@ -147,7 +147,7 @@ def _forward(args, study, output: Path) -> None:
         fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
         files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)
         if args.fields:
-            from cre.fields_vtu import pressure_field, write_pressure_vtu
+            from cre.io.fields_vtu import pressure_field, write_pressure_vtu
 
             for f in args.fields:
                 fields = {

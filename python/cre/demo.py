@@ -21,9 +21,9 @@ from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, seat_model
 from cre.fem.fluid import Fluid
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.fem.model import AcousticModel
-from cre.measurements import Measurements
-from cre.results import ResultsFolder
-from cre.sweep import as_measurements, forward_sweep, plot_levels, write_frfs
+from cre.io.measurements import Measurements
+from cre.io.results import ResultsFolder
+from cre.io.sweep import as_measurements, forward_sweep, plot_levels, write_frfs
 from cre.util.progress import progress_bar
 
 #: (mesh size m, frequency step Hz) of the full and the quick demo, P2 elements.

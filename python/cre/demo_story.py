@@ -27,7 +27,8 @@ from cre.demo import DemoRun
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.fem.mesh_io import write_mesh
 from cre.fem.model import AcousticModel
-from cre.measurements import Measurements, write_csv_pair
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
 
 #: The reference seat (paper Table 3, "measured") and the hidden headliner.
 SEAT_TRUTH = {

@@ -1,11 +1,6 @@
 """What an update needs from a study, built the same way in every process.
 
-The stage-1 unknowns are one complex admittance per *build-up*: a material
-whose patches all have the same fixed parameters (thicknesses) for every one
-of its models has one unknown; a material whose patches differ (the seat's
-55 mm cushion and 60 mm backrest) has one unknown per patch, named
-``material:patch``, and stage 2 ties them so that they share the material's
-intrinsic parameters.
+Its unknowns are the study's stage-1 unknowns (:mod:`cre.study.unknowns`).
 """
 
 from __future__ import annotations
@@ -17,39 +12,9 @@ import numpy as np
 
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.measurements import Measurements
-from cre.study import Material, Study, StudyError, load_study
-
-
-@dataclass(frozen=True)
-class Unknown:
-    """One stage-1 unknown: a material's admittance on some of its patches."""
-
-    name: str
-    material: str
-    patches: tuple[str, ...]
-
-
-def unknowns_of(study: Study) -> dict[str, Unknown]:
-    """The stage-1 unknowns of a study, by name, in the order of its materials."""
-    out = {}
-    for material in study.materials:
-        if _same_build_up(material):
-            out[material.name] = Unknown(material.name, material.name, material.patches)
-        else:
-            for patch in material.patches:
-                name = f"{material.name}:{patch}"
-                out[name] = Unknown(name, material.name, (patch,))
-    return out
-
-
-def _same_build_up(material: Material) -> bool:
-    first = material.patches[0]
-    return all(
-        material.fixed_parameters(model, patch) == material.fixed_parameters(model, first)
-        for model in material.models
-        for patch in material.patches[1:]
-    )
+from cre.io.measurements import Measurements
+from cre.study import Study, StudyError, load_study
+from cre.study.unknowns import Unknown, unknowns_of
 
 
 @dataclass
@@ -143,7 +108,7 @@ def check_data(measured: Measurements, weights: np.ndarray, silent: bool = True)
     ------
     MeasurementError
     """
-    from cre.measurements import MeasurementError
+    from cre.io.measurements import MeasurementError
 
     h = np.asarray(measured.frf)
     with np.errstate(over="ignore", invalid="ignore"):

@@ -12,7 +12,7 @@ import importlib
 import time
 from pathlib import Path
 
-from cre.results import ResultsFolder
+from cre.io.results import ResultsFolder
 
 NOT_YET = "not available yet in this version"
 
@@ -89,7 +89,7 @@ def diagnose(
     ``result["revision"]["study"]``.
     """
     run_diagnose = engine()
-    from cre.results import check_outside, hold
+    from cre.io.results import check_outside, hold
     from cre.study import load_study
 
     if workers is not None and workers < 1:
@@ -138,7 +138,7 @@ def _diagnose(
 ) -> dict:
     from cre.commands.executor import open_loops
     from cre.commands.updated_materials import read_updated_materials
-    from cre.manifest import sha256_of
+    from cre.io.manifest import sha256_of
     from cre.util.limits import check_workload
 
     model = study.acoustic_model()

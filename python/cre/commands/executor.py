@@ -41,8 +41,8 @@ import numpy as np
 from cre.commands.context import UpdateContext, build_context
 from cre.commands.worker_setup import Numerics, apply_numerics, die_with_parent, parent_numerics
 from cre.fem.model import AcousticModel
+from cre.io.sweep import CHUNK, forward_sweep
 from cre.study import Study, load_study
-from cre.sweep import CHUNK, forward_sweep
 from cre.update import Stage1Point, stage1
 
 #: Seconds to wait for a Dask scheduler before giving up.

@@ -23,8 +23,8 @@ from pathlib import Path
 from cre import __version__
 from cre.commands.diagnose import check_contract
 from cre.commands.report_html import esc, figure_png, image, num, page, table
-from cre.manifest import check_files
-from cre.results import ResultsFolder
+from cre.io.manifest import check_files
+from cre.io.results import ResultsFolder
 
 REPORT = "report.html"
 

@@ -2,7 +2,7 @@
 
 Revision ``N`` of a study is ``<name>-revN.toml`` next to the original (the
 user's own study is revision 1). It is the study's text with the suggested
-effect's study form inserted (:mod:`cre.study_revise`: comments and layout
+effect's study form inserted (:mod:`cre.study.revise`: comments and layout
 stay), the materials' values of the update it was diagnosed beside (each
 material's best model first, its fitted values as the nominal ones), an
 ``[output]`` folder ``revN-<effect>-<target>`` inside the first revision's
@@ -17,9 +17,9 @@ import os
 import re
 from pathlib import Path
 
+from cre.diagnosis.forms import material_edit
 from cre.study import Study, StudyError, load_study
-from cre.study_forms import material_edit
-from cre.study_revise import ReviseError, revise_text
+from cre.study.revise import ReviseError, revise_text
 
 __all__ = ["revision_path", "write_revision"]
 

@@ -24,9 +24,9 @@ import numpy as np
 from cre.commands.context import UpdateContext, build_context
 from cre.commands.executor import chains, open_loops
 from cre.commands.source_gains import source_gains
-from cre.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside, hold
+from cre.io.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside, hold
 from cre.study import load_study
-from cre.study_checks import check_study_passive
+from cre.study.checks import check_study_passive
 from cre.update import ModelFit, NotPassive, Stage1Point, Stage1Result, fit_stage2
 from cre.util.limits import check_workload
 from cre.util.progress import progress_bar
@@ -242,7 +242,7 @@ def forward_check(ctx: UpdateContext, loops, fits, progress=None, gains=None) ->
 def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
     """Run ``cre update``; returns the content of ``update.json``.
 
-    The results folder is written as a whole (see :class:`cre.results.ResultsFolder`
+    The results folder is written as a whole (see :class:`cre.io.results.ResultsFolder`
     with ``staged``): the stage-1 checkpoints and the files go to a staging
     folder beside it, which replaces it when everything is written; a run
     killed before leaves the folder as it was and its checkpoints for

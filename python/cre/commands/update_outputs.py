@@ -11,10 +11,10 @@ import numpy as np
 
 from cre import __version__
 from cre.commands.context import UpdateContext
-from cre.manifest import sha256_of
-from cre.measurements import Measurements
-from cre.results import ResultsFolder
-from cre.sweep import plot_levels, write_frfs
+from cre.io.manifest import sha256_of
+from cre.io.measurements import Measurements
+from cre.io.results import ResultsFolder
+from cre.io.sweep import plot_levels, write_frfs
 from cre.update import ModelFit, Stage1Result, accumulated_error, comparison_table, plot_comparison
 
 START_RULE = (

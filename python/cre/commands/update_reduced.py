@@ -6,7 +6,7 @@ cavity's modes and static corrections for the study's loads, sensors and
 material patches), enriched once at the nominal state, then certified at
 every stage-1 result and enriched until the ``e²``, the sensor pressures and
 the fitted parameters of every listed model hold to their tolerances
-(:func:`cre.reduced.certified_fit`). The result is then re-evaluated with the
+(:func:`cre.update.certified_fit`). The result is then re-evaluated with the
 full-order CRE at the frequencies where the certificate is weakest and the
 difference is reported (``update.json``, key ``reduced``).
 
@@ -24,17 +24,17 @@ import numpy as np
 
 from cre.commands.context import UpdateContext
 from cre.commands.executor import chains
-from cre.reduced import (
+from cre.reduced import ReducedCreFunctional, build_basis
+from cre.update import (
     PARAMETER_TOLERANCE,
     EnrichmentError,
-    ReducedCreFunctional,
-    build_basis,
+    ModelFit,
+    Stage1Result,
     certified_fit,
     enrich,
     verify,
 )
-from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.update import ModelFit, Stage1Result
+from cre.update.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 
 #: Key separating a material from a model's label in the flat names of the fits.
 _SEP = " / "

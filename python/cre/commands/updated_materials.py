@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.results import ResultsError
+from cre.io.results import ResultsError
 from cre.study import Study
 from cre.update.layout import ParameterLayout
 

@@ -20,10 +20,11 @@ from cre.diagnosis.suggest import suggest
 from cre.diagnosis.tasks import FitRunner
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.reduced import ReducedCreFunctional, certified_functional
+from cre.io.results import ResultsFolder
+from cre.reduced import ReducedCreFunctional
 from cre.reduced.projected import ProjectedBasis
-from cre.results import ResultsFolder
 from cre.study import Study, StudyError, load_study
+from cre.update import certified_functional
 
 
 def problem_from_study(

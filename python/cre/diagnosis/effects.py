@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cre.diagnosis.problem import ModelState, Problem
-from cre.study_diagnosis import Resolution
+from cre.diagnosis.settings import Resolution
 
 #: Effect names of the diagnosis.json contract.
 EFFECT_KINDS = ("absorber", "admittance_model", "panel", "leak", "sound_speed", "bulk_damping",
@@ -144,19 +144,19 @@ class Effect:
         return np.zeros((0, problem.model.dim))
 
     def study_edits(self, values: dict[str, float]) -> list[dict]:
-        """The study-file form of this effect at ``values`` (see :mod:`cre.study_forms`)."""
+        """The study-file form of this effect at ``values`` (see :mod:`cre.diagnosis.forms`)."""
         raise NotImplementedError
 
     def relative_size(
         self, problem: Problem, state: ModelState, values: dict[str, float], resolution: Resolution
     ) -> float:
         """The fitted effect's size in units of its resolution (< 1: physically
-        negligible, see :class:`cre.study_diagnosis.Resolution`)."""
+        negligible, see :class:`cre.diagnosis.settings.Resolution`)."""
         return float("inf")
 
     def how_to_add(self, values: dict[str, float]) -> str:
         """The study-file lines and the Python call that add this effect."""
-        from cre.study_forms import edit_lines
+        from cre.diagnosis.forms import edit_lines
 
         return edit_lines(self.study_edits(values)) + "\n# or: " + self.api_call(values)
 
@@ -168,7 +168,7 @@ class Effect:
 
     def api_call(self, values: dict[str, float]) -> str:
         """The Python call that adds this effect (values to the digits the study form has)."""
-        from cre.study_forms import number
+        from cre.diagnosis.forms import number
 
         args = f"{self.target!r}, " if self.target else ""
         return (f"history.add(cre.diagnosis.{type(self).__name__}({args.rstrip(', ')}), "
@@ -264,7 +264,7 @@ class SoundSpeed(Effect):
         return problem.model.fluid.sound_speed * np.sqrt(1.0 + values["temperature_change"] / t0)
 
     def study_edits(self, values):
-        from cre.study_forms import temperature_edit
+        from cre.diagnosis.forms import temperature_edit
 
         return [temperature_edit(values["temperature_change"])]
 
@@ -298,7 +298,7 @@ class BulkDamping(Effect):
         return _ratio(abs(values["loss_factor"]), resolution.loss_factor)
 
     def study_edits(self, values):
-        from cre.study_forms import loss_factor_edit
+        from cre.diagnosis.forms import loss_factor_edit
 
         return [loss_factor_edit(values["loss_factor"])]
 
@@ -367,7 +367,7 @@ class SourceGain(Effect):
         )
 
     def study_edits(self, values):
-        from cre.study_forms import gain_edit
+        from cre.diagnosis.forms import gain_edit
 
         mags = [v for k, v in values.items() if k.startswith("magnitude")]
         phs = [v for k, v in values.items() if k.startswith("phase")]

@@ -200,8 +200,8 @@ class WithMaterials(Effect):
 
     def study_edits(self, values):
         """The candidate's form, then each re-fitted material's values (its
-        current model first, :func:`cre.study_forms.material_edit`)."""
-        from cre.study_forms import material_edit
+        current model first, :func:`cre.diagnosis.forms.material_edit`)."""
+        from cre.diagnosis.forms import material_edit
 
         out = list(self.effect.study_edits(self.own_values(values)))
         for m in self.materials:

@@ -148,13 +148,13 @@ class Leak(Effect):
                 f"through {self.length * 1e3:g} mm of wall)")  # fmt: skip
 
     def study_edits(self, values) -> list[dict]:
-        from cre.study_forms import leak_edit
+        from cre.diagnosis.forms import leak_edit
 
         self._check_located()
         return [leak_edit(self.target, values["area"], self.length, self.position)]
 
     def how_to_add(self, values):
-        from cre.study_forms import edit_lines
+        from cre.diagnosis.forms import edit_lines
 
         return edit_lines(self.study_edits(values)) + "\n# or: " + self.api_call(values)
 

@@ -108,12 +108,12 @@ class SensorPosition(_Moved):
         return np.zeros_like(problem.functional.sensors)
 
     def study_edits(self, values):
-        from cre.study_forms import sensor_offset_edit
+        from cre.diagnosis.forms import sensor_offset_edit
 
         return [sensor_offset_edit(self.name, [values[p.name] for p in self.parameters])]
 
     def how_to_add(self, values):
-        from cre.study_forms import edit_lines
+        from cre.diagnosis.forms import edit_lines
 
         where = ", ".join(f"{v:.4g}" for v in self.corrected(values))
         return (

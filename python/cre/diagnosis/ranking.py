@@ -11,7 +11,7 @@ probabilities quoted are the normalized ``exp(−score)`` of the fitted candidat
 Statistics alone do not say an effect matters: air 0.08 K warmer than the
 model can lower the score of a control measurement by more than the evidence
 threshold. Each candidate also gets its fitted size in units of the effect's
-resolution (:class:`cre.study_diagnosis.Resolution`); below 1 it is
+resolution (:class:`cre.diagnosis.settings.Resolution`); below 1 it is
 *statistically detectable but physically negligible*.
 """
 
@@ -26,7 +26,7 @@ from scipy.stats import chi2
 from cre.diagnosis.effects import Effect
 from cre.diagnosis.fitting import Fit
 from cre.diagnosis.problem import ModelState, Problem, chi2_scale
-from cre.study_diagnosis import Resolution
+from cre.diagnosis.settings import Resolution
 
 
 @dataclass

@@ -31,7 +31,7 @@ def _num(x: float) -> float:
 
 
 def _study_edits(candidate) -> list[dict] | None:
-    """The study form of a candidate (:mod:`cre.study_forms`), None if it has none."""
+    """The study form of a candidate (:mod:`cre.diagnosis.forms`), None if it has none."""
     try:
         return candidate.effect.study_edits(candidate.fit.values)
     except NotImplementedError:

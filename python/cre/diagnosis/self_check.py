@@ -5,7 +5,7 @@ candidate takes the model (a new absorber, warmer air). So the leading
 candidates' fitted states are re-evaluated with the full-order CRE at the
 frequencies where their ``e²`` weighs most; where the two differ by more than
 :data:`CHECK_TOLERANCE`, the basis is enriched at that state and frequency
-(:func:`cre.reduced.enrich.add_directions`: the residual directions of that
+(:func:`cre.update.enrich.add_directions`: the residual directions of that
 state), the leading candidates are fitted again from where they were, and the
 check is made again, for a stated number of rounds. Only a check that still
 fails after them is reported as such, with its figures.
@@ -20,8 +20,8 @@ import numpy as np
 
 from cre.diagnosis.fitting import Fit
 from cre.diagnosis.problem import ModelState, Problem
-from cre.reduced.certificate import E2_TOLERANCE
-from cre.reduced.enrich import add_directions
+from cre.update.certificate import E2_TOLERANCE
+from cre.update.enrich import add_directions
 
 #: Relative difference of e² between the reduced and the full-order CRE that the
 #: check accepts (the certificate's tolerance: 1 % of e² does not move a ranking).

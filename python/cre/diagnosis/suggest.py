@@ -14,7 +14,7 @@ The steps (ranking: :mod:`cre.diagnosis.ranking`):
 4. on a reduced basis, the full-order check of the leading candidates, which
    enriches the basis and fits again where it fails (:mod:`cre.diagnosis.self_check`);
 5. the answer: the best candidate if the evidence is strong *and* its size
-   matters (:class:`cre.study_diagnosis.Resolution`), else why nothing is worth adding.
+   matters (:class:`cre.diagnosis.settings.Resolution`), else why nothing is worth adding.
 """
 
 from __future__ import annotations
@@ -34,10 +34,10 @@ from cre.diagnosis.problem import Evaluation, ModelState, Problem
 from cre.diagnosis.ranking import Candidate, noise_quantile, rank
 from cre.diagnosis.screening import Screen, screen_effect, screen_smooth
 from cre.diagnosis.self_check import CHECK_TOLERANCE, CheckRound, checked, full_order_check
+from cre.diagnosis.settings import Resolution
 from cre.diagnosis.tasks import FitRunner, FitTask, run_tasks, serial_fits
 from cre.diagnosis.walls import AdmittanceModelFor, wall_candidates
 from cre.diagnosis.words import answer
-from cre.study_diagnosis import Resolution
 
 __all__ = ["CHECK_TOLERANCE", "Candidate", "Suggestion", "full_order_check", "suggest"]
 

@@ -155,7 +155,7 @@ class ModelWall(WallEffect):
 
     def _material_values(self, name: str, values) -> dict:
         """The keys of the ``[[material]]`` table of this wall at ``values``."""
-        from cre.study_forms import number
+        from cre.diagnosis.forms import number
 
         fixed = next(iter(self.models.values())).fixed
         thick = {p: m.fixed.get("thickness") for p, m in self.models.items()}
@@ -237,13 +237,13 @@ class AdmittanceModelFor(ModelWall):
         return set(self.patches) == set(problem.functional.materials.get(self.target, ()))
 
     def study_edits(self, values):
-        from cre.study_forms import material_edit
+        from cre.diagnosis.forms import material_edit
 
         free = {k: v for k, v in values.items() if k not in ("thickness", "air_gap_thickness")}
         return [material_edit(self.target, self.model_name, free)]
 
     def api_call(self, values):
-        from cre.study_forms import number
+        from cre.diagnosis.forms import number
 
         return (f"history.add(cre.diagnosis.AdmittanceModelFor({self.target!r}, models), "
                 f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
@@ -290,12 +290,12 @@ class SpreadLeak(WallEffect):
         return a[:, None], da[:, None, None]
 
     def study_edits(self, values):
-        from cre.study_forms import leak_edit
+        from cre.diagnosis.forms import leak_edit
 
         return [leak_edit(self.target, values["area"], self.length)]
 
     def api_call(self, values):
-        from cre.study_forms import number
+        from cre.diagnosis.forms import number
 
         return (f"history.add(cre.diagnosis.SpreadLeak({self.target!r}, length={self.length:g}),"
                 f" {{'area': {number(values['area'])!r}}})")  # fmt: skip

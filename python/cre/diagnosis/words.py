@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from cre.diagnosis.ranking import Candidate, resolution_text
-from cre.study_diagnosis import Resolution
+from cre.diagnosis.settings import Resolution
 
 
 def misfit_head(normalized: float, noise_known: bool, quantile: float | None) -> str:

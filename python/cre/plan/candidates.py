@@ -4,7 +4,7 @@ The grid runs over the mesh's bounding box at a given spacing, keeps the
 points in the air at least ``clearance`` from every wall, and drops the
 excluded regions of the study's ``[plan]`` table (boxes, the neighbourhood
 of patches such as the seats). A file of feasible positions is in the
-``sensors.csv`` format of :mod:`cre.csv_pair` (``sensor,x,y,z[,sigma]``).
+``sensors.csv`` format of :mod:`cre.io.csv_pair` (``sensor,x,y,z[,sigma]``).
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.csv_pair import SENSOR_COLUMNS, number_field
 from cre.fem.mesh_data import MeshData
+from cre.io.csv_pair import SENSOR_COLUMNS, number_field
 from cre.plan.cavity import inside, wall_distance
-from cre.study_plan import Exclusion
+from cre.study.plan import Exclusion
 
 #: More candidates than this make the plan slow for nothing (a denser grid than
 #: a microphone's own size); the message asks for a larger spacing.

@@ -82,8 +82,8 @@ def plan(study_path: str | Path, options: PlanOptions) -> Path:
         Every error of the inputs, as one line (StudyError, CandidateError,
         NoiseModelError, HypothesisError, ResultsError are all ValueErrors).
     """
+    from cre.io.results import ResultsFolder, check_outside, hold
     from cre.plan.problem import plan_problem
-    from cre.results import ResultsFolder, check_outside, hold
 
     study = load_study(study_path)
     n = options.microphones or study.plan.microphones

@@ -14,15 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cre.commands.context import Unknown, unknowns_of
 from cre.diagnosis.problem import ModelState
 from cre.fem.model import AcousticModel
 from cre.fem.sources import NEAR_SOURCE_DIAMETERS, point_sources
-from cre.measurements import Measurements
+from cre.io.measurements import Measurements
 from cre.plan.candidates import Positions, file_candidates, grid_candidates
 from cre.plan.noise import NoiseModel, noise_model
 from cre.plan.response import FullOrderResponse, ReducedResponse
 from cre.study import Study, StudyError
+from cre.study.unknowns import Unknown, unknowns_of
 
 #: Memory the static corrections of the points may add to the reduced basis (one
 #: real vector of the model's size each), bytes.

@@ -4,7 +4,7 @@ UFF identifies a function by node numbers and directions. cre names a sensor
 by its response node (``"12"``) and a reference by its reference node
 (``"3"``), adding the direction when one node is a reference in several
 directions (``"3:+Z"``, ``"3:-Z"``, ``"3:scalar"``). A file written by
-:func:`cre.uff.write_uff` also carries the names themselves in ID lines 2
+:func:`cre.io.uff.write_uff` also carries the names themselves in ID lines 2
 and 4 of every dataset (``sensor driver_ear``, ``reference dash``); they are
 read back when every function of the file has them and they map one to one
 to the nodes.
@@ -15,7 +15,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-from cre.uff.functions import DIRECTIONS
+from cre.io.uff.functions import DIRECTIONS
 
 #: Longest name that fits an 80-character ID line after its prefix.
 MAX_NAME = 80 - len("reference ")

@@ -28,11 +28,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.reduced.certified_stage1 import certified_stage1, state_at
-from cre.reduced.enrich import Enrichment, EnrichmentError, add_directions
 from cre.reduced.functional import ReducedCreFunctional
-from cre.update import ModelFit, Stage1Options, Stage1Result, parameter_shift
+from cre.update.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
+from cre.update.certified_stage1 import certified_stage1, state_at
+from cre.update.enrich import Enrichment, EnrichmentError, add_directions
+from cre.update.stage1 import Stage1Options, Stage1Result
+from cre.update.stage2 import ModelFit, parameter_shift
 
 #: Default relative error allowed on every fitted parameter (0.1 %).
 PARAMETER_TOLERANCE = 1e-3
@@ -120,7 +121,7 @@ def certified_fit(
     Parameters
     ----------
     functional, freqs, measured, start, fixed, options, starts
-        As in :func:`cre.reduced.certified_stage1` (``starts`` serves the first
+        As in :func:`cre.update.certified_stage1` (``starts`` serves the first
         stage-1 run; later runs start from the previous solution).
     fit : callable
         ``fit(stage1, previous)`` fits the models to a stage-1 result and

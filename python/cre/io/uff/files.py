@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pyuff
 
-from cre.measurements import MeasurementError
+from cre.io.measurements import MeasurementError
 
 # The end of a complete Universal File: its last closing delimiter, then blanks at most.
 _CLOSED = re.compile(rb"    -1[ \t\r\n]*\Z")

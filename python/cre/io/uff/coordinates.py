@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.measurements import MeasurementError
-from cre.uff.files import Dataset
-from cre.uff.functions import unit_system
+from cre.io.measurements import MeasurementError
+from cre.io.uff.files import Dataset
+from cre.io.uff.functions import unit_system
 from cre.util import units
 
 #: Sensors spanning more than this (m) in a file without units look like millimetres.

@@ -30,7 +30,7 @@ import numpy as np
 
 from cre.admittance.openings import Opening, position_problem
 from cre.fem.mesh_data import MeshData
-from cre.study_schema import Document, Key, StudyError, Table, key_lines
+from cre.study.schema import Document, Key, StudyError, Table, key_lines
 
 __all__ = ["Revision", "read_leak", "read_revision", "read_sensor_offsets", "with_sensor_offsets"]
 

@@ -34,7 +34,7 @@
     # air_gap = 0.01              # m, for "*-air-gap" models
     # parameters = { flow_resistivity = 20000.0 }   # nominal values of the first model
 
-    [[leak]]                      # a hole (see cre.study_effects)
+    [[leak]]                      # a hole (see cre.study.effects)
     patch = "back"
     position = [2.4, 0.8, 0.6]    # m, on the patch; or "spread" (a leak along seams)
     area = 0.0081                 # m²
@@ -62,10 +62,10 @@
     folder = "results"
 
     [plan]                        # optional: where microphones may go (cre plan),
-    clearance = 0.1               # see cre.study_plan
+    clearance = 0.1               # see cre.study.plan
 
     [diagnosis]                   # optional: sizes below which an effect does not matter
-    resolution = { temperature_change = 0.5, position = 0.01 }   # K, m (cre.study_diagnosis)
+    resolution = { temperature_change = 0.5, position = 0.01 }   # K, m (cre.diagnosis.settings)
 
 :func:`load_study` validates everything it can without solving: every error
 names the file, the line and the key.
@@ -81,21 +81,23 @@ from types import MappingProxyType
 from cre.admittance import available_models, get_model
 from cre.admittance.model import AdmittanceModel
 from cre.admittance.openings import Opening
+from cre.diagnosis.settings import DiagnosisSettings
 from cre.fem.fluid import Fluid
 from cre.fem.mesh_check import MeshError, check_patch_names
 from cre.fem.mesh_data import MeshData
 from cre.fem.sources import LoadCase, PatchVelocity, PointSource, Source
-from cre.measurements import CONVENTIONS, FRF_UNITS, Measurements, read_measurements
-from cre.study_diagnosis import DiagnosisSettings, read_diagnosis
-from cre.study_effects import (
+from cre.io.measurement_files import read_measurements
+from cre.io.measurements import CONVENTIONS, FRF_UNITS, Measurements
+from cre.study.diagnosis import read_diagnosis
+from cre.study.effects import (
     Revision,
     read_leak,
     read_revision,
     read_sensor_offsets,
     with_sensor_offsets,
 )
-from cre.study_plan import PlanSettings, read_plan
-from cre.study_schema import (
+from cre.study.plan import PlanSettings, read_plan
+from cre.study.schema import (
     Document,
     StudyError,
     Table,
@@ -237,7 +239,7 @@ class MeasurementFiles:
     frf_unit: str | None = None
 
     def read(self) -> Measurements:
-        """Read the measurements (see :func:`cre.measurements.read_measurements`)."""
+        """Read the measurements (see :func:`cre.io.measurement_files.read_measurements`)."""
         return read_measurements(
             self.file,
             coordinates=self.coordinates,
@@ -300,7 +302,7 @@ class Study:
     plan : PlanSettings
         The ``[plan]`` table of ``cre plan`` (defaults when absent).
     diagnosis : DiagnosisSettings
-        The ``[diagnosis]`` section (:mod:`cre.study_diagnosis`).
+        The ``[diagnosis]`` section (:mod:`cre.diagnosis.settings`).
     """
 
     path: Path
@@ -579,8 +581,8 @@ def _measurement_units(m: Table) -> dict:
 
 
 def _check_passive(doc: Document, materials, fluid, update, forward) -> None:
-    """The nominal models must be passive at the study's frequencies (see cre.study_checks)."""
-    from cre.study_checks import nominal_activity
+    """The nominal models must be passive at the study's frequencies (see cre.study.checks)."""
+    from cre.study.checks import nominal_activity
 
     band = [*(update.frequencies if update else ()), *(forward.frequencies or ())]
     found = nominal_activity(materials, fluid, band)

@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cre.reduced.certificate import (
+from cre.reduced.functional import ReducedCreFunctional
+from cre.update.certificate import (
     E2_TOLERANCE,
     PRESSURE_TOLERANCE,
     Certificate,
@@ -15,7 +16,6 @@ from cre.reduced.certificate import (
     certify,
     residual_directions,
 )
-from cre.reduced.functional import ReducedCreFunctional
 
 
 class EnrichmentError(RuntimeError):

@@ -1,4 +1,4 @@
-"""Applying study edits (:mod:`cre.study_forms`) to the text of a study file.
+"""Applying study edits (:mod:`cre.diagnosis.forms`) to the text of a study file.
 
 The text is changed where the edit says and nowhere else, so that the user's
 comments and layout stay: a new ``[[leak]]`` or ``[[material]]`` goes after
@@ -15,7 +15,7 @@ import re
 import sys
 from collections.abc import Mapping, Sequence
 
-from cre.study_forms import toml_key, toml_value
+from cre.diagnosis.forms import toml_key, toml_value
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -247,7 +247,7 @@ def _apply(t: _Text, data: dict, edit: Mapping) -> None:
 
 
 def revise_text(text: str, edits: Sequence[Mapping]) -> str:
-    """The study file ``text`` with ``edits`` applied (see :mod:`cre.study_forms`).
+    """The study file ``text`` with ``edits`` applied (see :mod:`cre.diagnosis.forms`).
 
     Raises
     ------

@@ -21,9 +21,10 @@ from cre.fem.forward import frequency_response
 from cre.fem.geometry import cabin_2d
 from cre.fem.mesh_io import write_mesh
 from cre.fem.model import AcousticModel
-from cre.measurements import Measurements, write_csv_pair
-from cre.results import to_json
-from cre.uff import write_uff
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
+from cre.io.results import to_json
+from cre.io.uff import write_uff
 
 #: Microphones in the 2D section (x, height), m, at least 0.1 m from every wall.
 EXAMPLE_SENSORS = ((0.6, 0.5), (1.0, 0.85), (1.4, 0.6), (1.8, 0.9), (2.2, 0.4), (1.2, 0.3))
@@ -45,7 +46,7 @@ EXAMPLE_MATERIALS = {
 }
 
 _STUDY = """\
-# Example study written by cre._examples.write_example_study: the 2D cabin
+# Example study written by cre.study._examples.write_example_study: the 2D cabin
 # section with a headliner (roof) and a carpet (floor) of known parameters.
 
 [mesh]
@@ -128,7 +129,7 @@ def example_measurements(
     full[:, : positions.shape[1]] = positions
     return Measurements(
         h.freqs, noisy, tuple(names), full, ("1",), sigma=sigma if noise > 0 else None,
-        source="cre._examples (synthetic)",
+        source="cre.study._examples (synthetic)",
     )  # fmt: skip
 
 

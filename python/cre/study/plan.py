@@ -26,7 +26,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from cre.study_schema import Document, Table, frequencies
+from cre.study.schema import Document, Table, frequencies
 
 PLAN_KEYS = (
     "spacing",

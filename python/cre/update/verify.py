@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cre.functional import CreFunctional
-from cre.reduced.certificate import Certificate, Parameter, _at, certify
 from cre.reduced.functional import ReducedCreFunctional
+from cre.update.certificate import Certificate, Parameter, _at, certify
 
 
 @dataclass

@@ -8,9 +8,9 @@ import numpy as np
 
 from cre.fem.model import AcousticModel
 from cre.reduced.basis import ReducedBasis, build_basis
-from cre.reduced.certificate import Parameter
-from cre.reduced.enrich import Enrichment, enrich
 from cre.reduced.functional import ReducedCreFunctional
+from cre.update.certificate import Parameter
+from cre.update.enrich import Enrichment, enrich
 
 
 def certified_functional(

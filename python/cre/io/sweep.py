@@ -9,9 +9,10 @@ import numpy as np
 
 from cre.fem.forward import FrequencyResponse, frequency_response
 from cre.fem.model import AcousticModel
-from cre.measurements import FRF_UNITS, Measurements, write_csv_pair
-from cre.results import ResultsFolder
-from cre.uff import write_uff
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import FRF_UNITS, Measurements
+from cre.io.results import ResultsFolder
+from cre.io.uff import write_uff
 from cre.util.progress import Advance
 
 #: Frequencies solved per call of :func:`cre.fem.forward.frequency_response`: small enough

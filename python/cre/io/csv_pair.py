@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.measurements import MeasurementError, Measurements, lines_note, note
+from cre.io.measurements import MeasurementError, Measurements, lines_note, note
 from cre.util import units
 
 SENSOR_COLUMNS = ("sensor", "x", "y", "z")

@@ -120,7 +120,7 @@ def nominal_activity(materials: Sequence, fluid: Fluid, freqs) -> NominalActivit
 def check_study_passive(study, freqs) -> None:
     """Raise :class:`cre.study.StudyError` (file, line, key) if a nominal model of
     ``study`` is active at some of ``freqs`` (Hz): the frequencies a command solves at."""
-    from cre.study_schema import StudyError, key_lines, show
+    from cre.study.schema import StudyError, key_lines, show
 
     found = nominal_activity(study.materials, study.fluid, freqs)
     if found is None:

@@ -5,9 +5,9 @@ reference (load case), on one frequency grid, with the microphone positions:
 pressure per the reference's excitation, which is a normal velocity (Pa·s/m),
 a volume velocity (Pa·s/m³) or a loudspeaker voltage (Pa/V), one kind per
 reference (:attr:`Measurements.denominators`). It is read
-from a Universal File (datasets 58 and 15/2411, see :mod:`cre.uff`) or from a
-plain CSV pair (``sensors.csv`` and ``frf.csv``, see :mod:`cre.csv_pair`), both
-by :func:`read_measurements`.
+from a Universal File (datasets 58 and 15/2411, see :mod:`cre.io.uff`) or from a
+plain CSV pair (``sensors.csv`` and ``frf.csv``, see :mod:`cre.io.csv_pair`), both
+by :func:`cre.io.measurement_files.read_measurements`.
 
 Every reader raises :class:`MeasurementError` (a ``ValueError``) naming the
 file, the field and the offending value; no reader ever writes to its inputs.
@@ -18,7 +18,6 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -262,66 +261,6 @@ def _check_finite(source, what, frf, freqs, refs, sensors) -> None:
         )
 
 
-def read_measurements(
-    file: str | Path | None = None,
-    *,
-    coordinates: str | Path | None = None,
-    sensors: str | Path | None = None,
-    frf: str | Path | None = None,
-    convention: str = "e+jwt",
-    length_unit: str | None = None,
-    frf_unit: str | None = None,
-    band: tuple[float, float] | None = None,
-) -> Measurements:
-    """Read measurements from a Universal File or from a CSV pair.
-
-    Parameters
-    ----------
-    file : str or Path, optional
-        Universal File with FRFs (dataset 58) and usually coordinates (15 or 2411).
-    coordinates : str or Path, optional
-        A second Universal File with the coordinates, if ``file`` lacks them.
-    sensors, frf : str or Path, optional
-        The CSV pair, instead of ``file``.
-    convention : {"e+jwt", "e-jwt"}
-        Time dependence the FRFs were written for. FRFs of FFT analysers
-        follow ``e+jwt``, cre's own; ``e-jwt`` data are conjugated (with a
-        note).
-    length_unit : str, optional
-        Unit of the coordinates (``"mm"``, ...): for a Universal File when it
-        has no dataset 164 (with one, they must agree); for the CSV pair the
-        unit of ``sensors.csv`` (default m).
-    frf_unit : str, optional
-        Unit of the FRFs of the CSV pair (default ``"Pa/(m/s)"``; e.g.
-        ``"Pa/(m^3/s)"``, ``"Pa/V"``, ``"kPa/(mm/s)"``). For a Universal File
-        the file's own units win: a different ``frf_unit`` is an error.
-    band : (float, float), optional
-        Keep only the lines within [f_lo, f_hi] Hz (a note says which were
-        dropped). Lines at 0 Hz are always dropped, with a note.
-    """
-    if convention not in CONVENTIONS:
-        raise MeasurementError(
-            f"convention must be {' or '.join(repr(c) for c in CONVENTIONS)}, got {convention!r}"
-        )
-    if file is not None and (sensors is not None or frf is not None):
-        raise MeasurementError("give either a Universal File or a sensors.csv + frf.csv pair")
-    if file is not None:
-        from cre.uff import read_uff
-
-        data = read_uff(
-            file, coordinates=coordinates, length_unit=length_unit, frf_unit=frf_unit, band=band
-        )
-    else:
-        if sensors is None or frf is None:
-            raise MeasurementError("a CSV pair needs both sensors.csv and frf.csv")
-        from cre.csv_pair import read_csv_pair
-
-        data = read_csv_pair(
-            sensors, frf, frf_unit=frf_unit or "Pa/(m/s)", length_unit=length_unit or "m", band=band
-        )
-    return in_time_convention(data, convention)
-
-
 def in_time_convention(data: Measurements, convention: str) -> Measurements:
     """Measurements written for ``convention`` in cre's ``e+jwt`` (conjugated if ``e-jwt``).
 
@@ -354,13 +293,3 @@ def lines_note(source: str, freqs: np.ndarray, dropped: np.ndarray, band, places
         )
         why.append(f"{int((~zero).sum())} outside the band {band[0]:g}-{band[1]:g} Hz ({shown} Hz)")
     return f"{source}: dropped the line(s) at {' and '.join(why)} of {places}"
-
-
-def __getattr__(name: str):
-    # The CSV pair lives in cre.csv_pair, which imports this module; its functions
-    # stay importable from here, loaded on first use.
-    if name in ("read_csv_pair", "write_csv_pair"):
-        from cre import csv_pair
-
-        return getattr(csv_pair, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

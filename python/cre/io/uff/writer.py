@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pyuff
 
-from cre.measurements import DENOMINATORS
-from cre.uff.names import check_name, node_numbers, reference_dofs
+from cre.io.measurements import DENOMINATORS
+from cre.io.uff.names import check_name, node_numbers, reference_dofs
 
 #: Records 8-10 of the datasets 58 written: frequency in Hz; sound pressure in Pa
 #: (data type 15 with its unit exponents); the denominator per reference kind. UFF has
@@ -73,7 +73,7 @@ def write_uff(
         denominator: Pa/(m/s), Pa/(m^3/s) or Pa/V.
     sensors, references : sequence of str
         Names, written in ID lines 2 and 4 of each dataset (``sensor NAME``,
-        ``reference NAME``) and read back by :func:`cre.uff.read_uff`.
+        ``reference NAME``) and read back by :func:`cre.io.uff.read_uff`.
         Integer sensor names are also the node labels (else 1, 2, ...);
         reference names ``"3"`` or ``"3:+Z"`` give the reference node and
         direction (else 1, 2, ... scalar).

@@ -19,10 +19,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from cre.reduced.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
-from cre.reduced.enrich import Enrichment, EnrichmentError, enrich
 from cre.reduced.functional import ReducedCreFunctional
-from cre.update import Stage1Options, Stage1Result, stage1
+from cre.update.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
+from cre.update.enrich import Enrichment, EnrichmentError, enrich
+from cre.update.stage1 import Stage1Options, Stage1Result, stage1
 
 
 def state_at(result: Stage1Result):
@@ -56,7 +56,7 @@ def certified_stage1(
     max_rounds : int
         Stage-1 runs allowed after the first (each follows one enrichment round).
     tol_e2, tol_pressure : float
-        Tolerances of the certificate (see :func:`cre.reduced.enrich`).
+        Tolerances of the certificate (see :func:`cre.update.enrich`).
     starts : mapping, optional
         Per-frequency starts of the first run, as in :func:`cre.update.stage1`.
 

@@ -6,17 +6,17 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.measurements import (
+from cre.io.measurements import (
     LengthUnitWarning,
     MeasurementError,
     Measurements,
     lines_note,
     note,
 )
-from cre.uff.coordinates import read_nodes, sensor_positions
-from cre.uff.files import read_datasets
-from cre.uff.functions import Frf, read_frf, unit_system
-from cre.uff.names import names_in_id_lines, one_to_one, reference_names
+from cre.io.uff.coordinates import read_nodes, sensor_positions
+from cre.io.uff.files import read_datasets
+from cre.io.uff.functions import Frf, read_frf, unit_system
+from cre.io.uff.names import names_in_id_lines, one_to_one, reference_names
 from cre.util import units
 
 #: Relative tolerance under which the frequency grids of two datasets are the same:

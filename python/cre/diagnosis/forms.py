@@ -2,7 +2,7 @@
 
 An effect's form is a list of *study edits*: small JSON-able dicts that say
 what to change in a study file. :func:`edit_lines` writes them as the lines
-a user pastes (``how_to_add``), :func:`cre.study_revise.revise_text` applies
+a user pastes (``how_to_add``), :func:`cre.study.revise.revise_text` applies
 them to a study file's text (``cre diagnose --revise``). The edits:
 
 ``{"op": "append", "table": T, "values": {...}}``

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cre.measurements import MeasurementError
-from cre.uff.files import Dataset
+from cre.io.measurements import MeasurementError
+from cre.io.uff.files import Dataset
 from cre.util import units
 
 #: Function types (record 6, field 1) cre accepts: general or unknown, FRF.
