@@ -42,8 +42,8 @@ def sh(*argv, timeout=600):
 
 
 def demo_study(root: Path) -> Path:
-    from cre.demo import DemoRun
-    from cre.demo_story import write_study
+    from cre.commands.demo_run import DemoRun
+    from cre.commands.demo_story import write_study
     from cre.io.results import ResultsFolder
 
     run = DemoRun(ResultsFolder(root / "demo"), quick=False, echo=lambda s: None)

@@ -218,7 +218,7 @@ def test_demo_quick_tells_the_whole_story(capsys, tmp_path):
 
 def test_demo_forward_steps(tmp_path):
     """The forward part alone: seat absorbing and rigid, FRF files and plot."""
-    from cre.demo import FORWARD_STEPS, demo
+    from cre.commands.demo import FORWARD_STEPS, demo
 
     demo(tmp_path / "demo", quick=True, steps=FORWARD_STEPS, echo=lambda s: None, progress=False)
     names = {p.name for p in (tmp_path / "demo").iterdir()}

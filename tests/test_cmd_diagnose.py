@@ -96,8 +96,8 @@ def test_beside_an_update_the_diagnosis_starts_from_the_updated_materials(
     # The starting state is the update's final one: the same e² at the same frequencies,
     # with the admittance rebuilt from update.json's stage-2 values (floats round-trip
     # exactly through JSON, the same layout code evaluates them, in the same order).
+    from cre.commands.diagnose_study import problem_from_study
     from cre.commands.updated_materials import read_updated_materials
-    from cre.diagnosis.command import problem_from_study
     from cre.study import load_study
 
     study = load_study(hidden_carpet)

@@ -12,8 +12,8 @@ import time
 import pytest
 from cmd_cases import digest, numbers, run_cli
 
-from cre.demo import DemoRun
-from cre.demo_story import write_study
+from cre.commands.demo import DemoRun
+from cre.commands.demo_story import write_study
 from cre.io.results import ResultsFolder
 
 

@@ -6,11 +6,11 @@ import json
 import re
 import shutil
 import subprocess
-import sys
-import types
 
 import pytest
 from cmd_cases import digest, run_cli, small_study
+
+from cre.commands import diagnose_study
 
 DIAGNOSIS = {
     "misfit": {"normalized": 40.0, "noise_floor": 1.0},
@@ -144,10 +144,7 @@ def test_diagnose_writes_the_contract_beside_the_update(updated, capsys, monkeyp
         seen["study"], seen["folder"] = study, folder
         return DIAGNOSIS
 
-    fake = types.ModuleType("cre.diagnosis.command")
-    fake.run_diagnose = run_diagnose
-    monkeypatch.setitem(sys.modules, "cre.diagnosis", types.ModuleType("cre.diagnosis"))
-    monkeypatch.setitem(sys.modules, "cre.diagnosis.command", fake)
+    monkeypatch.setattr(diagnose_study, "run_diagnose", run_diagnose)
     code, _, err = run_cli(capsys, "diagnose", study, "-o", folder)
     assert code == 0, err
     # The diagnosis writes into a staging folder that replaces the results folder.
@@ -158,7 +155,9 @@ def test_diagnose_writes_the_contract_beside_the_update(updated, capsys, monkeyp
     assert written == DIAGNOSIS
     assert (folder / "checkpoints").is_dir()  # the update's checkpoints are kept
     # A result without the contract's keys is refused and not written.
-    fake.run_diagnose = lambda study, folder, progress=None, **kw: {"misfit": 1.0}
+    monkeypatch.setattr(
+        diagnose_study, "run_diagnose", lambda study, folder, progress=None, **kw: {"misfit": 1.0}
+    )
     (folder / "diagnosis.json").unlink()
     code, _, err = run_cli(capsys, "diagnose", study, "-o", folder)
     assert code == 1 and "diagnosis" in err

@@ -109,7 +109,7 @@ def test_report_refuses_a_folder_mixing_two_runs(study, tmp_path, capsys):
 def test_a_point_with_unknown_uncertainty_is_checkpointed_and_read_back():
     import math
 
-    from cre.commands.update import point_from_record, point_record
+    from cre.commands.stage1_records import point_from_record, point_record
     from cre.io.results import from_json, to_json
     from cre.update import Stage1Point
 

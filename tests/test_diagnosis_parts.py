@@ -199,7 +199,7 @@ def test_diagnosis_json_contract(box_case):
 
 
 def test_run_diagnose_on_the_example_study(tmp_path):
-    from cre.diagnosis.command import run_diagnose
+    from cre.commands.diagnose_study import run_diagnose
     from cre.study._examples import write_example_study
 
     study = write_example_study(tmp_path / "in", mesh_size=0.25, order=1,
@@ -216,7 +216,7 @@ def test_run_diagnose_on_the_example_study(tmp_path):
 
 
 def test_study_diagnosis_on_a_reduced_basis_matches_the_full_order_one(tmp_path):
-    from cre.diagnosis.command import problem_from_study
+    from cre.commands.diagnose_study import problem_from_study
     from cre.reduced import ReducedCreFunctional
     from cre.study import load_study
     from cre.study._examples import write_example_study

@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 import pytest
 
+from cre.commands.diagnose_study import problem_from_study
 from cre.commands.revise import revision_path, write_revision
-from cre.diagnosis.command import problem_from_study
 from cre.diagnosis.effects import BulkDamping, SoundSpeed, SourceGain
 from cre.diagnosis.forms import edit_lines, number, sensor_offset_edit, sensor_offset_lines
 from cre.diagnosis.leak_effect import Leak

@@ -17,8 +17,6 @@ from pathlib import Path
 
 from cre import __version__
 
-NOT_YET = "not available yet in this version"
-
 
 class CommandError(Exception):
     """An error to show the user as one line."""
@@ -41,38 +39,11 @@ def _note(message: str) -> None:
 def cmd_demo(args: argparse.Namespace) -> None:
     """The built-in 3D cabin whose measurements hide an effect its model lacks: update,
     diagnosis, the suggested effect added and updated again, and the HTML report."""
-    from cre.demo import demo
+    from cre.commands.demo import demo
 
     folder = Path(args.output)
     print(f"cre demo: writing into {folder}/")
     demo(folder, quick=args.quick, force=args.force)
-
-
-def _forward_inputs(study):
-    """Frequencies (Hz), sensor names and positions (m), measurements of ``cre forward``."""
-    import numpy as np
-
-    measured = study.read_measurements() if study.measurements else None
-    if study.forward.sensors:
-        names = tuple(study.forward.sensors)
-        positions = np.array([study.forward.sensors[n] for n in names])
-    elif measured is not None:
-        names, positions = measured.sensors, measured.positions_in(study.mesh.dim)
-    else:
-        raise CommandError(
-            f"{study.path}: no sensors: add [measurements] or [forward] sensors = {{ name = [x, y"
-            + (", z" if study.mesh.dim == 3 else "")
-            + "] }"
-        )
-    if study.forward.frequencies is not None:
-        freqs = np.array(study.forward.frequencies)
-    elif measured is not None:
-        freqs = measured.freqs
-    elif study.update is not None:
-        freqs = np.array(study.update.frequencies)
-    else:
-        raise CommandError(f"{study.path}: no frequencies: add [forward] frequencies")
-    return freqs, names, positions, measured
 
 
 def _frequency_list(text: str) -> list[float]:
@@ -90,89 +61,10 @@ def _frequency_list(text: str) -> list[float]:
 
 def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
-    from cre.io.results import check_outside, hold
-    from cre.study import load_study
+    from cre.commands.forward import forward
 
-    study = load_study(args.study)
-    output = Path(args.output or study.output)
-    check_outside(output, study.inputs)
-    lock = hold(output)  # a second run into this folder is refused before any work
-    try:
-        _forward(args, study, output)
-    finally:
-        lock.release()
-
-
-def _forward(args, study, output: Path) -> None:
-    from cre.commands.executor import open_loops
-    from cre.fem.forward import FrequencyResponse
-    from cre.fem.sources import case_label
-    from cre.io.manifest import sha256_of
-    from cre.io.results import ResultsFolder
-    from cre.io.sweep import as_measurements, plot_levels, write_frfs
-    from cre.study.checks import check_study_passive
-    from cre.util.limits import check_workload
-    from cre.util.progress import progress_bar
-
-    freqs, names, positions, measured = _forward_inputs(study)
-    check_study_passive(study, freqs)
-    model = study.acoustic_model()
-    check_workload(model, len(freqs), kind="forward", processes=args.workers or 1)
-    # Everything that can be checked without solving is checked before the folder
-    # is made, so that a bad input leaves nothing behind.
-    model.sensor_operator(positions, names)
-    admittance = study.nominal_admittance()
-    table = model.admittance_table(freqs, admittance)
-    values = {p: table[:, model.patch_index(p)] for p in admittance}
-    # The executor before the folder: a scheduler that cannot be reached leaves nothing.
-    with (
-        open_loops(study, model, args.workers, args.scheduler) as loops,
-        ResultsFolder(output, force=args.force, protected=study.inputs, staged=True) as folder,
-    ):
-        print(f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
-              f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
-              f"{len(study.references)} reference(s), {loops.label}")  # fmt: skip
-        with progress_bar("forward sweep", len(freqs)) as advance:
-            frf = loops.forward(freqs, values, positions, names, advance=advance)
-        loads = [case_label(case) for case in study.load_cases()]
-        response = FrequencyResponse(freqs, frf, list(names), loads)
-        frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}",
-                               study.model_denominators())  # fmt: skip
-        uncalibrated = [r for r, f in zip(study.references, study.free_gains(), strict=True) if f]
-        if uncalibrated and measured is not None:
-            _note(f"the FRFs of reference(s) {', '.join(uncalibrated)} are per volt and the "
-                  "model's per unit volume velocity: their gain is fitted by cre update "
-                  "(update.json, source_gains), not here")  # fmt: skip
-        files = write_frfs(folder, frfs, "model_frf")
-        fig = plot_levels({"model": frfs}, measured, title=f"{study.path.name}: model FRFs")
-        files["plot"] = folder.save_figure("model_frf.png", fig, dpi=110)
-        if args.fields:
-            from cre.io.fields_vtu import pressure_field, write_pressure_vtu
-
-            for f in args.fields:
-                fields = {
-                    f"load{k + 1}": pressure_field(
-                        model, f, case, admittance, openings=study.openings
-                    )
-                    for k, case in enumerate(study.load_cases())
-                }
-                with folder.atomic(f"pressure_{f:g}Hz.vtu") as tmp:
-                    write_pressure_vtu(model, tmp, fields)
-                files[f"pressure field {f:g} Hz"] = folder.path / f"pressure_{f:g}Hz.vtu"
-        summary = {
-            "study": study.path,
-            "frequencies_hz": freqs,
-            "sensors": list(names),
-            "references": list(study.references),
-            "measurements": measured.source if measured is not None else None,
-            "notes": list(measured.notes) if measured is not None else [],
-            "files": {k: p.name for k, p in files.items()},
-            "sha256": {p.name: sha256_of(p) for p in files.values()},
-        }
-        files["summary"] = folder.write_json("forward.json", summary)
-    print(f"wrote into {folder.final}/:")
-    for kind, path in files.items():
-        print(f"  {kind}: {path.name}")
+    forward(args.study, output=args.output, force=args.force, fields=args.fields,
+            workers=args.workers, scheduler=args.scheduler)  # fmt: skip
 
 
 def _probe(output: str | None) -> None:
@@ -220,7 +112,7 @@ def cmd_plan(args: argparse.Namespace) -> None:
     with the intervals (or separations) they predict against the current layout and
     random layouts, and a picture of the cavity."""
     _probe(args.output)
-    from cre.plan.command import PlanOptions, plan
+    from cre.commands.plan import PlanOptions, plan
 
     plan(args.study, PlanOptions(microphones=args.microphones, keep=args.keep,
                                  discriminate=args.discriminate, criterion=args.criterion,

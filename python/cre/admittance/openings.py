@@ -23,6 +23,7 @@ import numpy as np
 from cre.admittance.hole import hole_admittance
 from cre.fem.fluid import Fluid
 from cre.fem.model import AcousticModel
+from cre.fem.patch_geometry import distance_to_patch, patch_size
 
 __all__ = ["Opening", "check_openings", "opening_walls", "point_openings", "position_problem"]
 
@@ -84,8 +85,6 @@ class Opening:
 
 def position_problem(mesh, opening: Opening) -> str | None:
     """What is wrong with the position of ``opening`` on ``mesh`` (a MeshData), or None."""
-    from cre.fem.patch_geometry import distance_to_patch, patch_size
-
     if opening.position is None:
         return None
     if len(opening.position) != mesh.dim:

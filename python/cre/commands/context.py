@@ -12,7 +12,7 @@ import numpy as np
 
 from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.io.measurements import Measurements
+from cre.io.measurements import MeasurementError, Measurements
 from cre.study import Study, StudyError, load_study
 from cre.study.unknowns import Unknown, unknowns_of
 
@@ -108,8 +108,6 @@ def check_data(measured: Measurements, weights: np.ndarray, silent: bool = True)
     ------
     MeasurementError
     """
-    from cre.io.measurements import MeasurementError
-
     h = np.asarray(measured.frf)
     with np.errstate(over="ignore", invalid="ignore"):
         energy = np.sum(np.asarray(weights) * np.abs(h) ** 2, axis=(1, 2))

@@ -7,6 +7,9 @@ from collections import Counter
 
 from distributed import Client, WorkerPlugin
 
+from cre.commands.worker_setup import apply_numerics
+from cre.commands.workers import worker_model
+
 
 def _cores() -> int:
     try:
@@ -37,8 +40,5 @@ class CreWorkerSetup(WorkerPlugin):
         self.study, self.threads, self.numerics = study, dict(threads), numerics
 
     def setup(self, worker) -> None:
-        from cre.commands.executor import worker_model
-        from cre.commands.worker_setup import apply_numerics
-
         apply_numerics(self.numerics, self.threads.get(worker.address, 1))
         worker_model(self.study)

@@ -1,67 +1,25 @@
-"""``cre diagnose STUDY.toml``: hands the study to :mod:`cre.diagnosis` when it exists.
+"""``cre diagnose STUDY.toml``: the diagnosis of a study, written to its results folder.
 
-The diagnosis engine lives in ``cre.diagnosis.command.run_diagnose(study,
-folder, progress=None) -> dict`` and returns the ``diagnosis.json`` contract
-(see :data:`CONTRACT`); this module only finds it, prepares the results
-folder, checks the answer's shape and writes it.
+The diagnosis itself is :func:`cre.commands.diagnose_study.run_diagnose`, which
+returns the ``diagnosis.json`` contract
+(:mod:`cre.commands.diagnosis_contract`); this module
+prepares the results folder, checks the answer's shape and writes it.
 """
 
 from __future__ import annotations
 
-import importlib
 import time
 from pathlib import Path
 
-from cre.io.results import ResultsFolder
-
-NOT_YET = "not available yet in this version"
-
-#: Top-level keys of diagnosis.json and the keys of each candidate.
-CONTRACT = {
-    "misfit": ("normalized", "noise_floor"),
-    "localization": ("patch", "share"),
-    "candidates": ("effect", "target", "misfit_after", "drop", "n_params", "parameters",
-                   "how_to_add"),
-}  # fmt: skip
-
-
-class DiagnosisUnavailable(ValueError):
-    """The diagnosis engine is not part of this installation."""
-
-
-def engine():
-    """``run_diagnose`` of :mod:`cre.diagnosis.command`, imported on demand.
-
-    Raises
-    ------
-    DiagnosisUnavailable
-        If the module is not there (an import error *inside* it is not hidden).
-    """
-    try:
-        module = importlib.import_module("cre.diagnosis.command")
-    except ModuleNotFoundError as exc:
-        if exc.name in ("cre.diagnosis", "cre.diagnosis.command"):
-            raise DiagnosisUnavailable(f"cre diagnose: {NOT_YET}") from None
-        raise
-    return module.run_diagnose
-
-
-def check_contract(result) -> None:
-    """Raise ValueError if ``result`` lacks a key of the ``diagnosis.json`` contract."""
-    if not isinstance(result, dict):
-        raise ValueError(f"the diagnosis returned {type(result).__name__}, not a dict")
-    for key, fields in CONTRACT.items():
-        if key not in result:
-            raise ValueError(f"the diagnosis has no {key!r}")
-        items = [result[key]] if key == "misfit" else result[key]
-        if not isinstance(items, list):
-            raise ValueError(f"the diagnosis's {key!r} is not a list")
-        for item in items:
-            if not isinstance(item, dict):
-                raise ValueError(f"a {key!r} entry of the diagnosis is not an object")
-            missing = [f for f in fields if f not in item]
-            if missing:
-                raise ValueError(f"a {key} entry of the diagnosis lacks {', '.join(missing)}")
+from cre.commands import diagnose_study
+from cre.commands.diagnosis_contract import check_contract
+from cre.commands.executor import open_loops
+from cre.commands.revise import check_revision_free, write_revision
+from cre.commands.updated_materials import read_updated_materials
+from cre.io.manifest import sha256_of
+from cre.io.results import ResultsFolder, check_outside, hold
+from cre.study import load_study
+from cre.util.limits import check_workload
 
 
 def diagnose(
@@ -88,18 +46,13 @@ def diagnose(
     is written with the suggested effect added; its path is
     ``result["revision"]["study"]``.
     """
-    run_diagnose = engine()
-    from cre.io.results import check_outside, hold
-    from cre.study import load_study
-
+    run_diagnose = diagnose_study.run_diagnose
     if workers is not None and workers < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
     study = load_study(study_path)
     path = Path(output or study.output)
     check_outside(path, study.inputs)
     if revise:
-        from cre.commands.revise import check_revision_free
-
         check_revision_free(study)  # before any work
     lock = hold(path)  # a second run into this folder is refused before any work
     try:
@@ -116,9 +69,6 @@ def diagnose(
 def _revise(study, path: Path, result: dict, echo) -> dict | None:
     """Write the next revision of ``study`` with the suggested candidate (see
     :mod:`cre.commands.revise`), and say how to update it."""
-    from cre.commands.revise import write_revision
-    from cre.commands.updated_materials import read_updated_materials
-
     index = result.get("suggested")
     if index is None:
         echo("cre diagnose: no effect is suggested, so no revision was written")
@@ -136,11 +86,6 @@ def _revise(study, path: Path, result: dict, echo) -> dict | None:
 def _diagnose(
     study, path: Path, run_diagnose, force, progress, workers, scheduler, reduced=None, echo=print
 ) -> dict:
-    from cre.commands.executor import open_loops
-    from cre.commands.updated_materials import read_updated_materials
-    from cre.io.manifest import sha256_of
-    from cre.util.limits import check_workload
-
     model = study.acoustic_model()
     if study.update is not None:
         check_workload(

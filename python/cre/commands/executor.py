@@ -38,26 +38,27 @@ from pathlib import Path
 
 import numpy as np
 
-from cre.commands.context import UpdateContext, build_context
-from cre.commands.worker_setup import Numerics, apply_numerics, die_with_parent, parent_numerics
+from cre.commands.context import UpdateContext
+from cre.commands.diagnose_study import projected_basis
+from cre.commands.worker_setup import parent_numerics
+from cre.commands.workers import (
+    fit_task,
+    forward_task,
+    init_process,
+    remember,
+    solve_chain,
+    stage1_task,
+    worker_context,
+    worker_model,
+)
+from cre.diagnosis.tasks import serial_fits
 from cre.fem.model import AcousticModel
 from cre.io.sweep import CHUNK, forward_sweep
-from cre.study import Study, load_study
-from cre.update import Stage1Point, stage1
+from cre.study import Study
+from cre.update import Stage1Point
 
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT = 10
-
-#: Studies and their models built in this process, by study path: each worker builds
-#: its own once.
-_MODELS: dict[str, tuple[Study, AcousticModel]] = {}
-
-#: Update contexts built in this process, by study path (on the models of _MODELS).
-_CONTEXTS: dict[str, UpdateContext] = {}
-
-#: Diagnosis problems built in this process, by study path and projected basis.
-_PROBLEMS: dict[tuple[str, str | None], tuple] = {}
-
 
 def chains(freqs: Sequence[float], length: int) -> list[list[float]]:
     """The stage-1 chains: consecutive runs of ``length`` frequencies, in order."""
@@ -65,85 +66,6 @@ def chains(freqs: Sequence[float], length: int) -> list[list[float]]:
         raise ValueError(f"the chain length must be at least 1, got {length}")
     freqs = [float(f) for f in freqs]
     return [freqs[i : i + length] for i in range(0, len(freqs), length)]
-
-
-def _key(study: str) -> str:
-    return str(Path(study).resolve())
-
-
-def worker_model(study: str) -> tuple[Study, AcousticModel]:
-    """The study and its model in this process, built on first use."""
-    key = _key(study)
-    if key not in _MODELS:
-        loaded = load_study(key)
-        _MODELS[key] = (loaded, loaded.acoustic_model())
-    return _MODELS[key]
-
-
-def worker_context(study: str) -> UpdateContext:
-    """The update context of ``study`` in this process, built on first use."""
-    key = _key(study)
-    if key not in _CONTEXTS:
-        loaded, model = worker_model(key)
-        _CONTEXTS[key] = build_context(loaded, model=model)
-    return _CONTEXTS[key]
-
-
-def solve_chain(
-    ctx: UpdateContext,
-    freqs: Sequence[float],
-    done: Mapping[float, Stage1Point] | None = None,
-    on_point: Callable[[Stage1Point], None] | None = None,
-) -> list[Stage1Point]:
-    """Stage 1 over one chain, reusing the points in ``done`` exactly as computed."""
-    idx = ctx.index(freqs)
-    result = stage1(ctx.functional, ctx.freqs[idx], ctx.measured.frf[idx],
-                    ctx.nominal_start(freqs[0]), done=done, on_point=on_point)  # fmt: skip
-    return result.points
-
-
-def stage1_task(study: str, freqs: list[float], done: dict) -> list[Stage1Point]:
-    """A chain of stage 1 on a worker (see :func:`solve_chain`)."""
-    return solve_chain(worker_context(study), freqs, done)
-
-
-def forward_task(study: str, freqs: np.ndarray, admittance: dict, positions: np.ndarray,
-                 names: Sequence[str]) -> np.ndarray:  # fmt: skip
-    """Model FRFs (n_freqs, n_loads, n_sensors) at ``positions`` (m) on a worker.
-
-    ``admittance`` maps patches to their values at ``freqs`` (arrays), so that
-    no function has to travel to the worker.
-    """
-    loaded, model = worker_model(study)
-    return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance, names,
-                         chunk=len(freqs), openings=loaded.openings).values  # fmt: skip
-
-
-def worker_problem(study: str, projected=None):
-    """The diagnosis problem of ``study`` in this process (on the projected reduced basis
-    when given, else full order), with its nominal state; built on first use."""
-    from cre.diagnosis.command import problem_from_study
-
-    key = (_key(study), None if projected is None else projected.token)
-    if key not in _PROBLEMS:
-        loaded, model = worker_model(study)
-        pb, state, _ = problem_from_study(loaded, reduced=False, model=model,
-                                          projected=projected)  # fmt: skip
-        _PROBLEMS[key] = (pb, state)
-    return _PROBLEMS[key][0]
-
-
-def fit_task(study: str, projected, state, task):
-    """One candidate fit of the diagnosis on a worker (see :mod:`cre.diagnosis.tasks`)."""
-    from cre.diagnosis.tasks import run_fit
-
-    return run_fit(worker_problem(study, projected), state, task)
-
-
-def _init_process(study: str, numerics: Numerics, threads: int, parent: int) -> None:
-    die_with_parent(parent)
-    apply_numerics(numerics, threads)
-    worker_model(study)
 
 
 def _cores() -> int:
@@ -232,11 +154,8 @@ class FrequencyLoops:
 
         Workers rebuild ``problem`` from the study, on the projected operators
         of its reduced basis if it has one, so ``problem`` must be the study's
-        (:func:`cre.diagnosis.command.problem_from_study`).
+        (:func:`cre.commands.diagnose_study.problem_from_study`).
         """
-        from cre.diagnosis.command import projected_basis
-        from cre.diagnosis.tasks import serial_fits
-
         if self.executor is None:
             return serial_fits(problem, state, tasks, done)
         # One projected basis per problem, basis size and covered points (the basis may
@@ -281,9 +200,7 @@ def open_loops(
         The update context already built in this process on ``model``.
     """
     path = str(study.path)
-    _MODELS[_key(path)] = (study, model)
-    if ctx is not None:
-        _CONTEXTS[_key(path)] = ctx
+    remember(path, study, model, ctx)
     if scheduler:
         with _dask_executor(path, scheduler) as (executor, label):
             yield FrequencyLoops(path, executor, label)
@@ -297,7 +214,7 @@ def open_loops(
     setup = (path, numerics, threads, os.getpid())
     spawn = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(
-        workers, mp_context=spawn, initializer=_init_process, initargs=setup
+        workers, mp_context=spawn, initializer=init_process, initargs=setup
     ) as pool:
         yield FrequencyLoops(path, pool, f"{workers} local processes, {threads} thread(s) each")
 
@@ -310,6 +227,7 @@ def _dask_executor(study: str, address: str):
         raise ValueError(
             '--scheduler needs Dask distributed: pip install "dask[distributed]"'
         ) from None
+    # Dask is optional: its plugin is imported only when a cluster is used.
     from cre.commands.dask_plugin import CreWorkerSetup, threads_per_worker
 
     try:

@@ -21,8 +21,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from cre import __version__
-from cre.commands.diagnose import check_contract
+from cre.commands.diagnosis_contract import check_contract
 from cre.commands.report_html import esc, figure_png, image, num, page, table
+from cre.commands.report_viewer import viewer
 from cre.io.manifest import check_files
 from cre.io.results import ResultsFolder
 
@@ -297,8 +298,6 @@ def section_diagnosis(diagnosis: dict | None, where: Path | None = None, root=No
         return ("<h2>Where it fails, what is missing</h2><p>No diagnosis in this folder: "
                 "<code>cre diagnose STUDY.toml</code> writes <code>diagnosis.json</code> "
                 "beside the update.</p>")  # fmt: skip
-    from cre.commands.report_viewer import viewer
-
     out = ["<h2>Where it fails, what is missing</h2>", _answer_box(diagnosis)]
     if where is not None and root is not None and where != root:
         out.append(f"<p class='small'>The diagnosis of revision <code>{esc(where.name)}</code>; "

@@ -17,6 +17,7 @@ import os
 import re
 from pathlib import Path
 
+from cre.admittance import get_model
 from cre.diagnosis.forms import material_edit
 from cre.study import Study, StudyError, load_study
 from cre.study.revise import ReviseError, revise_text
@@ -59,8 +60,6 @@ def _material_edits(study: Study, updated, edits: list[dict]) -> list[dict]:
     """The materials' values of the update, for those the candidate does not set itself."""
     if updated is None:
         return []
-    from cre.admittance import get_model
-
     done = {e["name"] for e in edits if e["op"] == "material"}
     fixed = {"thickness", "top_thickness", "bottom_thickness", "air_gap_thickness"}
     out = []

@@ -24,6 +24,10 @@ import numpy as np
 from cre.commands.context import UpdateContext, build_context
 from cre.commands.executor import chains, open_loops
 from cre.commands.source_gains import source_gains
+from cre.commands.stage1_records import point_from_record, point_record
+from cre.commands.update_outputs import write_outputs
+from cre.commands.update_reduced import reduced_update
+from cre.diagnosis.basis_choice import choose
 from cre.io.results import CHECKPOINTS, ResultsError, ResultsFolder, check_outside, hold
 from cre.study import load_study
 from cre.study.checks import check_study_passive
@@ -51,16 +55,6 @@ class UpdateOptions:
     #: (False), or on whichever is estimated cheaper (None, see
     #: :mod:`cre.diagnosis.basis_choice`).
     reduced: bool | None = None
-
-
-def point_record(p: Stage1Point) -> dict:
-    """A stage-1 point as JSON (unknown, non-finite values as null; floats exact)."""
-    return p.to_dict()
-
-
-def point_from_record(d: dict) -> Stage1Point:
-    """Inverse of :func:`point_record`."""
-    return Stage1Point.from_dict(d)
 
 
 def fingerprint(ctx: UpdateContext, chain: int, reduced: bool = False) -> dict:
@@ -272,14 +266,10 @@ def update(study_path: str | Path, options: UpdateOptions, echo=print) -> dict:
 
 
 def _update(study, output: Path, options: UpdateOptions, echo) -> dict:
-    from cre.commands.update_outputs import write_outputs
-
     ctx = build_context(study)
     band = ctx.raw.freqs[(ctx.raw.freqs >= ctx.freqs.min()) & (ctx.raw.freqs <= ctx.freqs.max())]
     check_study_passive(study, np.concatenate([ctx.freqs, band]))  # and the forward check's
     # On the full order or a reduced basis: the user's choice, else the cheaper by estimate.
-    from cre.diagnosis.basis_choice import choose
-
     reduced, _ = choose(ctx.functional, ctx.freqs, "update", options.reduced)
     check_workload(ctx.model, len(ctx.freqs), kind="update", reduced=reduced, echo=echo)
     # The nominal models must be usable at every frequency before the folder is made.
@@ -371,8 +361,6 @@ def fit_notes(fits: dict[str, list[ModelFit]]) -> list[str]:
 def _reduced(ctx: UpdateContext, chain: int, echo):
     """The reduced update (:func:`cre.commands.update_reduced.reduced_update`) and
     the seconds its stage-2 fits took."""
-    from cre.commands.update_reduced import reduced_update
-
     spent = [0.0]
 
     def fit_all(s1, previous):

@@ -11,6 +11,7 @@ import numpy as np
 
 from cre import __version__
 from cre.commands.context import UpdateContext
+from cre.commands.stage1_records import point_record
 from cre.io.manifest import sha256_of
 from cre.io.measurements import Measurements
 from cre.io.results import ResultsFolder
@@ -75,8 +76,6 @@ def summary_of(ctx, s1: Stage1Result, fits: dict[str, list[ModelFit]], check, mi
             "table": comparison_table(ranked),
         }
     fwd = None if check is None else _forward_summary(ctx, check)
-    from cre.commands.update import point_record
-
     return {
         "cre_version": __version__,
         "study": str(ctx.study.path),

@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from cre.reduced.shift import ShiftedSolver
 from cre.util.limits import solve_cost
 
 #: Passes over the frequencies of a diagnosis: screening (a smooth wall law per
@@ -107,8 +108,6 @@ def _timed_full(functional, frequency: float) -> float:
 def _timed_solve(model) -> float:
     """Seconds of one solve with the real shifted factor (factorization amortized
     over the basis' solves: it is one of them)."""
-    from cre.reduced.shift import ShiftedSolver
-
     t0 = time.perf_counter()
     solver = ShiftedSolver(model, -1.0)
     t_factor = time.perf_counter() - t0

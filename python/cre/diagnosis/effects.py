@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cre.diagnosis.forms import edit_lines, gain_edit, loss_factor_edit, number, temperature_edit
 from cre.diagnosis.problem import ModelState, Problem
 from cre.diagnosis.settings import Resolution
 
@@ -156,8 +157,6 @@ class Effect:
 
     def how_to_add(self, values: dict[str, float]) -> str:
         """The study-file lines and the Python call that add this effect."""
-        from cre.diagnosis.forms import edit_lines
-
         return edit_lines(self.study_edits(values)) + "\n# or: " + self.api_call(values)
 
     def describe(self, values: dict[str, float]) -> str:
@@ -168,8 +167,6 @@ class Effect:
 
     def api_call(self, values: dict[str, float]) -> str:
         """The Python call that adds this effect (values to the digits the study form has)."""
-        from cre.diagnosis.forms import number
-
         args = f"{self.target!r}, " if self.target else ""
         return (f"history.add(cre.diagnosis.{type(self).__name__}({args.rstrip(', ')}), "
                 f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
@@ -264,8 +261,6 @@ class SoundSpeed(Effect):
         return problem.model.fluid.sound_speed * np.sqrt(1.0 + values["temperature_change"] / t0)
 
     def study_edits(self, values):
-        from cre.diagnosis.forms import temperature_edit
-
         return [temperature_edit(values["temperature_change"])]
 
 
@@ -298,8 +293,6 @@ class BulkDamping(Effect):
         return _ratio(abs(values["loss_factor"]), resolution.loss_factor)
 
     def study_edits(self, values):
-        from cre.diagnosis.forms import loss_factor_edit
-
         return [loss_factor_edit(values["loss_factor"])]
 
 
@@ -367,8 +360,6 @@ class SourceGain(Effect):
         )
 
     def study_edits(self, values):
-        from cre.diagnosis.forms import gain_edit
-
         mags = [v for k, v in values.items() if k.startswith("magnitude")]
         phs = [v for k, v in values.items() if k.startswith("phase")]
         return [gain_edit(i, m * np.exp(1j * np.deg2rad(p)))

@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from cre.diagnosis.effects import Effect, StateDerivative
+from cre.diagnosis.forms import material_edit
 from cre.diagnosis.problem import ModelState, Problem
 from cre.diagnosis.walls import AdmittanceModelFor
 
@@ -201,8 +202,6 @@ class WithMaterials(Effect):
     def study_edits(self, values):
         """The candidate's form, then each re-fitted material's values (its
         current model first, :func:`cre.diagnosis.forms.material_edit`)."""
-        from cre.diagnosis.forms import material_edit
-
         out = list(self.effect.study_edits(self.own_values(values)))
         for m in self.materials:
             own = {p.name: values[f"{m.target}.{p.name}"] for p in m.parameters}

@@ -18,6 +18,7 @@ import numpy as np
 
 from cre.admittance.hole import hole_admittance_and_derivative
 from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative
+from cre.diagnosis.forms import edit_lines, leak_edit
 from cre.diagnosis.leak_scan import scan_holes
 from cre.diagnosis.problem import ModelState, Problem
 from cre.fem.patch_geometry import grid_points, points_near
@@ -148,14 +149,10 @@ class Leak(Effect):
                 f"through {self.length * 1e3:g} mm of wall)")  # fmt: skip
 
     def study_edits(self, values) -> list[dict]:
-        from cre.diagnosis.forms import leak_edit
-
         self._check_located()
         return [leak_edit(self.target, values["area"], self.length, self.position)]
 
     def how_to_add(self, values):
-        from cre.diagnosis.forms import edit_lines
-
         return edit_lines(self.study_edits(values)) + "\n# or: " + self.api_call(values)
 
     def api_call(self, values):

@@ -15,6 +15,12 @@ from dataclasses import replace
 import numpy as np
 
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain, StateDerivative
+from cre.diagnosis.fitting import fit_effect
+from cre.diagnosis.joint import WithMaterials
+from cre.diagnosis.position import screen_sensors
+from cre.diagnosis.screening import screen_smooth
+from cre.diagnosis.tasks import FitTask, run_tasks
+from cre.diagnosis.walls import Absorber, Panel, SmoothWall, wall_candidates
 
 #: Effects that multiply the state (the air, the source strength): applied last.
 _MULTIPLIERS = (SoundSpeed, BulkDamping, SourceGain)
@@ -141,9 +147,6 @@ def temperature_with_wall(problem, state, patch: str, grid=None, iterations: int
     fitted on ``patch``, warm-started from the neighbouring temperature; returns
     the temperature changes of the two deepest minima of that profile, K.
     """
-    from cre.diagnosis.fitting import fit_effect
-    from cre.diagnosis.walls import SmoothWall
-
     air = SoundSpeed()
     p = air.parameters[0]
     grid = np.arange(p.lower, p.upper + 1e-9, 2 * air.SCAN_STEP) if grid is None else grid
@@ -172,10 +175,6 @@ def temperature_with_wall(problem, state, patch: str, grid=None, iterations: int
 def pair_scans(problem, state, walls, joint, runner, n_walls: int = 1) -> list:
     """Fits of an absorber or a panel on the walls that explain most, together with
     the air's temperature, started from :func:`temperature_with_wall`."""
-    from cre.diagnosis.joint import WithMaterials
-    from cre.diagnosis.tasks import FitTask, run_tasks
-    from cre.diagnosis.walls import Absorber, Panel
-
     at = state
     if joint is not None and joint[2] is not None:
         # The scan with the nominal materials: an update without the effects may have
@@ -220,12 +219,6 @@ def second_round(
     if ``joint`` (``(materials, current, nominal)``) is given, from where the
     two fits left them. Returns the fits of the pairs.
     """
-    from cre.diagnosis.joint import WithMaterials
-    from cre.diagnosis.position import screen_sensors
-    from cre.diagnosis.screening import screen_smooth
-    from cre.diagnosis.tasks import FitTask, run_tasks
-    from cre.diagnosis.walls import wall_candidates
-
     if not candidates or candidates[0].normalized < 2.0:
         return []
     firsts = [

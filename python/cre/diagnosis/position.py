@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative, _ratio
+from cre.diagnosis.forms import edit_lines, sensor_offset_edit
 from cre.diagnosis.moved import (
     add_position_corrections,
     distance_to_boundary,
@@ -108,13 +109,9 @@ class SensorPosition(_Moved):
         return np.zeros_like(problem.functional.sensors)
 
     def study_edits(self, values):
-        from cre.diagnosis.forms import sensor_offset_edit
-
         return [sensor_offset_edit(self.name, [values[p.name] for p in self.parameters])]
 
     def how_to_add(self, values):
-        from cre.diagnosis.forms import edit_lines
-
         where = ", ".join(f"{v:.4g}" for v in self.corrected(values))
         return (
             edit_lines(self.study_edits(values))

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from cre.admittance.openings import opening_walls, point_openings
+from cre.diagnosis.moved import moved_functional
 from cre.functional import CreFunctional, CreResult
 from cre.reduced import ReducedCreFunctional
 
@@ -279,8 +280,6 @@ class Problem:
         :mod:`cre.diagnosis.moved`). The last few are kept."""
         if not state.moved:
             return self.functional
-        from cre.diagnosis.moved import moved_functional
-
         key = (
             "moved",
             _bytes(state.sensor_offset),

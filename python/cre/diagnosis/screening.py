@@ -21,6 +21,8 @@ from cre.diagnosis.effects import Effect
 from cre.diagnosis.fitting import objective
 from cre.diagnosis.free_wall import smooth_key
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
+from cre.diagnosis.tasks import FitTask, serial_fits
+from cre.diagnosis.walls import SmoothWall
 
 
 @dataclass
@@ -128,9 +130,6 @@ def screen_smooth(
     patch group) as the start of its free-wall fit (:mod:`cre.diagnosis.free_wall`).
     ``fits``: the runner of the fits (default serial, see :mod:`cre.diagnosis.tasks`).
     """
-    from cre.diagnosis.tasks import FitTask, serial_fits
-    from cre.diagnosis.walls import SmoothWall
-
     f_c = float(np.sqrt(problem.freqs.min() * problem.freqs.max()))
     walls = []
     for p in patches:

@@ -18,8 +18,10 @@ import scipy.optimize as so
 
 from cre.admittance import AdmittanceModel, ValidityRangeWarning, get_model, panel_model
 from cre.diagnosis.effects import Effect, EffectParameter, StateDerivative, _ratio
+from cre.diagnosis.forms import leak_edit, material_edit, number
 from cre.diagnosis.free_wall import free_admittance
 from cre.diagnosis.leak import leak_admittance_and_derivative
+from cre.diagnosis.leak_effect import Leak
 from cre.diagnosis.problem import Problem
 
 _N_STARTS = 12
@@ -155,8 +157,6 @@ class ModelWall(WallEffect):
 
     def _material_values(self, name: str, values) -> dict:
         """The keys of the ``[[material]]`` table of this wall at ``values``."""
-        from cre.diagnosis.forms import number
-
         fixed = next(iter(self.models.values())).fixed
         thick = {p: m.fixed.get("thickness") for p, m in self.models.items()}
         table = {"name": name, "patches": list(self.patches), "models": [self.model_name]}
@@ -237,14 +237,10 @@ class AdmittanceModelFor(ModelWall):
         return set(self.patches) == set(problem.functional.materials.get(self.target, ()))
 
     def study_edits(self, values):
-        from cre.diagnosis.forms import material_edit
-
         free = {k: v for k, v in values.items() if k not in ("thickness", "air_gap_thickness")}
         return [material_edit(self.target, self.model_name, free)]
 
     def api_call(self, values):
-        from cre.diagnosis.forms import number
-
         return (f"history.add(cre.diagnosis.AdmittanceModelFor({self.target!r}, models), "
                 f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
 
@@ -290,13 +286,9 @@ class SpreadLeak(WallEffect):
         return a[:, None], da[:, None, None]
 
     def study_edits(self, values):
-        from cre.diagnosis.forms import leak_edit
-
         return [leak_edit(self.target, values["area"], self.length)]
 
     def api_call(self, values):
-        from cre.diagnosis.forms import number
-
         return (f"history.add(cre.diagnosis.SpreadLeak({self.target!r}, length={self.length:g}),"
                 f" {{'area': {number(values['area'])!r}}})")  # fmt: skip
 
@@ -348,8 +340,6 @@ class SmoothWall(WallEffect):
 def wall_candidates(problem: Problem, patches: Sequence[str]) -> list[Effect]:
     """Absorber, panel, a hole at a place and a leak spread over the patch, on each
     of ``patches``."""
-    from cre.diagnosis.leak_effect import Leak
-
     out: list[Effect] = []
     for p in patches:
         out += [Absorber(p), Panel(p), Leak(p), SpreadLeak(p)]

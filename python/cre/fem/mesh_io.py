@@ -24,6 +24,7 @@ import numpy as np
 
 from cre.fem.mesh_check import MeshError, check_mesh
 from cre.fem.mesh_data import MeshData
+from cre.util.units import UnitError, length_factor
 
 #: Volume cell types (meshio names) read for each dimension.
 VOLUME_TYPES = {3: ("tetra", "tetra10"), 2: ("triangle", "triangle6")}
@@ -271,8 +272,6 @@ def read_mesh(path: str | Path, unit: str = "m") -> MeshData:
 def _metres_per(unit: str, source: str) -> float:
     if unit == "m":  # the default: no need to build pint's registry
         return 1.0
-    from cre.util.units import UnitError, length_factor
-
     try:
         return length_factor(unit)
     except UnitError as exc:

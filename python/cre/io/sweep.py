@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cre.admittance.openings import opening_walls, point_openings
 from cre.fem.forward import FrequencyResponse, frequency_response
 from cre.fem.model import AcousticModel
 from cre.io.csv_pair import write_csv_pair
@@ -39,8 +40,6 @@ def forward_sweep(
     of one value per frequency of ``freqs`` (m/(Pa·s)). ``openings``: holes
     of the model (:mod:`cre.admittance.openings`), at a place or spread over a patch.
     """
-    from cre.admittance.openings import opening_walls, point_openings
-
     freqs = np.asarray(freqs, dtype=float).ravel()
     parts = []
     for start in range(0, len(freqs), chunk):

@@ -21,6 +21,7 @@ from cre.fem.mesh_data import MeshData
 from cre.io.csv_pair import SENSOR_COLUMNS, number_field
 from cre.plan.cavity import inside, wall_distance
 from cre.study.plan import Exclusion
+from cre.util import units
 
 #: More candidates than this make the plan slow for nothing (a denser grid than
 #: a microphone's own size); the message asks for a larger spacing.
@@ -147,8 +148,6 @@ def read_positions(path: str | Path, dim: int, length_unit: str = "m") -> Positi
     CandidateError
         Naming the file, the line and the column.
     """
-    from cre.util import units
-
     path = Path(path)
     if not path.is_file():
         raise CandidateError(f"{path}: file not found")

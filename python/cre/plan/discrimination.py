@@ -33,6 +33,7 @@ from cre.diagnosis.fitting import fit_effect
 from cre.diagnosis.problem import Problem
 from cre.plan.candidates import Positions
 from cre.plan.hypotheses import Hypothesis, make_hypothesis
+from cre.plan.identification import layout_functional
 from cre.plan.information import PRIOR, whiten
 from cre.plan.intervals import state_pressures
 from cre.plan.problem import PlanProblem
@@ -252,8 +253,6 @@ def cre_separation(
     order : list of (int, int), optional
         The ordered pairs (default: all).
     """
-    from cre.plan.identification import layout_functional
-
     n = len(hypotheses)
     order = order or [(a, b) for a in range(n) for b in range(n) if a != b]
     rivals = rivals or {p: hypotheses[p[1]] for p in order}

@@ -31,6 +31,7 @@ from cre.plan.problem import PlanProblem
 from cre.plan.response import FullOrderResponse, unknown_derivative
 from cre.plan.selection import Selection, select
 from cre.plan.target import TARGETS, material_models, model_derivative, nominal_fits
+from cre.reduced import ReducedCreFunctional
 from cre.reduced.blas import one_blas_thread
 
 CRITERIA = ("D", "A")
@@ -306,8 +307,6 @@ def layout_functional(problem: PlanProblem, rows, sigma):
     )
     r = problem.beta / (1 + problem.beta)
     if problem.is_reduced:
-        from cre.reduced import ReducedCreFunctional
-
         return ReducedCreFunctional(*args, sigma=sigma[rows], r=r, basis=problem.functional.basis)
     return CreFunctional(*args, sigma=sigma[rows], r=r)
 
@@ -368,8 +367,6 @@ def _full_order_check(problem: PlanProblem, rows, derivative, sampled) -> dict:
 
 def _frequencies(problem, s2, sigma, beta, rows, k, kind, plan_prediction, models):
     """``k`` of the frequencies that inform the stage-2 parameters most, with the plan."""
-    from cre.plan.intervals import stage2_intervals
-
     n_f = len(problem.freqs)
     if k > n_f:
         raise ValueError(f"--frequencies {k}: only {n_f} frequencies to choose from")

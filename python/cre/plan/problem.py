@@ -14,13 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cre.diagnosis.problem import ModelState
+from cre.diagnosis.problem import ModelState, Problem
 from cre.fem.model import AcousticModel
 from cre.fem.sources import NEAR_SOURCE_DIAMETERS, point_sources
+from cre.functional import CreFunctional
 from cre.io.measurements import Measurements
 from cre.plan.candidates import Positions, file_candidates, grid_candidates
 from cre.plan.noise import NoiseModel, noise_model
 from cre.plan.response import FullOrderResponse, ReducedResponse
+from cre.reduced import ReducedCreFunctional, build_basis
 from cre.study import Study, StudyError
 from cre.study.unknowns import Unknown, unknowns_of
 
@@ -120,9 +122,6 @@ class PlanProblem:
         StudyError
             If the study has no measurements at every planned frequency.
         """
-        from cre.diagnosis.problem import Problem
-        from cre.functional import CreFunctional
-
         m = self.measured
         if m is None or len(m.freqs) != len(self.freqs):
             raise StudyError(
@@ -137,8 +136,6 @@ class PlanProblem:
         )
         kw = dict(sigma=m.sigma, r=self.beta / (1 + self.beta), sensor_names=m.sensors)
         if self.is_reduced:
-            from cre.reduced import ReducedCreFunctional
-
             fx = ReducedCreFunctional(*args, basis=self.functional.basis, **kw)
         else:
             fx = CreFunctional(*args, **kw)
@@ -235,8 +232,6 @@ def plan_problem(
     )
     functional = None
     if reduced:
-        from cre.reduced import ReducedCreFunctional, build_basis
-
         measured_points = np.vstack(
             [kept.points, *([current.points] if current is not None else [])]
         )

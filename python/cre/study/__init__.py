@@ -85,9 +85,12 @@ from cre.diagnosis.settings import DiagnosisSettings
 from cre.fem.fluid import Fluid
 from cre.fem.mesh_check import MeshError, check_patch_names
 from cre.fem.mesh_data import MeshData
+from cre.fem.mesh_io import MESH_UNITS, read_mesh
+from cre.fem.model import AcousticModel
 from cre.fem.sources import LoadCase, PatchVelocity, PointSource, Source
 from cre.io.measurement_files import read_measurements
 from cre.io.measurements import CONVENTIONS, FRF_UNITS, Measurements
+from cre.study.checks import nominal_activity
 from cre.study.diagnosis import read_diagnosis
 from cre.study.effects import (
     Revision,
@@ -106,6 +109,7 @@ from cre.study.schema import (
     read_material,
     read_sensors,
 )
+from cre.util import units
 
 __all__ = [
     "Excitation",
@@ -358,8 +362,6 @@ class Study:
     def acoustic_model(self):
         """The study's :class:`cre.fem.model.AcousticModel` (mesh, element order, fluid),
         assembled."""
-        from cre.fem.model import AcousticModel
-
         return AcousticModel(self.mesh, order=self.order, fluid=self.fluid)
 
     def read_measurements(self) -> Measurements:
@@ -407,8 +409,6 @@ class Study:
 
 
 def _read_mesh(doc: Document, mesh_table: Table, path: Path, unit: str = "m") -> MeshData:
-    from cre.fem.mesh_io import read_mesh
-
     try:
         return read_mesh(path, unit=unit)
     except MeshError as exc:
@@ -456,8 +456,6 @@ def load_study(path: str | Path) -> Study:
     order = mesh_t.raw("order") if "order" in mesh_t else 2
     if order not in (1, 2) or isinstance(order, bool):
         raise mesh_t.error("order", f"must be 1 or 2, got {order!r}")
-    from cre.fem.mesh_io import MESH_UNITS
-
     unit = mesh_t.string("unit", default="m")
     if unit not in MESH_UNITS:
         raise mesh_t.error("unit", f"must be {', '.join(map(repr, MESH_UNITS))}, got {unit!r}")
@@ -560,8 +558,6 @@ def load_study(path: str | Path) -> Study:
 
 def _measurement_units(m: Table) -> dict:
     """``convention``, ``length_unit`` and ``frf_unit`` of ``[measurements]``, checked."""
-    from cre.util import units
-
     convention = m.string("convention", default="e+jwt")
     if convention not in CONVENTIONS:
         allowed = " or ".join(map(repr, CONVENTIONS))
@@ -582,8 +578,6 @@ def _measurement_units(m: Table) -> dict:
 
 def _check_passive(doc: Document, materials, fluid, update, forward) -> None:
     """The nominal models must be passive at the study's frequencies (see cre.study.checks)."""
-    from cre.study.checks import nominal_activity
-
     band = [*(update.frequencies if update else ()), *(forward.frequencies or ())]
     found = nominal_activity(materials, fluid, band)
     if found is not None:

@@ -18,6 +18,7 @@ import numpy as np
 
 from cre.admittance.passivity import active_frequencies, passive_bounds
 from cre.fem.fluid import Fluid
+from cre.study.schema import StudyError, key_lines, show
 
 __all__ = ["NominalActivity", "check_study_passive", "nominal_activity"]
 
@@ -120,8 +121,6 @@ def nominal_activity(materials: Sequence, fluid: Fluid, freqs) -> NominalActivit
 def check_study_passive(study, freqs) -> None:
     """Raise :class:`cre.study.StudyError` (file, line, key) if a nominal model of
     ``study`` is active at some of ``freqs`` (Hz): the frequencies a command solves at."""
-    from cre.study.schema import StudyError, key_lines, show
-
     found = nominal_activity(study.materials, study.fluid, freqs)
     if found is None:
         return

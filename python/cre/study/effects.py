@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance.openings import Opening, position_problem
+from cre.fem.mesh_check import MeshError, check_patch_names
 from cre.fem.mesh_data import MeshData
 from cre.study.schema import Document, Key, StudyError, Table, key_lines
 
@@ -76,8 +77,6 @@ def read_leak(doc: Document, key: Key, value, mesh: MeshData, driven: Iterable[s
     ``driven``: the patches of the excitation; ``fitted``: the materials'
     patches (a spread leak cannot share one).
     """
-    from cre.fem.mesh_check import MeshError, check_patch_names
-
     t = doc.table(key, value, LEAK_KEYS)
     patch = t.string("patch", required=True)
     try:

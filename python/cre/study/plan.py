@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cre.study.schema import Document, Table, frequencies
+from cre.util import units
 
 PLAN_KEYS = (
     "spacing",
@@ -137,8 +138,6 @@ def read_plan(doc: Document, value, dim: int, patches) -> PlanSettings:
     if "length_unit" in t and "candidates" not in t:
         raise t.error("length_unit", "only goes with candidates (a CSV of positions)")
     if length_unit != "m":
-        from cre.util import units
-
         try:
             units.length_factor(length_unit)
         except units.UnitError as exc:

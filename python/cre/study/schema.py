@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cre.admittance import get_model
 from cre.util.limits import MAX_FREQUENCIES, grid_size
 
 if sys.version_info >= (3, 11):
@@ -204,8 +205,6 @@ def read_material(doc: Document, key: Key, value, known_models: Iterable[str]) -
     two-layer models, ``air_gap`` for ``*-air-gap`` models), and the nominal
     ``parameters`` against the first model.
     """
-    from cre.admittance import get_model
-
     t = doc.table(key, value, ("name", "patches", "models", "thickness", "top_thickness",
                                "air_gap", "parameters"))  # fmt: skip
     name = t.string("name", required=True)

@@ -1,7 +1,7 @@
 """The full ``cre demo``: a cabin whose measurements hide an effect the model
 lacks, found and added, with the error falling across revisions.
 
-Steps (each a function of :class:`cre.demo.DemoRun`):
+Steps (each a function of :class:`cre.commands.demo_run.DemoRun`):
 
 1. :func:`write_study` — the built-in 3D cabin with its driver's seat as the
    user's model (``study.toml``: the seat as a two-layer Wilson build-up at the
@@ -22,13 +22,26 @@ import json
 
 import numpy as np
 
-from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, SEAT_TOP_THICKNESS, get_model
-from cre.demo import DemoRun
+from cre.admittance import (
+    BACKREST_THICKNESS,
+    CUSHION_THICKNESS,
+    SEAT_TOP_THICKNESS,
+    get_model,
+    seat_model,
+)
+from cre.commands.demo_run import DemoRun
+from cre.commands.diagnose import diagnose
+from cre.commands.report import report
+from cre.commands.revise import revision_path, write_revision
+from cre.commands.update import UpdateOptions, update
+from cre.commands.updated_materials import read_updated_materials
+from cre.fem.forward import frequency_response
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.fem.mesh_io import write_mesh
 from cre.fem.model import AcousticModel
 from cre.io.csv_pair import write_csv_pair
 from cre.io.measurements import Measurements
+from cre.study import load_study
 
 #: The reference seat (paper Table 3, "measured") and the hidden headliner.
 SEAT_TRUTH = {
@@ -80,9 +93,6 @@ r = 0.5
 
 def write_study(run: DemoRun) -> None:
     """Mesh, synthetic measurements and ``study.toml`` in ``<folder>/study``."""
-    from cre.admittance import seat_model
-    from cre.fem.forward import frequency_response
-
     mesh_size, order, step = STORY_SETTINGS[run.quick]
     folder = run.folder.path / "study"
     folder.mkdir(parents=True, exist_ok=True)
@@ -121,8 +131,6 @@ def write_study(run: DemoRun) -> None:
 
 
 def _update(run: DemoRun, study, name: str) -> dict:
-    from cre.commands.update import UpdateOptions, update
-
     out = run.folder.path / name
     options = UpdateOptions(output=out, progress=run.progress, force=run.force)
     data = update(study, options, echo=lambda s: None)
@@ -138,8 +146,6 @@ def update_revision(run: DemoRun) -> None:
 
 def diagnose_revision(run: DemoRun) -> None:
     """``cre diagnose`` beside revision 1."""
-    from cre.commands.diagnose import diagnose
-
     out = run.folder.path / "rev1-nominal"
     data = diagnose(run.files["study"], output=out, progress=None, force=run.force)
     run.files["diagnosis"] = out / "diagnosis.json"
@@ -155,10 +161,6 @@ def diagnose_revision(run: DemoRun) -> None:
 def add_suggestion(run: DemoRun) -> None:
     """Write the suggested effect into revision 2 of the study (as ``cre diagnose
     --revise`` does, with the update's material values) and update it again."""
-    from cre.commands.revise import revision_path, write_revision
-    from cre.commands.updated_materials import read_updated_materials
-    from cre.study import load_study
-
     data = json.loads(run.files["diagnosis"].read_text())
     if data.get("suggested") is None:
         return
@@ -176,8 +178,6 @@ def add_suggestion(run: DemoRun) -> None:
 
 def write_report(run: DemoRun) -> None:
     """The HTML report of every revision."""
-    from cre.commands.report import report
-
     run.files["report"] = report(run.folder.path)
     run.echo(f"report: {run.files['report']}")
 

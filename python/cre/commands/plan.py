@@ -24,7 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cre.io.results import ResultsFolder, check_outside, hold
 from cre.plan.candidates import Positions, read_positions
+from cre.plan.discrimination import plan_discrimination
+from cre.plan.hypotheses import hypotheses_of
+from cre.plan.identification import plan_identification
+from cre.plan.picture import plan_figure
+from cre.plan.problem import plan_problem
 from cre.study import StudyError, load_study
 
 #: Random layouts scored beside the plan.
@@ -82,9 +88,6 @@ def plan(study_path: str | Path, options: PlanOptions) -> Path:
         Every error of the inputs, as one line (StudyError, CandidateError,
         NoiseModelError, HypothesisError, ResultsError are all ValueErrors).
     """
-    from cre.io.results import ResultsFolder, check_outside, hold
-    from cre.plan.problem import plan_problem
-
     study = load_study(study_path)
     n = options.microphones or study.plan.microphones
     if n is None:
@@ -141,8 +144,6 @@ class _Result:
 
 
 def _identify(problem, options: PlanOptions, n: int, information: str) -> _Result:
-    from cre.plan.identification import plan_identification
-
     p = plan_identification(
         problem,
         n,
@@ -200,9 +201,6 @@ def _identify(problem, options: PlanOptions, n: int, information: str) -> _Resul
 
 
 def _discriminate(problem, options: PlanOptions, n: int, information: str) -> _Result:
-    from cre.plan.discrimination import plan_discrimination
-    from cre.plan.hypotheses import hypotheses_of
-
     hyps = hypotheses_of(problem, options.discriminate)
     p = plan_discrimination(problem, hyps, n, information=information,
                             n_random=options.n_random, seed=options.seed)  # fmt: skip
@@ -240,8 +238,6 @@ def _prediction_dict(pred, nominal, rho_c) -> dict:
 
 
 def _write(folder, problem, result: _Result) -> dict[str, Path]:
-    from cre.plan.picture import plan_figure
-
     files = {}
     layout = result.layout
     rows = [[name, *(_xyz(p)), s] for name, p, s in

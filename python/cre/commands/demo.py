@@ -1,8 +1,8 @@
 """``cre demo``: the built-in 3D cabin, from a hidden effect to the HTML report.
 
-The demo is a list of steps, each a function of a :class:`DemoRun` that reads
+The demo is a list of steps, each a function of a :class:`~cre.commands.demo_run.DemoRun` that reads
 what earlier steps left in it and adds its own results and files. By default
-it runs the story of :mod:`cre.demo_story`: a study whose measurements hide a
+it runs the story of :mod:`cre.commands.demo_story`: a study whose measurements hide a
 headliner, ``cre update``, ``cre diagnose``, the suggested effect added as a
 second revision, and ``cre report``. :data:`FORWARD_STEPS` are the forward
 sweeps alone (the cabin with the driver's seat absorbing and rigid, at the
@@ -12,16 +12,16 @@ driver's ear and eight microphones).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, seat_model
+from cre.commands.demo_run import DemoRun
+from cre.commands.demo_story import STORY_STEPS
 from cre.fem.fluid import Fluid
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
 from cre.fem.model import AcousticModel
-from cre.io.measurements import Measurements
 from cre.io.results import ResultsFolder
 from cre.io.sweep import as_measurements, forward_sweep, plot_levels, write_frfs
 from cre.util.progress import progress_bar
@@ -31,46 +31,6 @@ from cre.util.progress import progress_bar
 #: (about 8 s per sweep on two cores); 0.25 m about 2 700 unknowns.
 DEMO_SETTINGS = {False: (0.2, 5.0), True: (0.25, 10.0)}
 DEMO_BAND = (50.0, 350.0)  # Hz
-
-
-@dataclass
-class DemoRun:
-    """The state of a demo run, passed from step to step.
-
-    Attributes
-    ----------
-    folder : ResultsFolder
-    quick : bool
-    echo : callable
-        Prints one line for the user.
-    progress : bool or None
-        Progress bars on (True), off (False), or when on a terminal (None).
-    mesh_size : float
-        Element size, m.
-    freqs : ndarray
-        Frequencies, Hz.
-    model, sensors, sensor_names
-        Set by :func:`build_cabin`: the model, positions (m), names.
-    responses : dict of str to Measurements
-        Model FRFs by configuration ("seat absorbing", "seat rigid").
-    files : dict of str to Path
-        What was written, by kind.
-    """
-
-    folder: ResultsFolder
-    quick: bool = False
-    echo: Callable[[str], None] = print
-    progress: bool | None = None
-    mesh_size: float = 0.2
-    freqs: np.ndarray = field(default_factory=lambda: np.array([]))
-    fluid: Fluid = field(default_factory=lambda: Fluid.air(20.0))
-    model: AcousticModel | None = None
-    sensors: np.ndarray | None = None
-    sensor_names: tuple[str, ...] = ()
-    responses: dict[str, Measurements] = field(default_factory=dict)
-    files: dict[str, Path] = field(default_factory=dict)
-    #: Replace the results of an earlier demo in the same folder.
-    force: bool = False
 
 
 def build_cabin(run: DemoRun) -> None:
@@ -138,7 +98,7 @@ def demo(
         Write into a folder that is not empty.
     steps : sequence of callables, optional
         The steps to run: by default the full story of
-        :data:`cre.demo_story.STORY_STEPS` (hidden effect, update, diagnosis,
+        :data:`cre.commands.demo_story.STORY_STEPS` (hidden effect, update, diagnosis,
         revision, report); :data:`FORWARD_STEPS` for the forward sweeps alone.
     echo : callable
         Receives one line per thing the user should know.
@@ -158,8 +118,6 @@ def demo(
     freqs = np.arange(lo, hi + step / 2, step)
     run = DemoRun(results, bool(quick), echo, progress, mesh_size, freqs, force=force)
     if steps is None:
-        from cre.demo_story import STORY_STEPS  # imports this module: import late
-
         steps = STORY_STEPS
     try:
         for do in steps:
