@@ -2,7 +2,7 @@
 
 ``write_box_study`` writes a box with a known carpet on its floor, a monopole
 near a corner and four microphones in its lower half; its measurements come
-from scikit-fem's P2 on its own mesh (tests/skfem_truth.py) with a hidden
+from scikit-fem's P2 on its own mesh (tests/helpers/skfem_truth.py) with a hidden
 absorber on the ceiling, plus complex Gaussian noise of a fixed fraction of
 each microphone's RMS level.
 """
@@ -108,7 +108,7 @@ BOX = {
 
 @dataclass
 class BoxTruthCase:
-    """scikit-fem's box (tests/skfem_truth.py) with the carpet and the hidden absorber."""
+    """scikit-fem's box (tests/helpers/skfem_truth.py) with the carpet and the hidden absorber."""
 
     truth: object
     freqs: np.ndarray
@@ -144,7 +144,7 @@ class BoxTruthCase:
 
 def box_truth(freqs, cells=(10, 8, 6)) -> BoxTruthCase:
     """The independent truth of the discrimination case (scikit-fem P2, structured mesh)."""
-    from skfem_truth import BoxTruth
+    from helpers.skfem_truth import BoxTruth
 
     return BoxTruthCase(BoxTruth(BOX["lengths"], cells), np.asarray(freqs, dtype=float))
 

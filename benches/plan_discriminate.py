@@ -4,7 +4,7 @@ from a panel on the same wall?
 The case of benches/plan_cases.py: a box with a known carpet and a hidden
 absorber on its ceiling, four microphones in its lower half, where an
 absorber and a panel on the ceiling explain the data about equally well.
-The truth is scikit-fem's P2 on its own mesh (tests/skfem_truth.py).
+The truth is scikit-fem's P2 on its own mesh (tests/helpers/skfem_truth.py).
 
 ``cre plan --microphones 2 --discriminate absorber:z1,panel:z1`` adds two
 microphones to the four. The truth is then measured there and at

@@ -4,7 +4,7 @@ A box (1.0 × 0.8 × 0.6 m) with a monopole near a corner, a carpet on the
 floor (Miki) and an absorber on the far wall (Miki), both of unknown flow
 resistivity: the study's nominal values are off the truth by 1.7 and 2.5
 times. The truth is scikit-fem's P2 on its own structured mesh
-(tests/skfem_truth.py), never cre's model; the noise is complex Gaussian of
+(tests/helpers/skfem_truth.py), never cre's model; the noise is complex Gaussian of
 1 % of each microphone's RMS level, as the study declares.
 
 ``cre plan --microphones N`` chooses N positions from the candidate grid;
@@ -101,7 +101,7 @@ def write_study(folder: Path, mesh: str, sensors: str, frf: str) -> Path:
 
 def truth_frf(points: np.ndarray, cells) -> np.ndarray:
     """scikit-fem's P2 FRFs at ``points`` with the true materials, (n_f, 1, n_points)."""
-    from skfem_truth import BoxTruth
+    from helpers.skfem_truth import BoxTruth
     from threadpoolctl import threadpool_limits
 
     from cre.admittance import get_model

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
-from diagnosis_cases import FLUID, measure, problem, setup  # noqa: E402
+from helpers.diagnosis_cases import FLUID, measure, problem, setup  # noqa: E402
 
 from cre.admittance import get_model  # noqa: E402
 from cre.diagnosis.localize import localize  # noqa: E402

@@ -1,8 +1,21 @@
-"""Shared fixtures: small meshes made once per test session."""
+"""Shared fixtures: small meshes made once per test session, one BLAS thread."""
 
 import pytest
+import scipy.linalg  # noqa: F401  (loads scipy's own BLAS, so that the limit below reaches it)
+from threadpoolctl import threadpool_limits
 
 from cre.fem.geometry import box, rectangle
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_blas_thread():
+    """Every BLAS loaded (numpy's, scipy's) on one thread for the whole session.
+
+    The tests' dense algebra is small (reduced bases, stage-2 fits), and on a
+    shared two-core machine BLAS threads thrash (about 25 times slower).
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from cmd_cases import UFF_RTOL
+from helpers.cmd_cases import UFF_RTOL
 
 from cre.cli import main
 from cre.fem.forward import frequency_response

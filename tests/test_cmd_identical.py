@@ -10,7 +10,7 @@ import sys
 import time
 
 import pytest
-from cmd_cases import digest, numbers, run_cli
+from helpers.cmd_cases import digest, numbers, run_cli
 
 from cre.commands.demo import DemoRun
 from cre.commands.demo_story import write_study

@@ -8,7 +8,7 @@ import shutil
 import subprocess
 
 import pytest
-from cmd_cases import digest, run_cli, small_study
+from helpers.cmd_cases import digest, run_cli, small_study
 
 from cre.commands import diagnose_study
 

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from cmd_cases import UFF_RTOL, api_update, digest, numbers, run_cli, small_study
+from helpers.cmd_cases import UFF_RTOL, api_update, digest, numbers, run_cli, small_study
 
 from cre.io.csv_pair import read_csv_pair
 from cre.io.uff import read_uff

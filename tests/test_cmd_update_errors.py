@@ -6,7 +6,7 @@ import shutil
 import time
 
 import pytest
-from cmd_cases import digest, run_cli, small_study
+from helpers.cmd_cases import digest, run_cli, small_study
 
 FREQS = [60, 120, 180]
 

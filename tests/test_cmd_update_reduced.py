@@ -4,7 +4,7 @@ the same study and the same start rule, with its full-order check reported."""
 import json
 
 import pytest
-from cmd_cases import numbers, run_cli, small_study
+from helpers.cmd_cases import numbers, run_cli, small_study
 
 from cre.update import PARAMETER_TOLERANCE
 from cre.update.certificate import E2_TOLERANCE

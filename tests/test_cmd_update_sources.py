@@ -12,7 +12,7 @@ import json
 
 import numpy as np
 import pytest
-from cmd_cases import run_cli
+from helpers.cmd_cases import run_cli
 
 from cre.admittance import get_model
 from cre.fem.fluid import Fluid

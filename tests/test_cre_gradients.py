@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from cre_cases import make_case
+from helpers.cre_cases import make_case
 
 from cre.functional import CreFunctional
 

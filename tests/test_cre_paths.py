@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from cre_cases import make_case
+from helpers.cre_cases import make_case
 
 CASES = [
     dict(dim=2, order=1, n_materials=1, n_loads=1),

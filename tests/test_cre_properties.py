@@ -2,7 +2,7 @@
 
 import numpy as np
 import scipy.optimize as so
-from cre_cases import RHO_C, make_case
+from helpers.cre_cases import RHO_C, make_case
 
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import rectangle

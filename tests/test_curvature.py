@@ -4,8 +4,8 @@ of the exact gradient; and the stage-1 uncertainty that is built from it."""
 
 import numpy as np
 import pytest
-from cre_cases import RHO_C, make_case
-from reduced_cases import band_case
+from helpers.cre_cases import RHO_C, make_case
+from helpers.reduced_cases import band_case
 
 from cre.functional import CreFunctional
 from cre.reduced import ReducedCreFunctional

@@ -14,7 +14,7 @@ import warnings
 
 import numpy as np
 import pytest
-from truth_cases import SENSORS, SOURCE, Truth, measure, with_walls, write_study
+from helpers.truth_cases import SENSORS, SOURCE, Truth, measure, with_walls, write_study
 
 from cre.cli import main
 

@@ -9,7 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
-from diagnosis_cases import FLUID, measure, problem, setup
+from helpers.diagnosis_cases import FLUID, measure, problem, setup
 
 from cre.admittance import ValidityRangeWarning, get_model, panel_model
 from cre.diagnosis.leak import leak_admittance

@@ -10,7 +10,7 @@ import warnings
 
 import numpy as np
 import pytest
-from skfem_hole import HoleBoxTruth, hole_impedance
+from helpers.skfem_hole import HoleBoxTruth, hole_impedance
 
 from cre.admittance import ValidityRangeWarning, get_model
 from cre.diagnosis.problem import Problem

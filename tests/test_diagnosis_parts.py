@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 import scipy.special as sps
-from diagnosis_cases import FLUID, measure, problem, setup
+from helpers.diagnosis_cases import FLUID, measure, problem, setup
 
 from cre.admittance import ValidityRangeWarning, get_model
 from cre.diagnosis.compare import compare

@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
-from skfem_truth import BoxTruth
+from helpers.skfem_truth import BoxTruth
 
 from cre.admittance import ValidityRangeWarning, get_model
 from cre.diagnosis.problem import Problem

@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
-from exact_box import point_source_pressure
+from helpers.exact_box import point_source_pressure
 
 from cre.fem.fluid import Fluid
 from cre.fem.forward import frequency_response

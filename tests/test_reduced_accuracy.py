@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from reduced_cases import band_case, true_errors
+from helpers.reduced_cases import band_case, true_errors
 from scipy.optimize import minimize
 
 from cre.update import Stage1Options, certify, enrich, stage1, verify

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from reduced_cases import band_case
+from helpers.reduced_cases import band_case
 
 from cre.admittance import get_model
 from cre.update import EnrichmentError, certified_fit, enrich, fit_stage2, stage1

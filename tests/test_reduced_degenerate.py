@@ -4,7 +4,7 @@ enrichment over a band with many modes."""
 
 import numpy as np
 import pytest
-from reduced_cases import band_case, true_errors
+from helpers.reduced_cases import band_case, true_errors
 
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import box

@@ -3,7 +3,7 @@ differences) and close to the full-order gradients once the basis is certified."
 
 import numpy as np
 import pytest
-from reduced_cases import band_case
+from helpers.reduced_cases import band_case
 
 from cre.update import enrich
 

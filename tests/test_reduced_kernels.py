@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from reduced_cases import random_operators
+from helpers.reduced_cases import random_operators
 
 from cre import _core
 from cre.reduced.blas import THREADED_LU_FROM

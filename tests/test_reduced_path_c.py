@@ -4,7 +4,7 @@ numpy's pivoted LU: two implementations and two factorizations of one problem.""
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from reduced_cases import random_operators
+from helpers.reduced_cases import random_operators
 
 from cre import _core
 from cre.fem.model import SingularSystemError

@@ -5,7 +5,7 @@ import warnings
 
 import numpy as np
 import pytest
-from cmd_cases import small_study
+from helpers.cmd_cases import small_study
 from scipy.optimize import brentq
 
 from cre.admittance import get_model

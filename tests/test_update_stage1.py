@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from cre_cases import make_case
+from helpers.cre_cases import make_case
 
 from cre.admittance import get_model
 from cre.update import Stage1Options, Stage1Point, one_stage, stage1

@@ -21,14 +21,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from skfem_truth import BoxTruth, halves
-from truth_box import LENGTHS, split_box
 
 from cre.admittance import get_model
 from cre.fem.fluid import Fluid
 from cre.fem.mesh_io import write_mesh
 from cre.io.csv_pair import write_csv_pair
 from cre.io.measurements import Measurements
+from helpers.skfem_truth import BoxTruth, halves
+from helpers.truth_box import LENGTHS, split_box
 
 FREQS = np.linspace(50.0, 250.0, 8)
 CELLS = (10, 8, 6)

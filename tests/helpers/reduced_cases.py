@@ -1,11 +1,9 @@
 """Problems shared by the reduced-order CRE tests: a model, sensors, synthetic
 noisy measurements over a band, and a starting point away from the truth."""
 
-import ctypes
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS before it is pinned below)
 
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import box, cabin_2d
@@ -15,25 +13,6 @@ from cre.reduced import ReducedCreFunctional, build_basis
 from cre.reduced.pathc import ReducedOperators
 
 RHO_C = 1.204 * 343.2
-
-
-def _single_blas_thread() -> None:
-    """Pin every loaded OpenBLAS to one thread: the reduced algebra is small and
-    dense, and on a shared 2-core machine BLAS threads thrash (25× slower)."""
-    try:
-        maps = open("/proc/self/maps").read().splitlines()
-    except OSError:
-        return
-    for path in sorted({line.split()[-1] for line in maps if "openblas" in line.lower()}):
-        lib = ctypes.CDLL(path)
-        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads"):  # fmt: skip
-            if hasattr(lib, name):
-                getattr(lib, name)(1)
-                break
-
-
-_single_blas_thread()
 
 
 @dataclass

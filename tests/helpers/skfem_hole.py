@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 import skfem
 from skfem.models.poisson import mass
-from skfem_truth import FACES, BoxTruth
+
+from helpers.skfem_truth import FACES, BoxTruth
 
 
 def hole_impedance(freqs, radius: float, length: float, density: float, sound_speed: float,
