@@ -14,7 +14,7 @@ The steps (ranking: :mod:`cre.diagnosis.ranking`):
 4. on a reduced basis, the full-order check of the leading candidates, which
    enriches the basis and fits again where it fails (:mod:`cre.diagnosis.self_check`);
 5. the answer: the best candidate if the evidence is strong *and* its size
-   matters (:class:`cre.diagnosis.settings.Resolution`), else why nothing is worth adding.
+   matters (:class:`cre.study_diagnosis.Resolution`), else why nothing is worth adding.
 """
 
 from __future__ import annotations
