@@ -60,6 +60,7 @@ from cre.update import Stage1Point
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT = 10
 
+
 def chains(freqs: Sequence[float], length: int) -> list[list[float]]:
     """The stage-1 chains: consecutive runs of ``length`` frequencies, in order."""
     if length < 1:
