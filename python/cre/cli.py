@@ -2,7 +2,10 @@
 
 Errors end the command with exit code 1 and one line on standard error (the
 traceback only with ``--debug``); usage errors exit with 2 (argparse).
-Progress bars appear only when standard output is a terminal.
+Progress bars appear only when standard output is a terminal. Each command's
+module (:mod:`cre.commands`) is imported only when that command runs, so that
+``cre --help`` and a refused results folder answer before numpy and the core
+load.
 """
 
 from __future__ import annotations
