@@ -34,8 +34,8 @@ from cre import _core
 from cre.diagnosis import Absorber, Problem
 from cre.diagnosis.fitting import fit_effect
 from cre.functional import CreFunctional
-from cre.reduced import certified_functional
 from cre.reduced import pathc as _pathc
+from cre.update import certified_functional
 
 
 class _TimedCore:
@@ -77,9 +77,9 @@ class _TimedReducedCore:
 def demo_problem(folder: Path):
     """The demo's study (as ``cre demo`` writes it), its full-order functional and
     its arguments."""
-    from cre.demo import DemoRun
-    from cre.demo_story import write_study
-    from cre.results import ResultsFolder
+    from cre.commands.demo_run import DemoRun
+    from cre.commands.demo_story import write_study
+    from cre.io.results import ResultsFolder
     from cre.study import load_study
 
     run = DemoRun(ResultsFolder(folder / "demo"), echo=lambda s: None)

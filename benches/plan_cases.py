@@ -2,7 +2,7 @@
 
 ``write_box_study`` writes a box with a known carpet on its floor, a monopole
 near a corner and four microphones in its lower half; its measurements come
-from scikit-fem's P2 on its own mesh (tests/skfem_truth.py) with a hidden
+from scikit-fem's P2 on its own mesh (tests/helpers/skfem_truth.py) with a hidden
 absorber on the ceiling, plus complex Gaussian noise of a fixed fraction of
 each microphone's RMS level.
 """
@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import get_model
-from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
+from cre.fem.mesh_io import write_mesh
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
 
 
 def measure(truth, points, names, seed: int, clean: np.ndarray | None = None) -> Measurements:
@@ -107,7 +108,7 @@ BOX = {
 
 @dataclass
 class BoxTruthCase:
-    """scikit-fem's box (tests/skfem_truth.py) with the carpet and the hidden absorber."""
+    """scikit-fem's box (tests/helpers/skfem_truth.py) with the carpet and the hidden absorber."""
 
     truth: object
     freqs: np.ndarray
@@ -116,7 +117,7 @@ class BoxTruthCase:
     def frf(self, points) -> np.ndarray:
         from threadpoolctl import threadpool_limits
 
-        from cre.fluid import Fluid
+        from cre.fem.fluid import Fluid
 
         fluid = Fluid.air(20.0)
         carpet = get_model("miki").fix(thickness=0.015)
@@ -143,7 +144,7 @@ class BoxTruthCase:
 
 def box_truth(freqs, cells=(10, 8, 6)) -> BoxTruthCase:
     """The independent truth of the discrimination case (scikit-fem P2, structured mesh)."""
-    from skfem_truth import BoxTruth
+    from helpers.skfem_truth import BoxTruth
 
     return BoxTruthCase(BoxTruth(BOX["lengths"], cells), np.asarray(freqs, dtype=float))
 
@@ -164,7 +165,7 @@ def write_box_study(
     spacing: float = 0.1,
 ) -> Path:
     """Write the box study (mesh, measurements of ``truth``, ``study.toml``) into ``folder``."""
-    from cre.geometry import box
+    from cre.fem.geometry import box
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

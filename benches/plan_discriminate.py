@@ -4,7 +4,7 @@ from a panel on the same wall?
 The case of benches/plan_cases.py: a box with a known carpet and a hidden
 absorber on its ceiling, four microphones in its lower half, where an
 absorber and a panel on the ceiling explain the data about equally well.
-The truth is scikit-fem's P2 on its own mesh (tests/skfem_truth.py).
+The truth is scikit-fem's P2 on its own mesh (tests/helpers/skfem_truth.py).
 
 ``cre plan --microphones 2 --discriminate absorber:z1,panel:z1`` adds two
 microphones to the four. The truth is then measured there and at
@@ -70,10 +70,10 @@ def run(args) -> None:
     from plan_cases import box_truth, write_box_study, write_box_study_file
 
     from cre.cli import main
-    from cre.measurements import write_csv_pair
+    from cre.io.csv_pair import write_csv_pair
+    from cre.io.results import from_json
     from cre.plan.candidates import read_positions
     from cre.plan.problem import plan_problem
-    from cre.results import from_json
     from cre.study import load_study
 
     warnings.simplefilter("ignore")  # the near-source notes of every fit

@@ -4,7 +4,7 @@ A box (1.0 × 0.8 × 0.6 m) with a monopole near a corner, a carpet on the
 floor (Miki) and an absorber on the far wall (Miki), both of unknown flow
 resistivity: the study's nominal values are off the truth by 1.7 and 2.5
 times. The truth is scikit-fem's P2 on its own structured mesh
-(tests/skfem_truth.py), never cre's model; the noise is complex Gaussian of
+(tests/helpers/skfem_truth.py), never cre's model; the noise is complex Gaussian of
 1 % of each microphone's RMS level, as the study declares.
 
 ``cre plan --microphones N`` chooses N positions from the candidate grid;
@@ -101,11 +101,11 @@ def write_study(folder: Path, mesh: str, sensors: str, frf: str) -> Path:
 
 def truth_frf(points: np.ndarray, cells) -> np.ndarray:
     """scikit-fem's P2 FRFs at ``points`` with the true materials, (n_f, 1, n_points)."""
-    from skfem_truth import BoxTruth
+    from helpers.skfem_truth import BoxTruth
     from threadpoolctl import threadpool_limits
 
     from cre.admittance import get_model
-    from cre.fluid import Fluid
+    from cre.fem.fluid import Fluid
 
     fluid = Fluid.air(20.0)
     adm = {}
@@ -118,7 +118,7 @@ def truth_frf(points: np.ndarray, cells) -> np.ndarray:
 
 
 def measure(clean: np.ndarray, points: np.ndarray, names, seed: int):
-    from cre.measurements import Measurements
+    from cre.io.measurements import Measurements
 
     sigma = NOISE * np.sqrt(np.mean(np.abs(clean) ** 2, axis=(0, 1)))
     rng = np.random.default_rng(seed)
@@ -131,7 +131,7 @@ def measure(clean: np.ndarray, points: np.ndarray, names, seed: int):
 def widths(update_json: Path) -> dict[str, float]:
     """Stage 2's ``ln(high/low)`` of each flow resistivity and stage 1's median 95 %
     half-width of ``|ρc·a|`` of each material, from an update.json."""
-    from cre.results import from_json
+    from cre.io.results import from_json
 
     data = from_json(update_json.read_text())
     rho_c = data["fluid"]["density"] * data["fluid"]["sound_speed"]
@@ -158,11 +158,11 @@ def widths(update_json: Path) -> dict[str, float]:
 
 def run(args) -> None:
     from cre.cli import main
-    from cre.geometry import box
-    from cre.measurements import write_csv_pair
-    from cre.mesh_io import write_mesh
+    from cre.fem.geometry import box
+    from cre.fem.mesh_io import write_mesh
+    from cre.io.csv_pair import write_csv_pair
+    from cre.io.results import from_json
     from cre.plan.candidates import read_positions
-    from cre.results import from_json
 
     root = Path(tempfile.mkdtemp(prefix="plan_measured_"))
     case = root / "case"

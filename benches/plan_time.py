@@ -29,12 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, SEAT_TOP_THICKNESS, seat_model
-from cre.forward import frequency_response
-from cre.geometry import cabin_3d, cabin_3d_microphones, driver_ear
-from cre.measurements import Measurements, write_csv_pair
-from cre.mesh_io import write_mesh
-from cre.model import AcousticModel
-from cre.plan.command import PlanOptions, plan
+from cre.commands.plan import PlanOptions, plan
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
+from cre.fem.mesh_io import write_mesh
+from cre.fem.model import AcousticModel
+from cre.io.csv_pair import write_csv_pair
+from cre.io.measurements import Measurements
 
 #: Mesh sizes of the 3D cabin giving about 21k and 59k P2 unknowns.
 SIZES = (0.105, 0.07)

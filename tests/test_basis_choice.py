@@ -7,7 +7,7 @@ here is what decides with them.
 
 import numpy as np
 import pytest
-from diagnosis_cases import setup
+from helpers.diagnosis_cases import setup
 
 from cre import _core
 from cre.diagnosis.basis_choice import (
@@ -18,10 +18,10 @@ from cre.diagnosis.basis_choice import (
     choose,
     estimate,
 )
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
 
 
 def _functional(geometry: str = "cabin"):

@@ -8,15 +8,15 @@ import sys
 
 import numpy as np
 import pytest
-from cmd_cases import UFF_RTOL
+from helpers.cmd_cases import UFF_RTOL
 
-from cre._examples import write_example_study
 from cre.cli import main
-from cre.forward import frequency_response
-from cre.measurements import read_csv_pair
-from cre.model import AcousticModel
+from cre.fem.forward import frequency_response
+from cre.fem.model import AcousticModel
+from cre.io.csv_pair import read_csv_pair
+from cre.io.uff import read_uff
 from cre.study import load_study
-from cre.uff import read_uff
+from cre.study._examples import write_example_study
 
 
 @pytest.fixture(scope="module")
@@ -218,7 +218,7 @@ def test_demo_quick_tells_the_whole_story(capsys, tmp_path):
 
 def test_demo_forward_steps(tmp_path):
     """The forward part alone: seat absorbing and rigid, FRF files and plot."""
-    from cre.demo import FORWARD_STEPS, demo
+    from cre.commands.demo import FORWARD_STEPS, demo
 
     demo(tmp_path / "demo", quick=True, steps=FORWARD_STEPS, echo=lambda s: None, progress=False)
     names = {p.name for p in (tmp_path / "demo").iterdir()}
@@ -236,8 +236,8 @@ def test_forward_writes_pressure_fields_for_paraview(capsys, example, tmp_path):
     """--fields: the P2 field on the FE mesh, equal to a direct solve at the dofs."""
     import meshio
 
-    from cre.fields_vtu import pressure_field
-    from cre.model import AcousticModel
+    from cre.fem.model import AcousticModel
+    from cre.io.fields_vtu import pressure_field
     from cre.study import load_study
 
     code, out, err = run(capsys, "forward", example, "-o", tmp_path / "f", "--fields", "120")

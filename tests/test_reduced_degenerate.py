@@ -4,16 +4,16 @@ enrichment over a band with many modes."""
 
 import numpy as np
 import pytest
-from reduced_cases import band_case, true_errors
+from helpers.reduced_cases import band_case, true_errors
 
-from cre.forward import frequency_response
+from cre.fem.forward import frequency_response
+from cre.fem.geometry import box
+from cre.fem.model import AcousticModel
 from cre.functional import CreFunctional
-from cre.geometry import box
-from cre.model import AcousticModel
-from cre.reduced import EnrichmentError, EnrichOptions, ReducedCreFunctional, build_basis, enrich
-from cre.reduced.certificate import E2_TOLERANCE
+from cre.reduced import ReducedCreFunctional, build_basis
 from cre.reduced.orthonormal import m_orthonormalize, m_orthonormalize_blocks
-from cre.update import OperatingPoint
+from cre.update import EnrichmentError, EnrichOptions, OperatingPoint, enrich
+from cre.update.certificate import E2_TOLERANCE
 
 
 def test_band_below_the_first_nonzero_mode():

@@ -3,10 +3,9 @@ differences) and close to the full-order gradients once the basis is certified."
 
 import numpy as np
 import pytest
-from reduced_cases import band_case
+from helpers.reduced_cases import band_case
 
-from cre.reduced import enrich
-from cre.update import OperatingPoint
+from cre.update import OperatingPoint, enrich
 
 LOADS = [{"x0": 1.0}, {"y1": 0.5j}]
 MATS = {"roof": ["z1"], "floor": ["z0"]}

@@ -4,10 +4,10 @@ numpy's pivoted LU: two implementations and two factorizations of one problem.""
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from reduced_cases import random_operators
+from helpers.reduced_cases import random_operators
 
 from cre import _core
-from cre.model import SingularSystemError
+from cre.fem.model import SingularSystemError
 from cre.reduced.pathc import growth_limit, solve_path_c
 
 EPS = np.finfo(float).eps

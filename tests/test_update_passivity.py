@@ -5,12 +5,12 @@ import warnings
 
 import numpy as np
 import pytest
-from cmd_cases import small_study
+from helpers.cmd_cases import small_study
 from scipy.optimize import brentq
 
 from cre.admittance import get_model
 from cre.admittance.passivity import flow_resistivity_limit, passive_bounds
-from cre.fluid import Fluid
+from cre.fem.fluid import Fluid
 from cre.study import StudyError, load_study
 from cre.update import NotPassive, Stage1Point, Stage1Result, fit_stage2
 

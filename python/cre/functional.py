@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cre import _core
-from cre.model import AcousticModel, SingularSystemError
-from cre.openings import Opening, check_openings, opening_walls, point_openings
-from cre.sources import driven_patches, load_cases, load_distribution, warn_near_sources
+from cre.admittance.openings import Opening, check_openings, opening_walls, point_openings
+from cre.fem.model import AcousticModel, SingularSystemError
+from cre.fem.sources import driven_patches, load_cases, load_distribution, warn_near_sources
 
 PATHS = ("A", "B", "C")
 

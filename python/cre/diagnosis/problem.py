@@ -16,8 +16,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from cre.admittance.openings import opening_walls, point_openings
+from cre.diagnosis.moved import moved_functional
 from cre.functional import CreFunctional, CreResult
-from cre.openings import opening_walls, point_openings
 from cre.reduced import ReducedCreFunctional
 
 
@@ -190,7 +191,7 @@ class Problem:
         sound_speed: complex | None = None,
     ) -> ModelState:
         """The state of given patch admittances (constants or functions of Hz),
-        with the functional's openings (holes, :mod:`cre.openings`).
+        with the functional's openings (holes, :mod:`cre.admittance.openings`).
 
         Parameters
         ----------
@@ -279,8 +280,6 @@ class Problem:
         :mod:`cre.diagnosis.moved`). The last few are kept."""
         if not state.moved:
             return self.functional
-        from cre.diagnosis.moved import moved_functional
-
         key = (
             "moved",
             _bytes(state.sensor_offset),

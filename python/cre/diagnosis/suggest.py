@@ -39,10 +39,10 @@ from cre.diagnosis.problem import Evaluation, ModelState, Problem
 from cre.diagnosis.ranking import Candidate, noise_quantile, rank
 from cre.diagnosis.screening import Screen, screen_effect, screen_smooth
 from cre.diagnosis.self_check import CHECK_TOLERANCE, CheckRound, checked, full_order_check
+from cre.diagnosis.settings import Resolution
 from cre.diagnosis.tasks import FitRunner, FitTask, run_tasks, serial_fits
 from cre.diagnosis.walls import AdmittanceModelFor, wall_candidates
 from cre.diagnosis.words import answer
-from cre.study_diagnosis import Resolution
 
 __all__ = [
     "CHECK_TOLERANCE",
