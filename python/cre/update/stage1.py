@@ -16,6 +16,7 @@ import numpy as np
 import scipy.optimize as so
 
 from cre.functional import CreFunctional
+from cre.reduced.blas import one_blas_thread
 from cre.update.operating_point import OperatingPoint, values_at
 
 
@@ -282,14 +283,21 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
         return res.total / scale, grad / scale
 
     bounds = [(0.0, None), (None, None)] * len(materials)
-    sol = so.minimize(
-        fun,
-        x0,
-        jac=True,
-        method="L-BFGS-B",
-        bounds=bounds,
-        options={"gtol": options.gtol, "ftol": options.ftol, "maxiter": options.max_iterations},
-    )
+    # Two parameters per material: OpenBLAS's threads only slow the optimizer's
+    # algebra; the core's factorizations do not use BLAS.
+    with one_blas_thread():
+        sol = so.minimize(
+            fun,
+            x0,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+            options={
+                "gtol": options.gtol,
+                "ftol": options.ftol,
+                "maxiter": options.max_iterations,
+            },
+        )
     free = any(functional.free_gain)
     final = evaluate(sol.x, hessian=options.uncertainty and not free)
     n_free = sum(functional.free_gain)

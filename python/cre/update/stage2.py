@@ -20,6 +20,7 @@ import scipy.stats as st
 from cre.admittance import AdmittanceModel, ValidityRangeWarning
 from cre.admittance.passivity import passive_bounds
 from cre.fem.fluid import Fluid
+from cre.reduced.blas import one_blas_thread
 from cre.update.bounds import BoundHit, bounds_hit
 from cre.update.layout import ParameterLayout
 from cre.update.stage1 import Stage1Result
@@ -360,22 +361,23 @@ def parameter_shift(
 def _best_start(starts, lo, hi, residual, jacobian):
     """The least-squares solution with the lowest cost over the starting points."""
     best = None
-    for u0 in starts:
-        u0 = np.clip(u0, lo, hi)
-        sol = so.least_squares(
-            residual,
-            u0,
-            jac=jacobian,
-            bounds=(lo, hi),
-            method="trf",
-            x_scale="jac",
-            xtol=1e-14,
-            ftol=1e-14,
-            gtol=1e-14,
-            max_nfev=2000,
-        )
-        if best is None or sol.cost < best.cost:
-            best = sol
+    with one_blas_thread():  # a few parameters: OpenBLAS's threads only slow it
+        for u0 in starts:
+            u0 = np.clip(u0, lo, hi)
+            sol = so.least_squares(
+                residual,
+                u0,
+                jac=jacobian,
+                bounds=(lo, hi),
+                method="trf",
+                x_scale="jac",
+                xtol=1e-14,
+                ftol=1e-14,
+                gtol=1e-14,
+                max_nfev=2000,
+            )
+            if best is None or sol.cost < best.cost:
+                best = sol
     return best
 
 
