@@ -1,4 +1,4 @@
-"""Type stubs of the compiled core (``rust/src/py.rs``)."""
+"""Type stubs of the compiled core (``rust/python/``)."""
 
 from typing import Any
 

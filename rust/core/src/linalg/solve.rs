@@ -1,0 +1,309 @@
+//! Factorizations of the complex acoustic matrices: one symbolic analysis
+//! per pattern, a numeric factorization per frequency, and solves with `Z`,
+//! `Zᵀ` and `Zᴴ` for blocks of right-hand sides.
+//!
+//! `Z` is complex symmetric, so the default is the supernodal `LDLᵀ` of
+//! `ldlt.rs` on an AMD ordering (about half the fill of faer's LU, whose
+//! COLAMD ordering bounds the fill by `ZᵀZ`). It does not pivot: when a
+//! pivot is zero or a solve's residual is not small, the same frequency is
+//! factorized again with faer's LU with partial pivoting, which is also what
+//! non-symmetric patterns get.
+//!
+//! faer's LU reports no zero pivot: a singular matrix shows up as non-finite
+//! or inaccurate solutions, so every solve is checked by its residual.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMatRef, Triplet};
+use faer::{c64, MatMut, MatRef};
+
+use crate::error::{CreError, Result};
+use crate::fem::assemble::Pattern;
+use crate::linalg::ldlt::{is_symmetric, LdltFactor, SymmetricSymbolic};
+
+/// Residual `‖Zx − b‖ / ‖b‖` above which a solve is declared singular. A
+/// well-posed solve gives about 1e-14; near an exact resonance it grows by the
+/// condition number, so this only catches true breakdowns.
+const RESIDUAL_TOL: f64 = 1e-6;
+
+/// Residual above which an `LDLᵀ` solve is redone with the pivoting LU: well
+/// above the 1e-14 of a stable factorization, well below `RESIDUAL_TOL`.
+const LDLT_RESIDUAL_TOL: f64 = 1e-9;
+
+/// When set, every factorization is faer's LU (to compare the two, and as a
+/// way out should the symmetric one misbehave on some model).
+static LU_ONLY: AtomicBool = AtomicBool::new(false);
+
+/// Use faer's LU for every factorization (`true`) or `LDLᵀ` where the
+/// pattern is symmetric (`false`, the default).
+pub fn set_lu_only(on: bool) {
+    LU_ONLY.store(on, Ordering::Relaxed);
+}
+
+/// Which factorization a solver uses by default.
+pub fn lu_only() -> bool {
+    LU_ONLY.load(Ordering::Relaxed)
+}
+
+/// The factorization to use.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kind {
+    /// Complex symmetric supernodal `LDLᵀ` (AMD ordering, no pivoting).
+    Ldlt,
+    /// faer's LU with partial pivoting (COLAMD ordering).
+    Lu,
+}
+
+/// The symbolic analysis of one pattern, shared by every factorization on it.
+pub struct SystemSolver {
+    pattern: Pattern,
+    symmetric: Option<SymmetricSymbolic>,
+    lu: OnceLock<std::result::Result<SymbolicLu<usize>, String>>,
+}
+
+/// A numeric factorization of `Z` with its values (kept for residual checks).
+pub struct Factor<'a> {
+    solver: &'a SystemSolver,
+    values: &'a [c64],
+    frequency: f64,
+    ldlt: Option<LdltFactor<'a>>,
+    lu: OnceLock<std::result::Result<Lu<usize, c64>, CreError>>,
+}
+
+impl SystemSolver {
+    /// The analysis of `pattern`; `fill` is the fill-reducing order of the
+    /// symmetric `LDLᵀ` (position → dof), AMD's if `None`.
+    pub fn new(pattern: &Pattern, fill: Option<&[usize]>) -> Result<Self> {
+        let symmetric = if is_symmetric(pattern) {
+            Some(SymmetricSymbolic::new(pattern, fill).map_err(CreError::Factorization)?)
+        } else {
+            None
+        };
+        let solver = SystemSolver {
+            pattern: pattern.clone(),
+            symmetric,
+            lu: OnceLock::new(),
+        };
+        if solver.symmetric.is_none() || lu_only() {
+            solver.symbolic_lu()?;
+        }
+        Ok(solver)
+    }
+
+    pub fn pattern(&self) -> &Pattern {
+        &self.pattern
+    }
+
+    /// Entries of the `LDLᵀ` factor `L` (None for a non-symmetric pattern).
+    pub fn ldlt_len(&self) -> Option<usize> {
+        self.symmetric.as_ref().map(|s| s.factor_len())
+    }
+
+    fn symbolic_lu(&self) -> Result<&SymbolicLu<usize>> {
+        self.lu
+            .get_or_init(|| {
+                SymbolicLu::try_new(symbolic_ref(&self.pattern)).map_err(|e| format!("{e:?}"))
+            })
+            .as_ref()
+            .map_err(|e| CreError::Factorization(e.clone()))
+    }
+
+    /// Numeric factorization of the matrix with `values` on the pattern: `LDLᵀ`
+    /// where the pattern is symmetric (unless `set_lu_only`), else LU.
+    pub fn factor<'a>(&'a self, values: &'a [c64], frequency: f64) -> Result<Factor<'a>> {
+        let kind = if lu_only() { Kind::Lu } else { Kind::Ldlt };
+        self.factor_as(values, frequency, kind)
+    }
+
+    /// Numeric factorization of the given kind (`Ldlt` falls back to LU on a
+    /// zero pivot or a non-symmetric pattern).
+    pub fn factor_as<'a>(
+        &'a self,
+        values: &'a [c64],
+        frequency: f64,
+        kind: Kind,
+    ) -> Result<Factor<'a>> {
+        let ldlt = match (&self.symmetric, kind) {
+            (Some(sym), Kind::Ldlt) => sym.factor(values).ok(),
+            _ => None,
+        };
+        let factor = Factor {
+            solver: self,
+            values,
+            frequency,
+            ldlt,
+            lu: OnceLock::new(),
+        };
+        if factor.ldlt.is_none() {
+            factor.lu()?;
+        }
+        Ok(factor)
+    }
+}
+
+fn symbolic_ref(p: &Pattern) -> SymbolicSparseColMatRef<'_, usize> {
+    SymbolicSparseColMatRef::new_checked(p.n, p.n, &p.col_ptr, None, &p.row_idx)
+}
+
+/// Which system to solve with the factor of `Z`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Op {
+    /// `Z x = b`
+    Plain,
+    /// `Zᵀ x = b`
+    Transpose,
+    /// `Zᴴ x = b`
+    Adjoint,
+}
+
+impl Factor<'_> {
+    /// Whether this factorization is the symmetric `LDLᵀ` (else faer's LU).
+    pub fn is_ldlt(&self) -> bool {
+        self.ldlt.is_some()
+    }
+
+    fn lu(&self) -> Result<&Lu<usize, c64>> {
+        self.lu
+            .get_or_init(|| {
+                let symbolic = self.solver.symbolic_lu()?.clone();
+                let mat = SparseColMatRef::new(symbolic_ref(&self.solver.pattern), self.values);
+                Lu::try_new_with_symbolic(symbolic, mat).map_err(|e| CreError::Singular {
+                    frequency: self.frequency,
+                    detail: format!("LU breakdown: {e:?}"),
+                })
+            })
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
+    /// Solves in place for every column of `rhs`, then checks the residual of
+    /// each column against the right-hand side it replaced.
+    pub fn solve_in_place(&self, op: Op, mut rhs: MatMut<'_, c64>, frequency: f64) -> Result<()> {
+        let b = rhs.as_ref().to_owned();
+        if let Some(ldlt) = &self.ldlt {
+            // Zᵀ = Z, and Zᴴ x = b is conj(Z conj(x)) = b.
+            if op == Op::Adjoint {
+                conjugate(rhs.as_mut());
+            }
+            ldlt.solve_in_place(rhs.as_mut());
+            if op == Op::Adjoint {
+                conjugate(rhs.as_mut());
+            }
+            let p = &self.solver.pattern;
+            let (cp, ri, v) = (&p.col_ptr, &p.row_idx, self.values);
+            let x = rhs.as_ref();
+            if check_residual(cp, ri, v, op, x, b.as_ref(), frequency, LDLT_RESIDUAL_TOL).is_ok() {
+                return Ok(());
+            }
+            rhs.copy_from(&b);
+        }
+        let lu = self.lu()?;
+        match op {
+            Op::Plain => lu.solve_in_place(rhs.as_mut()),
+            Op::Transpose => lu.solve_transpose_in_place(rhs.as_mut()),
+            Op::Adjoint => lu.solve_adjoint_in_place(rhs.as_mut()),
+        }
+        self.check(op, rhs.as_ref(), b.as_ref(), frequency)
+    }
+
+    fn check(&self, op: Op, x: MatRef<'_, c64>, b: MatRef<'_, c64>, frequency: f64) -> Result<()> {
+        let p = &self.solver.pattern;
+        check_residual(
+            &p.col_ptr,
+            &p.row_idx,
+            self.values,
+            op,
+            x,
+            b,
+            frequency,
+            RESIDUAL_TOL,
+        )
+    }
+}
+
+fn conjugate(mut m: MatMut<'_, c64>) {
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            m[(i, j)] = m[(i, j)].conj();
+        }
+    }
+}
+
+/// Checks that every column of `x` is finite and solves the system with the
+/// CSC matrix `(col_ptr, row_idx, values)` for the matching column of `b` to
+/// the relative residual `tol`.
+#[allow(clippy::too_many_arguments)]
+pub fn check_residual(
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    values: &[c64],
+    op: Op,
+    x: MatRef<'_, c64>,
+    b: MatRef<'_, c64>,
+    frequency: f64,
+    tol: f64,
+) -> Result<()> {
+    let n = col_ptr.len() - 1;
+    for col in 0..x.ncols() {
+        let xc = x.col(col);
+        if (0..n).any(|i| !(xc[i].re.is_finite() && xc[i].im.is_finite())) {
+            return Err(CreError::Singular {
+                frequency,
+                detail: "the solution is not finite (zero pivot)".into(),
+            });
+        }
+        let mut r: Vec<c64> = (0..n).map(|i| -b[(i, col)]).collect();
+        for j in 0..n {
+            for k in col_ptr[j]..col_ptr[j + 1] {
+                let (i, z) = (row_idx[k], values[k]);
+                match op {
+                    Op::Plain => r[i] += z * xc[j],
+                    Op::Transpose => r[j] += z * xc[i],
+                    Op::Adjoint => r[j] += z.conj() * xc[i],
+                }
+            }
+        }
+        let rn = r.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+        let bn = (0..n).map(|i| b[(i, col)].norm_sqr()).sum::<f64>().sqrt();
+        if rn > tol * bn.max(f64::MIN_POSITIVE) {
+            return Err(CreError::Singular {
+                frequency,
+                detail: format!("relative residual {:.1e} after the solve", rn / bn),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Factorizes the `n × n` matrix given by triplets (duplicates summed) and
+/// solves `A x = b` in place for every column of `rhs`: the one-off systems
+/// of the reference CRE paths.
+pub fn solve_triplets(
+    n: usize,
+    triplets: &[Triplet<usize, usize, c64>],
+    mut rhs: MatMut<'_, c64>,
+    frequency: f64,
+) -> Result<()> {
+    let a = SparseColMat::<usize, c64>::try_new_from_triplets(n, n, triplets)
+        .map_err(|e| CreError::Factorization(format!("{e:?}")))?;
+    let lu = a.sp_lu().map_err(|e| CreError::Singular {
+        frequency,
+        detail: format!("LU breakdown: {e:?}"),
+    })?;
+    let b = rhs.as_ref().to_owned();
+    lu.solve_in_place(rhs.as_mut());
+    let (sym, values) = a.as_ref().parts();
+    check_residual(
+        sym.col_ptr(),
+        sym.row_idx(),
+        values,
+        Op::Plain,
+        rhs.as_ref(),
+        b.as_ref(),
+        frequency,
+        RESIDUAL_TOL,
+    )
+}
