@@ -67,7 +67,7 @@ pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
             t.push(Triplet::new(j, n + i, z[k].conj()));
         }
     }
-    for m in pb.reliable_set() {
+    for m in pb.less_reliable_patches() {
         let b = &pb.ops.boundary_mass[m];
         for k in 0..b.values.len() {
             t.push(Triplet::new(

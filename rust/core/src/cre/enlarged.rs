@@ -20,7 +20,7 @@ pub fn evaluate(pb: &CreProblem) -> Result<CreEvaluation> {
     let rho = pb.medium.density;
     let n = pb.ops.pattern.n;
     let p = &pb.ops.pattern;
-    let set = pb.reliable_set();
+    let set = pb.less_reliable_patches();
     if let Some(&m) = set
         .iter()
         .find(|&&m| pb.admittances[m] == c64::new(0.0, 0.0))

@@ -185,8 +185,8 @@ impl CreProblem<'_> {
         Ok(())
     }
 
-    /// Patches in L.
-    pub fn reliable_set(&self) -> Vec<usize> {
+    /// The indices of the less reliable patches (the set L), ascending.
+    pub fn less_reliable_patches(&self) -> Vec<usize> {
         (0..self.less_reliable.len())
             .filter(|&m| self.less_reliable[m])
             .collect()
@@ -194,7 +194,7 @@ impl CreProblem<'_> {
 
     /// `out += B_L x`.
     pub fn apply_less_reliable(&self, x: &[c64], out: &mut [c64]) {
-        for m in self.reliable_set() {
+        for m in self.less_reliable_patches() {
             self.ops.boundary_mass[m].mul_add(x, out);
         }
     }

@@ -11,7 +11,8 @@
 use faer::{c64, Mat};
 
 use crate::error::{CreError, Result};
-use crate::fem::assemble::{Operators, Pattern, SparseValues};
+use crate::fem::assemble::{Operators, SparseValues};
+use crate::linalg::pattern::Pattern;
 use crate::linalg::solve::{Op, SystemSolver};
 
 /// The fluid and frequency of one system matrix. A complex `sound_speed`

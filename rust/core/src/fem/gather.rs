@@ -13,8 +13,8 @@
 
 use rayon::prelude::*;
 
-use crate::fem::assemble::Pattern;
 use crate::fem::element::MAX_NODES;
+use crate::linalg::pattern::Pattern;
 
 /// Elements (cells or facets) as flat lists of their dofs, `0..n_dofs`.
 #[derive(Clone, Copy)]

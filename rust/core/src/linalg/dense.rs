@@ -7,6 +7,8 @@
 //! into a complex array a third; at r = 400 that took longer than half the
 //! LU. Here every output entry is written once, from one read of each term.
 
+use std::mem::MaybeUninit;
+
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use num_complex::Complex64;
@@ -32,22 +34,41 @@ pub fn complex_combination(matrices: &[&[f64]], coefficients: &[Complex64]) -> V
         .par_chunks_mut(CHUNK)
         .enumerate()
         .for_each(|(k, chunk)| {
-            let (lo, n) = (k * CHUNK, chunk.len());
-            let (first, c0) = (&matrices[0][lo..lo + n], coefficients[0]);
-            for (o, &v) in chunk.iter_mut().zip(first) {
-                o.write(Complex64::new(c0.re * v, c0.im * v));
-            }
-            // SAFETY: every entry of the chunk was written just above.
-            let chunk = unsafe { &mut *(chunk as *mut [_] as *mut [Complex64]) };
-            for (m, &c) in matrices.iter().zip(coefficients).skip(1) {
-                for (o, &v) in chunk.iter_mut().zip(&m[lo..lo + n]) {
-                    o.re += c.re * v;
-                    o.im += c.im * v;
-                }
-            }
+            combine_into(chunk, matrices, coefficients, k * CHUNK);
         });
     // SAFETY: the chunks cover the whole capacity and each was initialized.
     unsafe { out.set_len(len) };
+    out
+}
+
+/// `out[i] = Σ_t coefficients[t] · matrices[t][offset + i]` for every `i` of
+/// `out`, which may be uninitialized: the first term writes each entry, the
+/// others add to it. Returns `out`, now initialized. The one loop behind
+/// [`complex_combination`] and the assembly of a dense `LDLᵀ`
+/// ([`crate::rom::dense_ldlt`]), which runs it on the lower part of each column.
+///
+/// # Panics
+/// If `coefficients` is empty or shorter than `matrices`, or a matrix ends
+/// before `offset + out.len()`.
+pub fn combine_into<'a>(
+    out: &'a mut [MaybeUninit<Complex64>],
+    matrices: &[&[f64]],
+    coefficients: &[Complex64],
+    offset: usize,
+) -> &'a mut [Complex64] {
+    let range = offset..offset + out.len();
+    let (first, c0) = (&matrices[0][range.clone()], coefficients[0]);
+    for (o, &v) in out.iter_mut().zip(first) {
+        o.write(Complex64::new(c0.re * v, c0.im * v));
+    }
+    // SAFETY: every entry of `out` was written just above (`first` is as long).
+    let out = unsafe { &mut *(out as *mut [_] as *mut [Complex64]) };
+    for (m, &c) in matrices.iter().zip(coefficients).skip(1) {
+        for (o, &v) in out.iter_mut().zip(&m[range.clone()]) {
+            o.re += c.re * v;
+            o.im += c.im * v;
+        }
+    }
     out
 }
 

@@ -5,5 +5,6 @@
 pub mod dense;
 pub mod ldlt;
 pub mod ordering;
+pub mod pattern;
 pub mod product;
 pub mod solve;

@@ -20,7 +20,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::SymbolicSparseColMatRef;
 use faer::Side;
 
-use crate::fem::assemble::Pattern;
+use crate::linalg::pattern::Pattern;
 
 /// The symbolic Cholesky of `pattern` (lower triangle) in the fill-reducing
 /// order `fill` (position → dof), or AMD's when there is none.

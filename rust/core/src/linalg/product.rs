@@ -14,7 +14,7 @@ use std::ops::{AddAssign, Mul};
 use rayon::prelude::*;
 
 use crate::error::{CreError, Result};
-use crate::fem::assemble::Pattern;
+use crate::linalg::pattern::Pattern;
 
 /// Rows per parallel task: enough work to hide rayon's scheduling.
 const ROWS_PER_TASK: usize = 512;

@@ -21,8 +21,8 @@ use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMatRef, Tripl
 use faer::{c64, MatMut, MatRef};
 
 use crate::error::{CreError, Result};
-use crate::fem::assemble::Pattern;
 use crate::linalg::ldlt::{is_symmetric, LdltFactor, SymmetricSymbolic};
+use crate::linalg::pattern::Pattern;
 
 /// Residual `‖Zx − b‖ / ‖b‖` above which a solve is declared singular. A
 /// well-posed solve gives about 1e-14; near an exact resonance it grows by the

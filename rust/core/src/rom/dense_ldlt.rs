@@ -9,12 +9,15 @@
 //! caller compares it with what a pivoted LU guarantees and falls back to
 //! the LU when it is larger.
 
+use std::mem::MaybeUninit;
+
 use faer::linalg::triangular_solve::{
     solve_unit_lower_triangular_in_place, solve_unit_upper_triangular_in_place,
 };
 use faer::{c64, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
+use crate::linalg::dense::combine_into;
 use crate::linalg::ldlt::dense::{factor_dense, factor_look_ahead};
 
 /// Order from which the factorization uses the core's threads (the
@@ -147,17 +150,10 @@ fn assemble_lower(out: &mut [c64], matrices: &[&[f64]], coefficients: &[c64], n:
         .enumerate()
         .with_min_len(16)
         .map(|(j, col)| {
-            let col = &mut col[j..];
-            let (c0, first) = (coefficients[0], &matrices[0][j * n + j..(j + 1) * n]);
-            for (o, &v) in col.iter_mut().zip(first) {
-                *o = c64::new(c0.re * v, c0.im * v);
-            }
-            for (m, &c) in matrices.iter().zip(coefficients).skip(1) {
-                for (o, &v) in col.iter_mut().zip(&m[j * n + j..(j + 1) * n]) {
-                    o.re += c.re * v;
-                    o.im += c.im * v;
-                }
-            }
+            // SAFETY: `combine_into` writes every entry it is given and never
+            // an uninitialized value, so the column stays initialized.
+            let col = unsafe { &mut *(&mut col[j..] as *mut [c64] as *mut [MaybeUninit<c64>]) };
+            let col = combine_into(col, matrices, coefficients, j * n + j);
             col.iter().map(|v| v.norm_sqr()).fold(0.0, f64::max)
         })
         .reduce(|| 0.0, f64::max);

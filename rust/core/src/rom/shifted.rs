@@ -14,7 +14,8 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, MatRef, Par, Side};
 
 use crate::error::{CreError, Result};
-use crate::fem::assemble::{Operators, Pattern};
+use crate::fem::assemble::Operators;
+use crate::linalg::pattern::Pattern;
 use crate::linalg::product::narrow_product;
 
 /// Relative residual above which a solve is declared failed. An SPD solve

@@ -7,7 +7,7 @@ use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymbolicCholeskyRaw
 use faer::sparse::linalg::SupernodalThreshold;
 
 use super::SymmetricSymbolic;
-use crate::fem::assemble::Pattern;
+use crate::linalg::pattern::Pattern;
 
 /// A subtree is factorized on its own thread when it holds at most this share
 /// of the flops: small enough to balance two threads and more, large enough

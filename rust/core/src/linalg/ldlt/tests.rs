@@ -4,7 +4,7 @@ use faer::linalg::solvers::Solve;
 use faer::{c64, Mat, MatRef};
 
 use super::*;
-use crate::fem::assemble::Pattern;
+use crate::linalg::pattern::Pattern;
 use crate::linalg::solve::{Op, SystemSolver};
 
 /// A deterministic pseudo-random number in [−1, 1).
