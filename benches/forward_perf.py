@@ -136,10 +136,8 @@ def run_task(task: str, mesh_path: str) -> dict:
             model._core.analyze()
             out = {"time": time.perf_counter() - t0}
         elif task in ("faer_ldlt", "faer_lu"):
-            from cre import _core
-
             # cre's default (complex symmetric LDLᵀ on AMD) or faer's LU (COLAMD).
-            _core.set_factorization("lu" if task == "faer_lu" else "ldlt")
+            model._core.set_factorization("lu" if task == "faer_lu" else "ldlt")
             model._core.analyze()
             b = _rhs(model)
             reset_peak()

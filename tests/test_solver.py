@@ -26,12 +26,10 @@ def _rel(x, y):
 
 
 @pytest.fixture(params=["ldlt", "lu"])
-def factorization(request):
-    from cre import _core
-
-    _core.set_factorization(request.param)
+def factorization(request, model):
+    model._core.set_factorization(request.param)
     yield request.param
-    _core.set_factorization("ldlt")
+    model._core.set_factorization("ldlt")
 
 
 @pytest.mark.parametrize("op", ["N", "T", "H"])
@@ -45,7 +43,6 @@ def test_solves_match_superlu(model, op, factorization):
 
 def test_ldlt_and_lu_give_the_same_cre(model):
     """Every path-C solve (forward and adjoints) through either factorization."""
-    from cre import _core
     from cre.functional import CreFunctional
 
     sensors = np.array([[0.2, 0.3, 0.1], [0.7, 0.5, 0.4], [0.5, 0.1, 0.3]])
@@ -53,10 +50,10 @@ def test_ldlt_and_lu_give_the_same_cre(model):
     measured = np.array([[1.0 + 2.0j, -0.5j, 0.3]])
     results = {}
     for kind in ("lu", "ldlt"):
-        _core.set_factorization(kind)
+        model._core.set_factorization(kind)
+        assert model._core.factorization == kind
         results[kind] = fx.evaluate(260.0, measured, {"wall": ADMITTANCE["x1"]})
-    _core.set_factorization("ldlt")
-    assert _core.factorization() == "ldlt"
+    model._core.set_factorization("ldlt")
     lu, ldlt = results["lu"], results["ldlt"]
     # Two backward-stable factorizations of the same Z: each solve is accurate to
     # κ(Z)·ε, and e² and its gradient combine a handful of solves.
@@ -67,11 +64,17 @@ def test_ldlt_and_lu_give_the_same_cre(model):
     assert np.abs(g_ldlt - g_lu).max() <= bound * np.abs(g_lu).max()
 
 
-def test_an_unknown_factorization_is_refused():
-    from cre import _core
-
+def test_an_unknown_factorization_is_refused(model):
     with pytest.raises(ValueError, match='use "ldlt" or "lu"'):
-        _core.set_factorization("cholesky")
+        model._core.set_factorization("cholesky")
+    assert model._core.factorization == "ldlt"
+
+
+def test_the_factorization_belongs_to_its_model(box_coarse):
+    """Choosing LU on one model leaves another on LDLᵀ (no switch shared by all)."""
+    a, b = AcousticModel(box_coarse, order=1), AcousticModel(box_coarse, order=1)
+    a._core.set_factorization("lu")
+    assert (a._core.factorization, b._core.factorization) == ("lu", "ldlt")
 
 
 def test_system_is_complex_symmetric(model):

@@ -15,8 +15,43 @@ class SingularSystemError(CoreError): ...
 
 def set_num_threads(n: int) -> None: ...
 def num_threads() -> int: ...
-def set_factorization(kind: str) -> None: ...
-def factorization() -> str: ...
+
+class SensorRows:
+    """A sensor operator ``Π`` kept in the core (``Discretization.sensor_rows``)."""
+
+    @property
+    def n_sensors(self) -> int: ...
+
+class CreEvaluation:
+    """One CRE evaluation (``Discretization.cre_evaluate``); gradients of the
+    total ``Σ_l e²_l``, as ``[∂/∂Re, ∂/∂Im]`` pairs."""
+
+    @property
+    def e2(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def measurement_part(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def wall_part(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def noise_floor(self) -> float: ...
+    @property
+    def gain(self) -> npt.NDArray[np.complex128]: ...
+    @property
+    def grad_admittance(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def grad_point(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def grad_sound_speed(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def grad_load(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def pressure(self) -> npt.NDArray[np.complex128] | None: ...
+    @property
+    def multiplier(self) -> npt.NDArray[np.complex128] | None: ...
+    @property
+    def hessian(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def facet_density(self) -> list[npt.NDArray[np.float64]] | None: ...
 
 class Discretization:
     def __init__(
@@ -55,10 +90,21 @@ class Discretization:
     def sensor_operator(
         self, points: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]: ...
+    def sensor_rows(
+        self,
+        indptr: npt.NDArray[np.int64],
+        indices: npt.NDArray[np.int64],
+        data: npt.NDArray[np.float64],
+    ) -> SensorRows: ...
     def analyze(self) -> None: ...
     def set_fill_ordering(self, order: npt.NDArray[np.int64]) -> None: ...
     @property
     def has_fill_ordering(self) -> bool: ...
+    def set_factorization(self, kind: str) -> None:
+        """``"ldlt"`` (the default, with its fallback to LU) or ``"lu"`` for every
+        later factorization of ``Z`` on this discretization."""
+    @property
+    def factorization(self) -> str: ...
     def sensor_pressures(
         self,
         frequencies: npt.NDArray[np.float64],
@@ -66,9 +112,7 @@ class Discretization:
         sound_speed: complex,
         admittances: npt.NDArray[np.complex128],
         loads: npt.NDArray[np.complex128],
-        indptr: npt.NDArray[np.int64],
-        indices: npt.NDArray[np.int64],
-        data: npt.NDArray[np.float64],
+        sensors: SensorRows,
         points: _Csr | None = None,
         point_admittances: npt.NDArray[np.complex128] | None = None,
     ) -> npt.NDArray[np.complex128]:
@@ -88,6 +132,7 @@ class Discretization:
     ) -> npt.NDArray[np.complex128]: ...
     def cre_evaluate(
         self,
+        sensors: SensorRows,
         frequency: float,
         density: float,
         sound_speed: complex,
@@ -97,9 +142,6 @@ class Discretization:
         measured: npt.NDArray[np.complex128],
         weights: npt.NDArray[np.float64],
         beta: float,
-        indptr: npt.NDArray[np.int64],
-        indices: npt.NDArray[np.int64],
-        data: npt.NDArray[np.float64],
         path: str = "C",
         fields: bool = False,
         densities: bool = False,
@@ -107,9 +149,9 @@ class Discretization:
         free_gain: list[bool] | None = None,
         points: _Csr | None = None,
         point_admittances: npt.NDArray[np.complex128] | None = None,
-    ) -> dict[str, object]:
+    ) -> CreEvaluation:
         """One CRE evaluation; ``free_gain`` flags loads whose gain is fitted
-        (path "C" only; the dict's ``gain`` holds the factor applied to each);
+        (path "C" only; the result's ``gain`` holds the factor applied to each);
         ``points`` and ``point_admittances`` (m³/(Pa·s)) add ``jωρ Y n nᵀ`` to
         ``Z``, and ``grad_point`` is the gradient in each ``Y``."""
 

@@ -96,9 +96,7 @@ def frequency_response(
             c,
             table,
             loads,
-            pi.indptr.astype(np.int64),
-            pi.indices.astype(np.int64),
-            pi.data,
+            model.sensor_rows(pi),
             **point_kw,
         )
     except _core.SingularSystemError as err:

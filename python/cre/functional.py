@@ -157,11 +157,7 @@ class CreFunctional:
             list(sensor_names) if sensor_names is not None else [f"s{i}" for i in range(ns)]
         )
         self._pi = model.sensor_operator(self.sensors, self.sensor_names)
-        self._pi_arrays = (
-            self._pi.indptr.astype(np.int64),
-            self._pi.indices.astype(np.int64),
-            self._pi.data,
-        )
+        self._sensor_rows = model.sensor_rows(self._pi)
         #: The load cases, as sources (:mod:`cre.sources`).
         self.load_cases = load_cases(excitation)
         #: Their volume-velocity distributions on the dofs, (n_loads, n_dofs), m³/s.
@@ -405,6 +401,7 @@ class CreFunctional:
         c = complex(self.model.fluid.wave_speed if sound_speed is None else sound_speed)
         try:
             out = self.model._core.cre_evaluate(
+                self._sensor_rows,
                 float(frequency),
                 self.model.fluid.density,
                 c,
@@ -414,7 +411,6 @@ class CreFunctional:
                 np.ascontiguousarray(meas),
                 self.measurement_weights(frequency),
                 self.beta,
-                *self._pi_arrays,
                 path=path,
                 fields=fields,
                 densities=densities,
@@ -427,29 +423,29 @@ class CreFunctional:
         except _core.CoreError as err:
             raise ValueError(str(err)) from None
         names = self.model.patch_names
-        grad_patch = {p: out["grad_admittance"][m] for m, p in enumerate(names)}
+        grad_patch = {p: out.grad_admittance[m] for m, p in enumerate(names)}
         grad_material = {
             name: sum(grad_patch[p] for p in patches) for name, patches in self.materials.items()
         }
         dens = {}
         if densities:
-            dens = {p: d for p, d in zip(names, out["facet_density"], strict=True) if len(d)}
+            dens = {p: d for p, d in zip(names, out.facet_density, strict=True) if len(d)}
         return CreResult(
             frequency=float(frequency),
-            e2=out["e2"],
-            measurement_part=out["measurement_part"],
-            wall_part=out["wall_part"],
-            noise_floor=out["noise_floor"] if self.noise_known else float("nan"),
+            e2=out.e2,
+            measurement_part=out.measurement_part,
+            wall_part=out.wall_part,
+            noise_floor=out.noise_floor if self.noise_known else float("nan"),
             grad_material=grad_material,
             grad_patch=grad_patch,
-            grad_sound_speed=out["grad_sound_speed"],
-            grad_load=out["grad_load"],
-            pressure=out.get("pressure"),
-            multiplier=out.get("multiplier"),
+            grad_sound_speed=out.grad_sound_speed,
+            grad_load=out.grad_load,
+            pressure=out.pressure,
+            multiplier=out.multiplier,
             facet_density=dens,
-            hessian=out.get("hessian"),
-            gain=out["gain"],
-            grad_point=out["grad_point"],
+            hessian=out.hessian,
+            gain=out.gain,
+            grad_point=out.grad_point,
         )
 
     def _material_groups(self) -> list[list[int]]:

@@ -191,6 +191,15 @@ class AcousticModel:
             ) from None
         return sp.csr_matrix((data, indices, indptr), shape=(len(pts), self.n_dofs))
 
+    def sensor_rows(self, pi: sp.csr_matrix) -> _core.SensorRows:
+        """The core's own copy of a sensor operator ``pi`` (as :meth:`sensor_operator`
+        gives it), checked once for every later evaluation with it."""
+        return self._core.sensor_rows(
+            pi.indptr.astype(np.int64),
+            pi.indices.astype(np.int64),
+            np.ascontiguousarray(pi.data, dtype=np.float64),
+        )
+
     def system_matrix(
         self,
         frequency: float,

@@ -48,11 +48,7 @@ def moved_functional(
     if sensor_offset is not None and np.any(sensor_offset):
         fx.sensors = functional.sensors + np.asarray(sensor_offset, dtype=float)
         fx._pi = model.sensor_operator(fx.sensors, fx.sensor_names)
-        fx._pi_arrays = (
-            fx._pi.indptr.astype(np.int64),
-            fx._pi.indices.astype(np.int64),
-            fx._pi.data,
-        )
+        fx._sensor_rows = model.sensor_rows(fx._pi)
     if source_offset is not None and np.any(source_offset):
         offsets = iter(np.asarray(source_offset, dtype=float))
         cases = []

@@ -3,6 +3,7 @@
 //! and the forward solves.
 
 pub mod assemble;
+pub mod discretization;
 pub mod element;
 pub mod forward;
 pub mod gather;

@@ -33,21 +33,6 @@ const RESIDUAL_TOL: f64 = 1e-6;
 /// above the 1e-14 of a stable factorization, well below `RESIDUAL_TOL`.
 const LDLT_RESIDUAL_TOL: f64 = 1e-9;
 
-/// When set, every factorization is faer's LU (to compare the two, and as a
-/// way out should the symmetric one misbehave on some model).
-static LU_ONLY: AtomicBool = AtomicBool::new(false);
-
-/// Use faer's LU for every factorization (`true`) or `LDLᵀ` where the
-/// pattern is symmetric (`false`, the default).
-pub fn set_lu_only(on: bool) {
-    LU_ONLY.store(on, Ordering::Relaxed);
-}
-
-/// Which factorization a solver uses by default.
-pub fn lu_only() -> bool {
-    LU_ONLY.load(Ordering::Relaxed)
-}
-
 /// The factorization to use.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Kind {
@@ -62,6 +47,11 @@ pub struct SystemSolver {
     pattern: Pattern,
     symmetric: Option<SymmetricSymbolic>,
     lu: OnceLock<std::result::Result<SymbolicLu<usize>, String>>,
+    /// Every factorization is faer's LU (to compare the two, and as a way
+    /// out should the symmetric one misbehave on some model); else `LDLᵀ`
+    /// where the pattern is symmetric. Atomic: the solver is shared by the
+    /// threads that solve with it, and the choice may change between solves.
+    lu_only: AtomicBool,
 }
 
 /// A numeric factorization of `Z` with its values (kept for residual checks).
@@ -86,11 +76,31 @@ impl SystemSolver {
             pattern: pattern.clone(),
             symmetric,
             lu: OnceLock::new(),
+            lu_only: AtomicBool::new(false),
         };
-        if solver.symmetric.is_none() || lu_only() {
+        if solver.symmetric.is_none() {
             solver.symbolic_lu()?;
         }
         Ok(solver)
+    }
+
+    /// The factorization of [`Self::factor`]: `Ldlt` (the default) or `Lu`.
+    pub fn kind(&self) -> Kind {
+        if self.lu_only.load(Ordering::Relaxed) {
+            Kind::Lu
+        } else {
+            Kind::Ldlt
+        }
+    }
+
+    /// Chooses the factorization of [`Self::factor`]; for `Lu` the symbolic
+    /// LU is made now, as the analysis of a non-symmetric pattern is.
+    pub fn set_kind(&self, kind: Kind) -> Result<()> {
+        if kind == Kind::Lu {
+            self.symbolic_lu()?;
+        }
+        self.lu_only.store(kind == Kind::Lu, Ordering::Relaxed);
+        Ok(())
     }
 
     pub fn pattern(&self) -> &Pattern {
@@ -112,10 +122,10 @@ impl SystemSolver {
     }
 
     /// Numeric factorization of the matrix with `values` on the pattern: `LDLᵀ`
-    /// where the pattern is symmetric (unless `set_lu_only`), else LU.
+    /// where the pattern is symmetric (unless [`Self::set_kind`] chose `Lu`),
+    /// else LU.
     pub fn factor<'a>(&'a self, values: &'a [c64], frequency: f64) -> Result<Factor<'a>> {
-        let kind = if lu_only() { Kind::Lu } else { Kind::Ldlt };
-        self.factor_as(values, frequency, kind)
+        self.factor_as(values, frequency, self.kind())
     }
 
     /// Numeric factorization of the given kind (`Ldlt` falls back to LU on a
