@@ -177,11 +177,19 @@ class SymmetricFactor:
         """``max (|L||D||Lᵀ|) / max |Z|``: bounds the backward error of a solve."""
     def solve(self, rhs: npt.NDArray[np.complex128]) -> npt.NDArray[np.complex128]: ...
 
+class DenseBuffers:
+    """Storage a dense ``LDLᵀ`` leaves for the next one of its order."""
+
+    def __init__(self) -> None: ...
+
 def symmetric_factor(
-    matrices: list[npt.NDArray[np.float64]], coefficients: npt.NDArray[np.complex128]
+    matrices: list[npt.NDArray[np.float64]],
+    coefficients: npt.NDArray[np.complex128],
+    buffers: DenseBuffers | None = None,
 ) -> SymmetricFactor | None:
     """``LDLᵀ`` of ``Σ c_t A_t`` for real symmetric ``A_t`` (lower triangles
-    read); ``None`` if a pivot is zero or not finite."""
+    read); ``None`` if a pivot is zero or not finite. With ``buffers`` its
+    storage is taken from them and given back when the factor is dropped."""
 
 def reduced_path_c(
     matrices: list[npt.NDArray[np.float64]],
@@ -196,6 +204,7 @@ def reduced_path_c(
     growth_limit: float,
     frequency: float,
     free_gain: list[bool] | None = None,
+    buffers: DenseBuffers | None = None,
 ) -> dict[str, Any] | None:
     """Path (C) on dense reduced operators in one call: ``Z_r = Σ c_t A_t``
     factorized (``LDLᵀ``), ``loads`` ``F_r`` (r × n_loads), ``sensors`` ``Π_r``

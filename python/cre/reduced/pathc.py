@@ -58,6 +58,10 @@ class ReducedOperators:
     # with the operators: they belong to this basis.
     _dynamic: tuple[complex, np.ndarray] | None = field(default=None, init=False, repr=False)
     _sums: dict[tuple[int, ...], np.ndarray] = field(default_factory=dict, init=False, repr=False)
+    # The storage the dense LDLᵀ of one Z_r leaves for the next of this order.
+    _buffers: _core.DenseBuffers = field(
+        default_factory=_core.DenseBuffers, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         # The core reads the operators as contiguous float64 arrays.
@@ -187,7 +191,7 @@ def factor_system(
     check_dense_solver(solver)
     terms = ops.terms(omega, a, c, density)
     if solver == "ldlt":
-        factor = _core.symmetric_factor(*terms)
+        factor = _core.symmetric_factor(*terms, ops._buffers)
         if factor is not None and factor.growth <= growth_limit(len(ops.stiffness)):
             return factor
     return _LuFactor(_core.complex_combination(*terms))
@@ -255,7 +259,7 @@ def solve_path_c(
         try:
             out = _core.reduced_path_c(
                 *ops.terms(omega, a, c, density, points), f_r, ops.sensors, ops.less_reliable,
-                measured, weights, beta, forms, growth_limit(r), frequency, free,
+                measured, weights, beta, forms, growth_limit(r), frequency, free, ops._buffers,
             )  # fmt: skip
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None

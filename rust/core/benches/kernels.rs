@@ -259,7 +259,11 @@ fn reduced_terms(n: usize) -> (Vec<Vec<f64>>, Vec<c64>) {
 fn reduced_ldlt(bencher: Bencher, n: usize) {
     let (m, c) = reduced_terms(n);
     let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
-    bencher.bench(|| cre_core::rom::dense_ldlt::DenseLdlt::factor(&slices, &c, n).unwrap());
+    // Spares as a reduced basis keeps them: every factor after the first reuses one buffer.
+    let spare = std::sync::Arc::default();
+    bencher.bench(|| {
+        cre_core::rom::dense_ldlt::DenseLdlt::factor(&slices, &c, n, Some(&spare)).unwrap()
+    });
 }
 
 /// The reference: assembly of the whole `Z_r` and faer's LU with partial pivoting.

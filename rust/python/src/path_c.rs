@@ -8,7 +8,7 @@ use pyo3::types::PyDict;
 
 use crate::convert::{row_major, to_numpy};
 use crate::errors::OrPyErr;
-use crate::symmetric::{combination_terms, SymmetricFactor};
+use crate::symmetric::{combination_terms, DenseBuffers, SymmetricFactor};
 
 /// Path (C) on dense reduced operators in one call (see
 /// `cre_core::rom::path_c`). `loads` is r × n_loads, `sensors` n_sensors × r,
@@ -18,7 +18,8 @@ use crate::symmetric::{combination_terms, SymmetricFactor};
 /// `e2`, `noise_floor`, `gain`, `forms` and the factor.
 #[pyfunction]
 #[pyo3(signature = (matrices, coefficients, loads, sensors, less_reliable, measured, weights,
-                    beta, forms, growth_limit, frequency, free_gain = None))]
+                    beta, forms, growth_limit, frequency, free_gain = None,
+                    buffers = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn reduced_path_c<'py>(
     py: Python<'py>,
@@ -34,6 +35,7 @@ pub fn reduced_path_c<'py>(
     growth_limit: f64,
     frequency: f64,
     free_gain: Option<Vec<bool>>,
+    buffers: Option<&DenseBuffers>,
 ) -> PyResult<Option<Bound<'py, PyDict>>> {
     let free_gain = free_gain.unwrap_or_default();
     let c = coefficients.as_slice()?;
@@ -65,6 +67,7 @@ pub fn reduced_path_c<'py>(
         free_gain: &free_gain,
         growth_limit,
         frequency,
+        spare: buffers.map(|b| &b.inner),
     };
     let Some(sol) = py.detach(|| path_c::solve(&pb)).py()? else {
         return Ok(None);

@@ -1,7 +1,9 @@
 //! The class `SymmetricFactor`: the dense complex-symmetric `LDLᵀ` of a
 //! reduced system `Σ_t c_t A_t`, with the combination itself.
 
-use cre_core::rom::dense_ldlt::DenseLdlt;
+use std::sync::Arc;
+
+use cre_core::rom::dense_ldlt::{DenseLdlt, SpareBuffers};
 use faer::c64;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -80,13 +82,33 @@ impl SymmetricFactor {
     }
 }
 
+/// The storage that factors of one order leave behind for the next (held by
+/// the operators of a reduced basis, see `rom::dense_ldlt::SpareBuffers`).
+#[pyclass(module = "cre._core", frozen)]
+pub struct DenseBuffers {
+    pub(crate) inner: Arc<SpareBuffers>,
+}
+
+#[pymethods]
+impl DenseBuffers {
+    #[new]
+    fn new() -> Self {
+        DenseBuffers {
+            inner: Arc::default(),
+        }
+    }
+}
+
 /// `LDLᵀ` of `Σ_t c_t A_t` for real symmetric `A_t` (only their lower
-/// triangles are read); `None` when a pivot is zero or not finite.
+/// triangles are read); `None` when a pivot is zero or not finite. With
+/// `buffers`, the factor's storage comes from them and returns to them.
 #[pyfunction]
+#[pyo3(signature = (matrices, coefficients, buffers = None))]
 pub fn symmetric_factor(
     py: Python<'_>,
     matrices: Vec<PyReadonlyArray2<'_, f64>>,
     coefficients: PyReadonlyArray1<'_, c64>,
+    buffers: Option<&DenseBuffers>,
 ) -> PyResult<Option<SymmetricFactor>> {
     let c = coefficients.as_slice()?;
     let (slices, [n, m]) = combination_terms("symmetric_factor", &matrices, c)?;
@@ -95,6 +117,6 @@ pub fn symmetric_factor(
             "symmetric_factor needs square matrices, got {n} × {m}"
         )));
     }
-    let inner = py.detach(|| DenseLdlt::factor(&slices, c, n));
+    let inner = py.detach(|| DenseLdlt::factor(&slices, c, n, buffers.map(|b| &b.inner)));
     Ok(inner.map(|inner| SymmetricFactor { inner }))
 }

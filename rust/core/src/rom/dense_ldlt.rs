@@ -10,6 +10,7 @@
 //! the LU when it is larger.
 
 use std::mem::MaybeUninit;
+use std::sync::{Arc, Mutex};
 
 use faer::linalg::triangular_solve::{
     solve_unit_lower_triangular_in_place, solve_unit_upper_triangular_in_place,
@@ -43,25 +44,39 @@ pub struct DenseLdlt {
     /// the right-hand sides cost more than the rest of the scaling).
     inv_pivots: Vec<c64>,
     growth: f64,
+    /// Where the buffer `ld` goes back when the factor is dropped.
+    spare: Option<Arc<SpareBuffers>>,
 }
 
 impl DenseLdlt {
     /// Factorizes `Σ_t c_t A_t` for real symmetric `A_t` of order `n`
     /// (row- or column-major alike, only their lower triangles are read).
-    /// `None` if a pivot is zero or not finite.
+    /// `None` if a pivot is zero or not finite. The factor's storage is
+    /// taken from `spare` and given back to it when the factor is dropped;
+    /// without, it is allocated and freed.
     ///
     /// # Panics
     /// If the matrices and coefficients differ in number or a matrix is not
     /// `n × n` (the caller checks shapes first).
-    pub fn factor(matrices: &[&[f64]], coefficients: &[c64], n: usize) -> Option<Self> {
+    pub fn factor(
+        matrices: &[&[f64]],
+        coefficients: &[c64],
+        n: usize,
+        spare: Option<&Arc<SpareBuffers>>,
+    ) -> Option<Self> {
         assert_eq!(matrices.len(), coefficients.len());
         assert!(matrices.iter().all(|m| m.len() == n * n));
+        let spare = spare.cloned();
+        let take = |spare: &Option<Arc<SpareBuffers>>| match spare {
+            Some(s) => s.take(n * n),
+            None => vec![c64::new(0.0, 0.0); n * n],
+        };
         if Self::threaded(n) {
             // Inside the pool: every fork from outside it would hand its job
             // to a worker and wait (a join took 30–60 µs instead of ~20).
-            rayon::scope(|_| Self::factor_in(spare::take(n * n), matrices, coefficients, true))
+            rayon::scope(|_| Self::factor_in(take(&spare), matrices, coefficients, true, spare))
         } else {
-            Self::factor_in(spare::take(n * n), matrices, coefficients, false)
+            Self::factor_in(take(&spare), matrices, coefficients, false, spare)
         }
     }
 
@@ -71,6 +86,7 @@ impl DenseLdlt {
         matrices: &[&[f64]],
         coefficients: &[c64],
         threaded: bool,
+        spare: Option<Arc<SpareBuffers>>,
     ) -> Option<Self> {
         let n = ld.len().isqrt();
         let z_max = assemble_lower(&mut ld, matrices, coefficients, n);
@@ -82,7 +98,9 @@ impl DenseLdlt {
             factor_dense(z, &mut d, Par::Seq)
         };
         if factored.is_err() {
-            spare::give(ld);
+            if let Some(s) = spare {
+                s.give(ld);
+            }
             return None;
         }
         let growth = growth(&ld, &d, n) / z_max;
@@ -92,6 +110,7 @@ impl DenseLdlt {
             ld,
             inv_pivots,
             growth,
+            spare,
         })
     }
 
@@ -167,38 +186,50 @@ fn assemble_lower(out: &mut [c64], matrices: &[&[f64]], coefficients: &[c64], n:
 /// Paired blocks of evaluations at r = 400 ran 6 % faster back to back, 2 %
 /// with other dense work between the blocks. Nothing reads
 /// above the diagonal, so what earlier factors left there does not matter.
-mod spare {
-    use faer::c64;
-    use std::sync::Mutex;
+///
+/// Owned by what factorizes many systems of one order (the operators of one
+/// reduced basis) and shared with its factors, which give their buffer back
+/// when dropped. Not one per thread: a threaded factorization takes its
+/// buffer on a worker of the pool, and the factor is dropped on whichever
+/// thread held it last.
+#[derive(Default)]
+pub struct SpareBuffers {
+    kept: Mutex<Vec<Vec<c64>>>,
+}
 
+impl SpareBuffers {
     /// Buffers kept: a fit holds one factor at a time, and an enrichment
     /// that grows the basis leaves a buffer of each old order behind.
     const KEPT: usize = 2;
 
-    static SPARE: Mutex<Vec<Vec<c64>>> = Mutex::new(Vec::new());
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<Vec<c64>>> {
+        self.kept.lock().unwrap_or_else(|e| e.into_inner())
+    }
 
     /// A buffer of `len` entries, reused if one was given back.
-    pub(super) fn take(len: usize) -> Vec<c64> {
-        let mut spare = SPARE.lock().unwrap_or_else(|e| e.into_inner());
-        match spare.iter().position(|b| b.len() == len) {
-            Some(k) => spare.swap_remove(k),
+    fn take(&self, len: usize) -> Vec<c64> {
+        let mut kept = self.lock();
+        match kept.iter().position(|b| b.len() == len) {
+            Some(k) => kept.swap_remove(k),
             None => vec![c64::new(0.0, 0.0); len],
         }
     }
 
-    /// Keeps `buf` for a later [`take`], dropping the oldest beyond [`KEPT`].
-    pub(super) fn give(buf: Vec<c64>) {
-        let mut spare = SPARE.lock().unwrap_or_else(|e| e.into_inner());
-        if spare.len() >= KEPT {
-            spare.remove(0);
+    /// Keeps `buf` for a later [`Self::take`], dropping the oldest beyond [`Self::KEPT`].
+    fn give(&self, buf: Vec<c64>) {
+        let mut kept = self.lock();
+        if kept.len() >= Self::KEPT {
+            kept.remove(0);
         }
-        spare.push(buf);
+        kept.push(buf);
     }
 }
 
 impl Drop for DenseLdlt {
     fn drop(&mut self) {
-        spare::give(std::mem::take(&mut self.ld));
+        if let Some(spare) = &self.spare {
+            spare.give(std::mem::take(&mut self.ld));
+        }
     }
 }
 
@@ -267,7 +298,7 @@ mod tests {
         for n in [1, 5, 32, 33, 70, THREADED_FROM + 10, 400] {
             let (m, c) = terms(n);
             let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
-            let f = DenseLdlt::factor(&slices, &c, n).expect("nonzero pivots");
+            let f = DenseLdlt::factor(&slices, &c, n, None).expect("nonzero pivots");
             let z = dense(&m, &c, n);
             let mut seed = 99;
             let b = Mat::from_fn(n, 3, |_, _| c64::new(noise(&mut seed), noise(&mut seed)));
@@ -374,6 +405,24 @@ mod tests {
     }
 
     #[test]
+    fn a_dropped_factor_gives_its_buffer_back_to_its_own_spares() {
+        let n = 40;
+        let (m, c) = terms(n);
+        let slices: Vec<&[f64]> = m.iter().map(|v| v.as_slice()).collect();
+        let (spare, other) = (Arc::default(), Arc::<SpareBuffers>::default());
+        let f = DenseLdlt::factor(&slices, &c, n, Some(&spare)).expect("nonzero pivots");
+        let first = f.ld.as_ptr();
+        drop(f);
+        assert_eq!(spare.lock().len(), 1);
+        assert!(other.lock().is_empty());
+        let again = DenseLdlt::factor(&slices, &c, n, Some(&spare)).expect("nonzero pivots");
+        assert_eq!(again.ld.as_ptr(), first, "the spare buffer was not reused");
+        assert!(spare.lock().is_empty());
+        let fresh = DenseLdlt::factor(&slices, &c, n, Some(&other)).expect("nonzero pivots");
+        assert_ne!(fresh.ld.as_ptr(), first);
+    }
+
+    #[test]
     fn what_a_reused_buffer_holds_does_not_reach_the_factor() {
         // Buffers of huge values and of NaNs against one of zeros, on one
         // thread and on two: the solves and the growth agree to the bit.
@@ -384,7 +433,8 @@ mod tests {
             for threaded in [false, true] {
                 let factor = |fill: f64| {
                     let buffer = vec![c64::new(fill, fill); n * n];
-                    let f = rayon::scope(|_| DenseLdlt::factor_in(buffer, &slices, &c, threaded));
+                    let f =
+                        rayon::scope(|_| DenseLdlt::factor_in(buffer, &slices, &c, threaded, None));
                     let f = f.expect("nonzero pivots");
                     let mut x = b.clone();
                     f.solve_in_place(x.as_mut());
@@ -407,7 +457,7 @@ mod tests {
         let diag: Vec<f64> = (0..n)
             .flat_map(|i| (0..n).map(move |j| if i == j { i as f64 - 20.5 } else { 0.0 }))
             .collect();
-        let f = DenseLdlt::factor(&[&diag], &[c64::new(2.0, 1.0)], n).unwrap();
+        let f = DenseLdlt::factor(&[&diag], &[c64::new(2.0, 1.0)], n, None).unwrap();
         assert_eq!(f.growth(), 1.0);
         let mut x = Mat::from_fn(n, 1, |_, _| c64::new(1.0, 0.0));
         f.solve_in_place(x.as_mut());
@@ -423,12 +473,12 @@ mod tests {
     fn a_matrix_that_needs_pivoting_is_refused_or_flagged() {
         // A zero first pivot: no factor.
         let swap = [0.0, 1.0, 1.0, 0.0];
-        assert!(DenseLdlt::factor(&[&swap], &[c64::new(1.0, 0.0)], 2).is_none());
+        assert!(DenseLdlt::factor(&[&swap], &[c64::new(1.0, 0.0)], 2, None).is_none());
         // A tiny one: L = [1 0; 1/δ 1], D = (δ, −1/δ), so |L||D||Lᵀ| has
         // 2/δ on its diagonal against max |Z| = 1.
         let delta = 1e-10;
         let tiny = [delta, 1.0, 1.0, 0.0];
-        let f = DenseLdlt::factor(&[&tiny], &[c64::new(1.0, 0.0)], 2).unwrap();
+        let f = DenseLdlt::factor(&[&tiny], &[c64::new(1.0, 0.0)], 2, None).unwrap();
         assert!(
             (f.growth() - 2.0 / delta).abs() <= 1e-6 * f.growth(),
             "{}",

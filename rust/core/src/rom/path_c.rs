@@ -21,7 +21,9 @@ use nalgebra::DVector;
 use crate::cre::sensor_space::{best_gain, sensor_system, SensorSystem};
 use crate::error::{CreError, Result};
 use crate::linalg::dense::{real_times, symmetric_form, SplitColumns};
-use crate::rom::dense_ldlt::DenseLdlt;
+use std::sync::Arc;
+
+use crate::rom::dense_ldlt::{DenseLdlt, SpareBuffers};
 
 /// One reduced evaluation at one frequency.
 pub struct DenseProblem<'a> {
@@ -51,6 +53,8 @@ pub struct DenseProblem<'a> {
     pub growth_limit: f64,
     /// Hz, for the messages.
     pub frequency: f64,
+    /// Where the factor takes its storage and gives it back (none: allocated).
+    pub spare: Option<&'a Arc<SpareBuffers>>,
 }
 
 /// What [`solve`] returns (`r × k` matrices, `k` loads or sensors).
@@ -151,7 +155,7 @@ fn shape<T>(m: MatRef<'_, T>) -> String {
 fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
     let n = pb.loads.nrows();
     let (ns, nl) = (pb.sensors.nrows(), pb.loads.ncols());
-    let factor = match DenseLdlt::factor(pb.terms, pb.coefficients, n) {
+    let factor = match DenseLdlt::factor(pb.terms, pb.coefficients, n, pb.spare) {
         Some(f) if f.growth() <= pb.growth_limit => f,
         _ => return Ok(None),
     };
