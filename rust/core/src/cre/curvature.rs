@@ -18,8 +18,7 @@
 //! no factorization, where central differences of the gradient cost `4M`
 //! evaluations, each with its own factorization.
 
-use faer::{c64, Mat};
-use nalgebra::{DMatrix, DVector};
+use faer::{c64, Col, Mat};
 
 use super::{column, CreProblem};
 use crate::error::Result;
@@ -33,11 +32,11 @@ pub struct PathCFields<'a> {
     /// `B_L G`.
     pub bg: &'a Mat<c64>,
     /// `(W⁻¹ + βS)⁻¹`.
-    pub a_inv: &'a DMatrix<c64>,
+    pub a_inv: &'a Mat<c64>,
     /// `P₀ = Z⁻¹ F`, `n × n_loads`.
     pub p0: &'a Mat<c64>,
     /// `y_l = (W⁻¹ + βS)⁻¹ d_l` per load case.
-    pub y: &'a [DVector<c64>],
+    pub y: &'a [Col<c64>],
     /// The optimal `Λ` and `P`, `n × n_loads`.
     pub lam: &'a Mat<c64>,
     pub p: &'a Mat<c64>,
@@ -92,24 +91,30 @@ pub fn hessian(pb: &CreProblem, st: &PathCFields, groups: &[Vec<usize>]) -> Resu
     st.factor.solve_in_place(Op::Adjoint, adj.as_mut(), f)?;
 
     // δΛ for every real direction k = 2m + part and load l, and B_L δΛ.
-    let g = DMatrix::from_fn(n, ns, |i, s| st.g[(i, s)]);
-    let bg = DMatrix::from_fn(n, ns, |i, s| st.bg[(i, s)]);
+    let (g, bg) = (st.g, st.bg);
     let mut dlam = Mat::<c64>::zeros(n, 2 * nm * nl);
     let mut rhs = Mat::<c64>::zeros(n, 2 * nm * nl);
     for m in 0..nm {
-        let ug = DMatrix::from_fn(n, ns, |i, s| adj[(i, ns * m + s)]);
-        let t = ug.adjoint() * &bg;
+        let ug = adj.subcols(ns * m, ns);
+        let t = ug.adjoint() * bg;
         for part in 0..2 {
             let da = if part == 0 { c64::new(1.0, 0.0) } else { j };
-            let d_a = (&t * da + t.adjoint() * da.conj()) * c64::new(-pb.beta, 0.0);
+            let d_a = Mat::from_fn(ns, ns, |r, s| {
+                (t[(r, s)] * da + t[(s, r)].conj() * da.conj()) * c64::new(-pb.beta, 0.0)
+            });
             for l in 0..nl {
                 let pu0 = pb.sensors.apply(plain.col(2 * nl * m + l));
-                let dd = DVector::from_fn(ns, |s, _| da * pu0[s]);
-                let dy = st.a_inv * (dd - &d_a * &st.y[l]);
-                let dl = (&g * dy - &ug * (&st.y[l] * da.conj())) * c64::new(pb.beta, 0.0);
+                let d_y = &d_a * &st.y[l];
+                let rhs_y = Col::from_fn(ns, |s| da * pu0[s] - d_y[s]);
+                let dy = st.a_inv * &rhs_y;
+                let y_conj = Col::from_fn(ns, |s| st.y[l][s] * da.conj());
+                let (g_dy, ug_y) = (g * &dy, ug * &y_conj);
+                let dl: Vec<c64> = (0..n)
+                    .map(|i| (g_dy[i] - ug_y[i]) * c64::new(pb.beta, 0.0))
+                    .collect();
                 let col = (2 * m + part) * nl + l;
                 let mut out = vec![c64::new(0.0, 0.0); n];
-                pb.apply_less_reliable(dl.as_slice(), &mut out);
+                pb.apply_less_reliable(&dl, &mut out);
                 for i in 0..n {
                     dlam[(i, col)] = dl[i];
                     rhs[(i, col)] = out[i];

@@ -181,9 +181,13 @@ fn the_point_gradient_is_the_derivative_of_e2() {
     let base = sensor_space::evaluate(&case.problem(&a, &y0, &less), &solver).unwrap();
     for k in 0..2 {
         for (i, dir) in [c64::new(1.0, 0.0), c64::new(0.0, 1.0)].iter().enumerate() {
-            // e² is smooth in Y: the O(h²) truncation at h = 1e-3 |Y| is far
-            // below the 1e-6 asked, and rounding (1e-16 / 1e-3) too.
-            let h = 1e-3 * y0[k].norm();
+            // e² (about 7e5 here) changes by only g·h over a step, so the
+            // step cannot be small: at h = 1e-3 |Y| the rounding of e² alone
+            // moves the difference quotient by about 1e-6 (measured: 1.3e-6
+            // for point 1, 4e-6 at 1e-4 |Y|). At 3e-2 |Y| rounding gives
+            // about 1e-8 and the O(h²) truncation (1.3e-7 measured at 0.1 |Y|)
+            // about 1e-8: the gradient must match to 1e-6.
+            let h = 3e-2 * y0[k].norm();
             let at = |s: f64| {
                 let mut y = y0;
                 y[k] += *dir * (s * h);

@@ -3,8 +3,8 @@
 //! `S = Gᴴ B_L G`, the CRE is `e² = β dᴴ (W⁻¹ + βS)⁻¹ d` with `d = P̃ − Π Z⁻¹ F`:
 //! a generalized least-squares misfit of the plain forward model.
 
-use faer::{c64, Mat, MatRef};
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use faer::linalg::solvers::{DenseSolveCore, Llt, Solve};
+use faer::{c64, Col, Mat, MatRef, Side};
 
 use super::curvature::{hessian, PathCFields};
 use super::{column, finish, CreEvaluation, CreProblem};
@@ -72,8 +72,9 @@ pub fn evaluate_with_hessian(
     let mut gain = vec![c64::new(1.0, 0.0); nl];
     let mut floor_total = 0.0;
     for l in 0..nl {
-        let pp = DVector::from_vec(pb.sensors.apply(p0.col(l)));
-        let meas = DVector::from_column_slice(&pb.measured[l]);
+        let pp = pb.sensors.apply(p0.col(l));
+        let pp = Col::from_fn(ns, |i| pp[i]);
+        let meas = Col::from_fn(ns, |i| pb.measured[l][i]);
         floor_total += noise_floor;
         if pb.gain_is_free(l) {
             let best = best_gain(&chol, &pp, &meas, pb.weights, pb.beta, f, l)?;
@@ -90,7 +91,7 @@ pub fn evaluate_with_hessian(
     let mut ys = Vec::with_capacity(nl);
     for l in 0..nl {
         let pp = pb.sensors.apply(p0.col(l));
-        let d = DVector::from_fn(ns, |i, _| pb.measured[l][i] - pp[i]);
+        let d = Col::from_fn(ns, |i| pb.measured[l][i] - pp[i]);
         let y = chol.solve(&d);
         for s in 0..ns {
             let coef = y[s] * pb.beta;
@@ -147,24 +148,29 @@ pub(crate) struct BestGain {
 /// in `g` and its minimum is `g = p0ᴴ A⁻¹ P̃ / p0ᴴ A⁻¹ p0` exactly. The
 /// gradients at that `g` are those of `min_g e²` (envelope theorem).
 pub(crate) fn best_gain(
-    chol: &Cholesky<c64, Dyn>,
-    p0: &DVector<c64>,
-    measured: &DVector<c64>,
+    chol: &Llt<c64>,
+    p0: &Col<c64>,
+    measured: &Col<c64>,
     weights: &[f64],
     beta: f64,
     frequency: f64,
     load: usize,
 ) -> Result<BestGain> {
     let u = chol.solve(p0);
-    let den = p0.dotc(&u).re;
+    let dotc = |a: &Col<c64>, b: &Col<c64>| (0..a.nrows()).map(|i| a[i].conj() * b[i]).sum::<c64>();
+    let den = dotc(p0, &u).re;
     if !(den.is_finite() && den > 0.0) {
         return Err(CreError::InvalidInput(format!(
             "load case {load} gives no pressure at the sensors at {frequency} Hz: its gain \
              cannot be fitted"
         )));
     }
-    let gain = u.dotc(measured) / den;
-    let uwu: f64 = u.iter().zip(weights).map(|(ui, w)| ui.norm_sqr() / w).sum();
+    let gain = dotc(&u, measured) / den;
+    let uwu: f64 = weights
+        .iter()
+        .enumerate()
+        .map(|(i, w)| u[i].norm_sqr() / w)
+        .sum();
     Ok(BestGain {
         gain,
         floor_drop: beta * uwu / den,
@@ -176,8 +182,8 @@ pub(crate) fn best_gain(
 /// `y = A⁻¹ d`, `e² = β dᴴ y`.
 pub(crate) struct SensorSystem {
     /// The Cholesky factor of `A` (Hermitian positive definite).
-    pub chol: Cholesky<c64, Dyn>,
-    pub a_inv: DMatrix<c64>,
+    pub chol: Llt<c64>,
+    pub a_inv: Mat<c64>,
     /// `β Σ_i (A⁻¹)_ii / w_i`: the expected `e²` of a correct model under
     /// noise of covariance `W⁻¹`.
     pub noise_floor: f64,
@@ -193,12 +199,12 @@ pub(crate) fn sensor_system(
     frequency: f64,
 ) -> Result<SensorSystem> {
     let ns = weights.len();
-    let a = DMatrix::from_fn(ns, ns, |i, j| {
+    let a = Mat::from_fn(ns, ns, |i, j| {
         let w_inv = if i == j { 1.0 / weights[i] } else { 0.0 };
         // Symmetrize: rounding leaves S Hermitian only to ~1e-16.
         c64::new(w_inv, 0.0) + (s_mat[(i, j)] + s_mat[(j, i)].conj()) * (0.5 * beta)
     });
-    let chol = a.cholesky().ok_or_else(|| CreError::Singular {
+    let chol = a.llt(Side::Lower).map_err(|_| CreError::Singular {
         frequency,
         detail: "W⁻¹ + βS is not positive definite".into(),
     })?;

@@ -15,8 +15,8 @@
 //! the caller's limit, [`solve`] returns `None` and the caller takes a
 //! pivoted LU instead.
 
-use faer::{c64, Mat, MatRef, Par};
-use nalgebra::DVector;
+use faer::linalg::solvers::Solve;
+use faer::{c64, Col, Mat, MatRef, Par};
 
 use crate::cre::sensor_space::{best_gain, sensor_system, SensorSystem};
 use crate::error::{CreError, Result};
@@ -189,8 +189,8 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
     let mut gain = vec![c64::new(1.0, 0.0); nl];
     let mut floor_total = noise_floor * nl as f64;
     for l in (0..nl).filter(|&l| pb.free_gain.get(l).copied().unwrap_or(false)) {
-        let pl = DVector::from_fn(ns, |i, _| p0[(i, l)]);
-        let ml = DVector::from_fn(ns, |i, _| pb.measured[(i, l)]);
+        let pl = Col::from_fn(ns, |i| p0[(i, l)]);
+        let ml = Col::from_fn(ns, |i| pb.measured[(i, l)]);
         let best = best_gain(&chol, &pl, &ml, pb.weights, pb.beta, pb.frequency, l)?;
         gain[l] = best.gain;
         floor_total -= best.floor_drop;
@@ -205,7 +205,7 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
     let mut y = Mat::<c64>::zeros(ns, nl);
     let mut e2 = Vec::with_capacity(nl);
     for l in 0..nl {
-        let d = DVector::from_fn(ns, |i, _| pb.measured[(i, l)] - p0[(i, l)]);
+        let d = Col::from_fn(ns, |i| pb.measured[(i, l)] - p0[(i, l)]);
         let yl = chol.solve(&d);
         e2.push(pb.beta * (0..ns).map(|i| (d[i].conj() * yl[i]).re).sum::<f64>());
         for i in 0..ns {
@@ -221,7 +221,7 @@ fn solve_on(pb: &DenseProblem<'_>, par: Par) -> Result<Option<DenseSolution>> {
         return Err(singular("the reduced system gave a non-finite solution"));
     }
     let forms = bilinear_forms(pb.forms, lam.as_ref(), x.as_ref(), par);
-    let l = chol.l();
+    let l = chol.L();
     let chol_lower = Mat::from_fn(ns, ns, |i, j| l[(i, j)]);
     Ok(Some(DenseSolution {
         factor,
