@@ -142,6 +142,9 @@ def _timed_reduced(r: int, n_patches: int, n_sensors: int, n_loads: int) -> floa
     matrices = [np.eye(order) + symmetric(0.1)] + [symmetric(0.1) for _ in range(1 + n_patches)]
     coefficients = np.full(len(matrices), 0.1 + 0.05j)
     coefficients[0] = 1.0
+    # B_L is a boundary mass: positive semi-definite, so that W⁻¹ + βS is definite.
+    half = rng.standard_normal((order, order)) / order
+    less_reliable = np.ascontiguousarray(0.1 * half @ half.T)
     loads = np.ascontiguousarray(rng.standard_normal((order, n_loads)) + 0j)
     sensors = np.ascontiguousarray(rng.standard_normal((n_sensors, order)))
     measured = np.ascontiguousarray(rng.standard_normal((n_loads, n_sensors)) + 0j)
@@ -150,7 +153,7 @@ def _timed_reduced(r: int, n_patches: int, n_sensors: int, n_loads: int) -> floa
     for _ in range(3):
         t0 = time.perf_counter()
         _core.reduced_path_c(
-            matrices, coefficients, loads, sensors, matrices[2], measured,
+            matrices, coefficients, loads, sensors, less_reliable, measured,
             np.ones(n_sensors), 1.0, forms, float(order), 100.0,
         )  # fmt: skip
         times.append(time.perf_counter() - t0)
