@@ -31,8 +31,9 @@ class CabinStudy:
     start: dict
 
 
-def cabin_study(mesh_size: float, band: tuple[float, float], n_freqs: int,
-                n_mics: int) -> CabinStudy:  # fmt: skip
+def cabin_study(
+    mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int
+) -> CabinStudy:
     """The P2 cabin of element size ``mesh_size`` (m) and its measurements over ``band`` (Hz)."""
     model = AcousticModel(cabin_3d(mesh_size), order=2)
     mics = cabin_3d_microphones(n_mics, seed=1)

@@ -84,20 +84,30 @@ def main() -> None:
     band = tuple(float(v) for v in args.band.split(","))
 
     study = cabin_study(args.mesh_size, band, 13, 8)
-    model, mics, freqs, meas, start = (study.model, study.mics, study.freqs, study.measured,
-                                       study.start)  # fmt: skip
+    model, mics, freqs, meas, start = (
+        study.model,
+        study.mics,
+        study.freqs,
+        study.measured,
+        study.start,
+    )
     full = CreFunctional(model, mics, EXCITATION, MATERIALS)
     basis = build_basis(model, band, sensors=mics)
     reduced = ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis)
     enrich(reduced, OperatingPoint(freqs, meas, start), EnrichOptions(strict=False))
     mid = len(freqs) // 2
 
-    print(f"cabin_3d h = {args.mesh_size} m: {model.n_dofs} P2 dofs, "
-          f"reduced r = {basis.size}, {len(MATERIALS)} materials, {len(mics)} microphones, "
-          f"{freqs[mid]:.0f} Hz\n")  # fmt: skip
-    rows = {"full order": compare(full, freqs[mid], meas[mid], start, args.rounds),
-            f"reduced (r = {basis.size})": compare(reduced, freqs[mid], meas[mid], start,
-                                                    10 * args.rounds)}  # fmt: skip
+    print(
+        f"cabin_3d h = {args.mesh_size} m: {model.n_dofs} P2 dofs, "
+        f"reduced r = {basis.size}, {len(MATERIALS)} materials, {len(mics)} microphones, "
+        f"{freqs[mid]:.0f} Hz\n"
+    )
+    rows = {
+        "full order": compare(full, freqs[mid], meas[mid], start, args.rounds),
+        f"reduced (r = {basis.size})": compare(
+            reduced, freqs[mid], meas[mid], start, 10 * args.rounds
+        ),
+    }
     print(
         "| model | one evaluation | with exact Hessian | central differences "
         "(12 evaluations) | differences / Hessian's extra | exact vs differences |"
@@ -107,8 +117,10 @@ def main() -> None:
         t = row["times"]
         extra = t["with Hessian"] - t["evaluation"]
         ratio = f"{t['differences'] / extra:.0f}×" if extra > 0 else "—"
-        print(f"| {name} | {t['evaluation'] * 1e3:.1f} ms | {t['with Hessian'] * 1e3:.1f} ms | "
-              f"{t['differences'] * 1e3:.0f} ms | {ratio} | {row['fd_error']:.1e} |")  # fmt: skip
+        print(
+            f"| {name} | {t['evaluation'] * 1e3:.1f} ms | {t['with Hessian'] * 1e3:.1f} ms | "
+            f"{t['differences'] * 1e3:.0f} ms | {ratio} | {row['fd_error']:.1e} |"
+        )
     h_full, h_red = (row["hessian"] for row in rows.values())
     gap = np.abs(h_red - h_full).max() / np.abs(h_full).max()
     print(f"\nreduced against full-order Hessian: {gap:.1e} of its largest entry")
@@ -119,9 +131,11 @@ def main() -> None:
     )
     evals = [p.evaluations for p in res.points]
     n_fd = 4 * len(MATERIALS)
-    print(f"\nstage 1, full order, {len(sel)} frequencies: {t:.1f} s, evaluations per frequency "
-          f"{evals}; central differences would add {n_fd} to each "
-          f"({100 * n_fd / (np.mean(evals) + n_fd):.0f} % of the evaluations)")  # fmt: skip
+    print(
+        f"\nstage 1, full order, {len(sel)} frequencies: {t:.1f} s, evaluations per frequency "
+        f"{evals}; central differences would add {n_fd} to each "
+        f"({100 * n_fd / (np.mean(evals) + n_fd):.0f} % of the evaluations)"
+    )
 
 
 if __name__ == "__main__":

@@ -37,26 +37,38 @@ def main():
         action="store_true",
         help="suggest on a certified reduced basis (every patch a candidate)",
     )
-    ap.add_argument("--candidate-vectors", type=int, default=16,
-                    help="sketch vectors of the patches that are candidates only")  # fmt: skip
-    ap.add_argument("--data", metavar="FILE.npz",
-                    help="keep the noise-free synthetic FRFs here and reuse them when the "
-                    "file matches the size (at 59k they take 13 full solves)")  # fmt: skip
+    ap.add_argument(
+        "--candidate-vectors",
+        type=int,
+        default=16,
+        help="sketch vectors of the patches that are candidates only",
+    )
+    ap.add_argument(
+        "--data",
+        metavar="FILE.npz",
+        help="keep the noise-free synthetic FRFs here and reuse them when the "
+        "file matches the size (at 59k they take 13 full solves)",
+    )
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     fluid = Fluid.air(20.0)
     t0 = time.perf_counter()
     model = AcousticModel(cabin_3d(mesh_size=args.mesh_size), order=args.order, fluid=fluid)
-    print(f"cabin: {model.n_dofs} dofs (P{args.order}, h = {args.mesh_size} m), "
-          f"built in {time.perf_counter() - t0:.1f} s")  # fmt: skip
+    print(
+        f"cabin: {model.n_dofs} dofs (P{args.order}, h = {args.mesh_size} m), "
+        f"built in {time.perf_counter() - t0:.1f} s"
+    )
     sensors = cabin_3d_microphones(args.sensors, seed=1)
     freqs = np.linspace(50.0, 250.0, args.freqs)
     seat = get_model("miki").fix(thickness=0.05)
-    nominal = {p: (lambda f: seat.admittance(f, fluid, flow_resistivity=15e3))
-               for p in ("seat_cushion", "seat_backrest")}  # fmt: skip
+    nominal = {
+        p: (lambda f: seat.admittance(f, fluid, flow_resistivity=15e3))
+        for p in ("seat_cushion", "seat_backrest")
+    }
     miki = get_model("miki")
-    truth = dict(nominal, roof=lambda f: miki.admittance(f, fluid, flow_resistivity=9e3,
-                                                         thickness=0.04))  # fmt: skip
+    truth = dict(
+        nominal, roof=lambda f: miki.admittance(f, fluid, flow_resistivity=9e3, thickness=0.04)
+    )
     h = _synthetic(args.data, model, freqs, sensors, truth)
     sigma = 0.02 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     rng = np.random.default_rng(0)
@@ -69,12 +81,13 @@ def main():
         basis = build_basis(model, (freqs[0], freqs[-1]), sensors=sensors, patches=seat_patches)
         basis.add_patches(model.patch_names, patch_vectors=args.candidate_vectors)
         tb = time.perf_counter() - t
-        fx, done = certified_functional(*args_fx, freqs, h, fixed=nominal, basis=basis,
-                                        sigma=sigma)  # fmt: skip
+        fx, done = certified_functional(*args_fx, freqs, h, fixed=nominal, basis=basis, sigma=sigma)
         steps = ", ".join(f"{k} {v:.1f}" for k, v in basis.timings.items())
         te = time.perf_counter() - t - tb
-        print(f"reduced basis: r = {basis.size} ({basis.n_modes} modes), built in {tb:.1f} s "
-              f"({steps}), enriched in {te:.1f} s ({done.rounds} rounds)")  # fmt: skip
+        print(
+            f"reduced basis: r = {basis.size} ({basis.n_modes} modes), built in {tb:.1f} s "
+            f"({steps}), enriched in {te:.1f} s ({done.rounds} rounds)"
+        )
     else:
         fx = CreFunctional(*args_fx, sigma=sigma)
     t_basis = time.perf_counter() - t

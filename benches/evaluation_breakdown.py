@@ -143,9 +143,11 @@ def main(argv: list[str] | None = None) -> None:
     model._core, _pathc._core = real_core, _core
     med = {k: {layer: statistics.median(v) for layer, v in d.items()} for k, d in rows.items()}
     r = reduced.basis.size
-    print(f"Demo cabin: {model.n_dofs} unknowns (P{model.order}), reduced basis of {r}, "
-          f"{len(freqs)} frequencies, {len(meas.sensors)} microphones; "
-          f"medians of {args.repeats}, ms per evaluation\n")  # fmt: skip
+    print(
+        f"Demo cabin: {model.n_dofs} unknowns (P{model.order}), reduced basis of {r}, "
+        f"{len(freqs)} frequencies, {len(meas.sensors)} microphones; "
+        f"medians of {args.repeats}, ms per evaluation\n"
+    )
     print("| layer | full order, ms | added | reduced, ms | added | reduced / full |")
     print("|---|---|---|---|---|---|")
     below = {"full": 0.0, "reduced": 0.0}

@@ -41,8 +41,15 @@ FREQUENCY = 200.0  # Hz, between cabin modes; the walls below damp it anyway
 #: Absorbing walls (m/(Pa·s), about 1/(4ρc)) so that Z is a damped system.
 ADMITTANCE = {name: 6e-4 for name in ("roof", "floor", "rear", "rear_shelf")}
 #: The step measured by each task, in the order they run inside one repeat.
-TASKS = ("cre_assembly", "skfem_assembly", "symbolic", "faer_ldlt", "faer_lu", "superlu",
-         "superlu_mmd")  # fmt: skip
+TASKS = (
+    "cre_assembly",
+    "skfem_assembly",
+    "symbolic",
+    "faer_ldlt",
+    "faer_lu",
+    "superlu",
+    "superlu_mmd",
+)
 
 
 # -- worker side: one task, one process ------------------------------------------------------

@@ -44,8 +44,10 @@ def _timed(fun):
 def run(mesh_size: float, rounds: int) -> dict:
     mesh = cabin_3d(mesh_size=mesh_size)
     rng = np.random.default_rng(0)
-    times = {c: {"model": [], "symbolic": [], "forward": [], "cholesky": [], "solve": []}
-             for c in ORDERINGS}  # fmt: skip
+    times = {
+        c: {"model": [], "symbolic": [], "forward": [], "cholesky": [], "solve": []}
+        for c in ORDERINGS
+    }
     entries, pressures = {}, {}
     for _ in range(rounds):
         for c in ORDERINGS:
@@ -74,11 +76,15 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds per size")
     args = parser.parse_args()
     rows = [run(float(h), args.rounds) for h in args.sizes.split(",")]
-    print("### Nested dissection (METIS) against AMD: medians, nested dissection / AMD "
-          "[AMD / nested dissection]\n")  # fmt: skip
-    print("| h (m) | N | model (incl. METIS) | symbolic of `Z` | `LDLᵀ` entries "
-          "| forward solve | Cholesky of `K − σM₀` | its solve, 16 columns "
-          "| pressures differ by |")  # fmt: skip
+    print(
+        "### Nested dissection (METIS) against AMD: medians, nested dissection / AMD "
+        "[AMD / nested dissection]\n"
+    )
+    print(
+        "| h (m) | N | model (incl. METIS) | symbolic of `Z` | `LDLᵀ` entries "
+        "| forward solve | Cholesky of `K − σM₀` | its solve, 16 columns "
+        "| pressures differ by |"
+    )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         m, e = r["median"], r["entries"]
@@ -88,9 +94,11 @@ def main() -> None:
             return f"{nd[key]:.2f} / {amd[key]:.2f} s [{amd[key] / nd[key]:.2f}×]"
 
         ratio = e["amd"] / e["nested-dissection"]
-        print(f"| {r['h']:g} | {r['n']} | {cell('model')} | {cell('symbolic')} "
-              f"| {e['nested-dissection']:,} / {e['amd']:,} [{ratio:.2f}×] | {cell('forward')} "
-              f"| {cell('cholesky')} | {cell('solve')} | {r['diff']:.1e} |")  # fmt: skip
+        print(
+            f"| {r['h']:g} | {r['n']} | {cell('model')} | {cell('symbolic')} "
+            f"| {e['nested-dissection']:,} / {e['amd']:,} [{ratio:.2f}×] | {cell('forward')} "
+            f"| {cell('cholesky')} | {cell('solve')} | {r['diff']:.1e} |"
+        )
 
 
 if __name__ == "__main__":

@@ -50,9 +50,14 @@ def misfits(study_path: Path) -> dict[str, float]:
     study = load_study(study_path)
     model = study.acoustic_model()
     m = study.read_measurements().at_frequencies(study.update.frequencies)
-    fx = CreFunctional(model, m.positions_in(3), study.load_cases(),
-                       {x.name: list(x.patches) for x in study.materials}, sigma=m.sigma,
-                       r=study.update.r)  # fmt: skip
+    fx = CreFunctional(
+        model,
+        m.positions_in(3),
+        study.load_cases(),
+        {x.name: list(x.patches) for x in study.materials},
+        sigma=m.sigma,
+        r=study.update.r,
+    )
     pb = Problem(fx, np.asarray(study.update.frequencies), m.frf, noise_known=True)
     base = pb.nominal_state(study.nominal_admittance())
     out = {}
@@ -82,16 +87,35 @@ def run(args) -> None:
     truth = box_truth(FREQS)
     study = write_box_study(root / "case", truth)
     original = read_positions(root / "case" / "sensors.csv", 3)
-    print(f"case in {root / 'case'}: {len(original)} microphones, {len(FREQS)} frequencies "
-          f"({time.perf_counter() - t0:.1f} s)")  # fmt: skip
+    print(
+        f"case in {root / 'case'}: {len(original)} microphones, {len(FREQS)} frequencies "
+        f"({time.perf_counter() - t0:.1f} s)"
+    )
     before = misfits(study)
-    print(f"  four microphones: Σe²/β absorber {before['absorber']:.3g}, panel "
-          f"{before['panel']:.3g}, Δ = {before['panel'] - before['absorber']:.3g}; Δχ² = "
-          f"{before['panel χ²'] - before['absorber χ²']:.3g}")  # fmt: skip
+    print(
+        f"  four microphones: Σe²/β absorber {before['absorber']:.3g}, panel "
+        f"{before['panel']:.3g}, Δ = {before['panel'] - before['absorber']:.3g}; Δχ² = "
+        f"{before['panel χ²'] - before['absorber χ²']:.3g}"
+    )
 
     t1 = time.perf_counter()
-    assert main(["plan", str(study), "-n", "2", "--random", str(args.random), "--discriminate",
-                 "absorber:z1,panel:z1", "-o", str(root / "planning")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "plan",
+                str(study),
+                "-n",
+                "2",
+                "--random",
+                str(args.random),
+                "--discriminate",
+                "absorber:z1,panel:z1",
+                "-o",
+                str(root / "planning"),
+            ]
+        )
+        == 0
+    )
     plan_seconds = time.perf_counter() - t1
     planned = read_positions(root / "planning" / "plan.csv", 3)
     summary = from_json((root / "planning" / "plan.json").read_text())
@@ -114,31 +138,39 @@ def run(args) -> None:
         # New noise at every microphone: a new measurement campaign of six.
         data = truth.measure(points, names, 200 + k, clean=clean)
         write_csv_pair(data, case / f"sensors_{name}.csv", case / f"frf_{name}.csv")
-        path = write_box_study_file(case / f"study_{name}.toml", 2, f"sensors_{name}.csv",
-                                    f"frf_{name}.csv", FREQS)  # fmt: skip
+        path = write_box_study_file(
+            case / f"study_{name}.toml", 2, f"sensors_{name}.csv", f"frf_{name}.csv", FREQS
+        )
         got = misfits(path)
         delta[name] = got["panel"] - got["absorber"]
         chi2[name] = got["panel χ²"] - got["absorber χ²"]
-        print(f"  {name}: Σe²/β absorber {got['absorber']:.3g}, panel {got['panel']:.3g}, "
-              f"Δ = {delta[name]:.3g}; χ² absorber {got['absorber χ²']:.3g}, panel "
-              f"{got['panel χ²']:.3g}, Δχ² = {chi2[name]:.3g}")  # fmt: skip
+        print(
+            f"  {name}: Σe²/β absorber {got['absorber']:.3g}, panel {got['panel']:.3g}, "
+            f"Δ = {delta[name]:.3g}; χ² absorber {got['absorber χ²']:.3g}, panel "
+            f"{got['panel χ²']:.3g}, Δχ² = {chi2[name]:.3g}"
+        )
     rand = [v for k, v in delta.items() if k.startswith("random")]
     predicted = summary["separation"]
     print()
     print(f"cre plan: 2 microphones in {plan_seconds:.1f} s")
     print(f"{'Δ = Σe²/β panel − absorber':<34}{'measured':>10}{'goal':>8}{'predicted':>11}")
     pair = "absorber on z1 | panel on z1"
-    print(f"{'four microphones':<34}{before['panel'] - before['absorber']:>10.3g}{'':>8}"
-          f"{predicted['kept'][pair]:>11.3g}")  # fmt: skip
-    print(f"{'plan (4 + 2)':<34}{delta['plan']:>10.3g}{'>= 10':>8}"
-          f"{predicted['plan'][pair]:>11.3g}")  # fmt: skip
-    print(f"{'median random (4 + 2)':<34}{np.median(rand):>10.3g}{'< 10':>8}"
-          f"{predicted['random'][pair]:>11.3g}")  # fmt: skip
+    print(
+        f"{'four microphones':<34}{before['panel'] - before['absorber']:>10.3g}{'':>8}"
+        f"{predicted['kept'][pair]:>11.3g}"
+    )
+    print(f"{'plan (4 + 2)':<34}{delta['plan']:>10.3g}{'>= 10':>8}{predicted['plan'][pair]:>11.3g}")
+    print(
+        f"{'median random (4 + 2)':<34}{np.median(rand):>10.3g}{'< 10':>8}"
+        f"{predicted['random'][pair]:>11.3g}"
+    )
     print(f"random pairs reaching {GOAL:g}: {sum(v >= GOAL for v in rand)} of {len(rand)}")
     rand2 = [v for k, v in chi2.items() if k.startswith("random")]
-    print(f"the diagnosis' Δχ² (n_data Σe²/floor): plan {chi2['plan']:.3g}, median random "
-          f"{np.median(rand2):.3g}, random pairs reaching {GOAL:g}: "
-          f"{sum(v >= GOAL for v in rand2)} of {len(rand2)}")  # fmt: skip
+    print(
+        f"the diagnosis' Δχ² (n_data Σe²/floor): plan {chi2['plan']:.3g}, median random "
+        f"{np.median(rand2):.3g}, random pairs reaching {GOAL:g}: "
+        f"{sum(v >= GOAL for v in rand2)} of {len(rand2)}"
+    )
     print(f"CRE separation at the plan (noise-free, rivals refitted): {summary['cre_separation']}")
 
 

@@ -91,11 +91,18 @@ def material_lines() -> str:
 
 def write_study(folder: Path, mesh: str, sensors: str, frf: str) -> Path:
     path = folder / "study.toml"
-    path.write_text(STUDY.format(mesh=mesh,
-                                 source=", ".join(map(str, SOURCE)), q=Q,
-                                 materials=material_lines(), sensors=sensors, frf=frf,
-                                 freqs="[" + ", ".join(f"{f:g}" for f in FREQS) + "]",
-                                 noise=NOISE))  # fmt: skip
+    path.write_text(
+        STUDY.format(
+            mesh=mesh,
+            source=", ".join(map(str, SOURCE)),
+            q=Q,
+            materials=material_lines(),
+            sensors=sensors,
+            frf=frf,
+            freqs="[" + ", ".join(f"{f:g}" for f in FREQS) + "]",
+            noise=NOISE,
+        )
+    )
     return path
 
 
@@ -123,9 +130,15 @@ def measure(clean: np.ndarray, points: np.ndarray, names, seed: int):
     sigma = NOISE * np.sqrt(np.mean(np.abs(clean) ** 2, axis=(0, 1)))
     rng = np.random.default_rng(seed)
     noise = rng.standard_normal(clean.shape) + 1j * rng.standard_normal(clean.shape)
-    return Measurements(np.array(FREQS), clean + sigma * noise / np.sqrt(2), tuple(names),
-                        np.asarray(points), ("1",), sigma=sigma,
-                        source="benches/plan_measured.py (scikit-fem truth)")  # fmt: skip
+    return Measurements(
+        np.array(FREQS),
+        clean + sigma * noise / np.sqrt(2),
+        tuple(names),
+        np.asarray(points),
+        ("1",),
+        sigma=sigma,
+        source="benches/plan_measured.py (scikit-fem truth)",
+    )
 
 
 def widths(update_json: Path) -> dict[str, float]:
@@ -173,16 +186,33 @@ def run(args) -> None:
     current = rng.uniform([0.15, 0.15, 0.1], [0.85, 0.65, 0.5], (args.current, 3))
     cur_names = [f"mic{i + 1}" for i in range(len(current))]
     clean_current = truth_frf(current, args.cells)
-    write_csv_pair(measure(clean_current, current, cur_names, 1), case / "sensors.csv",
-                   case / "frf.csv")  # fmt: skip
+    write_csv_pair(
+        measure(clean_current, current, cur_names, 1), case / "sensors.csv", case / "frf.csv"
+    )
     study = write_study(case, "box.msh", "sensors.csv", "frf.csv")
-    print(f"case in {case}: truth scikit-fem P2 {args.cells}, {len(FREQS)} frequencies, "
-          f"{len(current)} current microphones ({time.perf_counter() - t0:.1f} s)")  # fmt: skip
+    print(
+        f"case in {case}: truth scikit-fem P2 {args.cells}, {len(FREQS)} frequencies, "
+        f"{len(current)} current microphones ({time.perf_counter() - t0:.1f} s)"
+    )
 
     t1 = time.perf_counter()
-    assert main(["plan", str(study), "-n", str(args.microphones), "--random",
-                 str(args.random), "--target", args.target,
-                 "-o", str(root / "planning")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "plan",
+                str(study),
+                "-n",
+                str(args.microphones),
+                "--random",
+                str(args.random),
+                "--target",
+                args.target,
+                "-o",
+                str(root / "planning"),
+            ]
+        )
+        == 0
+    )
     plan_seconds = time.perf_counter() - t1
     planned = read_positions(root / "planning" / "plan.csv", 3)
     predicted = from_json((root / "planning" / "plan.json").read_text())["intervals"]
@@ -213,29 +243,38 @@ def run(args) -> None:
             print(f"  {name}: cre update failed (exit {rc})")
             continue
         measured[name] = widths(folder / "results" / "update.json")
-        print(f"  {name}: updated in {time.perf_counter() - t2:.1f} s: "
-              + ", ".join(f"{k} {v:.3g}" for k, v in measured[name].items()))  # fmt: skip
+        print(
+            f"  {name}: updated in {time.perf_counter() - t2:.1f} s: "
+            + ", ".join(f"{k} {v:.3g}" for k, v in measured[name].items())
+        )
 
     t3 = time.perf_counter()
     if main(["update", str(study), "-o", str(case / "results"), "--full-order"]) == 0:
         measured["current"] = widths(case / "results" / "update.json")
-        print(f"  current ({len(current)} microphones): updated in "
-              f"{time.perf_counter() - t3:.1f} s")  # fmt: skip
+        print(
+            f"  current ({len(current)} microphones): updated in {time.perf_counter() - t3:.1f} s"
+        )
     keys = list(measured["plan"])
     rand = [measured[k] for k in measured if k.startswith("random")]
     print()
-    print(f"cre plan --target {args.target}: {args.microphones} microphones in "
-          f"{plan_seconds:.1f} s; "
-          f"measured over {len(rand)} random layouts of {args.microphones}")  # fmt: skip
+    print(
+        f"cre plan --target {args.target}: {args.microphones} microphones in "
+        f"{plan_seconds:.1f} s; "
+        f"measured over {len(rand)} random layouts of {args.microphones}"
+    )
     n_cur = len(current)
-    print(f"{'95 % width':<32}{'plan':>10}{'random med.':>13}{'ratio':>8}"
-          f"{'predicted plan':>16}{'pred. random':>14}{f'current ({n_cur})':>14}")  # fmt: skip
+    print(
+        f"{'95 % width':<32}{'plan':>10}{'random med.':>13}{'ratio':>8}"
+        f"{'predicted plan':>16}{'pred. random':>14}{f'current ({n_cur})':>14}"
+    )
     for key in keys:
         med = float(np.median([r[key] for r in rand]))
         pp, pr = _predicted(predicted, key)
         cur = measured.get("current", {}).get(key, np.nan)
-        print(f"{key:<32}{measured['plan'][key]:>10.3g}{med:>13.3g}"
-              f"{measured['plan'][key] / med:>8.2f}{pp:>16.3g}{pr:>14.3g}{cur:>14.3g}")  # fmt: skip
+        print(
+            f"{key:<32}{measured['plan'][key]:>10.3g}{med:>13.3g}"
+            f"{measured['plan'][key] / med:>8.2f}{pp:>16.3g}{pr:>14.3g}{cur:>14.3g}"
+        )
     narrower = sum(measured["plan"][k] < np.median([r[k] for r in rand]) for k in keys)
     print(f"plan narrower than the median random layout for {narrower} of {len(keys)} widths")
 
@@ -251,8 +290,11 @@ def _predicted(predicted: dict, key: str) -> tuple[float, float]:
             out.append(p["stage1_median_half_width"][key.split(":")[0]])
         else:
             material = key.split(":")[0]
-            name = next(k for k in p["stage2"] if k.startswith(f"{material}: ")
-                        and k.endswith("flow_resistivity"))  # fmt: skip
+            name = next(
+                k
+                for k in p["stage2"]
+                if k.startswith(f"{material}: ") and k.endswith("flow_resistivity")
+            )
             out.append(p["stage2"][name]["relative_width"])
     return out[0], out[1]
 
@@ -264,8 +306,9 @@ def main_bench(argv=None) -> None:
     p.add_argument("--current", type=int, default=6, help="microphones of the study's layout")
     p.add_argument("--mesh-size", type=float, default=0.12, help="cre's mesh, m")
     p.add_argument("--cells", type=int, nargs=3, default=(10, 8, 6), help="the truth's mesh")
-    p.add_argument("--target", choices=("stage1", "stage2"), default="stage1",
-                   help="what cre plan identifies")  # fmt: skip
+    p.add_argument(
+        "--target", choices=("stage1", "stage2"), default="stage1", help="what cre plan identifies"
+    )
     p.add_argument("--seed", type=int, default=0)
     run(p.parse_args(argv))
 

@@ -40,10 +40,15 @@ from cre.io.measurements import Measurements
 #: Mesh sizes of the 3D cabin giving about 21k and 59k P2 unknowns.
 SIZES = (0.105, 0.07)
 SEAT_TRUTH = {
-    "top_porosity": 0.98, "top_tortuosity": 1.16, "top_flow_resistivity": 7282.0,
-    "top_shape_factor": 1.0, "bottom_porosity": 0.98, "bottom_tortuosity": 1.28,
-    "bottom_flow_resistivity": 9053.0, "bottom_shape_factor": 1.0,
-}  # fmt: skip
+    "top_porosity": 0.98,
+    "top_tortuosity": 1.16,
+    "top_flow_resistivity": 7282.0,
+    "top_shape_factor": 1.0,
+    "bottom_porosity": 0.98,
+    "bottom_tortuosity": 1.28,
+    "bottom_flow_resistivity": 9053.0,
+    "bottom_shape_factor": 1.0,
+}
 FREQS = np.arange(50.0, 351.0, 50.0)
 
 _STUDY = """\
@@ -87,8 +92,10 @@ def write_study(folder: Path, mesh_size: float) -> int:
     write_mesh(mesh, folder / "cabin.msh")
     model = AcousticModel(mesh, order=2)
     fluid = model.fluid
-    seats = {"seat_cushion": seat_model(CUSHION_THICKNESS),
-             "seat_backrest": seat_model(BACKREST_THICKNESS)}  # fmt: skip
+    seats = {
+        "seat_cushion": seat_model(CUSHION_THICKNESS),
+        "seat_backrest": seat_model(BACKREST_THICKNESS),
+    }
     truth = {p: (lambda f, m=m: m.admittance(f, fluid, **SEAT_TRUTH)) for p, m in seats.items()}
     sensors = np.vstack([cabin_3d_microphones(11, seed=3), driver_ear()])
     names = [str(i + 1) for i in range(len(sensors))]
@@ -96,19 +103,30 @@ def write_study(folder: Path, mesh_size: float) -> int:
     rng = np.random.default_rng(7)
     sigma = 0.01 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     noise = rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)
-    data = Measurements(FREQS, h + sigma * noise / np.sqrt(2), tuple(names), sensors, ("1",),
-                        sigma=sigma, source="synthetic, the paper's seat")  # fmt: skip
+    data = Measurements(
+        FREQS,
+        h + sigma * noise / np.sqrt(2),
+        tuple(names),
+        sensors,
+        ("1",),
+        sigma=sigma,
+        source="synthetic, the paper's seat",
+    )
     write_csv_pair(data, folder / "sensors.csv", folder / "frf.csv")
-    text = _STUDY.format(cushion=CUSHION_THICKNESS, backrest=BACKREST_THICKNESS,
-                         top=SEAT_TOP_THICKNESS)  # fmt: skip
+    text = _STUDY.format(
+        cushion=CUSHION_THICKNESS, backrest=BACKREST_THICKNESS, top=SEAT_TOP_THICKNESS
+    )
     (folder / "study.toml").write_text(text, encoding="utf-8")
     return model.n_dofs
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default=",".join(str(s) for s in SIZES),
-                        help="cabin mesh sizes, m, comma-separated")  # fmt: skip
+    parser.add_argument(
+        "--sizes",
+        default=",".join(str(s) for s in SIZES),
+        help="cabin mesh sizes, m, comma-separated",
+    )
     parser.add_argument("--microphones", type=int, default=11)
     parser.add_argument("--random", type=int, default=20)
     args = parser.parse_args(argv)
@@ -118,21 +136,31 @@ def main(argv: list[str] | None = None) -> None:
             folder = Path(tmp)
             n = write_study(folder, size)
             t0 = time.perf_counter()
-            out = plan(folder / "study.toml",
-                       PlanOptions(microphones=args.microphones, n_random=args.random))  # fmt: skip
+            out = plan(
+                folder / "study.toml",
+                PlanOptions(microphones=args.microphones, n_random=args.random),
+            )
             seconds = time.perf_counter() - t0
             summary = json.loads((out / "plan.json").read_text())
         rows.append((size, n, summary, seconds))
-    print(f"cre plan --microphones {args.microphones}, {args.random} random layouts, "
-          f"{len(FREQS)} frequencies, on the reduced basis\n")  # fmt: skip
+    print(
+        f"cre plan --microphones {args.microphones}, {args.random} random layouts, "
+        f"{len(FREQS)} frequencies, on the reduced basis\n"
+    )
     phases = ("sensitivities", "selection", "random layouts", "CRE intervals", "full-order check")
-    print("| mesh size, m | P2 unknowns | candidates | cre plan, s | "
-          + " | ".join(f"{p}, s" for p in phases) + " | goal, s |")  # fmt: skip
+    print(
+        "| mesh size, m | P2 unknowns | candidates | cre plan, s | "
+        + " | ".join(f"{p}, s" for p in phases)
+        + " | goal, s |"
+    )
     print("|---" * (5 + len(phases)) + "|")
     for size, n, summary, seconds in rows:
         cells = [f"{summary['seconds'].get(p, float('nan')):.1f}" for p in phases]
-        print(f"| {size:g} | {n:,} | {summary['n_candidates']} | {seconds:.1f} | "
-              + " | ".join(cells) + " | 60 at 59k |")  # fmt: skip
+        print(
+            f"| {size:g} | {n:,} | {summary['n_candidates']} | {seconds:.1f} | "
+            + " | ".join(cells)
+            + " | 60 at 59k |"
+        )
 
 
 if __name__ == "__main__":

@@ -62,15 +62,22 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=15, help="alternating rounds per size")
     args = parser.parse_args()
     out = [run(float(h), args.rounds) for h in args.sizes.split(",")]
-    print("### M₀ times a block of k vectors, core (scipy CSR, one thread) [scipy / core], "
-          "medians\n")  # fmt: skip
-    print("| h (m) | N | nnz | first product, 8 columns, with the row ordering (ms) | "
-          + " | ".join(f"k = {k}" for k in COLUMNS) + " |")  # fmt: skip
+    print(
+        "### M₀ times a block of k vectors, core (scipy CSR, one thread) [scipy / core], medians\n"
+    )
+    print(
+        "| h (m) | N | nnz | first product, 8 columns, with the row ordering (ms) | "
+        + " | ".join(f"k = {k}" for k in COLUMNS)
+        + " |"
+    )
     print("|---:|---:|---:|---:|" + "---:|" * len(COLUMNS))
     for r in out:
         cells = [f"{1e3 * c:.1f} ms ({1e3 * s:.1f}) [{s / c:.2f}×]" for _, c, s in r["rows"]]
-        print(f"| {r['h']:g} | {r['n']} | {r['nnz']} | {1e3 * r['first']:.0f} | "
-              + " | ".join(cells) + " |")  # fmt: skip
+        print(
+            f"| {r['h']:g} | {r['n']} | {r['nnz']} | {1e3 * r['first']:.0f} | "
+            + " | ".join(cells)
+            + " |"
+        )
 
 
 if __name__ == "__main__":

@@ -47,8 +47,13 @@ def _time(fun, repeat):
 
 def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) -> dict:
     study = cabin_study(mesh_size, band, n_freqs, n_mics)
-    model, mics, freqs, meas, start = (study.model, study.mics, study.freqs, study.measured,
-                                       study.start)  # fmt: skip
+    model, mics, freqs, meas, start = (
+        study.model,
+        study.mics,
+        study.freqs,
+        study.measured,
+        study.start,
+    )
 
     t0 = time.perf_counter()
     basis = build_basis(model, band, sensors=mics)
@@ -83,16 +88,29 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
     size = basis.size  # before the padding of evaluation_by_size
     by_size = evaluation_by_size(model, mics, basis, study)
     return {
-        "h": mesh_size, "n": model.n_dofs, "modes": basis.n_modes, "r0": size0,
-        "r": size, "rounds": done.rounds, "converged": done.converged,
-        "timings": basis.timings, "t_build": t1 - t0, "t_enrich": t2 - t1,
-        "t_red": t_red, "t_full": t_full, "t_red_sweep": t_red_sweep,
-        "t_full_sweep": t_full_sweep, "e2_err": max(e2_err), "p_err": max(p_err),
-        "g_err": max(g_err), "verify": check, "n_freqs": n_freqs,
+        "h": mesh_size,
+        "n": model.n_dofs,
+        "modes": basis.n_modes,
+        "r0": size0,
+        "r": size,
+        "rounds": done.rounds,
+        "converged": done.converged,
+        "timings": basis.timings,
+        "t_build": t1 - t0,
+        "t_enrich": t2 - t1,
+        "t_red": t_red,
+        "t_full": t_full,
+        "t_red_sweep": t_red_sweep,
+        "t_full_sweep": t_full_sweep,
+        "e2_err": max(e2_err),
+        "p_err": max(p_err),
+        "g_err": max(g_err),
+        "verify": check,
+        "n_freqs": n_freqs,
         "cert_e2": float(done.certificate.e2_error.max()),
         "cert_p": float(done.certificate.pressure_error.max()),
         "by_size": by_size,
-    }  # fmt: skip
+    }
 
 
 def evaluation_by_size(model, mics, basis, study, sizes=(200, 300, 400)) -> list:
@@ -115,8 +133,10 @@ def evaluation_by_size(model, mics, basis, study, sizes=(200, 300, 400)) -> list
     for r in sizes:
         if basis.size < r:
             basis.add(rng.standard_normal((model.n_dofs, r - basis.size)), "padding")
-        fns = {s: ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis,
-                                       dense_solver=s) for s in DENSE_SOLVERS}  # fmt: skip
+        fns = {
+            s: ReducedCreFunctional(model, mics, EXCITATION, MATERIALS, basis=basis, dense_solver=s)
+            for s in DENSE_SOLVERS
+        }
         times = {s: [] for s in (*DENSE_SOLVERS, "gauge", "sequence", "sequence_gauge")}
         for _ in range(50):
             for s, fn in fns.items():
@@ -158,9 +178,11 @@ def _in_fit(functional, study) -> dict:
         for _ in range(2):
             times.clear()
             t = time.perf_counter()
-            stage1(functional, OperatingPoint(study.freqs[picked], study.measured[picked],
-                                              study.start),
-                   options=Stage1Options(uncertainty=False))  # fmt: skip
+            stage1(
+                functional,
+                OperatingPoint(study.freqs[picked], study.measured[picked], study.start),
+                options=Stage1Options(uncertainty=False),
+            )
             wall = time.perf_counter() - t
     finally:
         del functional.evaluate
@@ -197,48 +219,66 @@ def main() -> None:
     n_freqs = 6 if args.quick else args.freqs
     rows = [run(h, band, n_freqs, args.mics) for h in sizes]
 
-    print(f"### Reduced CRE on cabin_3d, P2, band {band[0]:g}–{band[1]:g} Hz, "
-          f"{n_freqs} frequencies, {args.mics} microphones, 3 materials\n")  # fmt: skip
+    print(
+        f"### Reduced CRE on cabin_3d, P2, band {band[0]:g}–{band[1]:g} Hz, "
+        f"{n_freqs} frequencies, {args.mics} microphones, 3 materials\n"
+    )
     print("#### Basis\n")
-    print("| h (m) | N | modes | r built | r enriched | rounds | factor (s) | modes (s) "
-          "| static (s) | build total (s) | enrichment (s) |")  # fmt: skip
+    print(
+        "| h (m) | N | modes | r built | r enriched | rounds | factor (s) | modes (s) "
+        "| static (s) | build total (s) | enrichment (s) |"
+    )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         tm = r["timings"]
-        print(f"| {r['h']:g} | {r['n']} | {r['modes']} | {r['r0']} | {r['r']} | {r['rounds']} "
-              f"| {tm['factorization']:.2f} | {tm['modes']:.1f} "
-              f"| {tm['static_corrections'] + tm['mode_operators']:.1f} | {r['t_build']:.1f} "
-              f"| {r['t_enrich']:.1f} |")  # fmt: skip
+        print(
+            f"| {r['h']:g} | {r['n']} | {r['modes']} | {r['r0']} | {r['r']} | {r['rounds']} "
+            f"| {tm['factorization']:.2f} | {tm['modes']:.1f} "
+            f"| {tm['static_corrections'] + tm['mode_operators']:.1f} | {r['t_build']:.1f} "
+            f"| {r['t_enrich']:.1f} |"
+        )
     print("\n#### Evaluation and sweep\n")
-    print("| h (m) | N | r | reduced e²+∇ (ms) | full path C (s) | speed-up per evaluation "
-          "| sweep reduced (s) | sweep full (s) | sweep speed-up incl. basis |")  # fmt: skip
+    print(
+        "| h (m) | N | r | reduced e²+∇ (ms) | full path C (s) | speed-up per evaluation "
+        "| sweep reduced (s) | sweep full (s) | sweep speed-up incl. basis |"
+    )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         incl = r["t_full_sweep"] / (r["t_red_sweep"] + r["t_build"] + r["t_enrich"])
-        print(f"| {r['h']:g} | {r['n']} | {r['r']} | {1e3 * r['t_red']:.2f} | {r['t_full']:.2f} "
-              f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
-              f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |")  # fmt: skip
-    print("\n#### One reduced evaluation (e² + gradients) by basis size: LDLᵀ (LU, LU/LDLᵀ) "
-          "[zgetrf of order 400 on one thread in the same rounds]; the LDLᵀ in "
-          "sequence [its gauge]; in stage 1 on ten frequencies: median per evaluation "
-          "(the fit's time per evaluation) {evaluations}\n")  # fmt: skip
+        print(
+            f"| {r['h']:g} | {r['n']} | {r['r']} | {1e3 * r['t_red']:.2f} | {r['t_full']:.2f} "
+            f"| {r['t_full'] / r['t_red']:.0f}× | {r['t_red_sweep']:.3f} "
+            f"| {r['t_full_sweep']:.1f} | {incl:.2f}× |"
+        )
+    print(
+        "\n#### One reduced evaluation (e² + gradients) by basis size: LDLᵀ (LU, LU/LDLᵀ) "
+        "[zgetrf of order 400 on one thread in the same rounds]; the LDLᵀ in "
+        "sequence [its gauge]; in stage 1 on ten frequencies: median per evaluation "
+        "(the fit's time per evaluation) {evaluations}\n"
+    )
     print("| h (m) | N | " + " | ".join(f"r = {r}" for r, _ in rows[0]["by_size"]) + " |")
     print("|---:|---:|" + "---:|" * len(rows[0]["by_size"]))
     for r in rows:
-        cells = [f"{1e3 * t['ldlt']:.2f} ms ({1e3 * t['lu']:.2f}, {t['lu'] / t['ldlt']:.2f}×) "
-                 f"[{1e3 * t['gauge']:.2f}]; {1e3 * t['sequence']:.2f} ms "
-                 f"[{1e3 * t['sequence_gauge']:.2f}]; {1e3 * t['fit']:.2f} ms "
-                 f"({1e3 * t['fit_wall']:.2f}) {{{t['fit_n']}}}"
-                 for _, t in r["by_size"]]  # fmt: skip
+        cells = [
+            f"{1e3 * t['ldlt']:.2f} ms ({1e3 * t['lu']:.2f}, {t['lu'] / t['ldlt']:.2f}×) "
+            f"[{1e3 * t['gauge']:.2f}]; {1e3 * t['sequence']:.2f} ms "
+            f"[{1e3 * t['sequence_gauge']:.2f}]; {1e3 * t['fit']:.2f} ms "
+            f"({1e3 * t['fit_wall']:.2f}) {{{t['fit_n']}}}"
+            for _, t in r["by_size"]
+        ]
         print(f"| {r['h']:g} | {r['n']} | " + " | ".join(cells) + " |")
     print("\n#### Accuracy over the sweep (reduced vs full-order path C)\n")
-    print("| h (m) | N | converged | max e² error | certified e² | max ΠP error "
-          "| certified p₀ | max ∇ error |")  # fmt: skip
+    print(
+        "| h (m) | N | converged | max e² error | certified e² | max ΠP error "
+        "| certified p₀ | max ∇ error |"
+    )
     print("|---:|---:|:---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['h']:g} | {r['n']} | {r['converged']} | {r['e2_err']:.2e} "
-              f"| {r['cert_e2']:.2e} | {r['p_err']:.2e} | {r['cert_p']:.2e} "
-              f"| {r['g_err']:.2e} |")  # fmt: skip
+        print(
+            f"| {r['h']:g} | {r['n']} | {r['converged']} | {r['e2_err']:.2e} "
+            f"| {r['cert_e2']:.2e} | {r['p_err']:.2e} | {r['cert_p']:.2e} "
+            f"| {r['g_err']:.2e} |"
+        )
     for r in rows:
         print(f"\n#### verify() at h = {r['h']:g} m\n")
         print(r["verify"].table())

@@ -37,8 +37,7 @@ CRE = [sys.executable, "-m", "cre.cli"]
 
 
 def sh(*argv, timeout=600):
-    return subprocess.run([*CRE, *map(str, argv)], capture_output=True, text=True,
-                          timeout=timeout)  # fmt: skip
+    return subprocess.run([*CRE, *map(str, argv)], capture_output=True, text=True, timeout=timeout)
 
 
 def demo_study(root: Path) -> Path:
@@ -78,44 +77,101 @@ def _text(study: Path, old: str, new: str) -> None:
 
 # (name, what is done, edit(study), extra arguments, command)
 CASES = [
-    ("one frequency's rows removed", "frf.csv without its 100 Hz rows",
-     lambda s: _frf_rows(s, lambda r: [x for x in r if not x.startswith("100.0,")]), ()),
-    ("all-zero FRFs", "every re, im of frf.csv set to 0",
-     lambda s: _frf_rows(s, lambda r: [",".join(x.split(",")[:3] + ["0.0", "0.0"]) for x in r]),
-     ()),
-    ("step = 33", "[update] step 33 Hz (off the measured grid)",
-     lambda s: _text(s, "step = 50", "step = 33"), ()),
-    ("FRF value 1e300", "one re value of frf.csv = 1e300",
-     lambda s: _frf_rows(s, lambda r: _set_cell(r, 4, 3, "1e300")), ()),
-    ("FRF value nan", "one re value of frf.csv = nan",
-     lambda s: _frf_rows(s, lambda r: _set_cell(r, 4, 3, "nan")), ()),
-    ("FRF value text", "one im value of frf.csv = abc",
-     lambda s: _frf_rows(s, lambda r: _set_cell(r, 7, 4, "abc")), ()),
-    ("step = 1e-9", "[update] step 1e-9 Hz (3e11 frequencies)",
-     lambda s: _text(s, "step = 50", "step = 1e-9"), ()),
+    (
+        "one frequency's rows removed",
+        "frf.csv without its 100 Hz rows",
+        lambda s: _frf_rows(s, lambda r: [x for x in r if not x.startswith("100.0,")]),
+        (),
+    ),
+    (
+        "all-zero FRFs",
+        "every re, im of frf.csv set to 0",
+        lambda s: _frf_rows(s, lambda r: [",".join(x.split(",")[:3] + ["0.0", "0.0"]) for x in r]),
+        (),
+    ),
+    (
+        "step = 33",
+        "[update] step 33 Hz (off the measured grid)",
+        lambda s: _text(s, "step = 50", "step = 33"),
+        (),
+    ),
+    (
+        "FRF value 1e300",
+        "one re value of frf.csv = 1e300",
+        lambda s: _frf_rows(s, lambda r: _set_cell(r, 4, 3, "1e300")),
+        (),
+    ),
+    (
+        "FRF value nan",
+        "one re value of frf.csv = nan",
+        lambda s: _frf_rows(s, lambda r: _set_cell(r, 4, 3, "nan")),
+        (),
+    ),
+    (
+        "FRF value text",
+        "one im value of frf.csv = abc",
+        lambda s: _frf_rows(s, lambda r: _set_cell(r, 7, 4, "abc")),
+        (),
+    ),
+    (
+        "step = 1e-9",
+        "[update] step 1e-9 Hz (3e11 frequencies)",
+        lambda s: _text(s, "step = 50", "step = 1e-9"),
+        (),
+    ),
     ("r = 1", "[update] r = 1", lambda s: _text(s, "r = 0.5", "r = 1"), ()),
-    ("unknown model", "models = [\"two-layer-wilsn\"]",
-     lambda s: _text(s, '"two-layer-wilson"', '"two-layer-wilsn"'), ()),
-    ("misspelt patch", "patches lists seat_back, thickness has seat_backrest",
-     lambda s: _text(s, '"seat_cushion", "seat_backrest"]', '"seat_cushion", "seat_back"]'), ()),
-    ("active Delany–Bazley", "seat as two-layer-delany-bazley, σ = 10000 N·s/m⁴",
-     lambda s: _text(s, 'models = ["two-layer-wilson"]\n',
-                     'models = ["two-layer-delany-bazley"]\n') or _db_parameters(s), ()),
-    ("negative thickness", "thickness seat_cushion = -0.05",
-     lambda s: _text(s, "seat_cushion = 0.055", "seat_cushion = -0.05"), ()),
-    ("missing mesh", "file = \"cabin2.msh\"", lambda s: _text(s, '"cabin.msh"', '"cabin2.msh"'),
-     ()),
+    (
+        "unknown model",
+        'models = ["two-layer-wilsn"]',
+        lambda s: _text(s, '"two-layer-wilson"', '"two-layer-wilsn"'),
+        (),
+    ),
+    (
+        "misspelt patch",
+        "patches lists seat_back, thickness has seat_backrest",
+        lambda s: _text(s, '"seat_cushion", "seat_backrest"]', '"seat_cushion", "seat_back"]'),
+        (),
+    ),
+    (
+        "active Delany–Bazley",
+        "seat as two-layer-delany-bazley, σ = 10000 N·s/m⁴",
+        lambda s: (
+            _text(s, 'models = ["two-layer-wilson"]\n', 'models = ["two-layer-delany-bazley"]\n')
+            or _db_parameters(s)
+        ),
+        (),
+    ),
+    (
+        "negative thickness",
+        "thickness seat_cushion = -0.05",
+        lambda s: _text(s, "seat_cushion = 0.055", "seat_cushion = -0.05"),
+        (),
+    ),
+    ("missing mesh", 'file = "cabin2.msh"', lambda s: _text(s, '"cabin.msh"', '"cabin2.msh"'), ()),
     ("bad TOML", "a line cut in half", lambda s: _text(s, "r = 0.5", "r = "), ()),
-    ("sensor without position", "one sensor's row removed from sensors.csv",
-     lambda s: (s.parent / "sensors.csv").write_text(
-         "\n".join((s.parent / "sensors.csv").read_text().splitlines()[:-1]) + "\n"), ()),
-    ("truncated frf.csv", "frf.csv cut in the middle of a line",
-     lambda s: (s.parent / "frf.csv").write_text(_half(s.parent / "frf.csv")), ()),
+    (
+        "sensor without position",
+        "one sensor's row removed from sensors.csv",
+        lambda s: (s.parent / "sensors.csv").write_text(
+            "\n".join((s.parent / "sensors.csv").read_text().splitlines()[:-1]) + "\n"
+        ),
+        (),
+    ),
+    (
+        "truncated frf.csv",
+        "frf.csv cut in the middle of a line",
+        lambda s: (s.parent / "frf.csv").write_text(_half(s.parent / "frf.csv")),
+        (),
+    ),
     ("output holds the inputs", "-o . in the study folder", lambda s: None, ("-o", ".")),
-    ("resume, no folder", "--resume into a folder that does not exist", lambda s: None,
-     ("--resume",)),
+    (
+        "resume, no folder",
+        "--resume into a folder that does not exist",
+        lambda s: None,
+        ("--resume",),
+    ),
     ("--workers 0", "--workers 0", lambda s: None, ("--workers", "0")),
-]  # fmt: skip
+]
 
 
 def _half(path: Path) -> str:
@@ -127,8 +183,10 @@ def _db_parameters(study: Path) -> None:
     text = study.read_text()
     start = text.index("parameters = {")
     end = text.index("}", start) + 1
-    study.write_text(text[:start] + "parameters = { top_flow_resistivity = 10000.0, "
-                     "bottom_flow_resistivity = 10000.0 }" + text[end:])  # fmt: skip
+    study.write_text(
+        text[:start] + "parameters = { top_flow_resistivity = 10000.0, "
+        "bottom_flow_resistivity = 10000.0 }" + text[end:]
+    )
 
 
 def malformed(study: Path, root: Path, quick: bool) -> list[list[str]]:
@@ -138,8 +196,13 @@ def malformed(study: Path, root: Path, quick: bool) -> list[list[str]]:
         edit(s)
         before = sorted(p.name for p in s.parent.iterdir())
         args = list(extra) if "-o" in extra else [*extra, "-o", s.parent / "out"]
-        done = subprocess.run([*CRE, "update", s.name, *map(str, args)], cwd=s.parent,
-                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        done = subprocess.run(
+            [*CRE, "update", s.name, *map(str, args)],
+            cwd=s.parent,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         after = sorted(p.name for p in s.parent.iterdir())
         lines = [ln for ln in done.stderr.splitlines() if not ln.startswith("cre: note:")]
         message = lines[-1] if lines else (done.stderr.splitlines() or ["(none)"])[-1]
@@ -151,8 +214,16 @@ def malformed(study: Path, root: Path, quick: bool) -> list[list[str]]:
                 "nothing" if after == before else "LEFT: " + ", ".join(set(after) - set(before))
             )
         internal = "internal error" in done.stderr or "Traceback" in done.stderr
-        rows.append([name, what, str(done.returncode), written, "yes" if internal else "no",
-                     message.replace("|", "\\|")])  # fmt: skip
+        rows.append(
+            [
+                name,
+                what,
+                str(done.returncode),
+                written,
+                "yes" if internal else "no",
+                message.replace("|", "\\|"),
+            ]
+        )
     return rows
 
 
@@ -186,8 +257,11 @@ def diff(a: Path, b: Path) -> list[str]:
 
 
 def _kill_when(study, out, ready, extra=()):
-    proc = subprocess.Popen([*CRE, "update", str(study), "-o", str(out), *extra],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        [*CRE, "update", str(study), "-o", str(out), *extra],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     staging = out.parent / f".{out.name}.staging"
     try:
         while not ready(staging):
@@ -212,10 +286,12 @@ def kills(study: Path, clean: Path, root: Path, n_freqs: int, quick: bool) -> li
         ("during stage 1", [(_stage1(2), ())]),
         ("during stage 2", [(lambda st: _stage1(n_freqs)(st) and not _writing(st), ())]),
         ("while writing", [(_writing, ())]),
-        ("twice in a row (stage 1, then again after resuming)",
-         [(_stage1(2), ()), (_stage1(4), ("--resume",))]),
+        (
+            "twice in a row (stage 1, then again after resuming)",
+            [(_stage1(2), ()), (_stage1(4), ("--resume",))],
+        ),
         ("a --force run over old results, while writing", [(_writing, ("--force",))]),
-    ]  # fmt: skip
+    ]
     rows = []
     for name, steps in moments[:1] if quick else moments:
         out = root / f"kill-{len(rows)}"
@@ -233,15 +309,26 @@ def kills(study: Path, clean: Path, root: Path, n_freqs: int, quick: bool) -> li
         done = sh("update", study, "-o", out, "--resume")
         left = [p.name for p in root.iterdir() if p.name.startswith(f".{out.name}.")]
         d = diff(clean, out) if done.returncode == 0 else ["resume failed: " + done.stderr]
-        rows.append([name, intact, str(saved), str(done.returncode), ", ".join(d) or "(empty)",
-                     ", ".join(left) or "none"])  # fmt: skip
+        rows.append(
+            [
+                name,
+                intact,
+                str(saved),
+                str(done.returncode),
+                ", ".join(d) or "(empty)",
+                ", ".join(left) or "none",
+            ]
+        )
     return rows
 
 
 def concurrent(study: Path, root: Path) -> list[str]:
     out = root / "concurrent"
-    first = subprocess.Popen([*CRE, "update", str(study), "-o", str(out)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    first = subprocess.Popen(
+        [*CRE, "update", str(study), "-o", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     while not (root / ".concurrent.lock").exists():
         time.sleep(0.005)
     time.sleep(0.2)
@@ -250,8 +337,12 @@ def concurrent(study: Path, root: Path) -> list[str]:
     refused_after = time.perf_counter() - t0
     first.wait()
     message = second.stderr.strip().splitlines()[-1]
-    return [str(first.returncode), str(second.returncode), f"{refused_after:.2f} s",
-            message.replace(str(root) + "/", "")]  # fmt: skip
+    return [
+        str(first.returncode),
+        str(second.returncode),
+        f"{refused_after:.2f} s",
+        message.replace(str(root) + "/", ""),
+    ]
 
 
 def executors(study: Path, clean: Path, root: Path, quick: bool) -> list[list[str]]:
@@ -262,8 +353,9 @@ def executors(study: Path, clean: Path, root: Path, quick: bool) -> list[list[st
         try:
             from distributed import LocalCluster
 
-            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)  # fmt: skip
+            cluster = LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            )
             runs.append(
                 ("Dask LocalCluster (2 workers)", ("--scheduler", cluster.scheduler_address))
             )
@@ -283,13 +375,17 @@ def executors(study: Path, clean: Path, root: Path, quick: bool) -> list[list[st
 
 def workers_die(study: Path, root: Path) -> list[str]:
     out = root / "orphans"
-    proc = subprocess.Popen([*CRE, "update", str(study), "-o", str(out), "--workers", "2"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        [*CRE, "update", str(study), "-o", str(out), "--workers", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     ready = _stage1(2)
     while not ready(root / ".orphans.staging"):
         time.sleep(0.005)
-    kids = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True,
-                          text=True).stdout.split()  # fmt: skip
+    kids = subprocess.run(
+        ["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True
+    ).stdout.split()
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     t0 = time.perf_counter()
@@ -324,29 +420,53 @@ def main() -> None:
         from cre.study import load_study
 
         n_freqs = len(load_study(study).update.frequencies)
-        print(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-              f"{platform.python_version()}, numpy {np.__version__}, cre {cre.__version__}; "
-              f"the demo study ({study.name}: {n_freqs} updating frequencies)\n")  # fmt: skip
+        print(
+            f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+            f"{platform.python_version()}, numpy {np.__version__}, cre {cre.__version__}; "
+            f"the demo study ({study.name}: {n_freqs} updating frequencies)\n"
+        )
         print("### Malformed inputs (`cre update`)\n")
-        print(table(["case", "what", "exit", "written", "internal error", "message"],
-                    malformed(study, root, args.quick)))  # fmt: skip
+        print(
+            table(
+                ["case", "what", "exit", "written", "internal error", "message"],
+                malformed(study, root, args.quick),
+            )
+        )
         clean = root / "clean"
         t0 = time.perf_counter()
         assert sh("update", study, "-o", clean).returncode == 0
         print(f"\nA clean serial run: {time.perf_counter() - t0:.1f} s.\n")
         print("### Killed with SIGKILL, then `--resume`\n")
-        print(table(["killed", "results folder after the kill", "checkpoints kept", "resume exit",
-                     "diff against the clean run", "left beside it"],
-                    kills(study, clean, root, n_freqs, args.quick)))  # fmt: skip
+        print(
+            table(
+                [
+                    "killed",
+                    "results folder after the kill",
+                    "checkpoints kept",
+                    "resume exit",
+                    "diff against the clean run",
+                    "left beside it",
+                ],
+                kills(study, clean, root, n_freqs, args.quick),
+            )
+        )
         print("\n### Two runs into one folder at once\n")
-        print(table(["first exit", "second exit", "refused after", "message"],
-                    [concurrent(study, root)]))  # fmt: skip
+        print(
+            table(
+                ["first exit", "second exit", "refused after", "message"], [concurrent(study, root)]
+            )
+        )
         print("\n### The same update on other executors, against the serial run\n")
-        print(table(["executor", "files", "files that differ"],
-                    executors(study, clean, root, args.quick)))  # fmt: skip
+        print(
+            table(
+                ["executor", "files", "files that differ"],
+                executors(study, clean, root, args.quick),
+            )
+        )
         print("\n### Workers of a killed `--workers 2` run\n")
-        print(table(["child processes", "all gone after", "still alive"],
-                    [workers_die(study, root)]))  # fmt: skip
+        print(
+            table(["child processes", "all gone after", "still alive"], [workers_die(study, root)])
+        )
     finally:
         shutil.rmtree(root, ignore_errors=True)
 

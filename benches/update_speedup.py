@@ -41,8 +41,12 @@ def _example():
 
 def _admittances(result: dict) -> np.ndarray:
     """Stage-1 admittances as an array (frequency × material), in the result's order."""
-    return np.array([[complex(*v) if isinstance(v, list) else complex(v)
-                      for v in p["admittance"].values()] for p in result["stage1"]])  # fmt: skip
+    return np.array(
+        [
+            [complex(*v) if isinstance(v, list) else complex(v) for v in p["admittance"].values()]
+            for p in result["stage1"]
+        ]
+    )
 
 
 def compare(reduced: dict, full: dict) -> dict:
@@ -65,11 +69,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mesh-size", type=float, default=0.072, help="element size, m")
     parser.add_argument("--quick", action="store_true", help="coarse P1 mesh, 50 Hz steps")
-    parser.add_argument("--tolerances", default="0.01:1e-3:1e-3",
-                        help="certificate tolerances of the reduced runs, "
-                             "e²:pressure:parameters, comma-separated (default: the "
-                             "library's 0.01:1e-3:1e-3; 1 as the last turns the parameters' "
-                             "certificate off)")  # fmt: skip
+    parser.add_argument(
+        "--tolerances",
+        default="0.01:1e-3:1e-3",
+        help="certificate tolerances of the reduced runs, "
+        "e²:pressure:parameters, comma-separated (default: the "
+        "library's 0.01:1e-3:1e-3; 1 as the last turns the parameters' "
+        "certificate off)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args()
     example = _example()
@@ -78,9 +85,13 @@ def main() -> None:
     bad = [t for t in tolerances if len(t) != 3]
     if bad:
         parser.error(f"--tolerances takes e²:pressure:parameters groups, got {args.tolerances!r}")
-    plan = [(f"reduced, tol {t[0]:g}/{t[1]:g}/{t[2]:g}",
-             dict(reduced=True, tol_e2=t[0], tol_pressure=t[1], tol_parameters=t[2]))
-            for t in tolerances] + [("full order", dict(reduced=False))]  # fmt: skip
+    plan = [
+        (
+            f"reduced, tol {t[0]:g}/{t[1]:g}/{t[2]:g}",
+            dict(reduced=True, tol_e2=t[0], tol_pressure=t[1], tol_parameters=t[2]),
+        )
+        for t in tolerances
+    ] + [("full order", dict(reduced=False))]
     runs, wall = {}, {}
     for name, options in plan:
         t = time.perf_counter()
@@ -91,8 +102,10 @@ def main() -> None:
     for name, res in runs.items():
         totals[name] = sum(v for k, v in res["seconds"].items())
     print(f"### Two-stage update, reduced against full order ({full['n_dofs']:,} dofs)\n")
-    print("| path | stage 1 (s) | stage 2 (s) | update (s) | speed-up | stage-1 evaluations "
-          "| r | stage-1 admittances | Wilson parameters |")  # fmt: skip
+    print(
+        "| path | stage 1 (s) | stage 2 (s) | update (s) | speed-up | stage-1 evaluations "
+        "| r | stage-1 admittances | Wilson parameters |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     diffs = {}
     for name, res in runs.items():
@@ -101,9 +114,11 @@ def main() -> None:
         r = res["reduced_basis"]["size"] if res["reduced_basis"] else "—"
         diff = diffs[name] = compare(res, full)
         worst = max(diff["wilson_parameters"].values())
-        print(f"| {name} | {stage1:.1f} | {totals[name] - stage1:.1f} | {totals[name]:.1f} "
-              f"| {totals['full order'] / totals[name]:.1f}× | {evaluations} | {r} "
-              f"| {diff['stage1_admittance']:.1e} | {worst:.1e} |")  # fmt: skip
+        print(
+            f"| {name} | {stage1:.1f} | {totals[name] - stage1:.1f} | {totals[name]:.1f} "
+            f"| {totals['full order'] / totals[name]:.1f}× | {evaluations} | {r} "
+            f"| {diff['stage1_admittance']:.1e} | {worst:.1e} |"
+        )
     print("\nLast two columns: largest relative difference from the full-order answer.")
     for name, diff in diffs.items():
         if name != "full order":
@@ -113,11 +128,16 @@ def main() -> None:
             )
             for k, v in diff["wilson_full_minus_reduced"].items():
                 print(f"  {k:40s} {v: .2e}  {diff['wilson_estimated'][k]: .2e}")
-    print("\nscript wall time including the synthetic measurements: "
-          + ", ".join(f"{name} {t:.0f} s" for name, t in wall.items()))  # fmt: skip
+    print(
+        "\nscript wall time including the synthetic measurements: "
+        + ", ".join(f"{name} {t:.0f} s" for name, t in wall.items())
+    )
     if args.json:
-        args.json.write_text(json.dumps({"totals": totals, "difference": diffs,
-                                         "runs": runs}, indent=2, default=float))  # fmt: skip
+        args.json.write_text(
+            json.dumps(
+                {"totals": totals, "difference": diffs, "runs": runs}, indent=2, default=float
+            )
+        )
 
 
 if __name__ == "__main__":

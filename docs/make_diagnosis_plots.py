@@ -29,7 +29,8 @@ pb = problem(s, measured, sigma)
 state = pb.nominal_state(s.nominal())
 loc = localize(pb, state)
 wall_figure(pb.model, loc.facet_density, title="error density, hidden absorber on z1").savefig(
-    out / "diagnosis-map.png", dpi=90)  # fmt: skip
+    out / "diagnosis-map.png", dpi=90
+)
 res = suggest(pb, state)
 history = RevisionHistory(pb, state)
 history.add(res.best)

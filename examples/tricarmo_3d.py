@@ -178,10 +178,12 @@ def run(
     if reduced:
         # Certified at the stage-1 result (the basis was enriched at the start)
         # and enriched further until the fitted parameters are certified.
-        tolerances = CertifiedFitOptions(tol_e2=tol_e2, tol_pressure=tol_pressure,
-                                         tol_parameters=tol_parameters)  # fmt: skip
-        done = certified_fit(functional, OperatingPoint(freqs, measured, start), fit_models,
-                             tolerances)  # fmt: skip
+        tolerances = CertifiedFitOptions(
+            tol_e2=tol_e2, tol_pressure=tol_pressure, tol_parameters=tol_parameters
+        )
+        done = certified_fit(
+            functional, OperatingPoint(freqs, measured, start), fit_models, tolerances
+        )
         s1, fits, basis_error = done.stage1, done.fits, done.basis_error
         t1 = time.perf_counter() - sum(seconds.values())
         basis_info["size"] = basis.size
@@ -192,8 +194,11 @@ def run(
         found = {p.frequency: p.admittance for p in s1.points}
         final = {m: (lambda f, m=m: found[float(f)][m]) for m in MATERIALS}
         # The last certification was made at this state.
-        check = verify(functional, OperatingPoint(freqs, measured, final),
-                       certificate=done.certifications[-1].certificate)  # fmt: skip
+        check = verify(
+            functional,
+            OperatingPoint(freqs, measured, final),
+            certificate=done.certifications[-1].certificate,
+        )
     else:
         s1 = stage1(functional, OperatingPoint(freqs, measured, start))
         t1 = time.perf_counter()
@@ -205,8 +210,9 @@ def run(
     if one_stage_baseline:
         ts = time.perf_counter()
         wilson_start = {f"{GROUP}.{k}": v for k, v in INITIAL.items()}
-        one = one_stage(functional, freqs, measured, wilson, start=wilson_start,
-                        tie=[list(MATERIALS)])  # fmt: skip
+        one = one_stage(
+            functional, freqs, measured, wilson, start=wilson_start, tie=[list(MATERIALS)]
+        )
         t_one = time.perf_counter() - ts
         # Like with like: the CRE evaluations of each method on the same functional,
         # from the same start. The two-stage side is the stage-1 solves (without the
@@ -216,10 +222,13 @@ def run(
         # Σe² of the two-stage Wilson result on the same functional: the
         # one-stage method minimizes exactly this, so it can only be lower.
         two_e2 = sum(
-            functional.evaluate(f, measured[i], {m: fits["wilson"].admittance(
-                np.array([f]), m)[0] for m in MATERIALS}).total
+            functional.evaluate(
+                f,
+                measured[i],
+                {m: fits["wilson"].admittance(np.array([f]), m)[0] for m in MATERIALS},
+            ).total
             for i, f in enumerate(freqs)
-        )  # fmt: skip
+        )
         baseline = {
             "values": {k.split(".", 1)[1]: v for k, v in one.values.items()},
             "seconds": t_one,
@@ -242,7 +251,7 @@ def run(
         "fits": {
             k: f.to_dict() | ({"basis_error": basis_error[k]} if reduced else {})
             for k, f in fits.items()
-        },  # fmt: skip
+        },
         "best_model": best.label,
         "table2_time_share_percent": {
             "stage 1": 100 * stage1_time / total,
@@ -310,10 +319,18 @@ def fit_seat(name: str, s1, fluid, previous=None):
     own = [f"{GROUP}.{p}" for p in models["cushion"].parameter_names]
     key_start = {f"{GROUP}.{k}": v for k, v in INITIAL.items() if f"{GROUP}.{k}" in own}
     if previous is not None:
-        return fit_stage2(s1, models, tie=[list(MATERIALS)], fluid=fluid, n_starts=1,
-                          start=previous.values, label=f"two-layer {name}")  # fmt: skip
-    return fit_stage2(s1, models, tie=[list(MATERIALS)], fluid=fluid, start=key_start,
-                      label=f"two-layer {name}")  # fmt: skip
+        return fit_stage2(
+            s1,
+            models,
+            tie=[list(MATERIALS)],
+            fluid=fluid,
+            n_starts=1,
+            start=previous.values,
+            label=f"two-layer {name}",
+        )
+    return fit_stage2(
+        s1, models, tie=[list(MATERIALS)], fluid=fluid, start=key_start, label=f"two-layer {name}"
+    )
 
 
 def plot_figures(dense, frf, s1, wilson, best, fluid, out: Path) -> None:
@@ -378,14 +395,29 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/tricarmo_3d"))
     parser.add_argument("--mesh-size", type=float, default=None, help="element size, m")
     parser.add_argument("--full-order", action="store_true", help="no reduced basis")
-    parser.add_argument("--one-stage", action="store_true",
-                        help="also run the paper's one-stage baseline and time both")  # fmt: skip
-    parser.add_argument("--tol-e2", type=float, default=E2_TOLERANCE,
-                        help="certified relative error of e² on the reduced path")  # fmt: skip
-    parser.add_argument("--tol-pressure", type=float, default=PRESSURE_TOLERANCE,
-                        help="certified relative error of the sensor pressures")  # fmt: skip
-    parser.add_argument("--tol-parameters", type=float, default=PARAMETER_TOLERANCE,
-                        help="certified relative error of the fitted parameters")  # fmt: skip
+    parser.add_argument(
+        "--one-stage",
+        action="store_true",
+        help="also run the paper's one-stage baseline and time both",
+    )
+    parser.add_argument(
+        "--tol-e2",
+        type=float,
+        default=E2_TOLERANCE,
+        help="certified relative error of e² on the reduced path",
+    )
+    parser.add_argument(
+        "--tol-pressure",
+        type=float,
+        default=PRESSURE_TOLERANCE,
+        help="certified relative error of the sensor pressures",
+    )
+    parser.add_argument(
+        "--tol-parameters",
+        type=float,
+        default=PARAMETER_TOLERANCE,
+        help="certified relative error of the fitted parameters",
+    )
     parser.add_argument(
         "--no-figures",
         action="store_true",
@@ -396,9 +428,15 @@ def main() -> None:
     if args.mesh_size:
         kwargs["mesh_size"] = args.mesh_size
     out = None if args.no_figures else args.out
-    result = run(out=out, reduced=not args.full_order, one_stage_baseline=args.one_stage,
-                 tol_e2=args.tol_e2, tol_pressure=args.tol_pressure,
-                 tol_parameters=args.tol_parameters, **kwargs)  # fmt: skip
+    result = run(
+        out=out,
+        reduced=not args.full_order,
+        one_stage_baseline=args.one_stage,
+        tol_e2=args.tol_e2,
+        tol_pressure=args.tol_pressure,
+        tol_parameters=args.tol_parameters,
+        **kwargs,
+    )
     print(result["comparison"])
     for k, v in result["table3"].items():
         print(
@@ -411,11 +449,13 @@ def main() -> None:
     print("seconds:", {k: round(v, 1) for k, v in result["seconds"].items()})
     if result["one_stage"]:
         one = result["one_stage"]
-        print(f"one-stage baseline: {one['seconds']:.2f} s, {one['evaluations']} CRE evaluations, "
-              f"{one['iterations']} iterations (converged: {one['converged']}); two-stage "
-              f"(stage-1 solves + Wilson fit): {one['two_stage_seconds']:.2f} s, "
-              f"{one['two_stage_evaluations']} CRE evaluations: {one['speed_up']:.1f}x faster; "
-              f"Σe² one-stage {one['e2']:.6g}, two-stage {one['two_stage_e2']:.6g}")  # fmt: skip
+        print(
+            f"one-stage baseline: {one['seconds']:.2f} s, {one['evaluations']} CRE evaluations, "
+            f"{one['iterations']} iterations (converged: {one['converged']}); two-stage "
+            f"(stage-1 solves + Wilson fit): {one['two_stage_seconds']:.2f} s, "
+            f"{one['two_stage_evaluations']} CRE evaluations: {one['speed_up']:.1f}x faster; "
+            f"Σe² one-stage {one['e2']:.6g}, two-stage {one['two_stage_e2']:.6g}"
+        )
         for k, v in one["values"].items():
             print(f"  one-stage {k:26s} {v:10.4g}  (true {TRUTH[k]:.4g})")
     if result["full_order_check"]:

@@ -42,6 +42,7 @@ def local_cluster():
     """
     why = 'needs dask.distributed: pip install "dask[distributed]" (in the test extras)'
     distributed = pytest.importorskip("distributed", reason=why)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         yield cluster

@@ -205,8 +205,10 @@ def test_models_travel_to_worker_processes():
     """Pickled (as a worker receives them), models give the same admittance, bit for bit."""
     import pickle
 
-    models = [ad.get_model(n).fix(**{p.name: p.default for p in ad.get_model(n).parameters[-1:]})
-              for n in ad.available_models()]  # fmt: skip
+    models = [
+        ad.get_model(n).fix(**{p.name: p.default for p in ad.get_model(n).parameters[-1:]})
+        for n in ad.available_models()
+    ]
     models.append(ad.seat_model(0.055))
     models.append(ad.layered_model(["jca", "wilson"], air_gap=True).fix(air_gap_thickness=0.01))
     for model in models:
@@ -214,8 +216,9 @@ def test_models_travel_to_worker_processes():
         assert copy.name == model.name and copy.fixed == model.fixed
         assert copy.parameter_names == model.parameter_names
         values = model.defaults
-        np.testing.assert_array_equal(copy.admittance(FREQS, FLUID, **values),
-                                      model.admittance(FREQS, FLUID, **values))  # fmt: skip
+        np.testing.assert_array_equal(
+            copy.admittance(FREQS, FLUID, **values), model.admittance(FREQS, FLUID, **values)
+        )
 
 
 def test_a_model_with_a_handwritten_kernel_says_why_it_cannot_travel():

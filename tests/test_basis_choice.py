@@ -46,8 +46,15 @@ def test_basis_as_large_as_the_model_is_never_chosen():
 
 
 def test_cheaper_estimate_decides_when_the_basis_is_smaller():
-    est = dict(n_dofs=10_000, n_freqs=14, n_modes=100, basis_size=500, evaluation_full=0.1,
-               evaluation_reduced=0.01, timed=True)  # fmt: skip
+    est = dict(
+        n_dofs=10_000,
+        n_freqs=14,
+        n_modes=100,
+        basis_size=500,
+        evaluation_full=0.1,
+        evaluation_reduced=0.01,
+        timed=True,
+    )
     assert CostEstimate(full=100.0, reduced=50.0, **est).reduced_is_cheaper
     assert not CostEstimate(full=50.0, reduced=100.0, **est).reduced_is_cheaper
     small = dict(est, basis_size=10_000)

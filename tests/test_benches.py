@@ -40,12 +40,20 @@ def test_forward_perf_quick_prints_tables():
 
 def test_update_speedup_quick_compares_both_paths():
     script = SCRIPT.parent / "update_speedup.py"
-    done = subprocess.run([sys.executable, str(script), "--quick"], capture_output=True,
-                          text=True, timeout=300, check=False)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, str(script), "--quick"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     out = done.stdout
-    rows = {line.split("|")[1].strip(): line.split("|") for line in out.splitlines()
-            if line.startswith("| reduced") or line.startswith("| full order")}  # fmt: skip
+    rows = {
+        line.split("|")[1].strip(): line.split("|")
+        for line in out.splitlines()
+        if line.startswith("| reduced") or line.startswith("| full order")
+    }
     # The bench's default row: the library's own tolerances.
     reduced = f"reduced, tol {E2_TOLERANCE:g}/{PRESSURE_TOLERANCE:g}/{PARAMETER_TOLERANCE:g}"
     assert set(rows) == {reduced, "full order"}
@@ -59,12 +67,19 @@ def test_update_speedup_quick_compares_both_paths():
 
 def test_curvature_perf_runs_on_a_coarse_mesh_and_agrees_with_the_differences():
     script = SCRIPT.parent / "curvature_perf.py"
-    done = subprocess.run([sys.executable, str(script), "--mesh-size", "0.3", "--rounds", "1",
-                           "--stage1-freqs", "1"], capture_output=True, text=True, timeout=300,
-                          check=False)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, str(script), "--mesh-size", "0.3", "--rounds", "1", "--stage1-freqs", "1"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
-    rows = [line.split("|") for line in done.stdout.splitlines()
-            if line.startswith("| full order") or line.startswith("| reduced")]  # fmt: skip
+    rows = [
+        line.split("|")
+        for line in done.stdout.splitlines()
+        if line.startswith("| full order") or line.startswith("| reduced")
+    ]
     assert len(rows) == 2
     # Exact against central differences at h = 1e-4|a|: the differences' own
     # truncation (≈ 1e-9 here, measured), far below any missing term.
@@ -74,8 +89,13 @@ def test_curvature_perf_runs_on_a_coarse_mesh_and_agrees_with_the_differences():
 def test_product_perf_runs_on_a_coarse_mesh():
     # The script raises if the core's block product and scipy's differ.
     script = SCRIPT.parent / "product_perf.py"
-    done = subprocess.run([sys.executable, str(script), "--sizes", "0.3", "--rounds", "2"],
-                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, str(script), "--sizes", "0.3", "--rounds", "2"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     rows = [line for line in done.stdout.splitlines() if line.startswith("| 0.3 |")]
     assert len(rows) == 1 and rows[0].count("×]") == 5
@@ -83,8 +103,13 @@ def test_product_perf_runs_on_a_coarse_mesh():
 
 def test_ordering_perf_runs_on_a_coarse_mesh():
     script = SCRIPT.parent / "ordering_perf.py"
-    done = subprocess.run([sys.executable, str(script), "--sizes", "0.3", "--rounds", "1"],
-                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, str(script), "--sizes", "0.3", "--rounds", "1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     rows = [line.split("|") for line in done.stdout.splitlines() if line.startswith("| 0.3 |")]
     assert len(rows) == 1
@@ -137,8 +162,12 @@ def test_run_all_writes_the_whole_page_with_the_machine_and_every_section(tmp_pa
 
 def test_evaluation_breakdown_prints_every_layer_for_both_paths():
     script = Path(__file__).parent.parent / "benches" / "evaluation_breakdown.py"
-    done = subprocess.run([sys.executable, str(script), "--repeats", "1"], capture_output=True,
-                          text=True, timeout=1200)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, str(script), "--repeats", "1"],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     rows = [line for line in done.stdout.splitlines() if line.startswith("| ")]
     assert [r.split("|")[1].strip() for r in rows[1:]] == ["core", "functional", "problem", "fit"]
@@ -151,9 +180,12 @@ def test_evaluation_breakdown_prints_every_layer_for_both_paths():
 
 def test_plan_time_prints_one_row_per_size_with_every_phase():
     script = Path(__file__).parent.parent / "benches" / "plan_time.py"
-    done = subprocess.run([sys.executable, str(script), "--sizes", "0.3", "--random", "2",
-                           "--microphones", "4"], capture_output=True, text=True,
-                          timeout=1200)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, str(script), "--sizes", "0.3", "--random", "2", "--microphones", "4"],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     rows = [line for line in done.stdout.splitlines() if line.startswith("| 0.3 ")]
     assert len(rows) == 1

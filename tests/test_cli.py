@@ -53,8 +53,9 @@ def test_help_everywhere(capsys):
         assert exit_.value.code == 0
         out = capsys.readouterr().out
         assert out.startswith("usage: cre")
-    result = subprocess.run([sys.executable, "-m", "cre.cli", "--help"], capture_output=True,
-                            text=True, check=True)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "cre.cli", "--help"], capture_output=True, text=True, check=True
+    )
     for command in ("demo", "forward", "update", "diagnose", "report"):
         assert command in result.stdout
 
@@ -67,15 +68,26 @@ def test_forward_end_to_end(capsys, example, tmp_path):
     assert "model_frf.csv" in out and str(out_dir) in out
     assert digest(example.parent) == inputs  # inputs never modified
     names = {p.name for p in out_dir.iterdir()}
-    assert names == {"model_frf.csv", "model_frf.uff", "model_frf.png", "sensors.csv",
-                     "forward.json"}  # fmt: skip
+    assert names == {
+        "model_frf.csv",
+        "model_frf.uff",
+        "model_frf.png",
+        "sensors.csv",
+        "forward.json",
+    }
     # The numbers are those of the Python API with the study's nominal materials.
     study = load_study(example)
     measured = study.read_measurements()
     model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
     freqs = np.array(study.forward.frequencies)
-    api = frequency_response(model, freqs, measured.positions_in(2), study.load_cases(),
-                             study.nominal_admittance(), measured.sensors)  # fmt: skip
+    api = frequency_response(
+        model,
+        freqs,
+        measured.positions_in(2),
+        study.load_cases(),
+        study.nominal_admittance(),
+        measured.sensors,
+    )
     table = read_csv_pair(out_dir / "sensors.csv", out_dir / "model_frf.csv")
     np.testing.assert_array_equal(table.freqs, freqs)
     # The CSV writes repr(float): every digit of the same computation.
@@ -113,12 +125,20 @@ def test_forward_on_workers_gives_the_serial_numbers(capsys, example, tmp_path):
         assert (tmp_path / "w2" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes()
 
 
-def test_forward_on_a_dask_cluster_gives_the_serial_numbers(capsys, example, tmp_path,
-                                                           local_cluster):  # fmt: skip
+def test_forward_on_a_dask_cluster_gives_the_serial_numbers(
+    capsys, example, tmp_path, local_cluster
+):
     code, _, err = run(capsys, "forward", example, "-o", tmp_path / "serial")
     assert code == 0, err
-    code, out, err = run(capsys, "forward", example, "-o", tmp_path / "dask", "--scheduler",
-                         local_cluster.scheduler_address)  # fmt: skip
+    code, out, err = run(
+        capsys,
+        "forward",
+        example,
+        "-o",
+        tmp_path / "dask",
+        "--scheduler",
+        local_cluster.scheduler_address,
+    )
     assert code == 0, err
     assert "Dask cluster" in out
     for name in ("model_frf.csv", "model_frf.uff"):
@@ -137,9 +157,12 @@ def test_second_run_needs_force(capsys, example, tmp_path):
 
 def test_default_folder_from_the_study(capsys, example, tmp_path):
     study = tmp_path / "s.toml"
-    study.write_text(example.read_text().replace('"cabin.msh"', f'"{example.parent}/cabin.msh"')
-                     .replace('"frf.uff"', f'"{example.parent}/frf.uff"')
-                     + '\n[output]\nfolder = "out"\n')  # fmt: skip
+    study.write_text(
+        example.read_text()
+        .replace('"cabin.msh"', f'"{example.parent}/cabin.msh"')
+        .replace('"frf.uff"', f'"{example.parent}/frf.uff"')
+        + '\n[output]\nfolder = "out"\n'
+    )
     assert run(capsys, "forward", study)[0] == 0
     assert (tmp_path / "out" / "model_frf.uff").is_file()
 

@@ -16,8 +16,7 @@ def hidden_carpet(tmp_path_factory):
     """The example study without its carpet: the data have an absorber on the floor
     that the study does not know about."""
     folder = tmp_path_factory.mktemp("hidden")
-    study = write_example_study(folder, mesh_size=0.25, order=1,
-                                freqs=np.arange(50.0, 351.0, 25.0))  # fmt: skip
+    study = write_example_study(folder, mesh_size=0.25, order=1, freqs=np.arange(50.0, 351.0, 25.0))
     text = study.read_text()
     start = text.index('[[material]]\nname = "carpet"')
     end = text.index("[measurements]")
@@ -62,10 +61,18 @@ def test_two_workers_give_the_serial_diagnosis(serial, hidden_carpet, tmp_path, 
     assert data == serial[1]
 
 
-def test_dask_cluster_gives_the_serial_diagnosis(serial, hidden_carpet, tmp_path, capsys,
-                                                 local_cluster):  # fmt: skip
-    run(capsys, "diagnose", hidden_carpet, "-o", tmp_path / "dask", "--scheduler",
-        local_cluster.scheduler_address)  # fmt: skip
+def test_dask_cluster_gives_the_serial_diagnosis(
+    serial, hidden_carpet, tmp_path, capsys, local_cluster
+):
+    run(
+        capsys,
+        "diagnose",
+        hidden_carpet,
+        "-o",
+        tmp_path / "dask",
+        "--scheduler",
+        local_cluster.scheduler_address,
+    )
     timing, data = diagnosis(tmp_path / "dask")
     assert timing["executor"].startswith("Dask cluster")
     assert data == serial[1]
@@ -119,9 +126,11 @@ def test_an_update_of_another_study_is_refused(hidden_carpet, tmp_path, capsys):
     folder = tmp_path / "results"
     run(capsys, "update", hidden_carpet, "-o", folder)
     other = tmp_path / "other.toml"
-    other.write_text(hidden_carpet.read_text().replace('"cabin.msh"',
-                     f'"{hidden_carpet.parent / "cabin.msh"}"').replace('"frf.uff"',
-                     f'"{hidden_carpet.parent / "frf.uff"}"'))  # fmt: skip
+    other.write_text(
+        hidden_carpet.read_text()
+        .replace('"cabin.msh"', f'"{hidden_carpet.parent / "cabin.msh"}"')
+        .replace('"frf.uff"', f'"{hidden_carpet.parent / "frf.uff"}"')
+    )
     before = sorted(p.name for p in folder.iterdir())
     code = main(["diagnose", str(other), "-o", str(folder)])
     err = capsys.readouterr().err

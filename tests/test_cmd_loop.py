@@ -28,8 +28,7 @@ def loop(tmp_path_factory):
     """The example study without its carpet (the data have one), updated, diagnosed
     with --revise, the revision updated, and the report of the results folder."""
     folder = tmp_path_factory.mktemp("loop")
-    study = write_example_study(folder, mesh_size=0.25, order=1,
-                                freqs=np.arange(50.0, 351.0, 25.0))  # fmt: skip
+    study = write_example_study(folder, mesh_size=0.25, order=1, freqs=np.arange(50.0, 351.0, 25.0))
     text = study.read_text()
     start = text.index('[[material]]\nname = "carpet"')
     end = text.index("[measurements]")
@@ -80,6 +79,12 @@ def test_update_diagnose_revise_update_report(loop, capsys):
     assert names == [out.name, folder2.name]
     assert best["effect"] in rows[2]
     with capsys.disabled():
-        print("\nupdated e² of revision 1 and 2:", e1, e2, "; nominal e² of revision 2:",
-              update2["misfit"]["nominal"]["e2"], "; of revision 1:",
-              update1["misfit"]["nominal"]["e2"])  # fmt: skip
+        print(
+            "\nupdated e² of revision 1 and 2:",
+            e1,
+            e2,
+            "; nominal e² of revision 2:",
+            update2["misfit"]["nominal"]["e2"],
+            "; of revision 1:",
+            update1["misfit"]["nominal"]["e2"],
+        )

@@ -57,8 +57,18 @@ def test_the_plan_predicts_narrower_stage1_intervals_than_random_layouts(planned
 
 def test_discrimination_writes_the_separations(study, tmp_path):
     out = tmp_path / "disc"
-    args = ["plan", str(study), "-n", "2", "--random", "4", "-o", str(out),
-            "--discriminate", "absorber:rear_window,panel:rear_window"]  # fmt: skip
+    args = [
+        "plan",
+        str(study),
+        "-n",
+        "2",
+        "--random",
+        "4",
+        "-o",
+        str(out),
+        "--discriminate",
+        "absorber:rear_window,panel:rear_window",
+    ]
     assert main(args) == 0
     with open(out / "separation.csv", newline="") as fh:
         rows = {r["pair"]: r for r in csv.DictReader(fh)}
@@ -99,8 +109,10 @@ def test_keep_adds_to_an_existing_layout(study, tmp_path):
     keep = tmp_path / "existing.csv"
     keep.write_text("sensor,x,y,z\nold1,0.6,0.4,0\nold2,1.8,0.5,0\n")
     out = tmp_path / "kept"
-    assert main(["plan", str(study), "-n", "2", "--random", "3", "--keep", str(keep),
-                 "-o", str(out)]) == 0  # fmt: skip
+    assert (
+        main(["plan", str(study), "-n", "2", "--random", "3", "--keep", str(keep), "-o", str(out)])
+        == 0
+    )
     new = read_positions(out / "plan.csv", 2)
     assert len(new) == 2
     assert json.loads((out / "plan.json").read_text())["kept"] == ["old1", "old2"]

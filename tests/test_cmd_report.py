@@ -16,12 +16,26 @@ DIAGNOSIS = {
     "misfit": {"normalized": 40.0, "noise_floor": 1.0},
     "localization": [{"patch": "roof", "share": 0.8}, {"patch": "floor", "share": 0.2}],
     "candidates": [
-        {"effect": "leak", "target": "rear", "misfit_after": 1.1, "drop": 38.9, "n_params": 2,
-         "parameters": {"area": 1e-4}, "how_to_add": "add a <leak> on the rear patch"},
-        {"effect": "sound_speed", "target": None, "misfit_after": 30.0, "drop": 10.0,
-         "n_params": 2, "parameters": {}, "how_to_add": "[fluid] sound_speed"},
+        {
+            "effect": "leak",
+            "target": "rear",
+            "misfit_after": 1.1,
+            "drop": 38.9,
+            "n_params": 2,
+            "parameters": {"area": 1e-4},
+            "how_to_add": "add a <leak> on the rear patch",
+        },
+        {
+            "effect": "sound_speed",
+            "target": None,
+            "misfit_after": 30.0,
+            "drop": 10.0,
+            "n_params": 2,
+            "parameters": {},
+            "how_to_add": "[fluid] sound_speed",
+        },
     ],
-}  # fmt: skip
+}
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +79,13 @@ def test_report_is_self_contained(updated, capsys):
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
     assert "add a &lt;leak&gt; on the rear patch" in html  # escaped, not markup
-    for heading in ("Model vs measurement", "Stage 1", "Stage 2", "Where it fails",
-                    "across revisions"):  # fmt: skip
+    for heading in (
+        "Model vs measurement",
+        "Stage 1",
+        "Stage 2",
+        "Where it fails",
+        "across revisions",
+    ):
         assert heading in html
 
 
@@ -82,8 +101,9 @@ window.addEventListener("load", () => {
 def test_report_opens_in_chromium(updated, capsys, tmp_path):
     chromium = shutil.which("chromium")
     if chromium is None:
-        pytest.skip("Debian's chromium is not installed (apt-get install -y chromium); "
-                    ".ci/run installs it")  # fmt: skip
+        pytest.skip(
+            "Debian's chromium is not installed (apt-get install -y chromium); .ci/run installs it"
+        )
     _, out = updated
     assert run_cli(capsys, "report", out, "-o", tmp_path / "r.html")[0] == 0
     html = (tmp_path / "r.html").read_text()
@@ -91,10 +111,21 @@ def test_report_opens_in_chromium(updated, capsys, tmp_path):
     probe = tmp_path / "probe.html"
     probe.write_text(html.replace("</body>", PROBE + "</body>"))
     result = subprocess.run(
-        [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr",
-         "--v=0", "--virtual-time-budget=5000", "--dump-dom", probe.as_uri()],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--virtual-time-budget=5000",
+            "--dump-dom",
+            probe.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     n = len(images(html))
     assert f'data-images="{n}/{n}"' in result.stdout, result.stdout[:500]

@@ -65,8 +65,15 @@ def test_uff_run_matches_the_python_api(serial, example):
         update["forward_check"]["relative_error"]["after"]
         < (update["forward_check"]["relative_error"]["before"])
     )
-    for name in ("stage1.csv", "stage2.csv", "misfit.csv", "frf_before_after.png",
-                 "errors.png", "stage2_headliner.png", "model_frf_before.uff"):  # fmt: skip
+    for name in (
+        "stage1.csv",
+        "stage2.csv",
+        "misfit.csv",
+        "frf_before_after.png",
+        "errors.png",
+        "stage2_headliner.png",
+        "model_frf_before.uff",
+    ):
         assert (out / name).is_file(), name
 
 
@@ -87,8 +94,17 @@ def test_csv_run_matches_the_python_api(capsys, example, tmp_path):
 
 def test_resume_after_sigkill_gives_the_same_numbers(serial, example, tmp_path, capsys):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "cre.cli", "update", str(example), "-o", str(out),
-           "--chain", str(CHAIN)]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "cre.cli",
+        "update",
+        str(example),
+        "-o",
+        str(out),
+        "--chain",
+        str(CHAIN),
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     # The run writes into a staging folder beside `out`, which keeps the checkpoints.
     checkpoints = tmp_path / ".killed.staging" / "checkpoints"
@@ -127,8 +143,9 @@ def test_resume_refuses_other_inputs(serial, example, tmp_path, capsys):
 
 
 def test_two_workers_give_the_serial_numbers(serial, example, tmp_path, capsys):
-    code, _, err = run_cli(capsys, "update", example, "-o", tmp_path / "w2", "--chain", CHAIN,
-                           "--workers", 2)  # fmt: skip
+    code, _, err = run_cli(
+        capsys, "update", example, "-o", tmp_path / "w2", "--chain", CHAIN, "--workers", 2
+    )
     assert code == 0, err
     update = json.loads((tmp_path / "w2" / "update.json").read_text())
     assert update["timing"]["executor"].startswith("2 local processes")
@@ -136,8 +153,17 @@ def test_two_workers_give_the_serial_numbers(serial, example, tmp_path, capsys):
 
 
 def test_dask_cluster_gives_the_serial_numbers(serial, example, tmp_path, capsys, local_cluster):
-    code, _, err = run_cli(capsys, "update", example, "-o", tmp_path / "dask", "--chain",
-                           CHAIN, "--scheduler", local_cluster.scheduler_address)  # fmt: skip
+    code, _, err = run_cli(
+        capsys,
+        "update",
+        example,
+        "-o",
+        tmp_path / "dask",
+        "--chain",
+        CHAIN,
+        "--scheduler",
+        local_cluster.scheduler_address,
+    )
     assert code == 0, err
     update = json.loads((tmp_path / "dask" / "update.json").read_text())
     assert update["timing"]["executor"].startswith("Dask cluster")
@@ -161,7 +187,7 @@ def test_bad_inputs_one_line_nothing_written(example, tmp_path, capsys, monkeypa
             "cannot reach the Dask scheduler"
             if importlib.util.find_spec("distributed")
             else "needs Dask distributed",
-        ),  # fmt: skip
+        ),
     ]
     for argv, expected in cases:
         out = tmp_path / "out"

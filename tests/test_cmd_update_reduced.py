@@ -38,8 +38,12 @@ def runs(example, folders):
 
 
 def _parameters(update):
-    return {(m, f["label"], k): v for m, s in update["stage2"].items() for f in s["fits"]
-            for k, v in f["values"].items()}  # fmt: skip
+    return {
+        (m, f["label"], k): v
+        for m, s in update["stage2"].items()
+        for f in s["fits"]
+        for k, v in f["values"].items()
+    }
 
 
 def test_reduced_parameters_are_the_full_order_ones_within_the_tolerance(runs):
@@ -94,8 +98,9 @@ def test_resuming_a_full_order_run_with_reduced_is_refused(example, tmp_path, ca
     folder = tmp_path / "f"
     run_cli(capsys, "update", example, "-o", folder, "--full-order", "--chain", CHAIN)
     (folder / "update.json").unlink()
-    code, _, err = run_cli(capsys, "update", example, "-o", folder, "--resume", "--reduced",
-                           "--chain", CHAIN)  # fmt: skip
+    code, _, err = run_cli(
+        capsys, "update", example, "-o", folder, "--resume", "--reduced", "--chain", CHAIN
+    )
     assert code == 1 and "cannot resume" in err and "reduced basis" in err
 
 

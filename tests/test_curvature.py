@@ -55,9 +55,14 @@ def test_full_order_hessian_matches_differences_with_two_loads_and_a_lossy_fluid
 def test_full_order_hessian_of_a_material_on_two_patches_with_noise_levels_and_a_fixed_wall():
     case = make_case(dim=2, order=2, n_materials=3, n_loads=1, n_sensors=10)
     base = case.functional
-    fn = CreFunctional(base.model, base.sensors, {"x0": 1.0},
-                       {"walls": ["x1", "y0"], "top": ["y1"]}, sigma=0.05,
-                       less_reliable="all")  # fmt: skip
+    fn = CreFunctional(
+        base.model,
+        base.sensors,
+        {"x0": 1.0},
+        {"walls": ["x1", "y0"], "top": ["y1"]},
+        sigma=0.05,
+        less_reliable="all",
+    )
     adm = {"walls": case.start["m0"], "top": case.start["m2"]}
     fixed = {"x0": 1 / (RHO_C * (5 - 1j))}
     _check_against_differences(fn, case.frequency, case.measured, adm, fixed=fixed)
@@ -80,9 +85,13 @@ def test_reduced_hessian_matches_differences_and_the_full_order_one(box):
 
 def test_reduced_hessian_of_a_material_on_two_patches(box):
     rf = box.reduced
-    walls = ReducedCreFunctional(box.model, rf.sensors, [{"x0": 1.0}, {"y1": 0.5j}],
-                                 {"walls": ["z1", "x1"], "floor": ["z0"]},
-                                 basis=rf.basis)  # fmt: skip
+    walls = ReducedCreFunctional(
+        box.model,
+        rf.sensors,
+        [{"x0": 1.0}, {"y1": 0.5j}],
+        {"walls": ["z1", "x1"], "floor": ["z0"]},
+        basis=rf.basis,
+    )
     adm = {"walls": box.start["roof"], "floor": box.start["floor"]}
     _check_against_differences(walls, box.freqs[5], box.measured[5], adm)
 
@@ -90,8 +99,7 @@ def test_reduced_hessian_of_a_material_on_two_patches(box):
 def test_the_hessian_is_refused_off_path_c():
     case = make_case(dim=2, order=1, n_materials=1)
     with pytest.raises(ValueError, match="path 'C' only"):
-        case.functional.evaluate(case.frequency, case.measured, case.start, path="B",
-                                 hessian=True)  # fmt: skip
+        case.functional.evaluate(case.frequency, case.measured, case.start, path="B", hessian=True)
 
 
 def test_stage1_uncertainty_is_that_of_the_exact_curvature():
@@ -112,7 +120,10 @@ def test_stage1_uncertainty_is_that_of_the_exact_curvature():
     kappa = np.linalg.cond(hess)
     assert np.all(np.abs(got - expected) <= 16 * kappa * np.finfo(float).eps * expected)
     # No evaluation beyond the optimizer's (central differences took four per material).
-    plain = stage1(fn, OperatingPoint([case.frequency], meas[None], case.start),
-                   options=Stage1Options(uncertainty=False)).points[0]  # fmt: skip
+    plain = stage1(
+        fn,
+        OperatingPoint([case.frequency], meas[None], case.start),
+        options=Stage1Options(uncertainty=False),
+    ).points[0]
     assert point.evaluations == plain.evaluations
     assert all(np.isnan(complex(u).real) for u in plain.uncertainty.values())

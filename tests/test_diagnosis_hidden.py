@@ -34,14 +34,19 @@ def _hidden(kind, s, rng):
     if kind in ("absorber", "panel", "leak"):
         target = str(rng.choice(s.rigid))
     if kind == "absorber":
-        truth = {"flow_resistivity": float(np.exp(rng.uniform(np.log(5e3), np.log(3e4)))),
-                 "thickness": float(rng.uniform(0.02, 0.08))}  # fmt: skip
+        truth = {
+            "flow_resistivity": float(np.exp(rng.uniform(np.log(5e3), np.log(3e4)))),
+            "thickness": float(rng.uniform(0.02, 0.08)),
+        }
         m = get_model("miki")
         adm[target] = lambda f: m.admittance(f, FLUID, **truth)
     elif kind == "panel":
         mass, f0 = float(rng.uniform(2.0, 8.0)), float(rng.uniform(110.0, 240.0))
-        truth = {"mass": mass, "resistance": float(np.exp(rng.uniform(np.log(80), np.log(400)))),
-                 "stiffness": mass * (2 * np.pi * f0) ** 2}  # fmt: skip
+        truth = {
+            "mass": mass,
+            "resistance": float(np.exp(rng.uniform(np.log(80), np.log(400)))),
+            "stiffness": mass * (2 * np.pi * f0) ** 2,
+        }
         adm[target] = lambda f: panel_model().admittance(f, FLUID, **truth)
     elif kind == "leak":
         truth = {"area": float(np.exp(rng.uniform(np.log(2e-3), np.log(6e-3))))}
@@ -49,8 +54,10 @@ def _hidden(kind, s, rng):
         adm[target] = lambda f: leak_admittance(f, truth["area"], 1e-3, area, FLUID)
     elif kind == "admittance_model":
         target = s.material
-        truth = {"flow_resistivity": float(np.exp(rng.uniform(np.log(8e3), np.log(3e4)))),
-                 "air_gap_thickness": float(rng.uniform(0.02, 0.06))}  # fmt: skip
+        truth = {
+            "flow_resistivity": float(np.exp(rng.uniform(np.log(8e3), np.log(3e4)))),
+            "air_gap_thickness": float(rng.uniform(0.02, 0.06)),
+        }
         m = get_model("miki-air-gap").fix(thickness=0.05)
         for p in s.material_patches:
             adm[p] = lambda f, m=m: m.admittance(f, FLUID, **truth)
@@ -62,17 +69,21 @@ def _hidden(kind, s, rng):
         truth = {"loss_factor": float(rng.uniform(0.02, 0.06))}
         extra["sound_speed"] = FLUID.sound_speed * np.sqrt(1 + 1j * truth["loss_factor"])
     elif kind == "source_gain":
-        truth = {"magnitude": float(rng.choice([0.8, 1.2]) * rng.uniform(0.95, 1.05)),
-                 "phase": float(rng.uniform(-20.0, 20.0))}  # fmt: skip
+        truth = {
+            "magnitude": float(rng.choice([0.8, 1.2]) * rng.uniform(0.95, 1.05)),
+            "phase": float(rng.uniform(-20.0, 20.0)),
+        }
         extra["gain"] = truth["magnitude"] * np.exp(1j * np.deg2rad(truth["phase"]))
     return adm, extra, truth, target
 
 
 def _alternatives(s):
-    return {s.material: [
-        {p: get_model("miki-air-gap").fix(thickness=0.05) for p in s.material_patches},
-        {p: get_model("wilson-1").fix(thickness=0.05) for p in s.material_patches},
-    ]}  # fmt: skip
+    return {
+        s.material: [
+            {p: get_model("miki-air-gap").fix(thickness=0.05) for p in s.material_patches},
+            {p: get_model("wilson-1").fix(thickness=0.05) for p in s.material_patches},
+        ]
+    }
 
 
 def run_case(kind, seed, geometry="box", reduced=False):
@@ -86,8 +97,15 @@ def run_case(kind, seed, geometry="box", reduced=False):
     return res, truth, target
 
 
-KINDS = ["absorber", "panel", "leak", "admittance_model", "sound_speed", "bulk_damping",
-         "source_gain"]  # fmt: skip
+KINDS = [
+    "absorber",
+    "panel",
+    "leak",
+    "admittance_model",
+    "sound_speed",
+    "bulk_damping",
+    "source_gain",
+]
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -188,12 +206,21 @@ def test_a_reduced_basis_that_fails_at_the_suggested_state_repairs_itself_or_say
     measured, sigma = measure(s, adm, NOISE, 11, **extra)
 
     def poor_problem():
-        basis = build_basis(s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors,
-                            patches=s.material_patches)  # fmt: skip
+        basis = build_basis(
+            s.model, (s.freqs[0], s.freqs[-1]), sensors=s.sensors, patches=s.material_patches
+        )
         basis.add_patches(s.model.patch_names, patch_vectors=0)
-        fx, done = certified_functional(s.model, s.sensors, s.loads,
-                                        {s.material: s.material_patches}, s.freqs, measured,
-                                        fixed=s.nominal(), basis=basis, sigma=sigma)  # fmt: skip
+        fx, done = certified_functional(
+            s.model,
+            s.sensors,
+            s.loads,
+            {s.material: s.material_patches},
+            s.freqs,
+            measured,
+            fixed=s.nominal(),
+            basis=basis,
+            sigma=sigma,
+        )
         assert done.converged
         return Problem(fx, s.freqs, measured)
 

@@ -53,18 +53,26 @@ def test_a_hidden_hole_is_found_at_its_place():
 
     def vent(f):
         # Per unit area of the vent: the volume velocity through it is S_h p / Z_h.
-        return 1.0 / hole_impedance(f, radius, 1e-3, FLUID.density, FLUID.sound_speed,
-                                    FLUID.viscosity)  # fmt: skip
+        return 1.0 / hole_impedance(
+            f, radius, 1e-3, FLUID.density, FLUID.sound_speed, FLUID.viscosity
+        )
 
-    h = truth.pressures(freqs, sensors, [(SOURCE, 1e-3)], {"z0": floor, "vent": vent},
-                        FLUID.density, FLUID.sound_speed)  # fmt: skip
+    h = truth.pressures(
+        freqs,
+        sensors,
+        [(SOURCE, 1e-3)],
+        {"z0": floor, "vent": vent},
+        FLUID.density,
+        FLUID.sound_speed,
+    )
     sigma = NOISE * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     n = (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)) / np.sqrt(2)
     measured = h + sigma * n
 
     model = AcousticModel(box(*LENGTHS, mesh_size=0.2), order=2, fluid=FLUID)
-    fx = CreFunctional(model, sensors, [PointSource(SOURCE, 1e-3)], {"floor_mat": ["z0"]},
-                       sigma=sigma)  # fmt: skip
+    fx = CreFunctional(
+        model, sensors, [PointSource(SOURCE, 1e-3)], {"floor_mat": ["z0"]}, sigma=sigma
+    )
     pb = Problem(fx, freqs, measured)
     res = suggest(pb, pb.nominal_state({"z0": floor}))
     best = res.best
@@ -73,9 +81,11 @@ def test_a_hidden_hole_is_found_at_its_place():
     where = np.asarray(best.effect.position)
     miss = float(np.linalg.norm(where - truth.vent_centre))
     area = best.fit.values["area"]
-    print(f"misfit {res.normalized:.3g} × floor without the hole, {best.normalized:.3g} with it;"
-          f" hole placed {100 * miss:.3g} cm from the vent's centre; area {area:.3g} m² (vent "
-          f"{truth.vent_area:.3g} m²); {ranked}")  # fmt: skip
+    print(
+        f"misfit {res.normalized:.3g} × floor without the hole, {best.normalized:.3g} with it;"
+        f" hole placed {100 * miss:.3g} cm from the vent's centre; area {area:.3g} m² (vent "
+        f"{truth.vent_area:.3g} m²); {ranked}"
+    )
     # The hole must matter, or the test would test nothing.
     assert res.normalized > 2.0
     assert (best.effect.kind, best.effect.target) == ("leak", FACE), ranked

@@ -33,7 +33,7 @@ from cre.diagnosis.suggest import (
     screen,
     suggest,
 )
-from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Panel, SpreadLeak  # fmt: skip
+from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Panel, SpreadLeak
 
 
 def test_leak_end_correction_and_radiation_match_the_flanged_piston():
@@ -67,8 +67,10 @@ def test_leak_admittance_is_passive_vanishes_with_the_hole_and_has_its_derivativ
     assert np.max(np.abs(leak_admittance(f, 1e-9, 1e-3, 0.5, FLUID))) < 1e-7
     a, d = leak_admittance_and_derivative(f, 2e-3, 1e-3, 0.5, FLUID)
     h = 1e-9
-    fd = (leak_admittance(f, 2e-3 + h, 1e-3, 0.5, FLUID)
-          - leak_admittance(f, 2e-3 - h, 1e-3, 0.5, FLUID)) / (2 * h)  # fmt: skip
+    fd = (
+        leak_admittance(f, 2e-3 + h, 1e-3, 0.5, FLUID)
+        - leak_admittance(f, 2e-3 - h, 1e-3, 0.5, FLUID)
+    ) / (2 * h)
     assert np.allclose(d, fd, rtol=1e-6)
 
 
@@ -89,13 +91,18 @@ EFFECTS = [
     (lambda s: Absorber("z1"), [9000.0, 0.03]),
     (lambda s: Panel("y1"), [3.0, 300.0, 2e5]),
     (lambda s: Leak("y0", position=(0.43, 0.0, 0.27)), [2e-3]),
-    (lambda s: AdmittanceModelFor(s.material, {p: get_model("miki-air-gap").fix(thickness=0.05)
-                                               for p in s.material_patches}), [1.2e4, 0.02]),
+    (
+        lambda s: AdmittanceModelFor(
+            s.material,
+            {p: get_model("miki-air-gap").fix(thickness=0.05) for p in s.material_patches},
+        ),
+        [1.2e4, 0.02],
+    ),
     (lambda s: SoundSpeed(), [3.0]),
     (lambda s: BulkDamping(), [0.02]),
     (lambda s: SourceGain(1), [1.1, 5.0]),
     (lambda s: SpreadLeak("y0"), [2e-3]),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("k", range(len(EFFECTS)))
@@ -241,8 +248,9 @@ def test_run_diagnose_on_the_example_study(tmp_path):
     from cre.commands.diagnose_study import run_diagnose
     from cre.study._examples import write_example_study
 
-    study = write_example_study(tmp_path / "in", mesh_size=0.25, order=1,
-                                freqs=np.arange(50.0, 351.0, 25.0))  # fmt: skip
+    study = write_example_study(
+        tmp_path / "in", mesh_size=0.25, order=1, freqs=np.arange(50.0, 351.0, 25.0)
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         data = run_diagnose(study, tmp_path / "out")
@@ -260,8 +268,9 @@ def test_study_diagnosis_on_a_reduced_basis_matches_the_full_order_one(tmp_path)
     from cre.study import load_study
     from cre.study._examples import write_example_study
 
-    study = load_study(write_example_study(tmp_path, mesh_size=0.25, order=1,
-                                           freqs=np.arange(50.0, 351.0, 50.0)))  # fmt: skip
+    study = load_study(
+        write_example_study(tmp_path, mesh_size=0.25, order=1, freqs=np.arange(50.0, 351.0, 50.0))
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         full, state, _ = problem_from_study(study, reduced=False)

@@ -85,8 +85,15 @@ def study(tmp_path_factory):
     h = frequency_response(model, FREQS, pts, [PointSource(SOURCE, 1e-3)], adm).values
     sigma = 0.01 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     noisy = h + sigma * (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)) / 2**0.5
-    m = Measurements(np.array(FREQS), noisy, tuple(f"m{i}" for i in range(4)), pts, ("1",),
-                     sigma=sigma, source="test")  # fmt: skip
+    m = Measurements(
+        np.array(FREQS),
+        noisy,
+        tuple(f"m{i}" for i in range(4)),
+        pts,
+        ("1",),
+        sigma=sigma,
+        source="test",
+    )
     write_csv_pair(m, folder / "sensors.csv", folder / "frf.csv")
     (folder / "study.toml").write_text(STUDY)
     return load_study(folder / "study.toml")
@@ -125,8 +132,10 @@ def _direct(pair, rows):
 
 
 def test_the_separation_and_its_increments_are_the_dense_least_squares(problem, hypotheses):
-    sampled = [problem.response.sample(problem.freqs, h.state, h.derivative, model_error=True)
-               for h in hypotheses]  # fmt: skip
+    sampled = [
+        problem.response.sample(problem.freqs, h.state, h.derivative, model_error=True)
+        for h in hypotheses
+    ]
     sigma = problem.sigma(sampled[0].rms_level())
     pair = _Pair(sampled[0], sampled[1], sigma, problem.beta)
     rows = [*problem.kept_index, *(int(i) for i in problem.candidate_index[[3, 11, 20]])]
@@ -195,13 +204,25 @@ def test_named_hypotheses_errors():
 
 def test_candidates_of_a_diagnosis_json(tmp_path):
     path = tmp_path / "diagnosis.json"
-    path.write_text(json.dumps({"candidates": [
-        {"effect": "absorber", "target": "z1",
-         "parameters": {"flow_resistivity": 3e4, "thickness": 0.01}},
-        {"effect": "source_gain", "target": None, "parameters": {"gain": 1.1}},
-        {"effect": "panel", "target": "z1",
-         "parameters": {"mass": 2.0, "resistance": 300.0, "stiffness": 1e6}},
-    ]}))  # fmt: skip
+    path.write_text(
+        json.dumps(
+            {
+                "candidates": [
+                    {
+                        "effect": "absorber",
+                        "target": "z1",
+                        "parameters": {"flow_resistivity": 3e4, "thickness": 0.01},
+                    },
+                    {"effect": "source_gain", "target": None, "parameters": {"gain": 1.1}},
+                    {
+                        "effect": "panel",
+                        "target": "z1",
+                        "parameters": {"mass": 2.0, "resistance": 300.0, "stiffness": 1e6},
+                    },
+                ]
+            }
+        )
+    )
     got = read_candidates(path, ["z0", "z1"])
     assert [type(e) for e, _ in got] == [Absorber, Panel]  # the gain is skipped
     assert got[0][1] == {"flow_resistivity": 3e4, "thickness": 0.01}
@@ -224,8 +245,10 @@ def test_the_unfitted_separation_is_the_full_order_cres_misfit(problem, hypothes
     from cre.plan.intervals import state_pressures
 
     truth, rival = hypotheses
-    sampled = [problem.response.sample(problem.freqs, h.state, h.derivative, model_error=True)
-               for h in hypotheses]  # fmt: skip
+    sampled = [
+        problem.response.sample(problem.freqs, h.state, h.derivative, model_error=True)
+        for h in hypotheses
+    ]
     sigma = problem.sigma(sampled[0].rms_level())
     rows = [*problem.kept_index, *(int(i) for i in problem.candidate_index[[5, 30]])]
     pair = _Pair(sampled[0], sampled[1], sigma, problem.beta)

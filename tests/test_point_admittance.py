@@ -49,8 +49,9 @@ def test_forward_and_solve_are_the_matrix_with_the_rank_one_terms():
     x = m.solve(f, rhs, a, points=HOLES, point_admittance=Y)
     ref = spla.spsolve(z.tocsc(), rhs)
     assert np.linalg.norm(x - ref) < 1e-9 * np.linalg.norm(ref)
-    h = frequency_response(m, [f], SENSORS, {"x0": 1.0}, a, points=HOLES,
-                           point_admittance=Y[None]).values[0, 0]  # fmt: skip
+    h = frequency_response(
+        m, [f], SENSORS, {"x0": 1.0}, a, points=HOLES, point_admittance=Y[None]
+    ).values[0, 0]
     load = 1j * omega * rho * m.boundary_load("x0")
     ref_h = m.sensor_operator(SENSORS) @ spla.spsolve(z.tocsc(), load)
     assert np.allclose(h, ref_h, rtol=1e-9, atol=0)
@@ -80,8 +81,11 @@ def test_the_hole_gradient_is_the_derivative_of_e2():
             for s in (1, -1):
                 y = Y.copy()
                 y[k] += s * h * direction
-                e.append(fx.evaluate(150.0, MEAS, {"floor": 3e-4}, points=HOLES,
-                                     point_admittance=y).total)  # fmt: skip
+                e.append(
+                    fx.evaluate(
+                        150.0, MEAS, {"floor": 3e-4}, points=HOLES, point_admittance=y
+                    ).total
+                )
             fd = (e[0] - e[1]) / (2 * h)
             assert fd == pytest.approx(base.grad_point[k, part], rel=1e-6)
 
@@ -93,13 +97,15 @@ def test_openings_are_the_default_holes_and_spread_leaks():
     f = 120.0
     y = hole_admittance([f], 2e-3, 1e-3, fx.model.fluid)
     spread = hole_admittance([f], 1e-3, 2e-3, fx.model.fluid)[0] / fx.model.patch_area("y1")
-    ref = functional(1).evaluate(f, MEAS, {"floor": 1e-4}, fixed={"y1": spread},
-                                 points=HOLES[:1], point_admittance=y)  # fmt: skip
+    ref = functional(1).evaluate(
+        f, MEAS, {"floor": 1e-4}, fixed={"y1": spread}, points=HOLES[:1], point_admittance=y
+    )
     assert fx.evaluate(f, MEAS, {"floor": 1e-4}).total == pytest.approx(ref.total, rel=1e-12)
     # An evaluation's own points and fixed patches replace the openings.
     bare = functional(1).evaluate(f, MEAS, {"floor": 1e-4})
-    mine = fx.evaluate(f, MEAS, {"floor": 1e-4}, fixed={"y1": 0.0}, points=np.zeros((0, 3)),
-                       point_admittance=[])  # fmt: skip
+    mine = fx.evaluate(
+        f, MEAS, {"floor": 1e-4}, fixed={"y1": 0.0}, points=np.zeros((0, 3)), point_admittance=[]
+    )
     assert mine.total == pytest.approx(bare.total, rel=1e-12)
 
 
@@ -127,14 +133,22 @@ def test_reduced_holes_match_the_full_order_and_are_certified():
     # With the holes as openings, the certificate sees them: its estimate of
     # the error of e² is of the size of the true error.
     openings = [Opening("x1", 2e-3, position=tuple(HOLES[0]))]
-    red_o = ReducedCreFunctional(m, SENSORS, LOADS, {"floor": ["z0"]}, openings=openings,
-                                 basis=build_basis(m, (60.0, 220.0), sensors=SENSORS))  # fmt: skip
+    red_o = ReducedCreFunctional(
+        m,
+        SENSORS,
+        LOADS,
+        {"floor": ["z0"]},
+        openings=openings,
+        basis=build_basis(m, (60.0, 220.0), sensors=SENSORS),
+    )
     full_o = functional(1, openings=openings)
     freqs = [90.0, 150.0]
     cert = certify(red_o, OperatingPoint(freqs, np.stack([MEAS, MEAS]), {"floor": 3e-4}))
     for f, err in zip(freqs, cert.e2_error, strict=True):
-        true = abs(red_o.evaluate(f, MEAS, {"floor": 3e-4}).total
-                   - full_o.evaluate(f, MEAS, {"floor": 3e-4}).total)  # fmt: skip
+        true = abs(
+            red_o.evaluate(f, MEAS, {"floor": 3e-4}).total
+            - full_o.evaluate(f, MEAS, {"floor": 3e-4}).total
+        )
         rel = true / full_o.evaluate(f, MEAS, {"floor": 3e-4}).total
         assert 0.1 * rel <= err <= 10 * rel + 1e-12
 
@@ -145,8 +159,12 @@ def test_bulk_losses_of_the_fluid_are_its_wave_speed():
     assert lossy.wave_speed == pytest.approx(lossy.sound_speed * np.sqrt(1 + 0.02j))
     m = AcousticModel(model(1).mesh, order=1, fluid=lossy)
     fx = CreFunctional(m, SENSORS, LOADS, {"floor": ["z0"]})
-    ref = CreFunctional(AcousticModel(model(1).mesh, order=1, fluid=Fluid(lossy.density,
-                        lossy.sound_speed)), SENSORS, LOADS, {"floor": ["z0"]})  # fmt: skip
+    ref = CreFunctional(
+        AcousticModel(model(1).mesh, order=1, fluid=Fluid(lossy.density, lossy.sound_speed)),
+        SENSORS,
+        LOADS,
+        {"floor": ["z0"]},
+    )
     e = fx.evaluate(100.0, MEAS, {"floor": 1e-4}).total
     assert e == pytest.approx(
         ref.evaluate(100.0, MEAS, {"floor": 1e-4}, sound_speed=lossy.wave_speed).total, rel=1e-12

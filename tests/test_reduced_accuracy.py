@@ -82,8 +82,7 @@ def _stage1(functional, f, meas, x0):
         return res.total, g
 
     bounds = [(0, None), (None, None)] * 2
-    out = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                   options=TIGHT)  # fmt: skip
+    out = minimize(fun, x0, jac=True, method="L-BFGS-B", bounds=bounds, options=TIGHT)
     return out.x
 
 
@@ -94,8 +93,14 @@ def test_admittance_shift_estimates_the_stage1_error_within_2x():
     1e-7 floor)."""
     case = band_case("cabin_2d", band=(50.0, 400.0), n_freqs=9)
     rc = 1.204 * 343.2
-    x0 = np.array([rc * case.start["roof"].real, rc * case.start["roof"].imag,
-                   rc * case.start["floor"].real, rc * case.start["floor"].imag])  # fmt: skip
+    x0 = np.array(
+        [
+            rc * case.start["roof"].real,
+            rc * case.start["roof"].imag,
+            rc * case.start["floor"].real,
+            rc * case.start["floor"].imag,
+        ]
+    )
     checked = 0
     for i in (2, 4, 6, 8):
         f, meas = case.freqs[i], case.measured[i]
@@ -152,8 +157,14 @@ def test_admittance_shift_is_nan_for_a_material_without_admittance():
 def test_stage1_parameters_match_the_full_model(enriched):
     case, _ = enriched
     rc = 1.204 * 343.2
-    x0 = np.array([rc * case.start["roof"].real, rc * case.start["roof"].imag,
-                   rc * case.start["floor"].real, rc * case.start["floor"].imag])  # fmt: skip
+    x0 = np.array(
+        [
+            rc * case.start["roof"].real,
+            rc * case.start["roof"].imag,
+            rc * case.start["floor"].real,
+            rc * case.start["floor"].imag,
+        ]
+    )
     for i in (2, 9):
         f, meas = case.freqs[i], case.measured[i]
         xf = _stage1(case.full, f, meas, x0)
@@ -201,8 +212,17 @@ def test_residual_directions_solve_the_full_order_residual_of_every_field():
 
     a = fn.admittance_vector(adm, {})
     rho, c, omega = model.fluid.density, model.fluid.sound_speed, 2 * np.pi * f
-    out = solve_path_c(fn.operators, f, a, c, rho, np.ones(n_loads),
-                       fn._check_measured(f, case.measured[1]), fn.beta, fn.weights)  # fmt: skip
+    out = solve_path_c(
+        fn.operators,
+        f,
+        a,
+        c,
+        rho,
+        np.ones(n_loads),
+        fn._check_measured(f, case.measured[1]),
+        fn.beta,
+        fn.weights,
+    )
     v = fn.basis.vectors
     fields = v @ np.hstack([out["x0"], out["g_plain"]])
     z = model.system_matrix(f, {p: adm[m] for m, ps in fn.materials.items() for p in ps})

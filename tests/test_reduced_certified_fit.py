@@ -102,9 +102,14 @@ def test_covering_frequencies_is_the_fewest_for_one_parameter_and_covers_each():
         picked = covering_frequencies(parts)
         left = np.delete(np.abs(parts), picked, axis=1)
         assert left.sum() <= 1.0
-        fewest = next(k for k in range(8) if any(
-            np.delete(np.abs(parts), list(c), axis=1).sum() <= 1.0
-            for c in combinations(range(7), k)))  # fmt: skip
+        fewest = next(
+            k
+            for k in range(8)
+            if any(
+                np.delete(np.abs(parts), list(c), axis=1).sum() <= 1.0
+                for c in combinations(range(7), k)
+            )
+        )
         assert len(picked) == fewest
         several = rng.standard_normal((3, 7))
         picked = covering_frequencies(several)

@@ -64,8 +64,9 @@ def test_patch_not_in_the_basis_is_a_clear_error_or_is_added():
     res = rf.evaluate(f, meas, case.start)
     assert np.isnan(res.grad_patch["y0"]).all() and np.isfinite(res.grad_patch["z0"]).all()
     # The constructor adds what the functional itself needs.
-    extra = ReducedCreFunctional(case.model, case.full.sensors, {"y1": 1.0},
-                                 {"m": ["x1"]}, basis=rf.basis)  # fmt: skip
+    extra = ReducedCreFunctional(
+        case.model, case.full.sensors, {"y1": 1.0}, {"m": ["x1"]}, basis=rf.basis
+    )
     assert {"y1", "x1"} <= set(extra.basis.patches)
     rf.basis.add_patches(["y0"])
     assert np.isfinite(rf.evaluate(f, meas, case.start, fixed={"y0": 1e-4}).total)
@@ -75,8 +76,9 @@ def test_wrong_model_and_path_are_rejected():
     case = band_case("box", band=(60.0, 200.0), n_freqs=2)
     other = AcousticModel(box(1.0, 0.8, 0.6, mesh_size=0.3), order=1)
     with pytest.raises(ValueError, match="another model"):
-        ReducedCreFunctional(other, case.full.sensors, {"x0": 1.0}, {"m": ["z1"]},
-                             basis=case.reduced.basis)  # fmt: skip
+        ReducedCreFunctional(
+            other, case.full.sensors, {"x0": 1.0}, {"m": ["z1"]}, basis=case.reduced.basis
+        )
     with pytest.raises(ValueError, match="path 'C' only"):
         case.reduced.evaluate(case.freqs[0], case.measured[0], case.start, path="B")
     with pytest.raises(ValueError, match="0 < f_lo <= f_hi"):

@@ -53,8 +53,13 @@ def test_gradients_match_finite_differences_of_the_reduced_e2(case, i):
     # The patch gradient at zero admittance (diagnosis) for a rigid wall in the basis.
     x0 = rf.evaluate(f, meas, case.start, fixed={"x1": 0.0})
     h = 1e-7
-    fd = _fd(lambda t: rf.evaluate(f, meas, case.start, fixed={"x1": t + 1e-3}).total
-             - rf.evaluate(f, meas, case.start, fixed={"x1": 1e-3}).total, h)  # fmt: skip
+    fd = _fd(
+        lambda t: (
+            rf.evaluate(f, meas, case.start, fixed={"x1": t + 1e-3}).total
+            - rf.evaluate(f, meas, case.start, fixed={"x1": 1e-3}).total
+        ),
+        h,
+    )
     assert np.isfinite(x0.grad_patch["x1"]).all()
     assert fd == pytest.approx(
         rf.evaluate(f, meas, case.start, fixed={"x1": 1e-3}).grad_patch["x1"][0], rel=1e-5
@@ -68,8 +73,9 @@ def test_a_material_on_two_patches_has_the_gradient_of_its_one_admittance(case):
     from cre.reduced import ReducedCreFunctional
 
     rf = case.reduced
-    walls = ReducedCreFunctional(case.model, rf.sensors, LOADS, {"walls": ["z1", "x1"]},
-                                 basis=rf.basis)  # fmt: skip
+    walls = ReducedCreFunctional(
+        case.model, rf.sensors, LOADS, {"walls": ["z1", "x1"]}, basis=rf.basis
+    )
     f, meas = case.freqs[3], case.measured[3]
     a = case.start["roof"]
     base = walls.evaluate(f, meas, {"walls": a})

@@ -134,5 +134,6 @@ def test_a_system_that_needs_pivoting_goes_to_the_lu(first_pivot):
 def test_an_unknown_dense_solver_is_refused_by_name():
     ops = random_operators(8)
     with pytest.raises(ValueError, match=r"dense solver must be one of \('ldlt', 'lu'\), got 'qr'"):
-        solve_path_c(ops, 10.0, np.zeros(4), 343.0, 1.2, np.ones(1), np.ones((1, 6)), 0.5,
-                     np.ones(6), "qr")  # fmt: skip
+        solve_path_c(
+            ops, 10.0, np.zeros(4), 343.0, 1.2, np.ones(1), np.ones((1, 6)), 0.5, np.ones(6), "qr"
+        )

@@ -28,8 +28,9 @@ def test_block_lanczos_finds_every_mode_below_the_cutoff(cube, block, segment):
     model, (vals, vecs) = cube
     lam_cut = 0.5 * (vals[12] + vals[13])  # between two clusters, 13 modes below
     solver = ShiftedSolver(model, -1.0)
-    lam, phi = block_lanczos(model.unit_mass_operator(), solver, lam_cut, 6, 1e-8, block,
-                             segment=segment)  # fmt: skip
+    lam, phi = block_lanczos(
+        model.unit_mass_operator(), solver, lam_cut, 6, 1e-8, block, segment=segment
+    )
     want = vals[vals <= lam_cut]
     assert len(lam) == len(want) == 13
     # Ritz residuals below 1e-8 of θ give Ritz values to about (1e-8)² (Rayleigh

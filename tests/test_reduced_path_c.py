@@ -28,8 +28,19 @@ def _problem(r=57, n_sensors=6, n_loads=2, seed=3):
 
 
 def _solve(ops, measured, weights, forms, solver):
-    return solve_path_c(ops, OMEGA / (2 * np.pi), A, C, RHO, np.array([1.0, 0.5j]), measured,
-                        BETA, weights, solver, forms)  # fmt: skip
+    return solve_path_c(
+        ops,
+        OMEGA / (2 * np.pi),
+        A,
+        C,
+        RHO,
+        np.array([1.0, 0.5j]),
+        measured,
+        BETA,
+        weights,
+        solver,
+        forms,
+    )
 
 
 def _bounds(ops, lu, measured, weights, forms, r):
@@ -128,16 +139,29 @@ def test_the_core_path_gives_the_factor_and_cholesky_factor_the_curvature_uses()
     # (Cholesky and two triangular solves), and ‖|L̂||L̂ᴴ|‖₂ ≤ n‖A‖₂; forming A X̂
     # adds γ_n |A||X̂|. Complex arithmetic: at most twice the real γ.
     resid = np.linalg.norm(amat @ inv - np.eye(ns))
-    bound = 2 * EPS * ((3 * ns + 1) * ns * np.linalg.norm(amat, 2) * np.linalg.norm(inv)
-                       + ns * np.linalg.norm(np.abs(amat) @ np.abs(inv)))  # fmt: skip
+    bound = (
+        2
+        * EPS
+        * (
+            (3 * ns + 1) * ns * np.linalg.norm(amat, 2) * np.linalg.norm(inv)
+            + ns * np.linalg.norm(np.abs(amat) @ np.abs(inv))
+        )
+    )
     assert resid <= bound
 
 
 def test_a_refused_ldlt_falls_back_to_the_lu_path():
     ops, measured, weights, forms = _problem()
     terms = ops.terms(OMEGA, A, C, RHO)
-    args = (ops.unit_loads.astype(complex), ops.sensors, ops.less_reliable, measured, weights,
-            BETA, forms)  # fmt: skip
+    args = (
+        ops.unit_loads.astype(complex),
+        ops.sensors,
+        ops.less_reliable,
+        measured,
+        weights,
+        BETA,
+        forms,
+    )
     factor = _core.symmetric_factor(*terms)
     # A growth limit below this factor's growth: the core declines ...
     assert _core.reduced_path_c(*terms, *args, 0.5 * factor.growth, 120.0) is None
@@ -154,25 +178,69 @@ def test_a_singular_reduced_system_is_a_singular_system_error():
         b[:] = 0.0
     ops._dynamic = None
     with pytest.raises(SingularSystemError, match="singular at 120 Hz"):
-        solve_path_c(ops, 120.0, np.zeros(4), 343.0, RHO, np.ones(2), measured, BETA, weights,
-                     "ldlt", forms)  # fmt: skip
+        solve_path_c(
+            ops, 120.0, np.zeros(4), 343.0, RHO, np.ones(2), measured, BETA, weights, "ldlt", forms
+        )
 
 
 def test_shapes_that_do_not_match_are_refused_by_name():
     ops, measured, weights, forms = _problem()
     terms = ops.terms(OMEGA, A, C, RHO)
     loads = ops.unit_loads.astype(complex)
-    with pytest.raises(_core.CoreError, match="measured pressures does not match 57 basis "
-                       r"vectors, 6 sensors and 2 loads: got 6 × 1"):  # fmt: skip
-        _core.reduced_path_c(*terms, loads, ops.sensors, ops.less_reliable, measured[:1],
-                             weights, BETA, forms, 57.0, 120.0)  # fmt: skip
+    with pytest.raises(
+        _core.CoreError,
+        match="measured pressures does not match 57 basis "
+        r"vectors, 6 sensors and 2 loads: got 6 × 1",
+    ):
+        _core.reduced_path_c(
+            *terms,
+            loads,
+            ops.sensors,
+            ops.less_reliable,
+            measured[:1],
+            weights,
+            BETA,
+            forms,
+            57.0,
+            120.0,
+        )
     with pytest.raises(_core.CoreError, match="weights .* got 5 weights"):
-        _core.reduced_path_c(*terms, loads, ops.sensors, ops.less_reliable, measured,
-                             weights[:5], BETA, forms, 57.0, 120.0)  # fmt: skip
+        _core.reduced_path_c(
+            *terms,
+            loads,
+            ops.sensors,
+            ops.less_reliable,
+            measured,
+            weights[:5],
+            BETA,
+            forms,
+            57.0,
+            120.0,
+        )
     with pytest.raises(_core.CoreError, match="form matrices .* got 56 × 56"):
-        _core.reduced_path_c(*terms, loads, ops.sensors, ops.less_reliable, measured,
-                             weights, BETA, [forms[0][:56, :56].copy()], 57.0, 120.0)  # fmt: skip
+        _core.reduced_path_c(
+            *terms,
+            loads,
+            ops.sensors,
+            ops.less_reliable,
+            measured,
+            weights,
+            BETA,
+            [forms[0][:56, :56].copy()],
+            57.0,
+            120.0,
+        )
     # Fortran order would be read as the transpose: refused.
     with pytest.raises(_core.CoreError, match="reduced sensor operator must be a C-contiguous"):
-        _core.reduced_path_c(*terms, loads, np.asfortranarray(ops.sensors), ops.less_reliable,
-                             measured, weights, BETA, forms, 57.0, 120.0)  # fmt: skip
+        _core.reduced_path_c(
+            *terms,
+            loads,
+            np.asfortranarray(ops.sensors),
+            ops.less_reliable,
+            measured,
+            weights,
+            BETA,
+            forms,
+            57.0,
+            120.0,
+        )

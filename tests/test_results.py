@@ -115,11 +115,16 @@ def test_a_second_run_into_a_locked_folder_fails_at_once_naming_the_first(tmp_pa
 
     final = tmp_path / "out"
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from cre.io.results import ResultsFolder; "
-         f"f = ResultsFolder({str(final)!r}, staged=True); print('held', flush=True); "
-         "time.sleep(30)"],
-        stdout=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from cre.io.results import ResultsFolder; "
+            f"f = ResultsFolder({str(final)!r}, staged=True); print('held', flush=True); "
+            "time.sleep(30)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         with pytest.raises(ResultsError, match=rf"being written by another run \(pid {holder.pid}"):

@@ -277,8 +277,12 @@ def test_diagnosis_section_defaults_and_overrides(case):
     from cre.diagnosis.settings import Resolution
 
     assert load_study(case(BASE)).diagnosis.resolution == Resolution()
-    study = load_study(case(BASE + "\n[diagnosis]\nresolution = { temperature_change = 1.5, "
-                            "position = 0.02 }\ncheck_rounds = 5\n"))  # fmt: skip
+    study = load_study(
+        case(
+            BASE + "\n[diagnosis]\nresolution = { temperature_change = 1.5, "
+            "position = 0.02 }\ncheck_rounds = 5\n"
+        )
+    )
     r = study.diagnosis.resolution
     assert (r.temperature_change, r.position, r.loss_factor) == (1.5, 0.02, 1e-3)
     assert study.diagnosis.check_rounds == 5

@@ -73,8 +73,14 @@ def folder(tmp_path_factory):
     return path
 
 
-def write(folder, name, fluid="temperature = 20.0", models='"miki", "delany-bazley"',
-          parameters=MIKI, extra=""):  # fmt: skip
+def write(
+    folder,
+    name,
+    fluid="temperature = 20.0",
+    models='"miki", "delany-bazley"',
+    parameters=MIKI,
+    extra="",
+):
     path = folder / name
     path.write_text(STUDY.format(fluid=fluid, models=models, parameters=parameters) + extra)
     return path
@@ -107,25 +113,40 @@ def python_form(effect, values):
 
 
 CASES = [
-    ("hole", lambda: Leak("x1", position=(1.0, 0.43, 0.31), length=2e-3),
-     {"area": 3.3e-3}, 'temperature = 20.0', MIKI),
-    ("spread leak", lambda: SpreadLeak("y1"), {"area": 2.1e-3}, 'temperature = 20.0', MIKI),
-    ("bulk damping", BulkDamping, {"loss_factor": 0.0234}, 'temperature = 20.0', MIKI),
+    (
+        "hole",
+        lambda: Leak("x1", position=(1.0, 0.43, 0.31), length=2e-3),
+        {"area": 3.3e-3},
+        "temperature = 20.0",
+        MIKI,
+    ),
+    ("spread leak", lambda: SpreadLeak("y1"), {"area": 2.1e-3}, "temperature = 20.0", MIKI),
+    ("bulk damping", BulkDamping, {"loss_factor": 0.0234}, "temperature = 20.0", MIKI),
     # The panel's admittance does not depend on the air, so the temperature's
     # study form (new air everywhere) and its Python form (new air in the cavity)
     # are the same model.
-    ("temperature", SoundSpeed, {"temperature_change": 4.5}, 'temperature = 20.0', PANEL),
-    ("temperature, density and speed", SoundSpeed, {"temperature_change": -3.25},
-     "density = 1.2\nsound_speed = 340.0", PANEL),
-]  # fmt: skip
+    ("temperature", SoundSpeed, {"temperature_change": 4.5}, "temperature = 20.0", PANEL),
+    (
+        "temperature, density and speed",
+        SoundSpeed,
+        {"temperature_change": -3.25},
+        "density = 1.2\nsound_speed = 340.0",
+        PANEL,
+    ),
+]
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_study_form_gives_the_python_form(folder, case):
     name, make, values, fluid, parameters = case
     models = '"panel"' if parameters is PANEL else '"miki", "delany-bazley"'
-    base = write(folder, f"{name.replace(' ', '_').replace(',', '')}.toml", fluid=fluid,
-                 models=models, parameters=parameters)  # fmt: skip
+    base = write(
+        folder,
+        f"{name.replace(' ', '_').replace(',', '')}.toml",
+        fluid=fluid,
+        models=models,
+        parameters=parameters,
+    )
     effect = make()
     values = {k: number(v) for k, v in values.items()}
     e_py, _, _ = e2(base, python_form(effect, values))
@@ -217,19 +238,29 @@ def test_what_how_to_add_prints_can_be_pasted(folder):
 
 def test_study_keys_are_checked_with_their_line(folder):
     cases = [
-        ('[[leak]]\npatch = "x1"\nposition = [0.9, 0.4, 0.3]\narea = 1e-3\n',
-         r"line \d+: \[leak 1\] position: the position is 0.1 m from patch 'x1'"),
-        ('[[leak]]\npatch = "z0"\nposition = "spread"\narea = 1e-3\n',
-         r"\[leak 1\] position: a leak spread over patch 'z0' cannot share it"),
-        ('[[leak]]\npatch = "x0"\nposition = "spread"\narea = 1e-3\n',
-         r"\[leak 1\] patch: patch 'x0' is driven"),
-        ('[[leak]]\npatch = "x1"\nposition = "spread"\narea = -1\n',
-         r"\[leak 1\] area: must be > 0"),
+        (
+            '[[leak]]\npatch = "x1"\nposition = [0.9, 0.4, 0.3]\narea = 1e-3\n',
+            r"line \d+: \[leak 1\] position: the position is 0.1 m from patch 'x1'",
+        ),
+        (
+            '[[leak]]\npatch = "z0"\nposition = "spread"\narea = 1e-3\n',
+            r"\[leak 1\] position: a leak spread over patch 'z0' cannot share it",
+        ),
+        (
+            '[[leak]]\npatch = "x0"\nposition = "spread"\narea = 1e-3\n',
+            r"\[leak 1\] patch: patch 'x0' is driven",
+        ),
+        (
+            '[[leak]]\npatch = "x1"\nposition = "spread"\narea = -1\n',
+            r"\[leak 1\] area: must be > 0",
+        ),
         ('[[leak]]\npatch = "x9"\nposition = "spread"\narea = 1e-3\n', r"\[leak 1\] patch: .*x9"),
-        ('[[leak]]\npatch = "x1"\nposition = [1, 2]\narea = 1e-3\n',
-         r'position: must be a position \[x, y, z\] in m on the patch or "spread"'),
+        (
+            '[[leak]]\npatch = "x1"\nposition = [1, 2]\narea = 1e-3\n',
+            r'position: must be a position \[x, y, z\] in m on the patch or "spread"',
+        ),
         ("[revision]\nnumber = 0\n", r"\[revision\] number: must be a whole number >= 1"),
-    ]  # fmt: skip
+    ]
     for k, (extra, message) in enumerate(cases):
         with pytest.raises(StudyError, match=message):
             load_study(write(folder, f"bad{k}.toml", extra="\n" + extra))
@@ -263,8 +294,10 @@ def test_a_revision_keeps_comments_and_never_overwrites(folder):
     with pytest.raises(StudyError, match="keep-rev2.toml already exists"):
         write_revision(study, candidate)
     # Revision 3 of revision 2: next to it, its results beside revision 2's.
-    path3 = write_revision(rev, {**candidate, "target": "y1", "study_edits":
-                                 SpreadLeak("y1").study_edits({"area": 1e-3})})  # fmt: skip
+    path3 = write_revision(
+        rev,
+        {**candidate, "target": "y1", "study_edits": SpreadLeak("y1").study_edits({"area": 1e-3})},
+    )
     assert path3.name == "keep-rev3.toml"
     assert load_study(path3).output == study.output / "rev3-leak-y1"
     assert len(load_study(path3).openings) == 2

@@ -72,9 +72,14 @@ def seat_fit():
     """The tied two-layer Wilson seat fitted to noisy stage-1 values: models,
     stage 1, tie and fit, which the parameter-shift tests move."""
     models = {"backrest": seat_model(0.060), "cushion": seat_model(0.055)}
-    truth = {"top_flow_resistivity": 7282.0, "bottom_flow_resistivity": 9053.0,
-             "top_tortuosity": 1.16, "bottom_tortuosity": 1.28,
-             "top_porosity": 0.98, "bottom_porosity": 0.98}  # fmt: skip
+    truth = {
+        "top_flow_resistivity": 7282.0,
+        "bottom_flow_resistivity": 9053.0,
+        "top_tortuosity": 1.16,
+        "bottom_tortuosity": 1.28,
+        "top_porosity": 0.98,
+        "bottom_porosity": 0.98,
+    }
     s1 = synthetic_stage1(models, {"backrest": truth, "cushion": truth}, noise=0.02)
     tie = [["backrest", "cushion"]]
     fit = fit_stage2(s1, models, tie=tie, n_starts=4)
@@ -94,12 +99,17 @@ def test_parameter_shift_predicts_the_refit(seat_fit):
     models, s1, tie, fit = seat_fit
     rng = np.random.default_rng(1)
     n = len(FREQS)
-    shift = {m: 1e-5 * s1.admittance(m) * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
-             for m in models}  # fmt: skip
-    points = [dataclasses.replace(p, admittance={m: p.admittance[m] + shift[m][i] for m in models})
-              for i, p in enumerate(s1.points)]  # fmt: skip
-    refit = fit_stage2(Stage1Result(points, s1.materials), models, tie=tie, n_starts=1,
-                       start=fit.values)  # fmt: skip
+    shift = {
+        m: 1e-5 * s1.admittance(m) * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+        for m in models
+    }
+    points = [
+        dataclasses.replace(p, admittance={m: p.admittance[m] + shift[m][i] for m in models})
+        for i, p in enumerate(s1.points)
+    ]
+    refit = fit_stage2(
+        Stage1Result(points, s1.materials), models, tie=tie, n_starts=1, start=fit.values
+    )
     predicted = parameter_shift(fit, s1, shift)
     moved = {k: refit.values[k] - v for k, v in fit.values.items()}
     scale = max(abs(v) / abs(fit.values[k]) for k, v in predicted.items())
@@ -141,13 +151,18 @@ def test_parameter_shift_predicts_the_refit_when_the_uncertainties_move(seat_fit
     rng = np.random.default_rng(2)
     n = len(FREQS)
     sigma = {m: s1.uncertainty(m) for m in models}
-    dsig = {m: 1e-4 * (sigma[m].real * rng.standard_normal(n)
-                       + 1j * sigma[m].imag * rng.standard_normal(n)) for m in models}  # fmt: skip
-    points = [dataclasses.replace(p, uncertainty={m: p.uncertainty[m] + dsig[m][i]
-                                                  for m in models})
-              for i, p in enumerate(s1.points)]  # fmt: skip
-    refit = fit_stage2(Stage1Result(points, s1.materials), models, tie=tie, n_starts=1,
-                       start=fit.values)  # fmt: skip
+    dsig = {
+        m: 1e-4
+        * (sigma[m].real * rng.standard_normal(n) + 1j * sigma[m].imag * rng.standard_normal(n))
+        for m in models
+    }
+    points = [
+        dataclasses.replace(p, uncertainty={m: p.uncertainty[m] + dsig[m][i] for m in models})
+        for i, p in enumerate(s1.points)
+    ]
+    refit = fit_stage2(
+        Stage1Result(points, s1.materials), models, tie=tie, n_starts=1, start=fit.values
+    )
     zero = {m: np.zeros(n, dtype=complex) for m in models}
     predicted = parameter_shift(fit, s1, zero, uncertainty_shift=dsig)
     moved = {k: refit.values[k] - v for k, v in fit.values.items()}

@@ -66,8 +66,14 @@ def cmd_forward(args: argparse.Namespace) -> None:
     """Model FRFs of a study at its sensors, as CSV, UFF 58 and a level plot."""
     from cre.commands.forward import forward
 
-    forward(args.study, output=args.output, force=args.force, fields=args.fields,
-            workers=args.workers, scheduler=args.scheduler)  # fmt: skip
+    forward(
+        args.study,
+        output=args.output,
+        force=args.force,
+        fields=args.fields,
+        workers=args.workers,
+        scheduler=args.scheduler,
+    )
 
 
 def _probe(output: str | None) -> None:
@@ -89,9 +95,18 @@ def cmd_update(args: argparse.Namespace) -> None:
     _probe(args.output)
     from cre.commands.update import UpdateOptions, update
 
-    update(args.study, UpdateOptions(output=args.output, force=args.force, resume=args.resume,
-                                     workers=args.workers, scheduler=args.scheduler,
-                                     chain=args.chain, reduced=args.reduced))  # fmt: skip
+    update(
+        args.study,
+        UpdateOptions(
+            output=args.output,
+            force=args.force,
+            resume=args.resume,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            chain=args.chain,
+            reduced=args.reduced,
+        ),
+    )
 
 
 def cmd_diagnose(args: argparse.Namespace) -> None:
@@ -117,39 +132,79 @@ def cmd_plan(args: argparse.Namespace) -> None:
     _probe(args.output)
     from cre.commands.plan import PlanOptions, plan
 
-    plan(args.study, PlanOptions(microphones=args.microphones, keep=args.keep,
-                                 discriminate=args.discriminate, criterion=args.criterion,
-                                 target=args.target, model=args.model,
-                                 output=args.output, force=args.force,
-                                 full_order=args.full_order, n_random=args.random,
-                                 seed=args.seed))  # fmt: skip
+    plan(
+        args.study,
+        PlanOptions(
+            microphones=args.microphones,
+            keep=args.keep,
+            discriminate=args.discriminate,
+            criterion=args.criterion,
+            target=args.target,
+            model=args.model,
+            output=args.output,
+            force=args.force,
+            full_order=args.full_order,
+            n_random=args.random,
+            seed=args.seed,
+        ),
+    )
 
 
 def _add_plan(sub, common) -> None:
-    p = sub.add_parser("plan", parents=[common], help="where to put the next microphones",
-                       description=cmd_plan.__doc__)  # fmt: skip
+    p = sub.add_parser(
+        "plan",
+        parents=[common],
+        help="where to put the next microphones",
+        description=cmd_plan.__doc__,
+    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
-    p.add_argument("--microphones", "-n", type=_positive_int, metavar="N",
-                   help="new microphones to plan (default: [plan] microphones)")  # fmt: skip
-    p.add_argument("--keep", type=Path, metavar="SENSORS.csv",
-                   help="an existing layout that stays (sensor,x,y,z[,sigma] in m); the "
-                   "plan adds N microphones to it")  # fmt: skip
-    p.add_argument("--discriminate", metavar="DIAGNOSIS.json|EFFECTS",
-                   help="plan to tell candidate effects apart: the two best candidates of a "
-                   "diagnosis.json, or named effects fitted to the measurements, e.g. "
-                   "absorber:roof,panel:roof")  # fmt: skip
-    p.add_argument("--criterion", choices=("D", "A"), default="D",
-                   help="D-optimal (volume of the confidence region, default) or A-optimal "
-                   "(sum of the variances)")  # fmt: skip
-    p.add_argument("--target", choices=("stage1", "stage2"), default="stage1",
-                   help="identify the stage-1 admittances at every frequency (default) or "
-                   "the parameters of each material's stage-2 model")  # fmt: skip
-    p.add_argument("--model", metavar="NAME",
-                   help="with --target stage2: the model of the materials that list it "
-                   "(default: each material's first)")  # fmt: skip
-    p.add_argument("--full-order", action="store_true",
-                   help="sensitivities on the full-order model, Fisher information (no "
-                   "reduced basis, no model-error term)")  # fmt: skip
+    p.add_argument(
+        "--microphones",
+        "-n",
+        type=_positive_int,
+        metavar="N",
+        help="new microphones to plan (default: [plan] microphones)",
+    )
+    p.add_argument(
+        "--keep",
+        type=Path,
+        metavar="SENSORS.csv",
+        help="an existing layout that stays (sensor,x,y,z[,sigma] in m); the "
+        "plan adds N microphones to it",
+    )
+    p.add_argument(
+        "--discriminate",
+        metavar="DIAGNOSIS.json|EFFECTS",
+        help="plan to tell candidate effects apart: the two best candidates of a "
+        "diagnosis.json, or named effects fitted to the measurements, e.g. "
+        "absorber:roof,panel:roof",
+    )
+    p.add_argument(
+        "--criterion",
+        choices=("D", "A"),
+        default="D",
+        help="D-optimal (volume of the confidence region, default) or A-optimal "
+        "(sum of the variances)",
+    )
+    p.add_argument(
+        "--target",
+        choices=("stage1", "stage2"),
+        default="stage1",
+        help="identify the stage-1 admittances at every frequency (default) or "
+        "the parameters of each material's stage-2 model",
+    )
+    p.add_argument(
+        "--model",
+        metavar="NAME",
+        help="with --target stage2: the model of the materials that list it "
+        "(default: each material's first)",
+    )
+    p.add_argument(
+        "--full-order",
+        action="store_true",
+        help="sensitivities on the full-order model, Fisher information (no "
+        "reduced basis, no model-error term)",
+    )
     p.add_argument(
         "--random",
         type=_positive_int,
@@ -158,8 +213,12 @@ def _add_plan(sub, common) -> None:
         help="random layouts of the same size scored for comparison (default 20)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the random layouts")
-    p.add_argument("-o", "--output", metavar="FOLDER",
-                   help="results folder (default: plan beside the study file)")  # fmt: skip
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FOLDER",
+        help="results folder (default: plan beside the study file)",
+    )
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
     p.set_defaults(run=cmd_plan)
 
@@ -200,24 +259,42 @@ def _add_executor(p, what: str = "solve frequencies") -> None:
 
 
 def _add_update(sub, common) -> None:
-    p = sub.add_parser("update", parents=[common], help="two-stage CRE updating of the study's "
-                       "materials", description=cmd_update.__doc__)  # fmt: skip
+    p = sub.add_parser(
+        "update",
+        parents=[common],
+        help="two-stage CRE updating of the study's materials",
+        description=cmd_update.__doc__,
+    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
-    p.add_argument("-o", "--output", metavar="FOLDER",
-                   help="results folder (default: [output] folder of the study)")  # fmt: skip
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FOLDER",
+        help="results folder (default: [output] folder of the study)",
+    )
     again = p.add_mutually_exclusive_group()
-    again.add_argument("--force", action="store_true",
-                       help="write into a folder that is not empty (its checkpoints are "
-                       "removed)")  # fmt: skip
-    again.add_argument("--resume", action="store_true",
-                       help="continue an interrupted run from the folder's checkpoints (same "
-                       "result as an uninterrupted run)")  # fmt: skip
+    again.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a folder that is not empty (its checkpoints are removed)",
+    )
+    again.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted run from the folder's checkpoints (same "
+        "result as an uninterrupted run)",
+    )
     _add_executor(p)
-    p.add_argument("--chain", type=_positive_int, default=1, metavar="K",
-                   help="stage 1 in chains of K consecutive frequencies, each warm-started "
-                   "from the previous one, the first of each chain from the nominal model "
-                   "(default 1: every frequency from the nominal model). The result does "
-                   "not depend on --workers or --scheduler.")  # fmt: skip
+    p.add_argument(
+        "--chain",
+        type=_positive_int,
+        default=1,
+        metavar="K",
+        help="stage 1 in chains of K consecutive frequencies, each warm-started "
+        "from the previous one, the first of each chain from the nominal model "
+        "(default 1: every frequency from the nominal model). The result does "
+        "not depend on --workers or --scheduler.",
+    )
     path = p.add_mutually_exclusive_group()
     path.add_argument(
         "--reduced",
@@ -244,8 +321,12 @@ def _add_update(sub, common) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cre`` and its subcommands."""
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                        help="show the full traceback on errors")  # fmt: skip
+    common.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show the full traceback on errors",
+    )
     parser = argparse.ArgumentParser(
         prog="cre",
         description="Make acoustic finite-element models of cavities agree with microphone "
@@ -255,42 +336,75 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"cre {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    p = sub.add_parser("demo", parents=[common], help="run the built-in 3D cabin example",
-                       description=cmd_demo.__doc__)  # fmt: skip
-    p.add_argument("-o", "--output", default="cre-demo", metavar="FOLDER",
-                   help="results folder (default: cre-demo)")  # fmt: skip
+    p = sub.add_parser(
+        "demo",
+        parents=[common],
+        help="run the built-in 3D cabin example",
+        description=cmd_demo.__doc__,
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        default="cre-demo",
+        metavar="FOLDER",
+        help="results folder (default: cre-demo)",
+    )
     p.add_argument(
         "--quick", action="store_true", help="coarser mesh and frequency grid (about a minute)"
     )
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
     p.set_defaults(run=cmd_demo)
 
-    p = sub.add_parser("forward", parents=[common], help="model FRFs of a study at its sensors",
-                       description=cmd_forward.__doc__)  # fmt: skip
+    p = sub.add_parser(
+        "forward",
+        parents=[common],
+        help="model FRFs of a study at its sensors",
+        description=cmd_forward.__doc__,
+    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
-    p.add_argument("-o", "--output", metavar="FOLDER",
-                   help="results folder (default: [output] folder of the study)")  # fmt: skip
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FOLDER",
+        help="results folder (default: [output] folder of the study)",
+    )
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
-    p.add_argument("--fields", metavar="HZ", type=_frequency_list, default=None,
-                   help="also write the pressure field at these frequencies as VTU for "
-                        "ParaView, e.g. --fields 100,250")  # fmt: skip
+    p.add_argument(
+        "--fields",
+        metavar="HZ",
+        type=_frequency_list,
+        default=None,
+        help="also write the pressure field at these frequencies as VTU for "
+        "ParaView, e.g. --fields 100,250",
+    )
     _add_executor(p)
     p.set_defaults(run=cmd_forward)
 
     _add_update(sub, common)
 
-    p = sub.add_parser("diagnose", parents=[common], help="where the model fails and which "
-                       "effect is missing", description=cmd_diagnose.__doc__)  # fmt: skip
+    p = sub.add_parser(
+        "diagnose",
+        parents=[common],
+        help="where the model fails and which effect is missing",
+        description=cmd_diagnose.__doc__,
+    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
-    p.add_argument("-o", "--output", metavar="FOLDER",
-                   help="results folder (default: [output] folder of the study; a folder "
-                   "holding the study's update.json is accepted)")  # fmt: skip
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FOLDER",
+        help="results folder (default: [output] folder of the study; a folder "
+        "holding the study's update.json is accepted)",
+    )
     p.add_argument("--force", action="store_true", help="write into a folder that is not empty")
-    p.add_argument("--revise", action="store_true",
-                   help="also write the next revision of the study, <name>-revN.toml beside it, "
-                   "with the suggested effect added and the materials' updated values (from "
-                   "the update in the folder), and print the command that updates it; an "
-                   "existing file is never overwritten")  # fmt: skip
+    p.add_argument(
+        "--revise",
+        action="store_true",
+        help="also write the next revision of the study, <name>-revN.toml beside it, "
+        "with the suggested effect added and the materials' updated values (from "
+        "the update in the folder), and print the command that updates it; an "
+        "existing file is never overwritten",
+    )
     _add_executor(p, "run the screening and candidate fits")
     path = p.add_mutually_exclusive_group()
     path.add_argument(
@@ -313,11 +427,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_plan(sub, common)
 
-    p = sub.add_parser("report", parents=[common], help="HTML report of a results folder",
-                       description=cmd_report.__doc__)  # fmt: skip
+    p = sub.add_parser(
+        "report",
+        parents=[common],
+        help="HTML report of a results folder",
+        description=cmd_report.__doc__,
+    )
     p.add_argument("folder", metavar="FOLDER", help="results folder of cre update / diagnose")
-    p.add_argument("-o", "--output", metavar="FILE.html",
-                   help="the report (default: FOLDER/report.html)")  # fmt: skip
+    p.add_argument(
+        "-o", "--output", metavar="FILE.html", help="the report (default: FOLDER/report.html)"
+    )
     p.set_defaults(run=cmd_report)
     return parser
 
@@ -349,8 +468,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         if debug:
             raise
-        print(f"cre: internal error: {type(exc).__name__}: {one_line(exc)} "
-              "(run with --debug for the traceback)", file=sys.stderr)  # fmt: skip
+        print(
+            f"cre: internal error: {type(exc).__name__}: {one_line(exc)} "
+            "(run with --debug for the traceback)",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

@@ -208,8 +208,10 @@ class CreFunctional:
         spread openings under ``fixed``, the openings at a position unless
         ``points`` is given. Returns (fixed, points, point_admittance)."""
         if self.openings:
-            walls = {p: complex(v[0]) for p, v in
-                     opening_walls(self.model, self.openings, [frequency]).items()}  # fmt: skip
+            walls = {
+                p: complex(v[0])
+                for p, v in opening_walls(self.model, self.openings, [frequency]).items()
+            }
             fixed = {**walls, **(fixed or {})}
         if points is None:
             if not any(not o.spread for o in self.openings):
@@ -249,9 +251,16 @@ class CreFunctional:
     def n_sensors(self) -> int:
         return len(self.sensors)
 
-    def set_data_level(self, frequency: float, measured: np.ndarray, admittance, fixed=None,
-                       sound_speed: complex | None = None, points=None,
-                       point_admittance=None) -> float:  # fmt: skip
+    def set_data_level(
+        self,
+        frequency: float,
+        measured: np.ndarray,
+        admittance,
+        fixed=None,
+        sound_speed: complex | None = None,
+        points=None,
+        point_admittance=None,
+    ) -> float:
         """Express the measurements at ``frequency`` per unit of the model's sources.
 
         When every load case has an unknown gain (FRFs per volt), the data's
@@ -270,9 +279,15 @@ class CreFunctional:
         level = 1.0
         if self.free_gain and all(self.free_gain):
             self.data_level.pop(float(frequency), None)
-            res = self.evaluate(frequency, measured, admittance, fixed=fixed,
-                                sound_speed=sound_speed, points=points,
-                                point_admittance=point_admittance)  # fmt: skip
+            res = self.evaluate(
+                frequency,
+                measured,
+                admittance,
+                fixed=fixed,
+                sound_speed=sound_speed,
+                points=points,
+                point_admittance=point_admittance,
+            )
             mags = np.abs(res.gain)
             if np.all(np.isfinite(mags) & (mags > 0)):
                 level = float(np.exp(np.mean(np.log(mags))))

@@ -28,8 +28,9 @@ def small_study(folder: Path, freqs, models=None, mesh_size=0.15) -> Path:
     for name in ("study.toml", "study_csv.toml"):
         path = folder / name
         text = path.read_text()
-        text = text.replace("frequencies = { start = 50, stop = 350, step = 25 }",
-                            f"frequencies = {listed}")  # fmt: skip
+        text = text.replace(
+            "frequencies = { start = 50, stop = 350, step = 25 }", f"frequencies = {listed}"
+        )
         for old, new in (models or {}).items():
             text = text.replace(f'models = ["{old}"]', f"models = {json.dumps(new)}")
         path.write_text(text)
@@ -73,8 +74,14 @@ def api_update(study_path: Path, chain: int = 1) -> dict:
     model = AcousticModel(study.mesh, order=study.order, fluid=study.fluid)
     # The example's materials have one patch each: one unknown per material.
     materials = {m.name: list(m.patches) for m in study.materials}
-    functional = CreFunctional(model, data.positions_in(2), study.load_cases(), materials,
-                               sigma=data.sigma, r=study.update.r)  # fmt: skip
+    functional = CreFunctional(
+        model,
+        data.positions_in(2),
+        study.load_cases(),
+        materials,
+        sigma=data.sigma,
+        r=study.update.r,
+    )
     nominal = study.nominal_admittance()
     points = []
     for i in range(0, len(freqs), chain):
@@ -85,8 +92,13 @@ def api_update(study_path: Path, chain: int = 1) -> dict:
     fits = {}
     for m in study.materials:
         fits[m.name] = {
-            name: fit_stage2(s1, {m.name: m.model(name, m.patches[0])}, fluid=study.fluid,
-                             start={m.name: dict(m.parameters)} if k == 0 else None, label=name)
+            name: fit_stage2(
+                s1,
+                {m.name: m.model(name, m.patches[0])},
+                fluid=study.fluid,
+                start={m.name: dict(m.parameters)} if k == 0 else None,
+                label=name,
+            )
             for k, name in enumerate(m.models)
-        }  # fmt: skip
+        }
     return {"stage1": s1, "fits": fits}

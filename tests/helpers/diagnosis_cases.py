@@ -48,8 +48,10 @@ class Setup:
 
     def nominal(self, fluid=FLUID):
         m = self.material_model
-        return {p: (lambda f, fl=fluid: m.admittance(f, fl, **self.material_values))
-                for p in self.material_patches}  # fmt: skip
+        return {
+            p: (lambda f, fl=fluid: m.admittance(f, fl, **self.material_values))
+            for p in self.material_patches
+        }
 
 
 def setup(geometry: str = "box", seed: int = 0, n_sensors: int = 10, n_freqs: int = 8) -> Setup:
@@ -66,18 +68,28 @@ def setup(geometry: str = "box", seed: int = 0, n_sensors: int = 10, n_freqs: in
         freqs = np.linspace(50.0, 220.0, n_freqs)
     dm = get_model("miki").fix(thickness=0.05)
     rigid = [p for p in model.patch_names if p not in mat and p not in loads[0]]
-    return Setup(geometry, model, sensors, loads, "seat" if len(mat) > 1 else "floor_mat", mat,
-                 dm, {"flow_resistivity": 15000.0}, freqs, rigid)  # fmt: skip
+    return Setup(
+        geometry,
+        model,
+        sensors,
+        loads,
+        "seat" if len(mat) > 1 else "floor_mat",
+        mat,
+        dm,
+        {"flow_resistivity": 15000.0},
+        freqs,
+        rigid,
+    )
 
 
-def measure(s: Setup, admittance, noise: float, seed: int, fluid=None, sound_speed=None,
-            gain=None):  # fmt: skip
+def measure(s: Setup, admittance, noise: float, seed: int, fluid=None, sound_speed=None, gain=None):
     """FRFs of the reference model with complex Gaussian noise of ``noise`` × the
     rms level of each sensor; returns (measured, sigma per sensor)."""
     model = s.model if fluid is None else AcousticModel(s.model.mesh, order=1, fluid=fluid)
     loads = s.loads if gain is None else [{k: v * gain for k, v in c.items()} for c in s.loads]
-    h = frequency_response(model, s.freqs, s.sensors, loads, admittance,
-                           sound_speed=sound_speed).values  # fmt: skip
+    h = frequency_response(
+        model, s.freqs, s.sensors, loads, admittance, sound_speed=sound_speed
+    ).values
     sigma = noise * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     rng = np.random.default_rng(1000 + seed)
     n = (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)) / np.sqrt(2)

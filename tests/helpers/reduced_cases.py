@@ -55,8 +55,16 @@ def _inside_points(model, n, rng, lo, hi):
     return np.array(pts)
 
 
-def band_case(geometry="cabin_2d", band=(50.0, 400.0), n_freqs=15, n_sensors=8, seed=0,
-              noise=0.02, n_loads=1, **basis_kw):  # fmt: skip
+def band_case(
+    geometry="cabin_2d",
+    band=(50.0, 400.0),
+    n_freqs=15,
+    n_sensors=8,
+    seed=0,
+    noise=0.02,
+    n_loads=1,
+    **basis_kw,
+):
     """Two absorbing materials, noisy measurements from the truth, start 20% off."""
     rng = np.random.default_rng(seed)
     if geometry == "cabin_2d":
@@ -71,16 +79,18 @@ def band_case(geometry="cabin_2d", band=(50.0, 400.0), n_freqs=15, n_sensors=8, 
         raise ValueError(geometry)
     xyz = model.dof_coordinates
     span = xyz.max(0) - xyz.min(0)
-    sensors = _inside_points(model, n_sensors, rng, xyz.min(0) + 0.1 * span,
-                             xyz.max(0) - 0.1 * span)  # fmt: skip
+    sensors = _inside_points(
+        model, n_sensors, rng, xyz.min(0) + 0.1 * span, xyz.max(0) - 0.1 * span
+    )
     truth = {"roof": 1 / (RHO_C * (3 - 2j)), "floor": 1 / (RHO_C * (2 + 1j))}
     start = {k: v * (1.2 - 0.1j) for k, v in truth.items()}
     freqs = np.linspace(band[0], band[1], n_freqs)
     adm = {mats[k][0]: v for k, v in truth.items()}
     clean = frequency_response(model, freqs, sensors, loads, adm).values
     scale = noise * np.sqrt(np.mean(np.abs(clean) ** 2))
-    measured = clean + scale * (rng.standard_normal(clean.shape)
-                                + 1j * rng.standard_normal(clean.shape)) / np.sqrt(2)  # fmt: skip
+    measured = clean + scale * (
+        rng.standard_normal(clean.shape) + 1j * rng.standard_normal(clean.shape)
+    ) / np.sqrt(2)
     basis = build_basis(model, band, **basis_kw)
     reduced = ReducedCreFunctional(model, sensors, loads, mats, basis=basis)
     full = CreFunctional(model, sensors, loads, mats)

@@ -19,16 +19,21 @@ from skfem.models.poisson import mass
 from helpers.skfem_truth import FACES, BoxTruth
 
 
-def hole_impedance(freqs, radius: float, length: float, density: float, sound_speed: float,
-                   viscosity: float) -> np.ndarray:  # fmt: skip
+def hole_impedance(
+    freqs, radius: float, length: float, density: float, sound_speed: float, viscosity: float
+) -> np.ndarray:
     """Impedance per unit area of a circular hole (Pa·s/m): neck friction and mass,
     end friction, radiation resistance and the two flanged end corrections 8a/(3π)."""
     omega = 2 * np.pi * np.asarray(freqs, dtype=float)
     rs = np.sqrt(2 * omega * density * viscosity)
     ka = omega / sound_speed * radius
     end = 8 * radius / (3 * np.pi)
-    return (rs * (1 + 1j) * length / radius + rs + density * sound_speed * ka**2 / 2
-            + 1j * omega * density * (length + 2 * end))  # fmt: skip
+    return (
+        rs * (1 + 1j) * length / radius
+        + rs
+        + density * sound_speed * ka**2 / 2
+        + 1j * omega * density * (length + 2 * end)
+    )
 
 
 def _axis(length: float, step: float, cuts) -> np.ndarray:
@@ -81,15 +86,19 @@ class HoleBoxTruth(BoxTruth):
         for name, (ax, side_) in FACES.items():
             at = self.lengths[ax] * side_
             facets = self.mesh.facets_satisfying(lambda x, a=ax, v=at: np.abs(x[a] - v) < 1e-9)
-            self.B[name] = skfem.asm(mass, skfem.FacetBasis(self.mesh, self.elem,
-                                                             facets=facets)).tocsc()  # fmt: skip
+            self.B[name] = skfem.asm(
+                mass, skfem.FacetBasis(self.mesh, self.elem, facets=facets)
+            ).tocsc()
         at = self.lengths[axis] * FACES[face][1]
         (a, b), (ca, cb) = others, centre
         half = side / 2 + 1e-9
 
         def in_vent(x):
-            return ((np.abs(x[axis] - at) < 1e-9) & (np.abs(x[a] - ca) < half)
-                    & (np.abs(x[b] - cb) < half))  # fmt: skip
+            return (
+                (np.abs(x[axis] - at) < 1e-9)
+                & (np.abs(x[a] - ca) < half)
+                & (np.abs(x[b] - cb) < half)
+            )
 
         vent = self.mesh.facets_satisfying(in_vent)
         fb = skfem.FacetBasis(self.mesh, self.elem, facets=vent)

@@ -20,8 +20,7 @@ import numpy as np
 
 from cre.fem.fluid import Fluid
 
-__all__ = ["END_CORRECTION", "hole_admittance", "hole_admittance_and_derivative",
-           "hole_impedance"]  # fmt: skip
+__all__ = ["END_CORRECTION", "hole_admittance", "hole_admittance_and_derivative", "hole_impedance"]
 
 #: Flanged end correction per end, as a fraction of the radius: 8/(3π) ≈ 0.849.
 END_CORRECTION = 8.0 / (3.0 * np.pi)
@@ -80,8 +79,9 @@ def hole_admittance(freqs, area, length: float, fluid: Fluid) -> np.ndarray:
     return area / hole_impedance(freqs, radius, length, fluid)
 
 
-def hole_admittance_and_derivative(freqs, area: float, length: float,
-                                   fluid: Fluid) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def hole_admittance_and_derivative(
+    freqs, area: float, length: float, fluid: Fluid
+) -> tuple[np.ndarray, np.ndarray]:
     """``Y`` (m³/(Pa·s)) and its derivative ``∂Y/∂S_h`` with respect to the hole area (m/(Pa·s)).
 
     ``Y = S_h/Z_h(a)`` with ``a = √(S_h/π)``, so
@@ -92,7 +92,10 @@ def hole_admittance_and_derivative(freqs, area: float, length: float,
     rs = np.sqrt(2.0 * omega * rho * fluid.viscosity)
     radius = np.sqrt(area / np.pi)
     z = hole_impedance(freqs, radius, length, fluid)
-    dz_da = (-rs * (1.0 + 1.0j) * length / radius**2 + rho * c * (omega / c) ** 2 * radius
-             + 2j * omega * rho * END_CORRECTION)  # fmt: skip
+    dz_da = (
+        -rs * (1.0 + 1.0j) * length / radius**2
+        + rho * c * (omega / c) ** 2 * radius
+        + 2j * omega * rho * END_CORRECTION
+    )
     y = area / z
     return y, y / area - y * dz_da * (radius / (2.0 * area)) / z

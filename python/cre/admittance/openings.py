@@ -79,8 +79,9 @@ class Opening:
 
     def admittance(self, freqs, fluid: Fluid) -> np.ndarray:
         """Volume-velocity admittance ``Y`` of the hole at ``freqs`` (Hz), m³/(Pa·s)."""
-        return hole_admittance(np.atleast_1d(np.asarray(freqs, dtype=float)), self.area,
-                               self.thickness, fluid)  # fmt: skip
+        return hole_admittance(
+            np.atleast_1d(np.asarray(freqs, dtype=float)), self.area, self.thickness, fluid
+        )
 
 
 def position_problem(mesh, opening: Opening) -> str | None:
@@ -91,13 +92,15 @@ def position_problem(mesh, opening: Opening) -> str | None:
         return f"the position must have {mesh.dim} coordinates, got {len(opening.position)}"
     gap = distance_to_patch(mesh, opening.patch, opening.position)
     if gap > ON_PATCH * patch_size(mesh, opening.patch):
-        return (f"the position is {gap:.3g} m from patch {opening.patch!r}; a hole must be on "
-                "its patch")  # fmt: skip
+        return (
+            f"the position is {gap:.3g} m from patch {opening.patch!r}; a hole must be on its patch"
+        )
     return None
 
 
-def check_openings(model: AcousticModel, openings: Sequence[Opening],
-                   forbidden: Sequence[str] = ()) -> None:  # fmt: skip
+def check_openings(
+    model: AcousticModel, openings: Sequence[Opening], forbidden: Sequence[str] = ()
+) -> None:
     """Raise ValueError for an opening on an unknown patch, on one of ``forbidden``
     (patches whose admittance is fitted, where a spread leak cannot be told
     apart), or at a position off its patch."""
@@ -124,8 +127,9 @@ def opening_walls(model: AcousticModel, openings: Sequence[Opening], freqs) -> d
     return out
 
 
-def point_openings(model: AcousticModel, openings: Sequence[Opening],
-                   freqs) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def point_openings(
+    model: AcousticModel, openings: Sequence[Opening], freqs
+) -> tuple[np.ndarray, np.ndarray]:
     """Positions (n, dim) and admittances ``Y`` (n_freqs, n; m³/(Pa·s)) of the
     openings at a position."""
     at = [o for o in openings if not o.spread]

@@ -48,8 +48,10 @@ def build_cabin(run: DemoRun) -> None:
 def seat_admittance(fluid: Fluid) -> dict:
     """The driver's seat with the default parameters of :func:`seat_model`."""
     out = {}
-    for patch, thickness in (("seat_cushion", CUSHION_THICKNESS),
-                             ("seat_backrest", BACKREST_THICKNESS)):  # fmt: skip
+    for patch, thickness in (
+        ("seat_cushion", CUSHION_THICKNESS),
+        ("seat_backrest", BACKREST_THICKNESS),
+    ):
         model = seat_model(thickness)
         out[patch] = lambda f, m=model: m.admittance(f, fluid=fluid, **m.defaults)
     return out
@@ -60,8 +62,15 @@ def forward_seat(run: DemoRun) -> None:
     configurations = {"seat absorbing": seat_admittance(run.fluid), "seat rigid": {}}
     for label, admittance in configurations.items():
         with progress_bar(f"forward, {label}", len(run.freqs), run.progress) as advance:
-            response = forward_sweep(run.model, run.freqs, run.sensors, {"dashboard": 1.0},
-                                     admittance, run.sensor_names, advance)  # fmt: skip
+            response = forward_sweep(
+                run.model,
+                run.freqs,
+                run.sensors,
+                {"dashboard": 1.0},
+                admittance,
+                run.sensor_names,
+                advance,
+            )
         run.responses[label] = as_measurements(response, run.sensors, ("1",), f"cre demo, {label}")
 
 

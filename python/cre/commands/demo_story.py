@@ -45,12 +45,21 @@ from cre.study import load_study
 
 #: The reference seat (paper Table 3, "measured") and the hidden headliner.
 SEAT_TRUTH = {
-    "top_porosity": 0.98, "top_tortuosity": 1.16, "top_flow_resistivity": 7282.0,
-    "top_shape_factor": 1.0, "bottom_porosity": 0.98, "bottom_tortuosity": 1.28,
-    "bottom_flow_resistivity": 9053.0, "bottom_shape_factor": 1.0,
-}  # fmt: skip
-HIDDEN = {"patch": "roof", "model": "miki", "thickness": 0.025,
-          "parameters": {"flow_resistivity": 12000.0}}  # fmt: skip
+    "top_porosity": 0.98,
+    "top_tortuosity": 1.16,
+    "top_flow_resistivity": 7282.0,
+    "top_shape_factor": 1.0,
+    "bottom_porosity": 0.98,
+    "bottom_tortuosity": 1.28,
+    "bottom_flow_resistivity": 9053.0,
+    "bottom_shape_factor": 1.0,
+}
+HIDDEN = {
+    "patch": "roof",
+    "model": "miki",
+    "thickness": 0.025,
+    "parameters": {"flow_resistivity": 12000.0},
+}
 NOISE = 0.01
 #: (mesh size m, element order, updating step Hz) of the full and quick demo.
 STORY_SETTINGS = {False: (0.22, 1, 50.0), True: (0.3, 1, 100.0)}
@@ -116,18 +125,32 @@ def write_study(run: DemoRun) -> None:
     noisy = h + sigma * (
         rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)
     ) / np.sqrt(2)
-    data = Measurements(freqs, noisy, tuple(names), sensors, ("1",), sigma=sigma,
-                        source="cre demo (synthetic, hidden headliner)")  # fmt: skip
+    data = Measurements(
+        freqs,
+        noisy,
+        tuple(names),
+        sensors,
+        ("1",),
+        sigma=sigma,
+        source="cre demo (synthetic, hidden headliner)",
+    )
     write_csv_pair(data, folder / "sensors.csv", folder / "frf.csv")
-    text = _STUDY.format(order=order, cushion=CUSHION_THICKNESS, backrest=BACKREST_THICKNESS,
-                         top=SEAT_TOP_THICKNESS, step=step)  # fmt: skip
+    text = _STUDY.format(
+        order=order,
+        cushion=CUSHION_THICKNESS,
+        backrest=BACKREST_THICKNESS,
+        top=SEAT_TOP_THICKNESS,
+        step=step,
+    )
     (folder / "study.toml").write_text(text, encoding="utf-8")
     (folder / "truth.json").write_text(
         json.dumps({"seat": SEAT_TRUTH, "hidden": HIDDEN, "noise": NOISE}, indent=2)
     )
     run.files["study"] = folder / "study.toml"
-    run.echo(f"wrote the demo study ({model.n_dofs} unknowns, {len(freqs)} updating frequencies, "
-             f"{len(names)} microphones): {folder / 'study.toml'}")  # fmt: skip
+    run.echo(
+        f"wrote the demo study ({model.n_dofs} unknowns, {len(freqs)} updating frequencies, "
+        f"{len(names)} microphones): {folder / 'study.toml'}"
+    )
 
 
 def _update(run: DemoRun, study, name: str) -> dict:
@@ -153,9 +176,11 @@ def diagnose_revision(run: DemoRun) -> None:
     if best is None:
         run.echo("diagnosis: the model explains the data to the noise; nothing to add")
     else:
-        run.echo(f"diagnosis: missing {best['effect']} on {best['target']} "
-                 f"(misfit {data['misfit']['normalized']:.3g} -> {best['misfit_after']:.3g} "
-                 "x the noise floor)")  # fmt: skip
+        run.echo(
+            f"diagnosis: missing {best['effect']} on {best['target']} "
+            f"(misfit {data['misfit']['normalized']:.3g} -> {best['misfit_after']:.3g} "
+            "x the noise floor)"
+        )
 
 
 def add_suggestion(run: DemoRun) -> None:

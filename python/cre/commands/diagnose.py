@@ -74,11 +74,16 @@ def _revise(study, path: Path, result: dict, echo) -> dict | None:
         echo("cre diagnose: no effect is suggested, so no revision was written")
         return None
     candidate = result["candidates"][index]
-    updated = read_updated_materials(study, path / "update.json") if (
-        path / "update.json").is_file() else None  # fmt: skip
+    updated = (
+        read_updated_materials(study, path / "update.json")
+        if (path / "update.json").is_file()
+        else None
+    )
     written = write_revision(study, candidate, updated, results=path)
-    echo(f"cre diagnose: wrote revision {study.revision.number + 1} of the study, "
-         f"{written} ({candidate['effect']} on {candidate['target']} added)")  # fmt: skip
+    echo(
+        f"cre diagnose: wrote revision {study.revision.number + 1} of the study, "
+        f"{written} ({candidate['effect']} on {candidate['target']} added)"
+    )
     echo(f"  next: cre update {written}")
     return {"study": str(written), "command": f"cre update {written}"}
 

@@ -69,8 +69,13 @@ def problem_from_study(
     materials = {m.name: list(m.patches) for m in study.materials}
     freqs = np.asarray(study.update.frequencies)
     args = (model, meas.positions_in(model.dim), study.load_cases(), materials)
-    kw = dict(sigma=meas.sigma, r=study.update.r, sensor_names=meas.sensors,
-              free_gain=study.free_gains(), openings=study.openings)  # fmt: skip
+    kw = dict(
+        sigma=meas.sigma,
+        r=study.update.r,
+        sensor_names=meas.sensors,
+        free_gain=study.free_gains(),
+        openings=study.openings,
+    )
     nominal = dict(start) if start is not None else study.nominal_admittance()
     fx = None
     if projected is not None:
@@ -103,10 +108,13 @@ def problem_from_study(
     pb.set_data_levels(state)
     current = dict(current_models or {})
     alternatives = {
-        m.name: [{p: m.model(name, p) for p in m.patches}
-                 for name in m.models if name != current.get(m.name, m.models[0])]
+        m.name: [
+            {p: m.model(name, p) for p in m.patches}
+            for name in m.models
+            if name != current.get(m.name, m.models[0])
+        ]
         for m in study.materials
-    }  # fmt: skip
+    }
     return pb, state, alternatives
 
 
@@ -195,8 +203,10 @@ def run_diagnose(
     data = diagnosis_dict(res, loc, noise_known=pb.noise_known)
     suspected = [c for c in checks if c.suspect]
     if updated is None:
-        data["start"] = {"from": "nominal", "models": {m.name: m.models[0]
-                                                       for m in study.materials}}  # fmt: skip
+        data["start"] = {
+            "from": "nominal",
+            "models": {m.name: m.models[0] for m in study.materials},
+        }
         data["summary"] = res.text
     else:
         data["start"] = {"from": updated.source.name, "models": dict(updated.models)}

@@ -12,9 +12,16 @@ __all__ = ["CONTRACT", "check_contract"]
 CONTRACT = {
     "misfit": ("normalized", "noise_floor"),
     "localization": ("patch", "share"),
-    "candidates": ("effect", "target", "misfit_after", "drop", "n_params", "parameters",
-                   "how_to_add"),
-}  # fmt: skip
+    "candidates": (
+        "effect",
+        "target",
+        "misfit_after",
+        "drop",
+        "n_params",
+        "parameters",
+        "how_to_add",
+    ),
+}
 
 
 def check_contract(result) -> None:

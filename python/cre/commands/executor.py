@@ -135,8 +135,17 @@ class FrequencyLoops:
         freqs = np.asarray(freqs, dtype=float)
         if self.executor is None:
             loaded, model = worker_model(self.study)
-            sweep = forward_sweep(model, freqs, positions, loaded.load_cases(), admittance,
-                                  names, advance, chunk, openings=loaded.openings)  # fmt: skip
+            sweep = forward_sweep(
+                model,
+                freqs,
+                positions,
+                loaded.load_cases(),
+                admittance,
+                names,
+                advance,
+                chunk,
+                openings=loaded.openings,
+            )
             return sweep.values
         blocks = [slice(i, i + chunk) for i in range(0, len(freqs), chunk)]
 
@@ -162,13 +171,14 @@ class FrequencyLoops:
         # One projected basis per problem, basis size and covered points (the basis may
         # grow, and a point whose correction is already in its span adds a row, no column).
         fx = problem.functional
-        key = (id(fx), (fx.basis.size, len(fx.basis.sensor_points)) if problem.is_reduced
-               else None)  # fmt: skip
+        key = (id(fx), (fx.basis.size, len(fx.basis.sensor_points)) if problem.is_reduced else None)
         if self._shipped is None or self._shipped[0] != key:
             self._shipped = (key, projected_basis(problem))
         projected = self._shipped[1]
-        futures = {self.executor.submit(fit_task, self.study, projected, state, t): i
-                   for i, t in enumerate(tasks)}  # fmt: skip
+        futures = {
+            self.executor.submit(fit_task, self.study, projected, state, t): i
+            for i, t in enumerate(tasks)
+        }
         out: list = [None] * len(tasks)
         for fut in cf.as_completed(futures):
             i = futures[fut]

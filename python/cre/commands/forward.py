@@ -107,15 +107,22 @@ def _forward(study: Study, output: Path, force: bool, fields, workers, scheduler
         open_loops(study, model, workers, scheduler) as loops,
         ResultsFolder(output, force=force, protected=study.inputs, staged=True) as folder,
     ):
-        echo(f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
-             f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
-             f"{len(study.references)} reference(s), {loops.label}")  # fmt: skip
+        echo(
+            f"cre forward: {study.path.name}: {model.n_dofs} unknowns (P{study.order}), "
+            f"{len(freqs)} frequencies {freqs[0]:g}-{freqs[-1]:g} Hz, {len(names)} sensors, "
+            f"{len(study.references)} reference(s), {loops.label}"
+        )
         with progress_bar("forward sweep", len(freqs)) as advance:
             frf = loops.forward(freqs, values, positions, names, advance=advance)
         loads = [case_label(case) for case in study.load_cases()]
         response = FrequencyResponse(freqs, frf, list(names), loads)
-        frfs = as_measurements(response, positions, study.references, f"cre forward {study.path}",
-                               study.model_denominators())  # fmt: skip
+        frfs = as_measurements(
+            response,
+            positions,
+            study.references,
+            f"cre forward {study.path}",
+            study.model_denominators(),
+        )
         uncalibrated = [r for r, f in zip(study.references, study.free_gains(), strict=True) if f]
         if uncalibrated and measured is not None:
             warnings.warn(

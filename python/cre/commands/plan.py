@@ -104,8 +104,12 @@ def plan(study_path: str | Path, options: PlanOptions) -> Path:
         elif options.discriminate and study.measurements is not None:
             # The next measurement decides: it adds to the data already taken.
             raw = study.read_measurements()
-            keep = Positions(raw.sensors, raw.positions_in(study.mesh.dim), raw.sigma,
-                             f"the measured sensors of {raw.source}")  # fmt: skip
+            keep = Positions(
+                raw.sensors,
+                raw.positions_in(study.mesh.dim),
+                raw.sigma,
+                f"the measured sensors of {raw.source}",
+            )
         problem = plan_problem(study, keep, reduced=not options.full_order)
         free = len(problem.candidates)
         if n > free:
@@ -114,17 +118,20 @@ def plan(study_path: str | Path, options: PlanOptions) -> Path:
                 f"({problem.candidates.source}); use a smaller [plan] spacing or clearance"
             )
         information = "fisher" if options.full_order else "cre"
-        print(f"cre plan: {study.path.name}: {problem.model.n_dofs} unknowns, "
-              f"{len(problem.freqs)} frequencies, {free} candidate positions "
-              f"({problem.candidates.source}), {problem.noise.describe()}")  # fmt: skip
+        print(
+            f"cre plan: {study.path.name}: {problem.model.n_dofs} unknowns, "
+            f"{len(problem.freqs)} frequencies, {free} candidate positions "
+            f"({problem.candidates.source}), {problem.noise.describe()}"
+        )
         for text in problem.notes:
             print(f"  note: {text}")
         if options.discriminate:
             result = _discriminate(problem, options, n, information)
         else:
             result = _identify(problem, options, n, information)
-        with ResultsFolder(output, force=options.force, protected=study.inputs,
-                           staged=True) as folder:  # fmt: skip
+        with ResultsFolder(
+            output, force=options.force, protected=study.inputs, staged=True
+        ) as folder:
             files = _write(folder, problem, result)
     finally:
         lock.release()
@@ -169,8 +176,10 @@ def _identify(problem, options: PlanOptions, n: int, information: str) -> _Resul
         rows.append(row)
     for u in first.stage1_sigma:
         # Stage 1: the median over frequencies of the 95 % half-width of |ρc·a|.
-        row = [f"{u}: |rho c a| (stage 1, median half-width)", float(np.median(
-            np.abs(nominal[u]) * problem.rho_c))]  # fmt: skip
+        row = [
+            f"{u}: |rho c a| (stage 1, median half-width)",
+            float(np.median(np.abs(nominal[u]) * problem.rho_c)),
+        ]
         for k in layouts:
             w = p.predictions[k].stage1_width(nominal, problem.rho_c)[u]
             row += [math.nan, math.nan, w]
@@ -195,20 +204,23 @@ def _identify(problem, options: PlanOptions, n: int, information: str) -> _Resul
         "seconds": p.seconds,
         "intervals": {
             k: _prediction_dict(p.predictions[k], nominal, problem.rho_c) for k in p.predictions
-        },  # fmt: skip
+        },
     }
     return _Result("identification", p, p.new, summary, {"intervals.csv": (header, rows)})
 
 
 def _discriminate(problem, options: PlanOptions, n: int, information: str) -> _Result:
     hyps = hypotheses_of(problem, options.discriminate)
-    p = plan_discrimination(problem, hyps, n, information=information,
-                            n_random=options.n_random, seed=options.seed)  # fmt: skip
+    p = plan_discrimination(
+        problem, hyps, n, information=information, n_random=options.n_random, seed=options.seed
+    )
     layouts = [k for k in ("kept", "plan", "random") if k in p.separation]
     pairs = [k for k in p.separation["plan"] if k != "minimum"]
     header = ["pair", *layouts, "plan_cre"]
-    rows = [[k, *(p.separation[lay][k] for lay in layouts), p.cre_separation.get(k, math.nan)]
-            for k in [*pairs, "minimum"]]  # fmt: skip
+    rows = [
+        [k, *(p.separation[lay][k] for lay in layouts), p.cre_separation.get(k, math.nan)]
+        for k in [*pairs, "minimum"]
+    ]
     print("  separation (χ², data of H, O fitted):")
     print(f"  {'H | O':<44}" + "".join(f"{k:>12}" for k in header[1:]))
     for row in rows:
@@ -233,17 +245,20 @@ def _prediction_dict(pred, nominal, rho_c) -> dict:
         "stage2": {
             k: {"value": s.value, "ci95": list(s.ci95), "relative_width": s.relative_width}
             for k, s in pred.stage2.items()
-        },  # fmt: skip
+        },
     }
 
 
 def _write(folder, problem, result: _Result) -> dict[str, Path]:
     files = {}
     layout = result.layout
-    rows = [[name, *(_xyz(p)), s] for name, p, s in
-            zip(layout.names, layout.points, layout.sigma, strict=True)]  # fmt: skip
-    files["planned positions"] = folder.write_csv("plan.csv", ["sensor", "x", "y", "z", "sigma"],
-                                                  rows)  # fmt: skip
+    rows = [
+        [name, *(_xyz(p)), s]
+        for name, p, s in zip(layout.names, layout.points, layout.sigma, strict=True)
+    ]
+    files["planned positions"] = folder.write_csv(
+        "plan.csv", ["sensor", "x", "y", "z", "sigma"], rows
+    )
     for name, (header, table) in result.tables.items():
         files[name.removesuffix(".csv")] = folder.write_csv(name, header, table)
     fig = plan_figure(
@@ -253,7 +268,7 @@ def _write(folder, problem, result: _Result) -> dict[str, Path]:
             "current": problem.current,
             "kept": problem.kept,
             "plan": layout,
-        },  # fmt: skip
+        },
         title=f"{problem.study.path.name}: {len(layout)} planned microphones ({result.kind})",
     )
     files["picture"] = folder.save_figure("plan.png", fig, dpi=110)

@@ -63,10 +63,11 @@ def read_diagnosis(path: Path) -> dict:
 
 def revisions(folder: Path) -> list[tuple[str, dict]]:
     """(name, update.json) of every revision in ``folder`` (see the module notes)."""
-    found = [(sub.name, read_update(sub / "update.json"))
-             for sub in sorted(p for p in folder.iterdir()
-                               if p.is_dir() and not p.name.startswith("."))
-             if (sub / "update.json").is_file()]  # fmt: skip
+    found = [
+        (sub.name, read_update(sub / "update.json"))
+        for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
+        if (sub / "update.json").is_file()
+    ]
     if (folder / "update.json").is_file():
         found.append((folder.name, read_update(folder / "update.json")))
     numbers = [(u.get("revision") or {}).get("number") for _, u in found]
@@ -97,8 +98,10 @@ def section_summary(update: dict, diagnosis: dict | None) -> str:
     ]
     warn = after is not None and after > 2.0
     if warn and diagnosis is None:
-        lines.append("The updated model is still well above the noise floor: something the "
-                     "model lacks; run <code>cre diagnose</code> to find what.")  # fmt: skip
+        lines.append(
+            "The updated model is still well above the noise floor: something the "
+            "model lacks; run <code>cre diagnose</code> to find what."
+        )
     cls = "key warn" if warn else "key"
     return f'<h2>Summary</h2><div class="{cls}">' + "<br>".join(lines) + "</div>"
 
@@ -170,16 +173,32 @@ def reduced_note(update: dict) -> str:
 
 
 def section_stage2(folder: Path, update: dict) -> str:
-    out = ["<h2>Stage 2: admittance models</h2><p>Each model listed for a material, fitted "
-           "to its stage-1 values, best (lowest AIC) first.</p>"]  # fmt: skip
+    out = [
+        "<h2>Stage 2: admittance models</h2><p>Each model listed for a material, fitted "
+        "to its stage-1 values, best (lowest AIC) first.</p>"
+    ]
     files = update.get("files", {})
     for material, info in update["stage2"].items():
         fits = info["fits"]
         tied = " (patches tied: same intrinsic parameters)" if info.get("tied") else ""
         out.append(f"<h3>{esc(material)}{esc(tied)}</h3>")
-        out.append(table(["model", "parameters", "RSS", "AIC", "BIC", "ΔAIC", "converged"],
-                         [[f["label"], f["n_params"], f["rss"], f["aic"], f["bic"],
-                           f["delta_aic"], bool(f["converged"])] for f in fits]))  # fmt: skip
+        out.append(
+            table(
+                ["model", "parameters", "RSS", "AIC", "BIC", "ΔAIC", "converged"],
+                [
+                    [
+                        f["label"],
+                        f["n_params"],
+                        f["rss"],
+                        f["aic"],
+                        f["bic"],
+                        f["delta_aic"],
+                        bool(f["converged"]),
+                    ]
+                    for f in fits
+                ],
+            )
+        )
         best = fits[0]
         rows = [[k, v, *(best["ci95"].get(k) or (None, None))] for k, v in best["values"].items()]
         out.append(f"<p>Parameters of {esc(best['label'])}:</p>")
@@ -295,13 +314,17 @@ def _candidates_table(candidates: list[dict]) -> str:
 
 def section_diagnosis(diagnosis: dict | None, where: Path | None = None, root=None) -> str:
     if diagnosis is None:
-        return ("<h2>Where it fails, what is missing</h2><p>No diagnosis in this folder: "
-                "<code>cre diagnose STUDY.toml</code> writes <code>diagnosis.json</code> "
-                "beside the update.</p>")  # fmt: skip
+        return (
+            "<h2>Where it fails, what is missing</h2><p>No diagnosis in this folder: "
+            "<code>cre diagnose STUDY.toml</code> writes <code>diagnosis.json</code> "
+            "beside the update.</p>"
+        )
     out = ["<h2>Where it fails, what is missing</h2>", _answer_box(diagnosis)]
     if where is not None and root is not None and where != root:
-        out.append(f"<p class='small'>The diagnosis of revision <code>{esc(where.name)}</code>; "
-                   "the revisions below show what adding its suggestion did.</p>")  # fmt: skip
+        out.append(
+            f"<p class='small'>The diagnosis of revision <code>{esc(where.name)}</code>; "
+            "the revisions below show what adding its suggestion did.</p>"
+        )
     best = diagnosis["candidates"][0] if _answer(diagnosis)["found"] else None
     if best is not None:
         out.append(
@@ -403,10 +426,16 @@ def section_revisions(found: list[tuple[str, dict]]) -> str:
     ax.set_ylabel("updated e² / noise floor" if normalized else "updated e²")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    rows = [[n, (u.get("revision") or {}).get("added") or "—",
-             u["misfit"]["nominal"]["normalized"], u["misfit"]["updated"]["normalized"],
-             (u.get("forward_check") or {}).get("relative_error", {}).get("after")]
-            for n, u in found]  # fmt: skip
+    rows = [
+        [
+            n,
+            (u.get("revision") or {}).get("added") or "—",
+            u["misfit"]["nominal"]["normalized"],
+            u["misfit"]["updated"]["normalized"],
+            (u.get("forward_check") or {}).get("relative_error", {}).get("after"),
+        ]
+        for n, u in found
+    ]
     return (
         "<h2>The error across revisions</h2>"
         + image(figure_png(fig), "misfit across revisions")
@@ -414,7 +443,7 @@ def section_revisions(found: list[tuple[str, dict]]) -> str:
             ["revision", "added", "misfit, nominal", "misfit, updated", "FRF error, updated"],
             rows,
             text_columns=2,
-        )  # fmt: skip
+        )
     )
 
 
@@ -439,13 +468,21 @@ def report(folder: str | Path, output: str | Path | None = None) -> Path:
     where = folder if (folder / "update.json").is_file() else folder / name
     title = f"cre report: {Path(update.get('study', name)).name}"
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    head = (f"<h1>{esc(title)}</h1><p class='small'>{esc(update.get('study', ''))} · "
-            f"{len(update['frequencies_hz'])} updating frequencies · cre {esc(__version__)} · "
-            f"{stamp}</p>")  # fmt: skip
+    head = (
+        f"<h1>{esc(title)}</h1><p class='small'>{esc(update.get('study', ''))} · "
+        f"{len(update['frequencies_hz'])} updating frequencies · cre {esc(__version__)} · "
+        f"{stamp}</p>"
+    )
     notes = "".join(f"<p class='small'>Note: {esc(n)}</p>" for n in update.get("notes", []))
-    sections = [head + notes, section_summary(update, diagnosis), section_fit(where, update),
-                section_diagnosis(diagnosis, diag_folder, folder), section_stage1(update),
-                section_stage2(where, update), section_revisions(found)]  # fmt: skip
+    sections = [
+        head + notes,
+        section_summary(update, diagnosis),
+        section_fit(where, update),
+        section_diagnosis(diagnosis, diag_folder, folder),
+        section_stage1(update),
+        section_stage2(where, update),
+        section_revisions(found),
+    ]
     text = page(title, sections)
     target = Path(output) if output else folder / REPORT
     results = ResultsFolder(target.parent, resume=True)

@@ -73,8 +73,9 @@ def _material_edits(study: Study, updated, edits: list[dict]) -> list[dict]:
     return out
 
 
-def write_revision(study: Study, candidate: dict, updated=None,
-                   results: Path | None = None) -> Path:  # fmt: skip
+def write_revision(
+    study: Study, candidate: dict, updated=None, results: Path | None = None
+) -> Path:
     """Write the next revision of ``study`` with ``candidate`` (a diagnosis.json
     candidate with its ``study_edits``) added; returns its path.
 
@@ -101,20 +102,26 @@ def write_revision(study: Study, candidate: dict, updated=None,
     output = _root(study, results) / f"rev{number}-{_slug(candidate)}"
     added = candidate.get("description") or f"{candidate['effect']} on {candidate['target']}"
     edits += [
-        {"op": "set", "table": "output", "key": "folder",
-         "value": os.path.relpath(output, study.path.parent)},
+        {
+            "op": "set",
+            "table": "output",
+            "key": "folder",
+            "value": os.path.relpath(output, study.path.parent),
+        },
         {"op": "set", "table": "revision", "key": "number", "value": number},
         {"op": "set", "table": "revision", "key": "of", "value": study.path.name},
         {"op": "set", "table": "revision", "key": "added", "value": added},
-    ]  # fmt: skip
+    ]
     text = study.path.read_text(encoding="utf-8")
     try:
         revised = revise_text(text, edits)
     except ReviseError as exc:
         raise StudyError(f"{study.path}: cannot write revision {number}: {exc}") from None
     values = "" if updated is None else f" The materials' values are those of {updated.source}."
-    head = (f"# Revision {number} of {study.path.name} (cre diagnose --revise): added {added}."
-            f"{values}\n")  # fmt: skip
+    head = (
+        f"# Revision {number} of {study.path.name} (cre diagnose --revise): added {added}."
+        f"{values}\n"
+    )
     revised = head + revised
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(revised, encoding="utf-8")
@@ -122,13 +129,16 @@ def write_revision(study: Study, candidate: dict, updated=None,
         try:
             load_study(tmp)
         except StudyError as exc:
-            raise StudyError(f"revision {number} of {study.path} would not be a valid study: "
-                             f"{str(exc).replace(str(tmp), path.name)}") from None  # fmt: skip
+            raise StudyError(
+                f"revision {number} of {study.path} would not be a valid study: "
+                f"{str(exc).replace(str(tmp), path.name)}"
+            ) from None
         try:
             os.link(tmp, path)  # fails if the file exists: never overwritten
         except FileExistsError:
-            raise StudyError(f"{path} already exists: cre diagnose --revise never overwrites a "
-                             "file") from None  # fmt: skip
+            raise StudyError(
+                f"{path} already exists: cre diagnose --revise never overwrites a file"
+            ) from None
         except OSError:  # no hard links here: an exclusive create does the same
             with open(path, "x", encoding="utf-8") as out:
                 out.write(revised)

@@ -63,9 +63,12 @@ def fingerprint(ctx: UpdateContext, chain: int, reduced: bool = False) -> dict:
     inputs = {
         str(path): hashlib.sha256(Path(path).read_bytes()).hexdigest() for path in ctx.study.inputs
     }
-    return {"inputs_sha256": inputs, "chain": chain,
-            "frequencies_hz": [float(f) for f in ctx.freqs],
-            "reduced_basis": reduced}  # fmt: skip
+    return {
+        "inputs_sha256": inputs,
+        "chain": chain,
+        "frequencies_hz": [float(f) for f in ctx.freqs],
+        "reduced_basis": reduced,
+    }
 
 
 def _differences(before: dict, now: dict) -> list[str]:
@@ -158,8 +161,9 @@ def run_stage2(
             models = {u: material.model(model_name, ctx.unknowns[u].patches[0]) for u in names}
             kw = dict(tie=tie, fluid=ctx.study.fluid, label=model_name)
             if model_name in before:  # a model left out before stays out (not in before)
-                fits.append(fit_stage2(s1, models, start=before[model_name].values, n_starts=1,
-                                       **kw))  # fmt: skip
+                fits.append(
+                    fit_stage2(s1, models, start=before[model_name].values, n_starts=1, **kw)
+                )
                 continue
             # The study's nominal values belong to its first model only.
             start = {u: dict(material.parameters) for u in names} if i == 0 else None
@@ -192,8 +196,10 @@ def updated_admittance(ctx: UpdateContext, fits: dict[str, list[ModelFit]], freq
 def nominal_admittance(ctx: UpdateContext, freqs) -> dict:
     """Patch -> nominal admittance at ``freqs`` (each material's first model)."""
     f = np.asarray(freqs, dtype=float)
-    return {patch: np.asarray(fn(f), dtype=complex)
-            for patch, fn in ctx.study.nominal_admittance().items()}  # fmt: skip
+    return {
+        patch: np.asarray(fn(f), dtype=complex)
+        for patch, fn in ctx.study.nominal_admittance().items()
+    }
 
 
 def cre_misfit(ctx: UpdateContext, admittance_at) -> list[dict]:
@@ -202,8 +208,13 @@ def cre_misfit(ctx: UpdateContext, admittance_at) -> list[dict]:
     rows = []
     for i, f in enumerate(ctx.freqs):
         res = ctx.functional.evaluate(f, ctx.measured.frf[i], admittance_at(f))
-        rows.append({"frequency": float(f), "e2": res.total,
-                     "noise_floor": float(res.noise_floor * res.e2.size)})  # fmt: skip
+        rows.append(
+            {
+                "frequency": float(f),
+                "e2": res.total,
+                "noise_floor": float(res.noise_floor * res.e2.size),
+            }
+        )
     return rows
 
 
@@ -218,8 +229,10 @@ def forward_check(ctx: UpdateContext, loops, fits, progress=None, gains=None) ->
     freqs = raw.freqs[band] if band.sum() >= 2 else ctx.freqs
     measured = raw.frf[band] if band.sum() >= 2 else ctx.measured.frf
     out = {"freqs": np.asarray(freqs, dtype=float), "measured": measured}
-    for label, adm in (("before", nominal_admittance(ctx, freqs)),
-                       ("after", updated_admittance(ctx, fits, freqs))):  # fmt: skip
+    for label, adm in (
+        ("before", nominal_admittance(ctx, freqs)),
+        ("after", updated_admittance(ctx, fits, freqs)),
+    ):
         with progress_bar(f"forward check, {label}", len(freqs), progress) as advance:
             out[label] = loops.forward(
                 out["freqs"],
@@ -376,5 +389,6 @@ def _reduced(ctx: UpdateContext, chain: int, echo):
 def updated_at(ctx: UpdateContext, fits, frequency: float) -> dict[str, complex]:
     """Unknown -> its material's best model's admittance at one frequency, m/(Pa·s)."""
     f = np.array([float(frequency)])
-    return {u.name: complex(fits[u.material][0].admittance(f, u.name)[0])
-            for u in ctx.unknowns.values()}  # fmt: skip
+    return {
+        u.name: complex(fits[u.material][0].admittance(f, u.name)[0]) for u in ctx.unknowns.values()
+    }

@@ -38,8 +38,12 @@ def finite(value):
 def _totals(rows: list[dict]) -> dict:
     e2 = sum(r["e2"] for r in rows)
     floor = sum(r["noise_floor"] for r in rows)
-    return {"e2": e2, "noise_floor": floor, "normalized": e2 / floor if floor > 0 else None,
-            "per_frequency": rows}  # fmt: skip
+    return {
+        "e2": e2,
+        "noise_floor": floor,
+        "normalized": e2 / floor if floor > 0 else None,
+        "per_frequency": rows,
+    }
 
 
 def _slug(name: str) -> str:
@@ -48,8 +52,15 @@ def _slug(name: str) -> str:
 
 def _as_measurements(ctx: UpdateContext, freqs, values, source: str) -> Measurements:
     raw = ctx.raw
-    return Measurements(freqs, values, raw.sensors, raw.positions, raw.references, source=source,
-                        denominators=raw.denominators)  # fmt: skip
+    return Measurements(
+        freqs,
+        values,
+        raw.sensors,
+        raw.positions,
+        raw.references,
+        source=source,
+        denominators=raw.denominators,
+    )
 
 
 def _plot_to(folder: ResultsFolder, name: str, draw) -> Path:
@@ -62,8 +73,9 @@ def _plot_to(folder: ResultsFolder, name: str, draw) -> Path:
 
 def summary_of(ctx, s1: Stage1Result, fits: dict[str, list[ModelFit]], check, misfit, chain):
     """The content of ``update.json`` (without files and timing)."""
-    stage1_rows = [{"frequency": p.frequency, "e2": p.e2, "noise_floor": p.noise_floor}
-                   for p in s1.points]  # fmt: skip
+    stage1_rows = [
+        {"frequency": p.frequency, "e2": p.e2, "noise_floor": p.noise_floor} for p in s1.points
+    ]
     stage2 = {}
     for material, ranked in fits.items():
         best = ranked[0].aic
@@ -105,7 +117,7 @@ def summary_of(ctx, s1: Stage1Result, fits: dict[str, list[ModelFit]], check, mi
         "unknowns": {
             u.name: {"material": u.material, "patches": list(u.patches)}
             for u in ctx.unknowns.values()
-        },  # fmt: skip
+        },
         "notes": list(ctx.measured.notes),
         "stage1": [point_record(p) for p in s1.points],
         "stage2": stage2,
@@ -141,40 +153,97 @@ def write_tables(folder: ResultsFolder, ctx, s1: Stage1Result, fits, check, misf
     for p in s1.points:
         for u in ctx.unknowns:
             a, s = p.admittance[u], p.uncertainty[u]
-            rows.append([p.frequency, u, a.real, a.imag, s.real, s.imag, p.e2, p.e2_start,
-                         p.noise_floor, p.iterations, p.evaluations, p.converged])  # fmt: skip
+            rows.append(
+                [
+                    p.frequency,
+                    u,
+                    a.real,
+                    a.imag,
+                    s.real,
+                    s.imag,
+                    p.e2,
+                    p.e2_start,
+                    p.noise_floor,
+                    p.iterations,
+                    p.evaluations,
+                    p.converged,
+                ]
+            )
     files["stage 1 table"] = folder.write_csv(
         "stage1.csv",
-        ["frequency_hz", "unknown", "re_admittance", "im_admittance", "sigma_re", "sigma_im",
-         "e2", "e2_start", "noise_floor", "iterations", "evaluations", "converged"],
+        [
+            "frequency_hz",
+            "unknown",
+            "re_admittance",
+            "im_admittance",
+            "sigma_re",
+            "sigma_im",
+            "e2",
+            "e2_start",
+            "noise_floor",
+            "iterations",
+            "evaluations",
+            "converged",
+        ],
         rows,
-    )  # fmt: skip
+    )
     rows = []
     for material, ranked in fits.items():
         for rank, f in enumerate(ranked, start=1):
             for key, value in f.values.items():
                 lo, hi = f.ci95[key]
-                rows.append([material, f.label, rank, key, value, lo, hi, f.stderr[key], f.rss,
-                             f.aic, f.bic, f.aic - ranked[0].aic, f.converged])  # fmt: skip
+                rows.append(
+                    [
+                        material,
+                        f.label,
+                        rank,
+                        key,
+                        value,
+                        lo,
+                        hi,
+                        f.stderr[key],
+                        f.rss,
+                        f.aic,
+                        f.bic,
+                        f.aic - ranked[0].aic,
+                        f.converged,
+                    ]
+                )
     files["stage 2 table"] = folder.write_csv(
         "stage2.csv",
-        ["material", "model", "rank", "parameter", "value", "ci95_low", "ci95_high", "stderr",
-         "rss", "aic", "bic", "delta_aic", "converged"],
+        [
+            "material",
+            "model",
+            "rank",
+            "parameter",
+            "value",
+            "ci95_low",
+            "ci95_high",
+            "stderr",
+            "rss",
+            "aic",
+            "bic",
+            "delta_aic",
+            "converged",
+        ],
         rows,
-    )  # fmt: skip
+    )
     files["misfit table"] = folder.write_csv(
         "misfit.csv",
         ["frequency_hz", "e2_nominal", "e2_stage1", "e2_updated", "noise_floor"],
-        [[a["frequency"], a["e2"], p.e2, b["e2"], b["noise_floor"]]
-         for a, p, b in zip(misfit["nominal"], s1.points, misfit["updated"], strict=True)],
-    )  # fmt: skip
+        [
+            [a["frequency"], a["e2"], p.e2, b["e2"], b["noise_floor"]]
+            for a, p, b in zip(misfit["nominal"], s1.points, misfit["updated"], strict=True)
+        ],
+    )
     if check is None:
         return files
     acc = {k: _total_accumulated(check, k) for k in ("before", "after")}
     files["accumulated error table"] = folder.write_csv(
-        "accumulated_error.csv", ["frequency_hz", "before", "after"],
+        "accumulated_error.csv",
+        ["frequency_hz", "before", "after"],
         zip(check["freqs"], acc["before"], acc["after"], strict=True),
-    )  # fmt: skip
+    )
     return files
 
 
@@ -188,10 +257,18 @@ def write_gain_table(folder: ResultsFolder, gains) -> Path:
             rows.append([f, ref, g.real, g.imag, s.real, s.imag, smooth[i].real, smooth[i].imag])
     return folder.write_csv(
         "source_gains.csv",
-        ["frequency_hz", "reference", "re_gain", "im_gain", "sigma_ln_magnitude",
-         "sigma_phase_rad", "re_smooth", "im_smooth"],
+        [
+            "frequency_hz",
+            "reference",
+            "re_gain",
+            "im_gain",
+            "sigma_ln_magnitude",
+            "sigma_phase_rad",
+            "re_smooth",
+            "im_smooth",
+        ],
         rows,
-    )  # fmt: skip
+    )
 
 
 def write_gain_plot(folder: ResultsFolder, gains) -> Path:
@@ -206,17 +283,31 @@ def write_gain_plot(folder: ResultsFolder, gains) -> Path:
     fine = np.linspace(gains.freqs.min(), gains.freqs.max(), 400)
     for k, ref in enumerate(gains.references):
         g, s = gains.values[:, k], gains.uncertainty[:, k]
-        line = ax1.errorbar(gains.freqs, 20 * np.log10(np.abs(g)),
-                            yerr=1.96 * 20 / np.log(10) * s.real, fmt="o", ms=4,
-                            label=f"reference {ref}")  # fmt: skip
+        line = ax1.errorbar(
+            gains.freqs,
+            20 * np.log10(np.abs(g)),
+            yerr=1.96 * 20 / np.log(10) * s.real,
+            fmt="o",
+            ms=4,
+            label=f"reference {ref}",
+        )
         color = line[0].get_color()
         smooth = gains.models[ref](fine)
         ax1.plot(fine, 20 * np.log10(np.abs(smooth)), color=color, lw=1)
-        ax2.errorbar(gains.freqs, np.degrees(np.angle(g)), yerr=1.96 * np.degrees(s.imag),
-                     fmt="o", ms=4, color=color)  # fmt: skip
+        ax2.errorbar(
+            gains.freqs,
+            np.degrees(np.angle(g)),
+            yerr=1.96 * np.degrees(s.imag),
+            fmt="o",
+            ms=4,
+            color=color,
+        )
         ax2.plot(fine, np.degrees(np.angle(smooth)), color=color, lw=1)
-    ax1.set(xlabel="frequency (Hz)", ylabel="gain (dB re 1 m³/(s·V))",
-            title="fitted source gains (95 % intervals) and smooth models")  # fmt: skip
+    ax1.set(
+        xlabel="frequency (Hz)",
+        ylabel="gain (dB re 1 m³/(s·V))",
+        title="fitted source gains (95 % intervals) and smooth models",
+    )
     ax2.set(xlabel="frequency (Hz)", ylabel="phase (°)")
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
@@ -255,13 +346,21 @@ def write_plots(folder: ResultsFolder, ctx, s1, fits, check, misfit) -> dict:
     for key, label in (("before", "nominal model"), ("after", "updated model")):
         if check is not None:
             ax1.plot(check["freqs"], _total_accumulated(check, key), label=label)
-    ax1.set(xlabel="frequency (Hz)", ylabel="accumulated FRF error (Pa·s/m·Hz^½)",
-            title="accumulated error, all sensors")  # fmt: skip
+    ax1.set(
+        xlabel="frequency (Hz)",
+        ylabel="accumulated FRF error (Pa·s/m·Hz^½)",
+        title="accumulated error, all sensors",
+    )
     f = ctx.freqs
-    for rows, label, style in ((misfit["nominal"], "nominal model", "o-"),
-                               ([{"e2": p.e2, "noise_floor": p.noise_floor} for p in s1.points],
-                                "stage 1 (free admittances)", "s--"),
-                               (misfit["updated"], "updated model", "^-")):  # fmt: skip
+    for rows, label, style in (
+        (misfit["nominal"], "nominal model", "o-"),
+        (
+            [{"e2": p.e2, "noise_floor": p.noise_floor} for p in s1.points],
+            "stage 1 (free admittances)",
+            "s--",
+        ),
+        (misfit["updated"], "updated model", "^-"),
+    ):
         ax2.semilogy(f, [r["e2"] / r["noise_floor"] for r in rows], style, ms=4, label=label)
     ax2.axhline(1.0, color="k", lw=0.8, ls=":")
     ax2.set(xlabel="frequency (Hz)", ylabel="e² / noise floor", title="CRE misfit")
@@ -291,8 +390,9 @@ def write_frf_files(folder: ResultsFolder, ctx, check) -> dict:
     return files
 
 
-def write_outputs(folder, ctx, s1, fits, check, misfit, chain, timing, reduced=None, notes=(),
-                  gains=None):  # fmt: skip
+def write_outputs(
+    folder, ctx, s1, fits, check, misfit, chain, timing, reduced=None, notes=(), gains=None
+):
     """Write every file of ``cre update``; ``update.json`` last, with the SHA-256 of
     every other file, so that a mixed folder can be told (:func:`check_files`).
     ``check``: the forward check (None when it could not be made); ``reduced``:

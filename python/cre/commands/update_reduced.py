@@ -50,8 +50,12 @@ def reduced_functional(ctx: UpdateContext) -> ReducedCreFunctional:
     static corrections for every patch of its materials."""
     fx = ctx.functional
     patches = [p for u in ctx.unknowns.values() for p in u.patches]
-    basis = build_basis(ctx.model, (float(ctx.freqs.min()), float(ctx.freqs.max())),
-                        sensors=fx.sensors, patches=patches)  # fmt: skip
+    basis = build_basis(
+        ctx.model,
+        (float(ctx.freqs.min()), float(ctx.freqs.max())),
+        sensors=fx.sensors,
+        patches=patches,
+    )
     return ReducedCreFunctional(
         ctx.model,
         fx.sensors,
@@ -120,23 +124,32 @@ def reduced_update(
         return {f"{m}{_SEP}{f.label}": f for m, fs in by_material.items() for f in fs}
 
     try:
-        done = certified_fit(functional,
-                             point.with_admittance(ctx.nominal_start(freqs[0])),
-                             fit_flat,
-                             CertifiedFitOptions(tol_e2=tol_e2, tol_pressure=tol_pressure,
-                                                 tol_parameters=tol_parameters, strict=False),
-                             starts={float(f): ctx.nominal_start(f) for f in firsts})  # fmt: skip
+        done = certified_fit(
+            functional,
+            point.with_admittance(ctx.nominal_start(freqs[0])),
+            fit_flat,
+            CertifiedFitOptions(
+                tol_e2=tol_e2,
+                tol_pressure=tol_pressure,
+                tol_parameters=tol_parameters,
+                strict=False,
+            ),
+            starts={float(f): ctx.nominal_start(f) for f in firsts},
+        )
     except EnrichmentError as exc:
         # Not a tolerance missed (that is reported, strict=False) but an
         # estimate that cannot be made: the full order is the way on.
-        raise ValueError(f"{ctx.study.path}: the reduced update cannot be certified ({exc}); "
-                         "run cre update with --full-order") from None  # fmt: skip
+        raise ValueError(
+            f"{ctx.study.path}: the reduced update cannot be certified ({exc}); "
+            "run cre update with --full-order"
+        ) from None
     s1 = done.stage1
     found = {p.frequency: p.admittance for p in s1.points}
     final = {u: (lambda f, u=u: found[float(f)][u]) for u in ctx.unknowns}
     seconds = time.perf_counter() - t0
-    check = verify(functional, point.with_admittance(final),
-                   certificate=done.certifications[-1].certificate)  # fmt: skip
+    check = verify(
+        functional, point.with_admittance(final), certificate=done.certifications[-1].certificate
+    )
     cert = done.certifications[-1].certificate
     info = {
         "basis": built | {"final_size": basis.size},
@@ -151,7 +164,7 @@ def reduced_update(
         "rounds": [
             {"basis_size": r, "worst_parameter_error": w, "enriched_at_hz": at}
             for r, w, at in done.history
-        ],  # fmt: skip
+        ],
         "full_order_check": {
             "freqs": check.freqs.tolist(),
             "e2_reduced": check.e2_reduced.tolist(),
@@ -162,10 +175,12 @@ def reduced_update(
         },
     }
     worst = float(np.max(check.e2_error))
-    echo(f"reduced basis: r = {basis.size} ({basis.n_modes} modes), "
-         f"{'certified' if info['certified'] else 'NOT certified'} to e² {tol_e2:g}, "
-         f"pressures {tol_pressure:g}, parameters {tol_parameters:g}; full-order check at "
-         f"{', '.join(f'{f:g}' for f in check.freqs)} Hz: e² within {worst:.1e}")  # fmt: skip
+    echo(
+        f"reduced basis: r = {basis.size} ({basis.n_modes} modes), "
+        f"{'certified' if info['certified'] else 'NOT certified'} to e² {tol_e2:g}, "
+        f"pressures {tol_pressure:g}, parameters {tol_parameters:g}; full-order check at "
+        f"{', '.join(f'{f:g}' for f in check.freqs)} Hz: e² within {worst:.1e}"
+    )
     return s1, _unflatten(done.fits), info
 
 

@@ -108,6 +108,7 @@ def read_updated_materials(study: Study, path: Path) -> UpdatedMaterials:
         models[material.name] = best["label"]
         if len(names) == 1 or entry.get("tied"):
             # Keys are "unknown.parameter" or "a+b.parameter" for a tied group.
-            values[material.name] = {k.rsplit(".", 1)[1]: float(v)
-                                     for k, v in best["values"].items()}  # fmt: skip
+            values[material.name] = {
+                k.rsplit(".", 1)[1]: float(v) for k, v in best["values"].items()
+            }
     return UpdatedMaterials(path, models, admittance, values, update)

@@ -70,16 +70,25 @@ def stage1_task(study: str, freqs: list[float], done: dict) -> list[Stage1Point]
     return solve_chain(worker_context(study), freqs, done)
 
 
-def forward_task(study: str, freqs: np.ndarray, admittance: dict, positions: np.ndarray,
-                 names: Sequence[str]) -> np.ndarray:  # fmt: skip
+def forward_task(
+    study: str, freqs: np.ndarray, admittance: dict, positions: np.ndarray, names: Sequence[str]
+) -> np.ndarray:
     """Model FRFs (n_freqs, n_loads, n_sensors) at ``positions`` (m) on a worker.
 
     ``admittance`` maps patches to their values at ``freqs`` (arrays), so that
     no function has to travel to the worker.
     """
     loaded, model = worker_model(study)
-    return forward_sweep(model, freqs, positions, loaded.load_cases(), admittance, names,
-                         chunk=len(freqs), openings=loaded.openings).values  # fmt: skip
+    return forward_sweep(
+        model,
+        freqs,
+        positions,
+        loaded.load_cases(),
+        admittance,
+        names,
+        chunk=len(freqs),
+        openings=loaded.openings,
+    ).values
 
 
 def worker_problem(study: str, projected=None):
@@ -88,8 +97,7 @@ def worker_problem(study: str, projected=None):
     key = (_key(study), None if projected is None else projected.token)
     if key not in _PROBLEMS:
         loaded, model = worker_model(study)
-        pb, state, _ = problem_from_study(loaded, reduced=False, model=model,
-                                          projected=projected)  # fmt: skip
+        pb, state, _ = problem_from_study(loaded, reduced=False, model=model, projected=projected)
         _PROBLEMS[key] = (pb, state)
     return _PROBLEMS[key][0]
 
@@ -107,8 +115,9 @@ def init_process(study: str, numerics: Numerics, threads: int, parent: int) -> N
     worker_model(study)
 
 
-def remember(study_path: str, study: Study, model: AcousticModel,
-             ctx: UpdateContext | None = None) -> None:  # fmt: skip
+def remember(
+    study_path: str, study: Study, model: AcousticModel, ctx: UpdateContext | None = None
+) -> None:
     """Keep the study, its model and update context already built in this process."""
     _MODELS[_key(study_path)] = (study, model)
     if ctx is not None:

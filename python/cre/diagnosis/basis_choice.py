@@ -153,9 +153,18 @@ def _timed_reduced(r: int, n_patches: int, n_sensors: int, n_loads: int) -> floa
     for _ in range(3):
         t0 = time.perf_counter()
         _core.reduced_path_c(
-            matrices, coefficients, loads, sensors, less_reliable, measured,
-            np.ones(n_sensors), 1.0, forms, float(order), 100.0,
-        )  # fmt: skip
+            matrices,
+            coefficients,
+            loads,
+            sensors,
+            less_reliable,
+            measured,
+            np.ones(n_sensors),
+            1.0,
+            forms,
+            float(order),
+            100.0,
+        )
         times.append(time.perf_counter() - t0)
     return min(times) * (r / order) ** 3 * (1 + REDUCED_PYTHON_SHARE)
 

@@ -62,8 +62,9 @@ def model_frf(problem: Problem, state: ModelState, gains: np.ndarray | None = No
     out = np.zeros(problem.measured.shape, dtype=complex)
     for i, f in enumerate(problem.freqs):
         adm = {p: a for p, a in zip(names, state.admittance[i], strict=True) if a != 0}
-        h = frequency_response(fx.model, [f], fx.sensors, fx.load_cases, adm,
-                               sound_speed=state.sound_speed[i]).values[0]  # fmt: skip
+        h = frequency_response(
+            fx.model, [f], fx.sensors, fx.load_cases, adm, sound_speed=state.sound_speed[i]
+        ).values[0]
         g = state.load_gain[i] if gains is None else state.load_gain[i] * gains[i]
         out[i] = h * g[:, None]
     return out
@@ -77,5 +78,11 @@ def compare(problem: Problem, state: ModelState) -> Comparison:
     h = model_frf(problem, state, gains)
     w = problem.functional.weights
     misfit = (np.abs(h - problem.measured) ** 2 * w).mean(axis=1)
-    return Comparison(problem.freqs, problem.measured, h, misfit, ev.e2 / ev.floor,
-                      accumulated_error(problem.freqs, problem.measured, h))  # fmt: skip
+    return Comparison(
+        problem.freqs,
+        problem.measured,
+        h,
+        misfit,
+        ev.e2 / ev.floor,
+        accumulated_error(problem.freqs, problem.measured, h),
+    )

@@ -25,8 +25,16 @@ from cre.diagnosis.problem import ModelState, Problem
 from cre.diagnosis.settings import Resolution
 
 #: Effect names of the diagnosis.json contract.
-EFFECT_KINDS = ("absorber", "admittance_model", "panel", "leak", "sound_speed", "bulk_damping",
-                "source_gain", "sensor_position")  # fmt: skip
+EFFECT_KINDS = (
+    "absorber",
+    "admittance_model",
+    "panel",
+    "leak",
+    "sound_speed",
+    "bulk_damping",
+    "source_gain",
+    "sensor_position",
+)
 
 #: Reference temperature of the ideal-gas sound speed c = 331.3 sqrt(T/273.15), K.
 _KELVIN = 273.15
@@ -161,15 +169,19 @@ class Effect:
 
     def describe(self, values: dict[str, float]) -> str:
         """The fitted effect in words."""
-        text = ", ".join(f"{k} = {_fmt(v)} {p.unit}".rstrip() for (k, v), p in
-                         zip(values.items(), self.parameters, strict=True))  # fmt: skip
+        text = ", ".join(
+            f"{k} = {_fmt(v)} {p.unit}".rstrip()
+            for (k, v), p in zip(values.items(), self.parameters, strict=True)
+        )
         return f"{self.label} ({text})"
 
     def api_call(self, values: dict[str, float]) -> str:
         """The Python call that adds this effect (values to the digits the study form has)."""
         args = f"{self.target!r}, " if self.target else ""
-        return (f"history.add(cre.diagnosis.{type(self).__name__}({args.rstrip(', ')}), "
-                f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
+        return (
+            f"history.add(cre.diagnosis.{type(self).__name__}({args.rstrip(', ')}), "
+            f"{ {k: number(v) for k, v in values.items()} })"
+        )
 
 
 def _fmt(v: float) -> str:
@@ -219,9 +231,16 @@ class SoundSpeed(Effect):
 
     def __init__(self, lowest: float = -20.0, highest: float = 40.0):
         self.parameters = (
-            EffectParameter("temperature_change", "K", 0.0, lowest, highest, scale=10.0,
-                            description="air temperature minus the model's"),
-        )  # fmt: skip
+            EffectParameter(
+                "temperature_change",
+                "K",
+                0.0,
+                lowest,
+                highest,
+                scale=10.0,
+                description="air temperature minus the model's",
+            ),
+        )
 
     def _t0(self, problem: Problem) -> float:
         c0 = problem.model.fluid.sound_speed
@@ -275,9 +294,16 @@ class BulkDamping(Effect):
 
     def __init__(self):
         self.parameters = (
-            EffectParameter("loss_factor", "", 0.0, 0.0, 0.5, scale=0.01,
-                            description="loss factor η of the bulk modulus"),
-        )  # fmt: skip
+            EffectParameter(
+                "loss_factor",
+                "",
+                0.0,
+                0.0,
+                0.5,
+                scale=0.01,
+                description="loss factor η of the bulk modulus",
+            ),
+        )
 
     def apply(self, problem, state, x):
         root = np.sqrt(1.0 + 1j * x[0])
@@ -322,8 +348,9 @@ class SourceGain(Effect):
         d = np.zeros((n_f, n_l, self.n_params), dtype=complex)
         for load in range(n_l):
             d[:, load, 2 * load] = state.load_gain[:, load] * rot[load]
-            d[:, load, 2 * load + 1] = (state.load_gain[:, load] * mu[load] * 1j * rot[load]
-                                        * np.pi / 180.0)  # fmt: skip
+            d[:, load, 2 * load + 1] = (
+                state.load_gain[:, load] * mu[load] * 1j * rot[load] * np.pi / 180.0
+            )
         new = state.copy(load_gain=state.load_gain * (mu * rot)[None, :])
         return new, StateDerivative(load_gain=d)
 
@@ -362,5 +389,7 @@ class SourceGain(Effect):
     def study_edits(self, values):
         mags = [v for k, v in values.items() if k.startswith("magnitude")]
         phs = [v for k, v in values.items() if k.startswith("phase")]
-        return [gain_edit(i, m * np.exp(1j * np.deg2rad(p)))
-                for i, (m, p) in enumerate(zip(mags, phs, strict=True))]  # fmt: skip
+        return [
+            gain_edit(i, m * np.exp(1j * np.deg2rad(p)))
+            for i, (m, p) in enumerate(zip(mags, phs, strict=True))
+        ]

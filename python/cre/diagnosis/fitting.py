@@ -225,8 +225,17 @@ def _fit_effect(
     value, _, ev, new = objective(problem, state, effect, x)
     std = _std_internal(problem, total, sol.x, value) if uncertainty else None
     new.effects = (*state.effects, effect.describe(effect.values(x)))
-    fit = Fit(effect, effect.values(x), {}, new, ev, count["n"] + 1,
-              time.perf_counter() - t0, bool(sol.success), std)  # fmt: skip
+    fit = Fit(
+        effect,
+        effect.values(x),
+        {},
+        new,
+        ev,
+        count["n"] + 1,
+        time.perf_counter() - t0,
+        bool(sol.success),
+        std,
+    )
     fit.ci95 = fit.interval(0.95)
     return fit
 

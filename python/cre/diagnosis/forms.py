@@ -114,8 +114,12 @@ def point_source_edit(excitation: int, position) -> dict:
 
 def material_edit(name: str, model: str, parameters: Mapping[str, float]) -> dict:
     """Material ``name`` with ``model`` first and these nominal parameter values."""
-    return {"op": "material", "name": name, "model": model,
-            "parameters": {k: number(v) for k, v in parameters.items()}}  # fmt: skip
+    return {
+        "op": "material",
+        "name": name,
+        "model": model,
+        "parameters": {k: number(v) for k, v in parameters.items()},
+    }
 
 
 def sensor_offset_lines(name: str, offset) -> str:
@@ -137,23 +141,35 @@ def edit_lines(edits: Sequence[Mapping]) -> str:
         elif op == "set":
             out.append(f"[{e['table']}] {toml_key(e['key'])} = {toml_value(e['value'])}")
         elif op == "add" and e["key"] == "temperature":
-            out.append(f"[fluid] temperature = the study's {e['value']:+.4g} K (or, for a fluid "
-                       "given by density and sound_speed, both for that change)")  # fmt: skip
+            out.append(
+                f"[fluid] temperature = the study's {e['value']:+.4g} K (or, for a fluid "
+                "given by density and sound_speed, both for that change)"
+            )
         elif op == "add":
-            out.append(f"[{e['table']}] {e['key']} = {toml_value(e['value'])}   (added to the "
-                       "study's value, if any)")  # fmt: skip
+            out.append(
+                f"[{e['table']}] {e['key']} = {toml_value(e['value'])}   (added to the "
+                "study's value, if any)"
+            )
         elif op == "gain":
-            out.append(f"[[excitation]] gain = {toml_value(e['value'])}   (on every source of "
-                       f"load case {e['load'] + 1}, times any gain it has)")  # fmt: skip
+            out.append(
+                f"[[excitation]] gain = {toml_value(e['value'])}   (on every source of "
+                f"load case {e['load'] + 1}, times any gain it has)"
+            )
         elif op == "offset":
-            out += ["[sensor_offsets]   # m, added to the measured positions",
-                    f"{toml_key(e['sensor'])} = {toml_value(e['value'])}"]  # fmt: skip
+            out += [
+                "[sensor_offsets]   # m, added to the measured positions",
+                f"{toml_key(e['sensor'])} = {toml_value(e['value'])}",
+            ]
         elif op == "point":
-            out.append(f"[[excitation]] point = {toml_value(e['value'])}   (excitation "
-                       f"{e['excitation'] + 1})")  # fmt: skip
+            out.append(
+                f"[[excitation]] point = {toml_value(e['value'])}   (excitation "
+                f"{e['excitation'] + 1})"
+            )
         elif op == "material":
-            out += [f"in [[material]] {e['name']!r}: models = [{toml_value(e['model'])}, ...]",
-                    f"parameters = {toml_value(e['parameters'])}"]  # fmt: skip
+            out += [
+                f"in [[material]] {e['name']!r}: models = [{toml_value(e['model'])}, ...]",
+                f"parameters = {toml_value(e['parameters'])}",
+            ]
         else:
             raise ValueError(f"unknown study edit {op!r}")
     return "\n".join(out)

@@ -186,8 +186,10 @@ class WithMaterials(Effect):
         return self.effect.hole_points(problem)
 
     def describe(self, values):
-        again = "; ".join(m.describe({p.name: values[f"{m.target}.{p.name}"]
-                                      for p in m.parameters}) for m in self.materials)  # fmt: skip
+        again = "; ".join(
+            m.describe({p.name: values[f"{m.target}.{p.name}"] for p in m.parameters})
+            for m in self.materials
+        )
         text = self.effect.describe(self.own_values(values))
         return text + (f" [materials re-fitted with it: {again}]" if again else "")
 
@@ -195,8 +197,11 @@ class WithMaterials(Effect):
         # The materials' new values need not be pasted: cre update after adding
         # the effect fits them again (cre diagnose --revise writes them).
         names = ", ".join(repr(m.target) for m in self.materials)
-        note = (f"\n# fitted together with {names} re-fitted; run cre update after adding it"
-                if self.materials else "")  # fmt: skip
+        note = (
+            f"\n# fitted together with {names} re-fitted; run cre update after adding it"
+            if self.materials
+            else ""
+        )
         return self.effect.how_to_add(self.own_values(values)) + note
 
     def study_edits(self, values):

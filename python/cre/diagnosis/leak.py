@@ -21,8 +21,7 @@ from cre.admittance.hole import (
 )
 from cre.fem.fluid import Fluid
 
-__all__ = ["END_CORRECTION", "hole_impedance", "leak_admittance",
-           "leak_admittance_and_derivative"]  # fmt: skip
+__all__ = ["END_CORRECTION", "hole_impedance", "leak_admittance", "leak_admittance_and_derivative"]
 
 
 def leak_admittance(freqs, area, length: float, patch_area: float, fluid: Fluid) -> np.ndarray:
@@ -48,8 +47,9 @@ def leak_admittance(freqs, area, length: float, patch_area: float, fluid: Fluid)
     return hole_admittance(freqs, area, length, fluid) / patch_area
 
 
-def leak_admittance_and_derivative(freqs, area: float, length: float, patch_area: float,
-                                   fluid: Fluid) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def leak_admittance_and_derivative(
+    freqs, area: float, length: float, patch_area: float, fluid: Fluid
+) -> tuple[np.ndarray, np.ndarray]:
     """Admittance and its derivative ``∂A/∂S_h`` with respect to the hole area, m/(Pa·s) per m²."""
     y, dy = hole_admittance_and_derivative(freqs, area, length, fluid)
     return y / patch_area, dy / patch_area

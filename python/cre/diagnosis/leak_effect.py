@@ -53,9 +53,10 @@ class Leak(Effect):
         #: What the scans found (points, Σe² at the best area of each), for plots.
         self.scan: dict | None = None
         self.parameters = (
-            EffectParameter("area", "m²", 1e-3, 1e-6, 0.05, log=True,
-                            description="area of the hole"),
-        )  # fmt: skip
+            EffectParameter(
+                "area", "m²", 1e-3, 1e-6, 0.05, log=True, description="area of the hole"
+            ),
+        )
         self._area_start: float | None = None
 
     @property
@@ -96,15 +97,19 @@ class Leak(Effect):
         history = []
         for stage, radius in enumerate((None, 1.5 * spacing, 0.6 * spacing)):
             if radius is not None:
-                points = points_near(model.mesh, self.target, best_x, radius,
-                                     REFINE_LEVELS[stage - 1])  # fmt: skip
+                points = points_near(
+                    model.mesh, self.target, best_x, radius, REFINE_LEVELS[stage - 1]
+                )
             e2 = scan_holes(problem, state, points, SCAN_AREAS, self.length)
             k, j = np.unravel_index(int(np.argmin(e2)), e2.shape)
             history.append((points, e2.min(axis=1)))
             if e2[k, j] < best_e:
                 best_x, best_e, best_area = points[k], float(e2[k, j]), float(SCAN_AREAS[j])
-        self.scan = {"points": [h[0] for h in history], "e2": [h[1] for h in history],
-                     "spacing": spacing}  # fmt: skip
+        self.scan = {
+            "points": [h[0] for h in history],
+            "e2": [h[1] for h in history],
+            "spacing": spacing,
+        }
         return self.located(best_x, best_area)
 
     def hole_points(self, problem):
@@ -121,8 +126,9 @@ class Leak(Effect):
 
     def apply(self, problem, state, x):
         self._check_located()
-        y, dy = hole_admittance_and_derivative(problem.freqs, x[0], self.length,
-                                               problem.model.fluid)  # fmt: skip
+        y, dy = hole_admittance_and_derivative(
+            problem.freqs, x[0], self.length, problem.model.fluid
+        )
         # After a temperature change the hole carries the density ratio too.
         g = state.density_ratio
         new = state.with_point(self.position[: problem.model.dim], y * g)
@@ -145,8 +151,10 @@ class Leak(Effect):
         area = values["area"]
         radius = np.sqrt(area / np.pi) * 1e3
         where = f" at {self._where()}" if self.position is not None else ""
-        return (f"{self.label}{where} (area = {area:.4g} m², one hole of radius {radius:.3g} mm "
-                f"through {self.length * 1e3:g} mm of wall)")  # fmt: skip
+        return (
+            f"{self.label}{where} (area = {area:.4g} m², one hole of radius {radius:.3g} mm "
+            f"through {self.length * 1e3:g} mm of wall)"
+        )
 
     def study_edits(self, values) -> list[dict]:
         self._check_located()
@@ -161,5 +169,7 @@ class Leak(Effect):
             if self.position is None
             else f", position={tuple(round(v, 5) for v in self.position)}"
         )
-        return (f"history.add(cre.diagnosis.Leak({self.target!r}, length={self.length:g}{where}), "
-                f"{{'area': {values['area']:.6g}}})")  # fmt: skip
+        return (
+            f"history.add(cre.diagnosis.Leak({self.target!r}, length={self.length:g}{where}), "
+            f"{{'area': {values['area']:.6g}}})"
+        )

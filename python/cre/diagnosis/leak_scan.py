@@ -43,8 +43,9 @@ def _less_reliable_mass(problem: Problem) -> sp.csr_matrix:
     return problem.cache[key]
 
 
-def scan_holes(problem: Problem, state: ModelState, points: np.ndarray, areas: np.ndarray,
-               length: float) -> np.ndarray:  # fmt: skip
+def scan_holes(
+    problem: Problem, state: ModelState, points: np.ndarray, areas: np.ndarray, length: float
+) -> np.ndarray:
     """``Σ_f e²`` of ``state`` with one more hole at each point and of each area.
 
     Parameters
@@ -93,8 +94,9 @@ def _scan_frequency(problem, state, i, pts, areas, length) -> np.ndarray:
     rows = model.sensor_operator(pts, what="hole")
     rhs = np.hstack([loads, pi.T.toarray(), rows.T.toarray()])
     admittance = dict(zip(model.patch_names, state.admittance[i], strict=True))
-    x = model.solve(f, rhs, admittance, sound_speed=state.sound_speed[i],
-                    **problem.point_arguments(i, state))  # fmt: skip
+    x = model.solve(
+        f, rhs, admittance, sound_speed=state.sound_speed[i], **problem.point_arguments(i, state)
+    )
     x0, gp, u = x[:, :nl], x[:, nl : nl + ns], x[:, nl + ns :]
     b_l = _less_reliable_mass(problem)
     bu, bgp = b_l @ u, b_l @ gp
@@ -111,13 +113,18 @@ def _scan_frequency(problem, state, i, pts, areas, length) -> np.ndarray:
     # p0' (k, a, ns, nl) and T' (k, a, ns, ns)
     p0n = p0[None, None] - c[..., None, None] * (q[:, None, :, None] * nx0[:, None, None, :])
     cw_q = c[..., None, None] * (w[:, None, :, None] * q[:, None, None, :])
-    tn = (t[None, None] - cw_q - np.conj(np.swapaxes(cw_q, -1, -2))
-          + (np.abs(c) ** 2 * beta_u[:, None])[..., None, None]
-          * (q.conj()[:, None, :, None] * q[:, None, None, :]))  # fmt: skip
+    tn = (
+        t[None, None]
+        - cw_q
+        - np.conj(np.swapaxes(cw_q, -1, -2))
+        + (np.abs(c) ** 2 * beta_u[:, None])[..., None, None]
+        * (q.conj()[:, None, :, None] * q[:, None, None, :])
+    )
     s_new = np.conj(tn)
     beta = fx.beta
-    a_mat = np.diag(1.0 / weights)[None, None] + 0.5 * beta * (s_new + np.conj(
-        np.swapaxes(s_new, -1, -2)))  # fmt: skip
+    a_mat = np.diag(1.0 / weights)[None, None] + 0.5 * beta * (
+        s_new + np.conj(np.swapaxes(s_new, -1, -2))
+    )
     m = meas.T  # (ns, nl)
     g = np.ones(p0n.shape[:2] + (nl,), dtype=complex)
     if free:

@@ -108,10 +108,18 @@ def all_walls_functional(functional: CreFunctional) -> CreFunctional:
     kind, extra = CreFunctional, {}
     if isinstance(functional, ReducedCreFunctional):
         kind, extra = ReducedCreFunctional, {"basis": functional.basis}
-    out = kind(functional.model, functional.sensors, functional.load_cases, functional.materials,
-                sigma=1.0 / np.sqrt(functional.weights), r=functional.r,
-                less_reliable="all", sensor_names=functional.sensor_names,
-                free_gain=functional.free_gain, **extra)  # fmt: skip
+    out = kind(
+        functional.model,
+        functional.sensors,
+        functional.load_cases,
+        functional.materials,
+        sigma=1.0 / np.sqrt(functional.weights),
+        r=functional.r,
+        less_reliable="all",
+        sensor_names=functional.sensor_names,
+        free_gain=functional.free_gain,
+        **extra,
+    )
     out.data_level = dict(functional.data_level)
     return out
 

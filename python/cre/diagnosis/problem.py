@@ -224,14 +224,23 @@ class Problem:
             return
         for i, f in enumerate(self.freqs):
             fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
-            fx.set_data_level(f, self.measured[i], {}, fixed=fixed,
-                              sound_speed=state.sound_speed[i],
-                              **self.point_arguments(i, state))  # fmt: skip
+            fx.set_data_level(
+                f,
+                self.measured[i],
+                {},
+                fixed=fixed,
+                sound_speed=state.sound_speed[i],
+                **self.point_arguments(i, state),
+            )
 
     def evaluate_at(
-        self, i: int, state: ModelState, fields: bool = False, densities: bool = False,
+        self,
+        i: int,
+        state: ModelState,
+        fields: bool = False,
+        densities: bool = False,
         functional: CreFunctional | None = None,
-    ) -> CreResult:  # fmt: skip
+    ) -> CreResult:
         """The CRE of ``state`` at the ``i``-th frequency."""
         fx = functional or self.functional_for(state)
         self.evaluations += 1
@@ -256,15 +265,22 @@ class Problem:
         """
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return CreFunctional.evaluate(
-            self.functional_for(state), self.freqs[i], self.measured[i], {}, fixed=fixed,
-            sound_speed=state.sound_speed[i], load_gain=state.load_gain[i],
+            self.functional_for(state),
+            self.freqs[i],
+            self.measured[i],
+            {},
+            fixed=fixed,
+            sound_speed=state.sound_speed[i],
+            load_gain=state.load_gain[i],
             **self.point_arguments(i, state),
-        )  # fmt: skip
+        )
 
     def point_arguments(self, i: int, state: ModelState) -> dict:
         """The state's point admittances at the ``i``-th frequency, as evaluate takes them."""
-        return {"points": state.points.reshape(-1, self.model.dim),
-                "point_admittance": state.point_admittance[i]}  # fmt: skip
+        return {
+            "points": state.points.reshape(-1, self.model.dim),
+            "point_admittance": state.point_admittance[i],
+        }
 
     def cover_points(self, points: np.ndarray) -> None:
         """Give a reduced basis the static corrections of holes at ``points`` (m)

@@ -88,8 +88,13 @@ def patch_centroid(model, patch: str) -> np.ndarray:
     return centres.T @ areas / max(areas.sum(), 1e-300)
 
 
-def wall_figure(model, values: Mapping[str, np.ndarray], title: str = "",
-                label: str = "error density (e² per m²)", log: bool = True):  # fmt: skip
+def wall_figure(
+    model,
+    values: Mapping[str, np.ndarray],
+    title: str = "",
+    label: str = "error density (e² per m²)",
+    log: bool = True,
+):
     """A figure of the walls, one colour per boundary facet.
 
     Parameters

@@ -99,8 +99,9 @@ def candidate_dict(c) -> dict:
     return out
 
 
-def diagnosis_dict(suggestion: Suggestion, localization: Localization | None,
-                   noise_known: bool = True) -> dict:  # fmt: skip
+def diagnosis_dict(
+    suggestion: Suggestion, localization: Localization | None, noise_known: bool = True
+) -> dict:
     """The contract dictionary of a suggestion and a localization."""
     floor = suggestion.baseline.total_floor
     loc = localization

@@ -51,8 +51,12 @@ class RevisionHistory:
     def current(self) -> Revision:
         return self.revisions[-1]
 
-    def add(self, effect: Effect | Fit | object, values: Mapping[str, float] | None = None,
-            name: str | None = None) -> Revision:  # fmt: skip
+    def add(
+        self,
+        effect: Effect | Fit | object,
+        values: Mapping[str, float] | None = None,
+        name: str | None = None,
+    ) -> Revision:
         """Add an effect: a fitted one (a :class:`Fit` or a suggest ``Candidate``), an
         effect with given values, or an effect to fit now (``values=None``)."""
         fit = getattr(effect, "fit", effect)
@@ -87,21 +91,34 @@ class RevisionHistory:
                     if j != k:
                         state, _ = eff.apply(self.problem, state, eff.vector(vals))
                 eff, vals = added[k]
-                f = fit_effect(self.problem, state, eff, starts=[eff.vector(vals)],
-                               uncertainty=False)  # fmt: skip
+                f = fit_effect(
+                    self.problem, state, eff, starts=[eff.vector(vals)], uncertainty=False
+                )
                 added[k] = (eff, dict(f.values))
         state = base
         for eff, vals in added:
             state, _ = eff.apply(self.problem, state, eff.vector(vals))
         state.effects = tuple(eff.describe(vals) for eff, vals in added)
-        rev = Revision(name, state, self.problem.evaluate(state), None,
-                       {eff.label: vals for eff, vals in added})  # fmt: skip
+        rev = Revision(
+            name,
+            state,
+            self.problem.evaluate(state),
+            None,
+            {eff.label: vals for eff, vals in added},
+        )
         self.revisions.append(rev)
         return rev
 
     def table(self) -> list[dict]:
-        return [{"revision": k, "name": r.name, "normalized": r.normalized,
-                 "parameters": r.values or {}} for k, r in enumerate(self.revisions)]  # fmt: skip
+        return [
+            {
+                "revision": k,
+                "name": r.name,
+                "normalized": r.normalized,
+                "parameters": r.values or {},
+            }
+            for k, r in enumerate(self.revisions)
+        ]
 
     def figure(self):
         """Misfit per revision and ``e²/floor`` per frequency of every revision."""

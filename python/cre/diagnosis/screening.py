@@ -56,8 +56,9 @@ def _parabola_drop(e0: float, slope2: float, e_t: float, t: float) -> float:
     return float(min(max(slope2**2 / (4 * q), linear), e0))
 
 
-def screen_walls(problem: Problem, state: ModelState, base: Evaluation,
-                 families: dict[str, Sequence[str]]) -> list[Screen]:  # fmt: skip
+def screen_walls(
+    problem: Problem, state: ModelState, base: Evaluation, families: dict[str, Sequence[str]]
+) -> list[Screen]:
     """Predicted drop for a free admittance on each family of patches (per frequency)."""
     rho_c = problem.rho_c
     out = []
@@ -108,8 +109,7 @@ def screen_effect(problem: Problem, state: ModelState, effect: Effect) -> Screen
     u = u0 + t * d
     x = np.array([p.to_physical(v) for p, v in zip(params, u, strict=True)])
     e_t = objective(problem, state, effect, x)[0]
-    return Screen(effect.label, (), float(np.linalg.norm(gu)),
-                  _parabola_drop(e0, slope2, e_t, t))  # fmt: skip
+    return Screen(effect.label, (), float(np.linalg.norm(gu)), _parabola_drop(e0, slope2, e_t, t))
 
 
 def screen_smooth(

@@ -189,8 +189,9 @@ def suggest(
     say("screening", 0, 0)
     found = screen(problem, state, material_models, n_targets, effects, build_ups, runner)
     fitted = fit_candidates(problem, state, found, refit, runner, say)
-    ranked = rank_candidates(problem, state, found, fitted, resolution, pairs, min_evidence,
-                             n_targets, runner, say)  # fmt: skip
+    ranked = rank_candidates(
+        problem, state, found, fitted, resolution, pairs, min_evidence, n_targets, runner, say
+    )
     rounds = check_candidates(problem, ranked, check_rounds, say)
     for c in ranked.candidates[:n_uncertain]:
         add_uncertainty(problem, state, c.fit)
@@ -242,8 +243,17 @@ def screen(
     of every target and the candidates worth fitting (arguments as in :func:`suggest`)."""
     found = Screening(problem.evaluate(state), [])
     if effects is None:
-        effects = screened(problem, state, found.base, material_models or {}, n_targets,
-                           found.screens, found.walls, runner, found.seeds)  # fmt: skip
+        effects = screened(
+            problem,
+            state,
+            found.base,
+            material_models or {},
+            n_targets,
+            found.screens,
+            found.walls,
+            runner,
+            found.seeds,
+        )
         effects += list(build_ups)
     found.effects = list(effects)
     return found
@@ -320,8 +330,9 @@ def rank_candidates(
 ) -> Ranking:
     """Step 3: rank the fits and, with ``pairs``, add the pairs of effects fitted when
     no single one reaches the noise (arguments as in :func:`suggest`)."""
-    ranked = Ranking(problem, state, found.base, fitted.null, fitted.fits,
-                     resolution or Resolution())  # fmt: skip
+    ranked = Ranking(
+        problem, state, found.base, fitted.null, fitted.fits, resolution or Resolution()
+    )
     if pairs and fitted.effects:
         say("pairs", 0, 0)
         extra = second_round(

@@ -47,16 +47,23 @@ class FitTask:
 
 #: ``runner(problem, state, tasks, done)``: the fits of ``tasks`` in their order,
 #: calling ``done(i, fit)`` as each one finishes.
-FitRunner = Callable[[Problem, ModelState, Sequence[FitTask], Callable[[int, Fit], None]],
-                     list[Fit]]  # fmt: skip
+FitRunner = Callable[
+    [Problem, ModelState, Sequence[FitTask], Callable[[int, Fit], None]], list[Fit]
+]
 
 
 def run_fit(problem: Problem, state: ModelState, task: FitTask) -> Fit:
     """Fit one task on ``problem`` (after installing its seeds in the problem's cache)."""
     for patches, a in task.seeds.items():
         problem.cache[smooth_key(patches, state)] = np.asarray(a)
-    return fit_effect(problem, state, task.effect, starts=task.starts,
-                      max_iterations=task.max_iterations, uncertainty=False)  # fmt: skip
+    return fit_effect(
+        problem,
+        state,
+        task.effect,
+        starts=task.starts,
+        max_iterations=task.max_iterations,
+        uncertainty=False,
+    )
 
 
 def moves_points(effect: Effect) -> bool:

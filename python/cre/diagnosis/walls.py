@@ -34,9 +34,16 @@ def _from_model_parameter(p, overrides: Mapping[str, tuple] | None = None) -> Ef
         lo, hi = overrides[p.name]
     positive = lo > 0 or p.lower_open
     lo = lo if lo > 0 else (1e-6 * hi if positive else lo)
-    return EffectParameter(p.name, p.unit, float(np.clip(p.default, lo, hi)), lo, hi,
-                           log=bool(positive), scale=max(abs(p.default), 1e-12),
-                           description=p.description)  # fmt: skip
+    return EffectParameter(
+        p.name,
+        p.unit,
+        float(np.clip(p.default, lo, hi)),
+        lo,
+        hi,
+        log=bool(positive),
+        scale=max(abs(p.default), 1e-12),
+        description=p.description,
+    )
 
 
 class WallEffect(Effect):
@@ -168,8 +175,9 @@ class ModelWall(WallEffect):
             table["thickness"] = {p: number(v) for p, v in thick.items()}
         if "air_gap_thickness" in fixed:
             table["air_gap"] = number(fixed["air_gap_thickness"])
-        free = {k: number(v) for k, v in values.items()
-                if k not in ("thickness", "air_gap_thickness")}  # fmt: skip
+        free = {
+            k: number(v) for k, v in values.items() if k not in ("thickness", "air_gap_thickness")
+        }
         if free:
             table["parameters"] = free
         return table
@@ -194,8 +202,12 @@ class Absorber(ModelWall):
 
     kind = "absorber"
 
-    def __init__(self, patch: str, model: str | AdmittanceModel = "miki",
-                 fixed: Mapping[str, float] | None = None):  # fmt: skip
+    def __init__(
+        self,
+        patch: str,
+        model: str | AdmittanceModel = "miki",
+        fixed: Mapping[str, float] | None = None,
+    ):
         m = get_model(model) if isinstance(model, str) else model
         if fixed:
             m = m.fix(**fixed)
@@ -243,8 +255,10 @@ class AdmittanceModelFor(ModelWall):
         return [material_edit(self.target, self.model_name, free)]
 
     def api_call(self, values):
-        return (f"history.add(cre.diagnosis.AdmittanceModelFor({self.target!r}, models), "
-                f"{ {k: number(v) for k, v in values.items()} })")  # fmt: skip
+        return (
+            f"history.add(cre.diagnosis.AdmittanceModelFor({self.target!r}, models), "
+            f"{ {k: number(v) for k, v in values.items()} })"
+        )
 
     def relative_size(self, problem, state, values, resolution):
         # How far the new law moves the material's admittance from what it is.
@@ -273,9 +287,10 @@ class SpreadLeak(WallEffect):
         self.patches = (patch,)
         self.length = float(length)
         self.parameters = (
-            EffectParameter("area", "m²", 1e-3, 1e-6, 0.05, log=True,
-                            description="area of the hole"),
-        )  # fmt: skip
+            EffectParameter(
+                "area", "m²", 1e-3, 1e-6, 0.05, log=True, description="area of the hole"
+            ),
+        )
 
     @property
     def label(self) -> str:
@@ -283,16 +298,19 @@ class SpreadLeak(WallEffect):
 
     def admittance(self, problem, x):
         s = problem.model.patch_area(self.target)
-        a, da = leak_admittance_and_derivative(problem.freqs, x[0], self.length, s,
-                                               problem.model.fluid)  # fmt: skip
+        a, da = leak_admittance_and_derivative(
+            problem.freqs, x[0], self.length, s, problem.model.fluid
+        )
         return a[:, None], da[:, None, None]
 
     def study_edits(self, values):
         return [leak_edit(self.target, values["area"], self.length)]
 
     def api_call(self, values):
-        return (f"history.add(cre.diagnosis.SpreadLeak({self.target!r}, length={self.length:g}),"
-                f" {{'area': {number(values['area'])!r}}})")  # fmt: skip
+        return (
+            f"history.add(cre.diagnosis.SpreadLeak({self.target!r}, length={self.length:g}),"
+            f" {{'area': {number(values['area'])!r}}})"
+        )
 
 
 class SmoothWall(WallEffect):
@@ -316,8 +334,9 @@ class SmoothWall(WallEffect):
         self.base = None if base is None else np.asarray(base, dtype=complex)
         self.parameters = tuple(
             EffectParameter(f"{part}{b}", "", 0.0, -20.0, 20.0, scale=0.05)
-            for b in range(3) for part in ("re", "im")
-        )  # fmt: skip
+            for b in range(3)
+            for part in ("re", "im")
+        )
 
     def applicable(self, problem, state):
         # Any undriven wall: a rigid one gets a law, a material's is corrected.

@@ -80,8 +80,7 @@ def grid_points(mesh: MeshData, patch: str, spacing: float) -> np.ndarray:
     return centroids[np.sort(order[first])]
 
 
-def points_near(mesh: MeshData, patch: str, centre, radius: float,
-                level: int = 3) -> np.ndarray:  # fmt: skip
+def points_near(mesh: MeshData, patch: str, centre, radius: float, level: int = 3) -> np.ndarray:
     """Points on the facets of ``patch`` within ``radius`` (m) of ``centre``.
 
     A barycentric lattice of at least ``level`` steps per edge on every facet
@@ -97,8 +96,7 @@ def points_near(mesh: MeshData, patch: str, centre, radius: float,
     k = tri.shape[1]  # vertices per facet: 3 (triangle) or 2 (segment)
     edge = max(np.linalg.norm(tri[:, i] - tri[:, (i + 1) % k], axis=1).max() for i in range(k))
     level = int(min(max(level, np.ceil(2.0 * edge / radius)), 24))
-    grid = [np.array(c) / level for c in np.ndindex(*(level + 1,) * (k - 1))
-            if sum(c) <= level]  # fmt: skip
+    grid = [np.array(c) / level for c in np.ndindex(*(level + 1,) * (k - 1)) if sum(c) <= level]
     weights = np.array([np.concatenate([c, [1.0 - c.sum()]]) for c in grid])  # (m, k)
     pts = np.einsum("mk,fkd->fmd", weights, tri).reshape(-1, mesh.dim)
     pts = np.vstack([x[None], pts[np.linalg.norm(pts - x, axis=1) <= radius]])

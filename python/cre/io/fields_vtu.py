@@ -38,8 +38,14 @@ def pressure_field(
     load = 1j * omega * model.fluid.density * load_distribution(model, [case])[0]
     walls = {p: v[0] for p, v in opening_walls(model, openings, [frequency]).items()}
     points, y = point_openings(model, openings, [frequency])
-    return model.solve(frequency, load, {**walls, **(admittance or {})}, sound_speed=sound_speed,
-                       points=points, point_admittance=y[0])  # fmt: skip
+    return model.solve(
+        frequency,
+        load,
+        {**walls, **(admittance or {})},
+        sound_speed=sound_speed,
+        points=points,
+        point_admittance=y[0],
+    )
 
 
 def write_pressure_vtu(model: AcousticModel, path: str | Path, fields: Mapping[str, np.ndarray]):

@@ -48,8 +48,18 @@ def forward_sweep(
         values = {p: _part(v, len(freqs), part) for p, v in (admittance or {}).items()}
         values = {**opening_walls(model, openings, block), **values}
         points, y = point_openings(model, openings, block)
-        parts.append(frequency_response(model, block, sensors, excitation, values, sensor_names,
-                                        points=points, point_admittance=y))  # fmt: skip
+        parts.append(
+            frequency_response(
+                model,
+                block,
+                sensors,
+                excitation,
+                values,
+                sensor_names,
+                points=points,
+                point_admittance=y,
+            )
+        )
         if advance is not None:
             advance(len(block))
     first = parts[0]
@@ -76,9 +86,14 @@ def as_measurements(
     full = np.zeros((len(response.sensors), 3))
     full[:, : np.shape(positions)[1]] = positions
     return Measurements(
-        response.freqs, response.values, tuple(response.sensors), full, tuple(references),
-        source=source, denominators=None if denominators is None else tuple(denominators),
-    )  # fmt: skip
+        response.freqs,
+        response.values,
+        tuple(response.sensors),
+        full,
+        tuple(references),
+        source=source,
+        denominators=None if denominators is None else tuple(denominators),
+    )
 
 
 def plot_levels(
@@ -110,8 +125,9 @@ def plot_levels(
     names = first.sensors[:max_sensors]
     cols = min(3, len(names))
     rows = -(-len(names) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False,
-                             sharex=True)  # fmt: skip
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False, sharex=True
+    )
     for ax, name in zip(axes.flat, names, strict=False):
         for label, data in curves.items():
             s = data.sensors.index(name)
@@ -121,9 +137,13 @@ def plot_levels(
         if measured is not None and name in measured.sensors:
             s = measured.sensors.index(name)
             for r, ref in enumerate(measured.references):
-                ax.plot(measured.freqs, _db(measured.frf[:, r, s]), "k.", ms=3,
-                        label="measured" + (f", ref {ref}" if len(measured.references) > 1
-                                            else ""))  # fmt: skip
+                ax.plot(
+                    measured.freqs,
+                    _db(measured.frf[:, r, s]),
+                    "k.",
+                    ms=3,
+                    label="measured" + (f", ref {ref}" if len(measured.references) > 1 else ""),
+                )
         ax.set_title(f"sensor {name}", fontsize=9)
         ax.grid(True, alpha=0.3)
     for ax in axes.flat[len(names) :]:

@@ -106,8 +106,9 @@ class _Pair:
             g = np.real(np.einsum("flpk,flpj->pkj", j.conj(), j))
             return q, b, g
 
-        q_t, b_t, g_t = (x.sum(axis=0) for x in parts(vt)) if chosen else (
-            0.0, np.zeros(k), np.zeros((k, k)))  # fmt: skip
+        q_t, b_t, g_t = (
+            (x.sum(axis=0) for x in parts(vt)) if chosen else (0.0, np.zeros(k), np.zeros((k, k)))
+        )
         q_c, b_c, g_c = parts(inn)
         reg = PRIOR * np.eye(k)
         base = float(q_t - b_t @ np.linalg.solve(g_t + reg, b_t))
@@ -120,9 +121,15 @@ class _Pair:
         return base, lam
 
 
-def plan_discrimination(problem: PlanProblem, hypotheses: list[Hypothesis], n: int,
-                        information: str = "cre", n_random: int = 20, seed: int = 0,
-                        check: bool = True) -> DiscriminationPlan:  # fmt: skip
+def plan_discrimination(
+    problem: PlanProblem,
+    hypotheses: list[Hypothesis],
+    n: int,
+    information: str = "cre",
+    n_random: int = 20,
+    seed: int = 0,
+    check: bool = True,
+) -> DiscriminationPlan:
     """Choose ``n`` microphones, beside the kept ones, that tell ``hypotheses`` apart.
 
     Parameters
@@ -168,14 +175,14 @@ def _plan(problem, hypotheses, n, information, n_random, seed, check):
         t1 = time.perf_counter()
         sampled = {}
         for pair, rival in rivals.items():
-            sampled[pair] = problem.response.sample(freqs, rival.state, rival.derivative,
-                                                    model_error=cre)  # fmt: skip
+            sampled[pair] = problem.response.sample(
+                freqs, rival.state, rival.derivative, model_error=cre
+            )
         pairs = {names[p]: _Pair(truths[p[0]], sampled[p], sigma, beta) for p in order}
         seconds["sensitivities"] += time.perf_counter() - t1
         evaluate, value_of, gains_of = _criterion(pairs)
         t1 = time.perf_counter()
-        sel = select(n, list(problem.kept_index), list(problem.candidate_index), value_of,
-                     gains_of)  # fmt: skip
+        sel = select(n, list(problem.kept_index), list(problem.candidate_index), value_of, gains_of)
         seconds["selection"] = seconds.get("selection", 0.0) + time.perf_counter() - t1
         rows = [*problem.kept_index, *sel.chosen]
         rounds.append({"positions": [int(i) for i in sel.chosen], "predicted": value_of(rows)})
@@ -204,10 +211,24 @@ def _plan(problem, hypotheses, n, information, n_random, seed, check):
         random.append(tables[-1]["minimum"])
     if tables:
         separation["random"] = {k: float(np.median([t[k] for t in tables])) for k in tables[0]}
-    new = Positions(tuple(f"plan{i + 1}" for i in range(n)), problem.points[sel.chosen],
-                    sigma[sel.chosen], "cre plan")  # fmt: skip
-    out = DiscriminationPlan(new, problem.kept, [h.label for h in hypotheses], sel, information,
-                             separation, cre_sep, random, rounds, seconds)  # fmt: skip
+    new = Positions(
+        tuple(f"plan{i + 1}" for i in range(n)),
+        problem.points[sel.chosen],
+        sigma[sel.chosen],
+        "cre plan",
+    )
+    out = DiscriminationPlan(
+        new,
+        problem.kept,
+        [h.label for h in hypotheses],
+        sel,
+        information,
+        separation,
+        cre_sep,
+        random,
+        rounds,
+        seconds,
+    )
     seconds["total"] = time.perf_counter() - t0
     return out
 
@@ -262,8 +283,13 @@ def cre_separation(
     for a, b in order:
         pb = Problem(fx, problem.freqs, data[a], noise_known=True)
         start = rivals[(a, b)]
-        fit = fit_effect(pb, problem.state.copy(), start.effect,
-                         starts=[start.effect.vector(start.values)], uncertainty=False)  # fmt: skip
+        fit = fit_effect(
+            pb,
+            problem.state.copy(),
+            start.effect,
+            starts=[start.effect.vector(start.values)],
+            uncertainty=False,
+        )
         out[f"{hypotheses[a].label} | {hypotheses[b].label}"] = float(fit.total / fx.beta)
         values[(a, b)] = fit.values
     out["minimum"] = min(out.values())

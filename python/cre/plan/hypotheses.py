@@ -65,8 +65,10 @@ def effect_of(kind: str, target: str | None, patches) -> Effect:
     """
     if kind in WALL_EFFECTS:
         if target not in patches:
-            raise HypothesisError(f"{kind} on {target!r}: the mesh has no patch {target!r}; its "
-                                  f"patches are {', '.join(patches)}")  # fmt: skip
+            raise HypothesisError(
+                f"{kind} on {target!r}: the mesh has no patch {target!r}; its "
+                f"patches are {', '.join(patches)}"
+            )
         return WALL_EFFECTS[kind](target)
     if kind in CAVITY_EFFECTS:
         return CAVITY_EFFECTS[kind]()
@@ -91,8 +93,10 @@ def parse_named(text: str, patches) -> list[Effect]:
             raise HypothesisError(f"{item!r}: a {kind} needs a patch, e.g. {kind}:roof")
         effects.append(effect_of(kind, target or None, patches))
     if len(effects) < 2:
-        raise HypothesisError(f"{text!r}: name at least two candidate effects to tell apart, "
-                              "e.g. absorber:roof,panel:roof")  # fmt: skip
+        raise HypothesisError(
+            f"{text!r}: name at least two candidate effects to tell apart, "
+            "e.g. absorber:roof,panel:roof"
+        )
     return effects
 
 
@@ -122,8 +126,10 @@ def read_candidates(path: str | Path, patches, n: int = 2) -> list[tuple[Effect,
         names = [p.name for p in effect.parameters]
         values = {k: float(v) for k, v in (c.get("parameters") or {}).items() if k in names}
         if set(values) != set(names):
-            skipped.append(f"{effect.label}: its parameters {sorted(c.get('parameters') or {})} "
-                           f"are not those of the effect ({', '.join(names)})")  # fmt: skip
+            skipped.append(
+                f"{effect.label}: its parameters {sorted(c.get('parameters') or {})} "
+                f"are not those of the effect ({', '.join(names)})"
+            )
             continue
         out.append((effect, values))
         if len(out) == n:
@@ -132,8 +138,9 @@ def read_candidates(path: str | Path, patches, n: int = 2) -> list[tuple[Effect,
     raise HypothesisError(f"{path}: fewer than two candidates to tell apart{why}")
 
 
-def make_hypothesis(problem: Problem, base: ModelState, effect: Effect,
-                    values: dict[str, float]) -> Hypothesis:  # fmt: skip
+def make_hypothesis(
+    problem: Problem, base: ModelState, effect: Effect, values: dict[str, float]
+) -> Hypothesis:
     """The state of ``effect`` at ``values`` on ``base`` and its derivatives in internal units."""
     x = effect.vector(values)
     state, d = effect.apply(problem, base, x)

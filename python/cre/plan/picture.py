@@ -56,8 +56,14 @@ def plan_figure(mesh: MeshData, layouts: dict[str, Positions], title: str = ""):
             ax.scatter(p[:, i], p[:, j], label=f"{kind} ({len(positions)})", **STYLES[kind])
             if kind == "plan":
                 for k, label in enumerate(positions.names):
-                    ax.annotate(label, (p[k, i], p[k, j]), textcoords="offset points",
-                                xytext=(4, 4), fontsize=7, color="tab:red")  # fmt: skip
+                    ax.annotate(
+                        label,
+                        (p[k, i], p[k, j]),
+                        textcoords="offset points",
+                        xytext=(4, 4),
+                        fontsize=7,
+                        color="tab:red",
+                    )
         ax.set_aspect("equal")
         ax.autoscale_view()
         ax.set_xlabel("xyz"[i] + " (m)")

@@ -114,8 +114,7 @@ class ReducedBasis:
         self.stiffness_r = grown(self.stiffness_r, self._k, v, w)
         self.mass_r = grown(self.mass_r, self._m0, v, w)
         for p, b in self._bm.items():
-            self.boundary_mass_r[p] = grown(self.boundary_mass_r[p], b, v, w,
-                                            self.boundary_rows(p))  # fmt: skip
+            self.boundary_mass_r[p] = grown(self.boundary_mass_r[p], b, v, w, self.boundary_rows(p))
             self.boundary_load_r[p] = np.concatenate(
                 [self.boundary_load_r[p], w.T @ self._loads[p]]
             )
@@ -167,8 +166,9 @@ class ReducedBasis:
         return np.asarray(self.model.sensor_operator(points) @ self.vectors)
 
 
-def grown(old: np.ndarray, op, v: np.ndarray, w: np.ndarray,
-          rows: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+def grown(
+    old: np.ndarray, op, v: np.ndarray, w: np.ndarray, rows: np.ndarray | None = None
+) -> np.ndarray:
     """``[V W]ᵀ A [V W]`` from ``old = VᵀAV`` for a symmetric operator ``A``.
 
     ``rows``: the only rows where ``A`` has entries (a boundary mass lives on

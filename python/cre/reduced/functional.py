@@ -59,8 +59,18 @@ class ReducedCreFunctional(CreFunctional):
         basis: ReducedBasis,
         dense_solver: str = "ldlt",
     ):
-        super().__init__(model, sensors, excitation, materials, sigma, r, less_reliable,
-                         sensor_names, free_gain, openings)  # fmt: skip
+        super().__init__(
+            model,
+            sensors,
+            excitation,
+            materials,
+            sigma,
+            r,
+            less_reliable,
+            sensor_names,
+            free_gain,
+            openings,
+        )
         if basis.model is not model:
             raise ValueError("the reduced basis was built for another model")
         check_dense_solver(dense_solver)
@@ -194,9 +204,21 @@ class ReducedCreFunctional(CreFunctional):
         ops = self.operators
         summed, forms = self._forms
         free = self.free_gain if fit_gain else None
-        out = solve_path_c(ops, float(frequency), a, c, self.model.fluid.density, gain, meas,
-                           self.beta, weights, self.dense_solver, forms, free,
-                           point_terms)  # fmt: skip
+        out = solve_path_c(
+            ops,
+            float(frequency),
+            a,
+            c,
+            self.model.fluid.density,
+            gain,
+            meas,
+            self.beta,
+            weights,
+            self.dense_solver,
+            forms,
+            free,
+            point_terms,
+        )
         out["meas"] = meas
         out["point_terms"] = point_terms
         out["material_forms"] = dict(zip(summed, out["forms"][1:], strict=True))
@@ -204,8 +226,9 @@ class ReducedCreFunctional(CreFunctional):
         if hessian:
             groups = [tuple(g) for g in self._material_groups()]
             with one_blas_thread():
-                res.hessian = reduced_hessian(self.operators, out, groups,
-                                              self.model.fluid.density, self.beta)  # fmt: skip
+                res.hessian = reduced_hessian(
+                    self.operators, out, groups, self.model.fluid.density, self.beta
+                )
         return res
 
     def _result(self, out: dict, fields: bool, densities: bool) -> CreResult:

@@ -67,9 +67,15 @@ def cavity_modes(
 
 
 def block_lanczos(
-    mass, solver: ShiftedSolver, lam_cut: float, min_modes: int, tol: float, block: int,
-    seed: int = 0, segment: int | None = None,
-) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    mass,
+    solver: ShiftedSolver,
+    lam_cut: float,
+    min_modes: int,
+    tol: float,
+    block: int,
+    seed: int = 0,
+    segment: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Shift-invert block Lanczos with full M₀-reorthogonalization.
 
     On ``T = (K − σM₀)⁻¹M₀``, self-adjoint in the M₀ inner product with

@@ -121,12 +121,17 @@ class ReducedOperators:
         for m in np.flatnonzero(a):
             groups.setdefault(complex(a[m]), []).append(int(m))
         terms = self.dynamic_stiffness(k2)
-        terms += [(1j * omega * density * value, self.summed_boundary_mass(tuple(patches)))
-                  for value, patches in groups.items()]  # fmt: skip
+        terms += [
+            (1j * omega * density * value, self.summed_boundary_mass(tuple(patches)))
+            for value, patches in groups.items()
+        ]
         if points is not None:
             rows, y = points
-            terms += [(1j * omega * density * complex(yk), np.outer(row, row))
-                      for row, yk in zip(rows, y, strict=True) if yk != 0]  # fmt: skip
+            terms += [
+                (1j * omega * density * complex(yk), np.outer(row, row))
+                for row, yk in zip(rows, y, strict=True)
+                if yk != 0
+            ]
         return [t[1] for t in terms], np.array([t[0] for t in terms], dtype=complex)
 
     def system(self, omega: float, a: np.ndarray, c: complex, density: float) -> np.ndarray:
@@ -258,9 +263,19 @@ def solve_path_c(
     if solver == "ldlt":
         try:
             out = _core.reduced_path_c(
-                *ops.terms(omega, a, c, density, points), f_r, ops.sensors, ops.less_reliable,
-                measured, weights, beta, forms, growth_limit(r), frequency, free, ops._buffers,
-            )  # fmt: skip
+                *ops.terms(omega, a, c, density, points),
+                f_r,
+                ops.sensors,
+                ops.less_reliable,
+                measured,
+                weights,
+                beta,
+                forms,
+                growth_limit(r),
+                frequency,
+                free,
+                ops._buffers,
+            )
         except _core.SingularSystemError as err:
             raise SingularSystemError(err.args[0], err.args[1]) from None
         except _core.CoreError as err:
@@ -268,16 +283,18 @@ def solve_path_c(
     if out is None:
         # Small dense products, which OpenBLAS's threads slow down (see cre.reduced.blas).
         with one_blas_thread():
-            out = _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms,
-                                 free, points)  # fmt: skip
+            out = _solve_with_lu(
+                ops, omega, a, c, density, f_r, measured, beta, weights, forms, free, points
+            )
     else:
         out["chol"] = (out.pop("chol_lower"), True)
     out.update(frequency=frequency, omega=omega, c=c, f_r=f_r * out["gain"])
     return out
 
 
-def best_gain(chol, p0: np.ndarray, measured: np.ndarray, weights: np.ndarray, beta: float,
-              frequency: float) -> tuple[complex, float]:  # fmt: skip
+def best_gain(
+    chol, p0: np.ndarray, measured: np.ndarray, weights: np.ndarray, beta: float, frequency: float
+) -> tuple[complex, float]:
     """The gain ``g`` of one load that minimizes ``e²``, and what it takes from the floor.
 
     ``e²(g) = β (P̃ − g p0)ᴴ A⁻¹ (P̃ − g p0)`` with ``A = W⁻¹ + βS`` (its
@@ -297,8 +314,9 @@ def best_gain(chol, p0: np.ndarray, measured: np.ndarray, weights: np.ndarray, b
     return gain, beta * float(np.sum(np.abs(u) ** 2 / weights)) / den
 
 
-def _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, forms,
-                   free_gain=None, points=None) -> dict:  # fmt: skip
+def _solve_with_lu(
+    ops, omega, a, c, density, f_r, measured, beta, weights, forms, free_gain=None, points=None
+) -> dict:
     """:func:`solve_path_c` on the pivoted LU of ``Z_r``, step by step."""
     frequency = omega / (2 * np.pi)
     nl, ns, r = f_r.shape[1], ops.sensors.shape[0], len(ops.stiffness)
@@ -334,9 +352,18 @@ def _solve_with_lu(ops, omega, a, c, density, f_r, measured, beta, weights, form
     bl_lam = beta * (blg @ y)  # B_L Λ, without another pass over B_L
     x = factor.solve(f_r * gain + bl_lam)
     return {
-        "x": x, "lam": lam, "bl_lam": bl_lam, "x0": x0, "g_plain": g_plain, "y": y,
-        "p0": p0, "factor": factor, "chol": chol, "blg": blg,
+        "x": x,
+        "lam": lam,
+        "bl_lam": bl_lam,
+        "x0": x0,
+        "g_plain": g_plain,
+        "y": y,
+        "p0": p0,
+        "factor": factor,
+        "chol": chol,
+        "blg": blg,
         "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
-        "noise_floor": floor / nl, "gain": gain,
+        "noise_floor": floor / nl,
+        "gain": gain,
         "forms": np.array([np.sum(lam.conj() * real_times(b, x)) for b in forms], dtype=complex),
-    }  # fmt: skip
+    }

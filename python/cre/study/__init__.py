@@ -122,8 +122,21 @@ __all__ = [
     "load_study",
 ]
 
-SECTIONS = ("mesh", "fluid", "excitation", "material", "leak", "measurements", "sensor_offsets",
-            "update", "forward", "output", "revision", "plan", "diagnosis")  # fmt: skip
+SECTIONS = (
+    "mesh",
+    "fluid",
+    "excitation",
+    "material",
+    "leak",
+    "measurements",
+    "sensor_offsets",
+    "update",
+    "forward",
+    "output",
+    "revision",
+    "plan",
+    "diagnosis",
+)
 
 
 @dataclass(frozen=True)
@@ -350,8 +363,10 @@ class Study:
 
     def free_gains(self) -> list[bool]:
         """Per reference, whether its gain is unknown (uncalibrated sources)."""
-        return [any(not e.calibrated for e in self.excitation if e.reference == ref)
-                for ref in self.references]  # fmt: skip
+        return [
+            any(not e.calibrated for e in self.excitation if e.reference == ref)
+            for ref in self.references
+        ]
 
     @property
     def inputs(self) -> tuple[Path, ...]:
@@ -503,8 +518,9 @@ def load_study(path: str | Path) -> Study:
     if not isinstance(leaks_raw, list):
         raise doc.error(("leak",), "must be an array of tables: write [[leak]]")
     driven = [e.patch for e in excitation if e.patch is not None]
-    openings = tuple(read_leak(doc, ("leak", i), item, mesh, driven, seen)
-                     for i, item in enumerate(leaks_raw))  # fmt: skip
+    openings = tuple(
+        read_leak(doc, ("leak", i), item, mesh, driven, seen) for i, item in enumerate(leaks_raw)
+    )
     offsets = {}
     if "sensor_offsets" in top:
         offsets = read_sensor_offsets(doc, top.raw("sensor_offsets"), mesh.dim)
@@ -512,9 +528,11 @@ def load_study(path: str | Path) -> Study:
 
     measurements = None
     if "measurements" in top:
-        m = doc.table(("measurements",), top.raw("measurements"),
-                      ("file", "coordinates", "sensors", "frf", "convention", "length_unit",
-                       "frf_unit"))  # fmt: skip
+        m = doc.table(
+            ("measurements",),
+            top.raw("measurements"),
+            ("file", "coordinates", "sensors", "frf", "convention", "length_unit", "frf_unit"),
+        )
         if "file" in m and ("sensors" in m or "frf" in m):
             raise m.error(None, "give either file (UFF) or sensors + frf (CSV pair), not both")
         if "file" not in m and not ("sensors" in m and "frf" in m):
@@ -540,8 +558,10 @@ def load_study(path: str | Path) -> Study:
     forward = ForwardSettings()
     if "forward" in top:
         f = doc.table(("forward",), top.raw("forward"), ("frequencies", "sensors"))
-        forward = ForwardSettings(frequencies(f, "frequencies", required=False),
-                                  MappingProxyType(read_sensors(f, mesh.dim)))  # fmt: skip
+        forward = ForwardSettings(
+            frequencies(f, "frequencies", required=False),
+            MappingProxyType(read_sensors(f, mesh.dim)),
+        )
 
     output = doc.path.parent / f"{doc.path.stem}-results"
     if "output" in top:
@@ -549,11 +569,24 @@ def load_study(path: str | Path) -> Study:
         output = o.path("folder", must_exist=False) or output
 
     _check_passive(doc, materials, fluid, update, forward)
-    return Study(doc.path, mesh_file, int(order), fluid, tuple(excitation), tuple(materials),
-                 measurements, update, forward, output, mesh, openings,
-                 MappingProxyType(offsets), revision,
-                 read_plan(doc, top.raw("plan"), mesh.dim, mesh.patches),
-                 read_diagnosis(doc, top.raw("diagnosis")))  # fmt: skip
+    return Study(
+        doc.path,
+        mesh_file,
+        int(order),
+        fluid,
+        tuple(excitation),
+        tuple(materials),
+        measurements,
+        update,
+        forward,
+        output,
+        mesh,
+        openings,
+        MappingProxyType(offsets),
+        revision,
+        read_plan(doc, top.raw("plan"), mesh.dim, mesh.patches),
+        read_diagnosis(doc, top.raw("diagnosis")),
+    )
 
 
 def _measurement_units(m: Table) -> dict:

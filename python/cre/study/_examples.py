@@ -128,9 +128,14 @@ def example_measurements(
     full = np.zeros((len(names), 3))
     full[:, : positions.shape[1]] = positions
     return Measurements(
-        h.freqs, noisy, tuple(names), full, ("1",), sigma=sigma if noise > 0 else None,
+        h.freqs,
+        noisy,
+        tuple(names),
+        full,
+        ("1",),
+        sigma=sigma if noise > 0 else None,
         source="cre.study._examples (synthetic)",
-    )  # fmt: skip
+    )
 
 
 def write_example_study(
@@ -175,8 +180,15 @@ def write_example_study(
     fluid = Fluid.air(20.0)
     model = AcousticModel(mesh, order=order, fluid=fluid)
     data = example_measurements(model, freqs, noise=noise, seed=seed)
-    write_uff(folder / "frf.uff", data.freqs, data.frf, data.sensors, data.positions,
-              data.references, description="cre example: synthetic measurement")  # fmt: skip
+    write_uff(
+        folder / "frf.uff",
+        data.freqs,
+        data.frf,
+        data.sensors,
+        data.positions,
+        data.references,
+        description="cre example: synthetic measurement",
+    )
     write_csv_pair(data, folder / "sensors.csv", folder / "frf.csv")
     materials = "\n".join(
         _MATERIAL.format(name=name, **{k: spec[k] for k in ("patch", "model", "thickness")})
@@ -184,8 +196,13 @@ def write_example_study(
     )
     steps = np.diff(freqs)
     fstep = float(steps[0]) if len(steps) and np.allclose(steps, steps[0]) else 5.0
-    common = {"order": order, "materials": materials, "fmin": freqs[0], "fmax": freqs[-1],
-              "fstep": fstep}  # fmt: skip
+    common = {
+        "order": order,
+        "materials": materials,
+        "fmin": freqs[0],
+        "fmax": freqs[-1],
+        "fstep": fstep,
+    }
     (folder / "study.toml").write_text(
         _STUDY.format(measurements='file = "frf.uff"', **common), encoding="utf-8"
     )
@@ -193,7 +210,12 @@ def write_example_study(
         _STUDY.format(measurements='sensors = "sensors.csv"\nfrf = "frf.csv"', **common),
         encoding="utf-8",
     )
-    truth = {"materials": EXAMPLE_MATERIALS, "noise": noise, "seed": seed,
-             "mesh_size": mesh_size, "order": order}  # fmt: skip
+    truth = {
+        "materials": EXAMPLE_MATERIALS,
+        "noise": noise,
+        "seed": seed,
+        "mesh_size": mesh_size,
+        "order": order,
+    }
     (folder / "truth.json").write_text(to_json(truth), encoding="utf-8")
     return folder / "study.toml"

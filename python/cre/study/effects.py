@@ -65,13 +65,15 @@ def _position(t: Table, dim: int) -> tuple[float, ...] | None:
     ok = ok and all(isinstance(x, int | float) and not isinstance(x, bool) for x in raw)
     if not ok or not all(math.isfinite(x) for x in raw):
         xyz = "[x, y, z]" if dim == 3 else "[x, y]"
-        raise t.error("position", f'must be a position {xyz} in m on the patch or "spread", '
-                                  f"got {raw!r}")  # fmt: skip
+        raise t.error(
+            "position", f'must be a position {xyz} in m on the patch or "spread", got {raw!r}'
+        )
     return tuple(float(x) for x in raw)
 
 
-def read_leak(doc: Document, key: Key, value, mesh: MeshData, driven: Iterable[str],
-              fitted: Iterable[str]) -> Opening:  # fmt: skip
+def read_leak(
+    doc: Document, key: Key, value, mesh: MeshData, driven: Iterable[str], fitted: Iterable[str]
+) -> Opening:
     """Validate one ``[[leak]]`` table: a hole through a wall that does not move.
 
     ``driven``: the patches of the excitation; ``fitted``: the materials'
@@ -84,13 +86,19 @@ def read_leak(doc: Document, key: Key, value, mesh: MeshData, driven: Iterable[s
     except MeshError as exc:
         raise t.error("patch", str(exc)) from None
     if patch in set(driven):
-        raise t.error("patch", f"patch {patch!r} is driven by an [[excitation]]; a leak goes "
-                               "through a wall that does not move")  # fmt: skip
+        raise t.error(
+            "patch",
+            f"patch {patch!r} is driven by an [[excitation]]; a leak goes "
+            "through a wall that does not move",
+        )
     position = _position(t, mesh.dim)
     if position is None and patch in set(fitted):
-        raise t.error("position", f"a leak spread over patch {patch!r} cannot share it with a "
-                                  "material whose admittance is fitted; give the hole a "
-                                  "position")  # fmt: skip
+        raise t.error(
+            "position",
+            f"a leak spread over patch {patch!r} cannot share it with a "
+            "material whose admittance is fitted; give the hole a "
+            "position",
+        )
     area = t.positive("area", required=True, unit="m²")
     thickness = t.number("thickness", default=1e-3, low=0.0, unit="m")
     opening = Opening(patch, area, thickness, position, name=t.string("name", default=""))

@@ -205,8 +205,11 @@ def read_material(doc: Document, key: Key, value, known_models: Iterable[str]) -
     two-layer models, ``air_gap`` for ``*-air-gap`` models), and the nominal
     ``parameters`` against the first model.
     """
-    t = doc.table(key, value, ("name", "patches", "models", "thickness", "top_thickness",
-                               "air_gap", "parameters"))  # fmt: skip
+    t = doc.table(
+        key,
+        value,
+        ("name", "patches", "models", "thickness", "top_thickness", "air_gap", "parameters"),
+    )
     name = t.string("name", required=True)
     patches = t.strings("patches", required=True)
     models = t.strings("models", required=True)
@@ -215,8 +218,10 @@ def read_material(doc: Document, key: Key, value, known_models: Iterable[str]) -
         if model not in known:
             close = difflib.get_close_matches(model, known, n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
-            raise t.error("models", f"unknown admittance model {model!r}; {hint}"
-                                    f"known models: {', '.join(known)}")  # fmt: skip
+            raise t.error(
+                "models",
+                f"unknown admittance model {model!r}; {hint}known models: {', '.join(known)}",
+            )
     thickness = _thickness(t, patches)
     top = t.positive("top_thickness", unit="m")
     air_gap = t.positive("air_gap", unit="m")
@@ -234,8 +239,10 @@ def read_material(doc: Document, key: Key, value, known_models: Iterable[str]) -
         if "top_thickness" in free:
             for patch, total in thickness.items():
                 if top >= total:
-                    raise t.error("top_thickness", f"{top:g} m is not less than the thickness "
-                                                   f"{total:g} m of patch {patch!r}")  # fmt: skip
+                    raise t.error(
+                        "top_thickness",
+                        f"{top:g} m is not less than the thickness {total:g} m of patch {patch!r}",
+                    )
     parameters = {}
     if "parameters" in t:
         first = get_model(models[0])
@@ -338,8 +345,16 @@ def read_complex(t: Table, name: str, unit: str = "m/s") -> complex:
     return z
 
 
-EXCITATION_KEYS = ("patch", "point", "normal_velocity", "volume_velocity", "reference", "name",
-                   "source", "gain")  # fmt: skip
+EXCITATION_KEYS = (
+    "patch",
+    "point",
+    "normal_velocity",
+    "volume_velocity",
+    "reference",
+    "name",
+    "source",
+    "gain",
+)
 SOURCE_KINDS = ("calibrated", "uncalibrated")
 
 
@@ -361,20 +376,24 @@ def read_excitation(doc: Document, key: Key, value, dim: int) -> dict:
             + "] (a volume-velocity source)",
         )
     if "normal_velocity" in t and "volume_velocity" in t:
-        raise t.error("volume_velocity", "give normal_velocity (m/s) or volume_velocity (m³/s), "
-                                         "not both")  # fmt: skip
+        raise t.error(
+            "volume_velocity", "give normal_velocity (m/s) or volume_velocity (m³/s), not both"
+        )
     patch = t.string("patch")
     point = None
     if "point" in t:
         if "normal_velocity" in t:
-            raise t.error("normal_velocity", "a point source has a volume_velocity (m³/s), not a "
-                                             "normal velocity")  # fmt: skip
+            raise t.error(
+                "normal_velocity",
+                "a point source has a volume_velocity (m³/s), not a normal velocity",
+            )
         raw = t.raw("point")
         ok = isinstance(raw, list) and len(raw) == dim
         ok = ok and all(isinstance(x, int | float) and not isinstance(x, bool) for x in raw)
         if not ok or not all(math.isfinite(x) for x in raw):
-            raise t.error("point", f"must be a position [x, y{', z' if dim == 3 else ''}] in m, "
-                                   f"got {raw!r}")  # fmt: skip
+            raise t.error(
+                "point", f"must be a position [x, y{', z' if dim == 3 else ''}] in m, got {raw!r}"
+            )
         point = tuple(float(x) for x in raw)
     volume = None
     normal = None
@@ -386,8 +405,11 @@ def read_excitation(doc: Document, key: Key, value, dim: int) -> dict:
     if kind not in SOURCE_KINDS:
         raise t.error("source", f"must be one of {', '.join(SOURCE_KINDS)}, got {kind!r}")
     if "gain" in t and kind == "uncalibrated":
-        raise t.error("gain", "an uncalibrated source's gain is fitted at every frequency; "
-                              "remove gain or make the source calibrated")  # fmt: skip
+        raise t.error(
+            "gain",
+            "an uncalibrated source's gain is fitted at every frequency; "
+            "remove gain or make the source calibrated",
+        )
     gain = read_complex(t, "gain", unit="")
     name = t.string("name", default="")
     return {
@@ -422,7 +444,8 @@ def read_sensors(t: Table, dim: int) -> dict[str, tuple[float, ...]]:
         ok = isinstance(position, list) and len(position) in (dim, 3)
         ok = ok and all(isinstance(x, int | float) and not isinstance(x, bool) for x in position)
         if not ok:
-            raise s.error(name, f"must be a position [x, y{', z' if dim == 3 else ''}] in m, "
-                                f"got {position!r}")  # fmt: skip
+            raise s.error(
+                name, f"must be a position [x, y{', z' if dim == 3 else ''}] in m, got {position!r}"
+            )
         out[name] = tuple(float(x) for x in position[:dim])
     return out

@@ -132,8 +132,9 @@ def certify(functional: ReducedCreFunctional, point: OperatingPoint) -> Certific
     # E is (K − σM₀)-orthogonal to V already (Galerkin: R ⟂ V), so one pass of
     # M₀-orthogonalization conditions span(V, E) well.
     basis = functional.basis
-    w, mw, kept = m_orthonormalize_blocks(basis.vectors, corrections, widths, basis.unit_mass,
-                                          passes=1)  # fmt: skip
+    w, mw, kept = m_orthonormalize_blocks(
+        basis.vectors, corrections, widths, basis.unit_mass, passes=1
+    )
     del corrections
     projected = _projected(functional, states, w, mw, kept)
     del w, mw
@@ -182,7 +183,7 @@ def _states(functional, point: OperatingPoint) -> list[_ReducedState]:
             point.fixed_at(f),
             point.sound_speed,
             point.load_gain,
-        )  # fmt: skip
+        )
         for i, f in enumerate(point.freqs)
     ]
 
@@ -220,8 +221,20 @@ def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gai
     weights = fn.measurement_weights(frequency)
     points = None if positions is None else (positions, y)
     terms = None if points is None else (fn.point_rows_r(positions), y)
-    out = solve_path_c(fn.operators, frequency, a, c, rho, gain, meas, fn.beta, weights,
-                       fn.dense_solver, free_gain=fn.free_gain, points=terms)  # fmt: skip
+    out = solve_path_c(
+        fn.operators,
+        frequency,
+        a,
+        c,
+        rho,
+        gain,
+        meas,
+        fn.beta,
+        weights,
+        fn.dense_solver,
+        free_gain=fn.free_gain,
+        points=terms,
+    )
     # A free gain is fitted once, here: the certificate's other solves keep it.
     return _ReducedState(frequency, meas, a, c, gain * out["gain"], out, points=points)
 
@@ -324,10 +337,18 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators) -> _Estimate:
     out, a = state.solution, state.admittance
     rho, nl = fn.model.fluid.density, fn.n_loads
     out_p = solve_path_c(
-        ops, state.frequency, a, state.sound_speed, rho, state.gain, state.meas,
-        fn.beta, fn.measurement_weights(state.frequency), fn.dense_solver,
+        ops,
+        state.frequency,
+        a,
+        state.sound_speed,
+        rho,
+        state.gain,
+        state.meas,
+        fn.beta,
+        fn.measurement_weights(state.frequency),
+        fn.dense_solver,
         points=state.point_terms(state.extended_rows),
-    )  # fmt: skip
+    )
     e2, e2p = out["e2"].sum(), out_p["e2"].sum()
     dp = np.linalg.norm(out_p["p0"] - out["p0"], axis=0)
     rel = state.relative_residual
@@ -382,11 +403,22 @@ def _uncertainty_shift(fn, state: _ReducedState, ops_p: ReducedOperators, shift)
     for g, da in zip(groups, shift, strict=True):
         moved[g] += da
     weights = fn.measurement_weights(state.frequency)
-    out_q = solve_path_c(ops_p, state.frequency, moved, state.sound_speed, rho, state.gain,
-                         state.meas, fn.beta, weights, fn.dense_solver,
-                         points=state.point_terms(state.extended_rows))  # fmt: skip
-    d = _stage1_uncertainty(fn, ops_p, out_q) - _stage1_uncertainty(fn, fn.operators,
-                                                                    state.solution)  # fmt: skip
+    out_q = solve_path_c(
+        ops_p,
+        state.frequency,
+        moved,
+        state.sound_speed,
+        rho,
+        state.gain,
+        state.meas,
+        fn.beta,
+        weights,
+        fn.dense_solver,
+        points=state.point_terms(state.extended_rows),
+    )
+    d = _stage1_uncertainty(fn, ops_p, out_q) - _stage1_uncertainty(
+        fn, fn.operators, state.solution
+    )
     return d[0::2] + 1j * d[1::2]
 
 
@@ -401,8 +433,9 @@ def _stage1_uncertainty(fn, ops: ReducedOperators, out: dict) -> np.ndarray:
 def _material_gradient(out, ops, groups, rho) -> np.ndarray:
     """``∂e²/∂(Re a, Im a)`` of every material, side by side."""
     wr = out["omega"] * rho
-    return np.concatenate([admittance_gradient(ops.summed_boundary_mass(g), out["lam"],
-                                               out["x"], wr) for g in groups])  # fmt: skip
+    return np.concatenate(
+        [admittance_gradient(ops.summed_boundary_mass(g), out["lam"], out["x"], wr) for g in groups]
+    )
 
 
 def _projected(
@@ -446,7 +479,7 @@ def _projected(
                         v,
                         w,
                         basis.boundary_rows(names[m]),
-                    )  # fmt: skip
+                    )
                     for m in map(int, np.flatnonzero(st.admittance))
                 },
                 less_reliable=grown(ops.less_reliable, bl, v, w, bl_rows),

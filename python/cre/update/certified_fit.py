@@ -172,8 +172,14 @@ def certified_fit(
     freqs = point.freqs
 
     def stage1_certified(starts):
-        return certified_stage1(functional, point, opt.stage1, tol_e2=opt.tol_e2,
-                                tol_pressure=opt.tol_pressure, starts=starts)  # fmt: skip
+        return certified_stage1(
+            functional,
+            point,
+            opt.stage1,
+            tol_e2=opt.tol_e2,
+            tol_pressure=opt.tol_pressure,
+            starts=starts,
+        )
 
     result, certifications = stage1_certified(starts)
     history: list[FitRound] = []
@@ -183,9 +189,10 @@ def certified_fit(
         cert = certifications[-1].certificate
         shift = {m: cert.admittance_shift[:, k] for k, m in enumerate(functional.materials)}
         sigma = {m: cert.uncertainty_shift[:, k] for k, m in enumerate(functional.materials)}
-        parts = {name: parameter_shift(f, result, shift, by_frequency=True,
-                                       uncertainty_shift=sigma)
-                 for name, f in fits.items()}  # fmt: skip
+        parts = {
+            name: parameter_shift(f, result, shift, by_frequency=True, uncertainty_shift=sigma)
+            for name, f in fits.items()
+        }
         # Per parameter, each frequency's part in units of the parameter's tolerance.
         scaled = []
         worst = 0.0

@@ -238,8 +238,9 @@ def stage1(
         else:
             if starts and float(f) in starts:
                 current = {m: complex(starts[float(f)][m]) for m in materials}
-            solved = _solve_one(functional, f, measured[i], current, point.fixed_at(f), options,
-                                sound_speed)  # fmt: skip
+            solved = _solve_one(
+                functional, f, measured[i], current, point.fixed_at(f), options, sound_speed
+            )
             if on_point is not None:
                 on_point(solved)
         points.append(solved)
@@ -305,8 +306,9 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     if not options.uncertainty:
         sigma = np.full(sol.x.shape, np.nan)
     elif free:
-        joint = joint_uncertainty(functional, frequency, measured, unpack(sol.x), fixed,
-                                  sound_speed, final)  # fmt: skip
+        joint = joint_uncertainty(
+            functional, frequency, measured, unpack(sol.x), fixed, sound_speed, final
+        )
         sigma, sigma_gain = joint[: len(sol.x)], joint[len(sol.x) :]
     else:
         sigma = admittance_uncertainty(final.hessian, final.total, functional)
@@ -314,8 +316,9 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
     if free:
         gains = tuple(complex(g) for g in final.gain)
         it = iter(sigma_gain.reshape(-1, 2))
-        gain_sigma = tuple(complex(*next(it)) if f else complex(np.nan, np.nan)
-                           for f in functional.free_gain)  # fmt: skip
+        gain_sigma = tuple(
+            complex(*next(it)) if f else complex(np.nan, np.nan) for f in functional.free_gain
+        )
     return Stage1Point(
         frequency=float(frequency),
         admittance=unpack(sol.x),
@@ -340,8 +343,9 @@ def _solve_one(functional, frequency, measured, start, fixed, options, sound_spe
 JOINT_STEP = 1e-5
 
 
-def joint_uncertainty(functional, frequency, measured, admittance, fixed, sound_speed,
-                      final) -> np.ndarray:  # fmt: skip
+def joint_uncertainty(
+    functional, frequency, measured, admittance, fixed, sound_speed, final
+) -> np.ndarray:
     """Standard deviations of ``ρc·a`` (m/(Pa·s) after division by ρc) of every
     material and of ``(ln|g|, arg g)`` of every free gain, from the joint Hessian
     of ``e²`` in all of them at the stage-1 solution.
@@ -362,14 +366,23 @@ def joint_uncertainty(functional, frequency, measured, admittance, fixed, sound_
     n = n_a + 2 * len(free)
 
     def gradient(dx):
-        a = {m: complex(x0[2 * k] + dx[2 * k], x0[2 * k + 1] + dx[2 * k + 1]) / rho_c
-             for k, m in enumerate(materials)}  # fmt: skip
+        a = {
+            m: complex(x0[2 * k] + dx[2 * k], x0[2 * k + 1] + dx[2 * k + 1]) / rho_c
+            for k, m in enumerate(materials)
+        }
         eps = dx[n_a:].reshape(-1, 2)
         gain = base_gain.copy()
         for j, load in enumerate(free):
             gain[load] *= np.exp(complex(*eps[j]))
-        res = functional.evaluate(frequency, measured, a, fixed=fixed, sound_speed=sound_speed,
-                                  load_gain=gain, fit_gain=False)  # fmt: skip
+        res = functional.evaluate(
+            frequency,
+            measured,
+            a,
+            fixed=fixed,
+            sound_speed=sound_speed,
+            load_gain=gain,
+            fit_gain=False,
+        )
         g_a = np.ravel([res.grad_material[m] for m in materials]) / rho_c
         # With g = g₀ e^η, ∂/∂η at η = 0 is the derivative for a load scaled by 1 + ε.
         return np.concatenate([g_a, res.grad_load[free].ravel()])

@@ -196,8 +196,7 @@ class _Residuals:
     """The weighted residuals ``ρc·(A_model − A_stage1)`` of a fit and their Jacobian
     in the internal variables, real and imaginary parts per material in turn."""
 
-    def __init__(self, layout: ParameterLayout, stage1: Stage1Result, fluid: Fluid,
-                 weighted: bool):  # fmt: skip
+    def __init__(self, layout: ParameterLayout, stage1: Stage1Result, fluid: Fluid, weighted: bool):
         self.layout, self.fluid = layout, fluid
         self.freqs = stage1.freqs
         self.rho_c = fluid.density * fluid.sound_speed

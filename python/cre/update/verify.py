@@ -85,8 +85,12 @@ def verify(
     rows = []
     for i in picks:
         f = float(freqs[i])
-        kw = dict(fixed=point.fixed_at(f), sound_speed=point.sound_speed,
-                  load_gain=point.load_gain, fields=True)  # fmt: skip
+        kw = dict(
+            fixed=point.fixed_at(f),
+            sound_speed=point.sound_speed,
+            load_gain=point.load_gain,
+            fields=True,
+        )
         adm = point.admittance_at(f)
         red = functional.evaluate(f, meas[i], adm, **kw)
         full = CreFunctional.evaluate(functional, f, meas[i], adm, **kw)

@@ -51,8 +51,9 @@ def box(
         gmsh.model.occ.synchronize()
         _name_axis_faces(gmsh, 3, (lx, ly, lz))
 
-    source = (f"cre.fem.geometry.box(lx={lx}, ly={ly}, lz={lz}, mesh_size={mesh_size}, "
-              f"order={order})")  # fmt: skip
+    source = (
+        f"cre.fem.geometry.box(lx={lx}, ly={ly}, lz={lz}, mesh_size={mesh_size}, order={order})"
+    )
     return generate(build, dim=3, mesh_size=mesh_size, order=order, source=source)
 
 
