@@ -104,9 +104,9 @@ class CreFunctional:
     sensors : array_like, shape (n_sensors, dim)
         Microphone positions, m.
     excitation : mapping, source or sequence of those
-        The load cases (see :func:`cre.sources.load_cases`), e.g.
+        The load cases (see :func:`cre.fem.sources.load_cases`), e.g.
         ``{"dashboard": 1.0}`` (a patch's normal velocity, m/s, into the
-        cavity) or a :class:`cre.sources.PointSource` (volume velocity, m³/s).
+        cavity) or a :class:`cre.fem.sources.PointSource` (volume velocity, m³/s).
     materials : mapping of str to sequence of str
         The patches that share one unknown admittance, by material name.
     sigma : array_like or float, optional
@@ -127,7 +127,7 @@ class CreFunctional:
         is a quadratic form in a load's gain, so the best gain is exact and
         costs no extra solve (see ``CreResult.gain``). Default: all known.
     openings : sequence of Opening, optional
-        Holes the model has (:mod:`cre.openings`): those at a position are
+        Holes the model has (:mod:`cre.admittance.openings`): those at a position are
         point admittances of every evaluation that does not give its own
         ``points``; those spread over a patch give it their admittance unless
         the evaluation's ``fixed`` names the patch.
@@ -158,7 +158,7 @@ class CreFunctional:
         )
         self._pi = model.sensor_operator(self.sensors, self.sensor_names)
         self._sensor_rows = model.sensor_rows(self._pi)
-        #: The load cases, as sources (:mod:`cre.sources`).
+        #: The load cases, as sources (:mod:`cre.fem.sources`).
         self.load_cases = load_cases(excitation)
         #: Their volume-velocity distributions on the dofs, (n_loads, n_dofs), m³/s.
         self.loads = load_distribution(model, self.load_cases)
@@ -199,7 +199,7 @@ class CreFunctional:
             self.less_reliable[model.patch_index(p)] = True
         fitted = [p for ps in self.materials.values() for p in ps]
         check_openings(model, openings, forbidden=fitted)
-        #: The model's holes (see :mod:`cre.openings`).
+        #: The model's holes (see :mod:`cre.admittance.openings`).
         self.openings = tuple(openings)
         self._rows: dict[bytes, tuple] = {}
 

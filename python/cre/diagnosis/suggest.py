@@ -17,7 +17,7 @@ The steps, each a function of its own that :func:`suggest` runs in turn
    leading candidates, which enriches the basis and fits again where it fails
    (:mod:`cre.diagnosis.self_check`); then the leading candidates' intervals;
 5. :func:`explain`: the answer: the best candidate if the evidence is strong
-   *and* its size matters (:class:`cre.study_diagnosis.Resolution`), else why
+   *and* its size matters (:class:`cre.diagnosis.settings.Resolution`), else why
    nothing is worth adding. It comes after the check, whose refits can change
    the ranking and whose outcome it reports.
 """

@@ -62,7 +62,7 @@ def frequency_response(
     sensors : array_like, shape (n_sensors, dim)
         Microphone positions, m.
     excitation : mapping, source or sequence of those
-        The load cases (see :func:`cre.sources.load_cases`): e.g.
+        The load cases (see :func:`cre.fem.sources.load_cases`): e.g.
         ``{"dashboard": 1.0}`` (normal velocity, m/s, into the cavity) or
         ``PointSource((1.2, 0.4, 0.9), 1e-3)`` (volume velocity, m³/s).
     admittance : mapping, optional
@@ -76,7 +76,7 @@ def frequency_response(
         Positions of point admittances (holes in the walls), m.
     point_admittance : array_like, shape (n_freqs, n_points), optional
         Their volume-velocity admittances ``Y`` at each frequency, m³/(Pa·s)
-        (see :mod:`cre.openings`).
+        (see :mod:`cre.admittance.openings`).
     """
     freqs = np.asarray(freqs, dtype=float).ravel()
     _check_frequencies(freqs)

@@ -30,8 +30,8 @@ class AcousticModel:
     Parameters
     ----------
     mesh : MeshData
-        The cavity mesh (see :func:`cre.mesh_io.read_mesh` and
-        :mod:`cre.geometry`).
+        The cavity mesh (see :func:`cre.fem.mesh_io.read_mesh` and
+        :mod:`cre.fem.geometry`).
     order : {1, 2}
         Polynomial order of the elements. P2 on a linear mesh creates midside
         nodes; on a quadratic (curved) mesh it follows the curved cells.
@@ -41,7 +41,7 @@ class AcousticModel:
         The fill-reducing order of the sparse factorizations: METIS's nested
         dissection (computed once, about 2 s at 59k dofs) or the core's AMD.
         ``"auto"`` takes the nested dissection from
-        :data:`cre.fill_ordering.NESTED_DISSECTION_FROM` dofs on.
+        :data:`cre.fem.fill_ordering.NESTED_DISSECTION_FROM` dofs on.
     """
 
     def __init__(
@@ -161,7 +161,7 @@ class AcousticModel:
         """Interpolation ``Π`` of nodal pressures at sensor positions.
 
         Row ``i`` holds the shape functions ``N(x_i)``: the same row is the
-        load of a point source at ``x_i`` (see :mod:`cre.sources`).
+        load of a point source at ``x_i`` (see :mod:`cre.fem.sources`).
 
         Parameters
         ----------

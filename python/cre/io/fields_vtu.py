@@ -28,8 +28,8 @@ def pressure_field(
 ) -> np.ndarray:
     """Nodal pressure (Pa for the sources as given) of one load case at one frequency.
 
-    ``excitation`` is one load case (see :func:`cre.sources.as_load_case`);
-    ``openings`` the model's holes (:mod:`cre.openings`).
+    ``excitation`` is one load case (see :func:`cre.fem.sources.as_load_case`);
+    ``openings`` the model's holes (:mod:`cre.admittance.openings`).
     """
     from cre.admittance.openings import opening_walls, point_openings
 

@@ -18,7 +18,7 @@ fields only through the multiplier ``G_r y``; and a Galerkin solution is
 linear in its right-hand side, so the re-solve improves ``G_r y`` along the
 correction of its own residual. The forward sensor pressures need ``x₀``.
 :func:`residual_directions` gives the corrections of every field, which is
-what :func:`cre.reduced.enrich` adds to the basis.
+what :func:`cre.update.enrich` adds to the basis.
 """
 
 from __future__ import annotations

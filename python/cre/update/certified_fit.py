@@ -156,7 +156,7 @@ def certified_fit(
     Parameters
     ----------
     functional, point, starts
-        As in :func:`cre.reduced.certified_stage1` (``starts`` serves the first
+        As in :func:`cre.update.certified_stage1` (``starts`` serves the first
         stage-1 run; later runs start from the previous solution).
     fit : callable
         ``fit(stage1, previous)`` fits the models to a stage-1 result and

@@ -53,7 +53,7 @@ def certified_stage1(
     max_rounds : int
         Stage-1 runs allowed after the first (each follows one enrichment round).
     tol_e2, tol_pressure : float
-        Tolerances of the certificate (see :func:`cre.reduced.enrich`).
+        Tolerances of the certificate (see :func:`cre.update.enrich`).
     starts : mapping, optional
         Per-frequency starts of the first run, as in :func:`cre.update.stage1`.
 

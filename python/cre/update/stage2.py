@@ -285,7 +285,7 @@ def parameter_shift(
     of the analytic gradient, not Gauss–Newton's ``JᵀJ``: a fit to noisy
     values has residuals whose curvature term is not negligible. This is how
     an error that the reduced basis leaves in the stage-1 admittances
-    (:attr:`cre.reduced.Certificate.admittance_shift`) reaches the parameters.
+    (:attr:`cre.update.Certificate.admittance_shift`) reaches the parameters.
     The basis also changes the stage-1 uncertainties, which weight a fit's
     residuals; changed weights change ``J`` too, and move the gradient as
     ``Jᵀ(2ε·r)`` does, with ``ε`` the relative weight changes
@@ -308,7 +308,7 @@ def parameter_shift(
         Change of each material's stage-1 uncertainties (complex, real and
         imaginary parts as in :attr:`Stage1Point.uncertainty`), which a
         weighted fit's weights come from
-        (:attr:`cre.reduced.Certificate.uncertainty_shift`).
+        (:attr:`cre.update.Certificate.uncertainty_shift`).
 
     Returns
     -------

@@ -68,7 +68,7 @@ def verify(
     ----------
     functional : ReducedCreFunctional
     point : OperatingPoint
-        As in :func:`cre.reduced.certify` (typically the final parameters of an
+        As in :func:`cre.update.certify` (typically the final parameters of an
         update run on the reduced model).
     n : int
         Number of frequencies checked, at least 2 (fewer only if fewer given).
