@@ -38,7 +38,7 @@ from cre.io.csv_pair import write_csv_pair
 from cre.io.measurements import Measurements
 
 #: Mesh sizes of the 3D cabin giving about 21k and 59k P2 unknowns.
-SIZES = (0.105, 0.07)
+SIZES = (0.105, 0.072)
 SEAT_TRUTH = {
     "top_porosity": 0.98,
     "top_tortuosity": 1.16,
