@@ -76,7 +76,7 @@ def run(mesh_size: float, band: tuple[float, float], n_freqs: int, n_mics: int) 
     t = time.perf_counter()
     full_sweep = [full.evaluate(f, meas[i], start, fields=True) for i, f in enumerate(freqs)]
     t_full_sweep = time.perf_counter() - t
-    pi = full._pi
+    pi = full.sensor_matrix
     for r, fo in zip(red_sweep, full_sweep, strict=True):
         e2_err.append(abs(r.total - fo.total) / fo.total)
         pr, pf = pi @ r.pressure, pi @ fo.pressure

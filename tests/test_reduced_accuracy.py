@@ -207,7 +207,7 @@ def test_residual_directions_solve_the_full_order_residual_of_every_field():
     fn, model, f = case.reduced, case.model, float(case.freqs[1])
     adm = case.start
     got = residual_directions(fn, OperatingPoint([f], case.measured[1:2], adm))[f]
-    n_loads, n_sensors = fn.n_loads, fn._pi.shape[0]
+    n_loads, n_sensors = fn.n_loads, fn.sensor_matrix.shape[0]
     assert got.shape == (model.n_dofs, 2 * (n_loads + n_sensors))
 
     a = fn.admittance_vector(adm, {})
@@ -219,14 +219,14 @@ def test_residual_directions_solve_the_full_order_residual_of_every_field():
         c,
         rho,
         np.ones(n_loads),
-        fn._check_measured(f, case.measured[1]),
+        fn.checked_measured(f, case.measured[1]),
         fn.beta,
         fn.weights,
     )
     v = fn.basis.vectors
-    fields = v @ np.hstack([out["x0"], out["g_plain"]])
+    fields = v @ np.hstack([out.x0, out.g_plain])
     z = model.system_matrix(f, {p: adm[m] for m, ps in fn.materials.items() for p in ps})
-    rhs = np.hstack([(1j * omega * rho) * fn.full_unit_loads, fn._pi.T.toarray()])
+    rhs = np.hstack([(1j * omega * rho) * fn.full_unit_loads, fn.sensor_matrix.T.toarray()])
     resid = z @ fields - rhs
     want = np.hstack([resid.real, resid.imag])
     shifted = model.stiffness() - fn.basis.solver.sigma * model.unit_mass()

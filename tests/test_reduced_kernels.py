@@ -77,7 +77,7 @@ def test_each_dense_solver_solves_the_reduced_system_on_threads(solver):
     want = np.linalg.solve(z, np.hstack([f, ops.sensors.T]))
     meas = np.ones((1, ops.sensors.shape[0]), complex)
     out = solve_path_c(ops, 10.0, a, c, rho, np.ones(1), meas, 0.5, np.ones(6), solver)
-    got = np.hstack([out["x0"], out["g_plain"]])
+    got = np.hstack([out.x0, out.g_plain])
     # Backward-stable solves: relative error ≤ r ε κ(Z), with Z's condition number.
     tol = r * EPS * np.linalg.cond(z)
     assert np.linalg.norm(got - want) <= tol * np.linalg.norm(want)

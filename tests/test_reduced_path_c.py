@@ -63,7 +63,7 @@ def _bounds(ops, lu, measured, weights, forms, r):
     ns = len(weights)
     rnd = (r + ns) * EPS
     n2 = np.linalg.norm
-    g, x0, y, x, lam = np.conj(lu["g_plain"]), lu["x0"], lu["y"], lu["x"], lu["lam"]
+    g, x0, y, x, lam = np.conj(lu.g_plain), lu.x0, lu.y, lu.x, lu.lam
     b_l, pi = ops.less_reliable, ops.sensors
     s_mat = g.conj().T @ b_l @ g
     amat = np.diag(1 / weights) + 0.5 * BETA * (s_mat + s_mat.conj().T)
@@ -75,7 +75,7 @@ def _bounds(ops, lu, measured, weights, forms, r):
     d_lam = BETA * n2(g, 2) * ((e + rnd) * n2(y) + d_y)
     d_bl_lam = n2(b_l, 2) * d_lam + rnd * n2(b_l, 2) * n2(lam)
     d_x = (e + rnd) * n2(x) + n2(np.linalg.inv(z), 2) * d_bl_lam
-    d_norm = n2(measured.T - lu["p0"])
+    d_norm = n2(measured.T - lu.p0)
     return {
         "x0": (e + rnd) * n2(x0),
         "g_plain": (e + rnd) * n2(g),
@@ -99,42 +99,42 @@ def test_the_core_path_equals_the_lu_path_step_by_step():
     r = 57
     ops, measured, weights, forms = _problem(r)
     core = _solve(ops, measured, weights, forms, "ldlt")
-    assert isinstance(core["factor"], _core.SymmetricFactor)  # the one-call path ran
+    assert isinstance(core.factor, _core.SymmetricFactor)  # the one-call path ran
     lu = _solve(ops, measured, weights, forms, "lu")
-    assert not isinstance(lu["factor"], _core.SymmetricFactor)
+    assert not isinstance(lu.factor, _core.SymmetricFactor)
     bounds = _bounds(ops, lu, measured, weights, forms, r)
     for key, bound in bounds.items():
         if key == "chol":
-            got, want = np.tril(core["chol"][0]), np.tril(lu["chol"][0])
-            assert core["chol"][1] and lu["chol"][1]
+            got, want = np.tril(core.chol[0]), np.tril(lu.chol[0])
+            assert core.chol[1] and lu.chol[1]
         else:
-            got, want = np.asarray(core[key]), np.asarray(lu[key])
+            got, want = np.asarray(getattr(core, key)), np.asarray(getattr(lu, key))
         assert got.shape == want.shape, key
         assert np.all(np.isfinite(got)), key
         diff = np.abs(got - want) if key in ("forms", "e2") else np.linalg.norm(got - want)
         assert np.all(diff <= bound), (key, diff, bound)
     # The bounds are not vacuous: far below the quantities they bound.
-    assert bounds["x"] < 1e-8 * np.linalg.norm(lu["x"])
-    assert np.all(bounds["forms"] < 1e-8 * np.abs(lu["forms"]))
+    assert bounds["x"] < 1e-8 * np.linalg.norm(lu.x)
+    assert np.all(bounds["forms"] < 1e-8 * np.abs(lu.forms))
 
 
 def test_the_core_path_gives_the_factor_and_cholesky_factor_the_curvature_uses():
     ops, measured, weights, forms = _problem()
     out = _solve(ops, measured, weights, forms, "ldlt")
     z = ops.system(OMEGA, A, C, RHO)
-    b = np.hstack([out["f_r"], ops.sensors.T])
-    x = out["factor"].solve(b)
+    b = np.hstack([out.f_r, ops.sensors.T])
+    x = out.factor.solve(b)
     # The LDLᵀ solve's backward error, row by row (as in test_reduced_kernels):
     # |b − Z x̂| ≤ 3rε max|Z| (1 + growth) Σ|x̂| for each column.
     r = len(z)
-    bound = 3 * r * EPS * np.max(np.abs(z)) * (1 + out["factor"].growth) * np.abs(x).sum(axis=0)
+    bound = 3 * r * EPS * np.max(np.abs(z)) * (1 + out.factor.growth) * np.abs(x).sum(axis=0)
     assert np.all(np.abs(z @ x - b) <= bound)
     # chol: the lower factor of W⁻¹ + βS, usable by scipy's cho_solve.
-    g = np.conj(out["g_plain"])
+    g = np.conj(out.g_plain)
     s_mat = g.conj().T @ ops.less_reliable @ g
     amat = np.diag(1 / weights) + 0.5 * BETA * (s_mat + s_mat.conj().T)
     ns = len(weights)
-    inv = sla.cho_solve(out["chol"], np.eye(ns))
+    inv = sla.cho_solve(out.chol, np.eye(ns))
     # Each column of the inverse solves (A + ΔA) x̂ = e with |ΔA| ≤ γ_(3n+1) |L̂||L̂ᴴ|
     # (Cholesky and two triangular solves), and ‖|L̂||L̂ᴴ|‖₂ ≤ n‖A‖₂; forming A X̂
     # adds γ_n |A||X̂|. Complex arithmetic: at most twice the real γ.

@@ -1,6 +1,6 @@
 """Type stubs of the compiled core (``rust/python/``)."""
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -100,11 +100,11 @@ class Discretization:
     def set_fill_ordering(self, order: npt.NDArray[np.int64]) -> None: ...
     @property
     def has_fill_ordering(self) -> bool: ...
-    def set_factorization(self, kind: str) -> None:
+    def set_factorization(self, kind: Literal["ldlt", "lu"]) -> None:
         """``"ldlt"`` (the default, with its fallback to LU) or ``"lu"`` for every
         later factorization of ``Z`` on this discretization."""
     @property
-    def factorization(self) -> str: ...
+    def factorization(self) -> Literal["ldlt", "lu"]: ...
     def sensor_pressures(
         self,
         frequencies: npt.NDArray[np.float64],
@@ -142,7 +142,7 @@ class Discretization:
         measured: npt.NDArray[np.complex128],
         weights: npt.NDArray[np.float64],
         beta: float,
-        path: str = "C",
+        path: Literal["A", "B", "C"] = "C",
         fields: bool = False,
         densities: bool = False,
         hessian_groups: list[list[int]] | None = None,

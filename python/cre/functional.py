@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -18,7 +19,10 @@ from cre.admittance.openings import Opening, check_openings, opening_walls, poin
 from cre.fem.model import AcousticModel, SingularSystemError
 from cre.fem.sources import driven_patches, load_cases, load_distribution, warn_near_sources
 
-PATHS = ("A", "B", "C")
+#: The solution paths of theory §4: the sensor space (fast), the eliminated 2N
+#: system and the paper's enlarged system.
+CrePath = Literal["A", "B", "C"]
+PATHS: tuple[CrePath, ...] = get_args(CrePath)
 
 
 @dataclass
@@ -156,8 +160,7 @@ class CreFunctional:
         self.sensor_names = (
             list(sensor_names) if sensor_names is not None else [f"s{i}" for i in range(ns)]
         )
-        self._pi = model.sensor_operator(self.sensors, self.sensor_names)
-        self._sensor_rows = model.sensor_rows(self._pi)
+        self.place_sensors(self.sensors)
         #: The load cases, as sources (:mod:`cre.fem.sources`).
         self.load_cases = load_cases(excitation)
         #: Their volume-velocity distributions on the dofs, (n_loads, n_dofs), m³/s.
@@ -294,12 +297,21 @@ class CreFunctional:
             self.data_level[float(frequency)] = level
         return level
 
+    def place_sensors(self, positions: np.ndarray) -> None:
+        """Put the microphones at ``positions`` (n_sensors × dim, m): the sensor
+        operator ``Π`` (:attr:`sensor_matrix`, sparse n_sensors × n_dofs) and its
+        rows registered with the core are made again."""
+        self.sensors = np.atleast_2d(np.asarray(positions, dtype=float))
+        #: ``Π``: the pressure at each sensor from the dofs (sparse, n_sensors × n_dofs).
+        self.sensor_matrix = self.model.sensor_operator(self.sensors, self.sensor_names)
+        self._sensor_rows = self.model.sensor_rows(self.sensor_matrix)
+
     def measurement_weights(self, frequency: float) -> np.ndarray:
         """The diagonal of ``W`` at ``frequency``: ``1/σ²`` times the data level squared."""
         s = self.data_level.get(float(frequency), 1.0)
         return self.weights if s == 1.0 else self.weights * s**2
 
-    def _levelled(self, frequency: float, meas: np.ndarray, load_gain):
+    def levelled(self, frequency: float, meas: np.ndarray, load_gain):
         """The measurements and load gains of an evaluation in the units of the data level."""
         s = self.data_level.get(float(frequency), 1.0)
         gain = None if load_gain is None else np.asarray(load_gain, dtype=complex)
@@ -327,7 +339,7 @@ class CreFunctional:
             raise ValueError("an admittance is not finite")
         return a
 
-    def _check_measured(self, frequency: float, measured: np.ndarray) -> np.ndarray:
+    def checked_measured(self, frequency: float, measured: np.ndarray) -> np.ndarray:
         """The measurements as (n_loads, n_sensors), or a ValueError naming what is wrong."""
         if not (np.isfinite(frequency) and frequency > 0):
             raise ValueError(f"the frequency must be finite and > 0 Hz, got {frequency!r}")
@@ -355,7 +367,7 @@ class CreFunctional:
         fixed: Mapping[str, complex] | None = None,
         sound_speed: complex | None = None,
         load_gain: np.ndarray | None = None,
-        path: str = "C",
+        path: CrePath = "C",
         fields: bool = False,
         densities: bool = False,
         hessian: bool = False,
@@ -403,8 +415,8 @@ class CreFunctional:
             raise ValueError(f"path must be one of {PATHS}, got {path!r}")
         if hessian and path != "C":
             raise ValueError(f"the Hessian is computed on path 'C' only, got path {path!r}")
-        meas = self._check_measured(frequency, measured)
-        meas, load_gain = self._levelled(frequency, meas, load_gain)
+        meas = self.checked_measured(frequency, measured)
+        meas, load_gain = self.levelled(frequency, meas, load_gain)
         fixed, points, y = self.opening_terms(frequency, fixed, points, point_admittance)
         a = self.admittance_vector(admittance, fixed)
         point_kw = {}
@@ -429,7 +441,7 @@ class CreFunctional:
                 path=path,
                 fields=fields,
                 densities=densities,
-                hessian_groups=self._material_groups() if hessian else None,
+                hessian_groups=self.material_groups() if hessian else None,
                 free_gain=self.free_gain if fit_gain and any(self.free_gain) else None,
                 **point_kw,
             )
@@ -463,7 +475,7 @@ class CreFunctional:
             grad_point=out.grad_point,
         )
 
-    def _material_groups(self) -> list[list[int]]:
+    def material_groups(self) -> list[list[int]]:
         """The patch indices of each material, in the order of ``materials``."""
         return [sorted(self.model.patch_index(p) for p in ps) for ps in self.materials.values()]
 

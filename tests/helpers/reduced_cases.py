@@ -104,6 +104,6 @@ def true_errors(case, admittance):
         full = case.full.evaluate(f, case.measured[i], admittance, fields=True)
         red = case.reduced.evaluate(f, case.measured[i], admittance, fields=True)
         e2.append(abs(red.total - full.total) / full.total)
-        pf, pr = case.full._pi @ full.pressure, case.full._pi @ red.pressure
+        pf, pr = case.full.sensor_matrix @ full.pressure, case.full.sensor_matrix @ red.pressure
         pres.append(np.max(np.linalg.norm(pr - pf, axis=0) / np.linalg.norm(pf, axis=0)))
     return np.array(e2), np.array(pres)

@@ -84,13 +84,13 @@ def _scan_frequency(problem, state, i, pts, areas, length) -> np.ndarray:
     fx, model = problem.functional, problem.model
     f = float(problem.freqs[i])
     omega, rho = 2 * np.pi * f, model.fluid.density
-    meas = fx._check_measured(f, problem.measured[i])
-    meas, gain = fx._levelled(f, meas, state.load_gain[i])
+    meas = fx.checked_measured(f, problem.measured[i])
+    meas, gain = fx.levelled(f, meas, state.load_gain[i])
     weights = fx.measurement_weights(f)
     free = [bool(g) for g in fx.free_gain] if any(fx.free_gain) else []
     nl, ns = fx.n_loads, fx.n_sensors
     loads = (1j * omega * rho) * (fx.loads * gain[:, None]).T
-    pi = fx._pi
+    pi = fx.sensor_matrix
     rows = model.sensor_operator(pts, what="hole")
     rhs = np.hstack([loads, pi.T.toarray(), rows.T.toarray()])
     admittance = dict(zip(model.patch_names, state.admittance[i], strict=True))

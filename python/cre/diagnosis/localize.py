@@ -155,13 +155,13 @@ def localize(
         for p, d in r.facet_density.items():
             facet[p] += d
             band[p][i] = float(d @ areas[p] / areas[p].sum())
-        at_sensors = (fx._pi @ r.pressure).T  # (n_loads, n_s)
+        at_sensors = (fx.sensor_matrix @ r.pressure).T  # (n_loads, n_s)
         residual += np.mean(np.abs(at_sensors - problem.measured[i]) ** 2, axis=0) / sigma**2
         g = problem.evaluate_at(i, state, fields=True)
         for p in names:
             sens[p] += float(np.hypot(*g.grad_patch[p])) / problem.rho_c
         e2[i], floor[i] = g.total, g.noise_floor * len(g.e2)
-        own = (problem.functional_for(state)._pi @ g.pressure).T
+        own = (problem.functional_for(state).sensor_matrix @ g.pressure).T
         misfit += (
             np.mean(np.abs(own - problem.measured[i] / _level(problem, i)) ** 2, axis=0)
             / sigma**2

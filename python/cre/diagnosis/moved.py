@@ -46,9 +46,7 @@ def moved_functional(
     fx = copy.copy(functional)
     model = functional.model
     if sensor_offset is not None and np.any(sensor_offset):
-        fx.sensors = functional.sensors + np.asarray(sensor_offset, dtype=float)
-        fx._pi = model.sensor_operator(fx.sensors, fx.sensor_names)
-        fx._sensor_rows = model.sensor_rows(fx._pi)
+        fx.place_sensors(functional.sensors + np.asarray(sensor_offset, dtype=float))
     if source_offset is not None and np.any(source_offset):
         offsets = iter(np.asarray(source_offset, dtype=float))
         cases = []
@@ -102,7 +100,7 @@ def position_gradient(problem, i: int, state, result, which: str) -> np.ndarray:
     if which == "sensor":
         grads = shape_gradient(model, fx.sensors)
         weights = fx.measurement_weights(f)
-        resid = (fx._pi @ p).T - problem.measured[i] / level  # (n_loads, n_sensors)
+        resid = (fx.sensor_matrix @ p).T - problem.measured[i] / level  # (n_loads, n_sensors)
         out = np.zeros((fx.n_sensors, model.dim))
         for k, g in enumerate(grads):
             dp = (g @ p).T  # (n_loads, n_sensors)

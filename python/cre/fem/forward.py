@@ -88,7 +88,7 @@ def frequency_response(
     pi = model.sensor_operator(sensors, names)
     table = model.admittance_table(freqs, admittance)
     c = complex(model.fluid.wave_speed if sound_speed is None else sound_speed)
-    point_kw = point_arguments(model, points, point_admittance, len(freqs))
+    point_kw = model.point_arguments(points, point_admittance, len(freqs))
     try:
         values = model._core.sensor_pressures(
             freqs,
@@ -102,17 +102,3 @@ def frequency_response(
     except _core.SingularSystemError as err:
         raise SingularSystemError(err.args[0], err.args[1]) from None
     return FrequencyResponse(freqs, values, names, [case_label(c) for c in cases])
-
-
-def point_arguments(model: AcousticModel, points, point_admittance, n_freqs: int) -> dict:
-    """The core's ``points`` (CSR rows ``N(x_k)``) and ``point_admittances``
-    (n_freqs × n_points) arguments, or none without points."""
-    if points is None or not len(points):
-        return {}
-    pts = np.asarray(points, dtype=float).reshape(-1, model.dim)
-    y = np.asarray(point_admittance, dtype=complex).reshape(n_freqs, len(pts))
-    if not np.all(np.isfinite(y)):
-        raise ValueError("a point admittance is not finite")
-    pi = model.sensor_operator(pts, what="hole")
-    rows = (pi.indptr.astype(np.int64), pi.indices.astype(np.int64), pi.data)
-    return {"points": rows, "point_admittances": np.ascontiguousarray(y)}

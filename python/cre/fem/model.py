@@ -236,6 +236,19 @@ class AcousticModel:
             table[:, m] = values
         return table
 
+    def point_arguments(self, points, point_admittance, n_freqs: int) -> dict:
+        """The core's ``points`` (CSR rows ``N(x_k)``) and ``point_admittances``
+        (n_freqs × n_points, m³/(Pa·s)) arguments, or none without points (m)."""
+        if points is None or not len(points):
+            return {}
+        pts = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        y = np.asarray(point_admittance, dtype=complex).reshape(n_freqs, len(pts))
+        if not np.all(np.isfinite(y)):
+            raise ValueError("a point admittance is not finite")
+        pi = self.sensor_operator(pts, what="hole")
+        rows = (pi.indptr.astype(np.int64), pi.indices.astype(np.int64), pi.data)
+        return {"points": rows, "point_admittances": np.ascontiguousarray(y)}
+
     def solve(
         self,
         frequency: float,
@@ -252,14 +265,12 @@ class AcousticModel:
         once for all columns. ``points`` (n, dim, m) and ``point_admittance``
         (n, m³/(Pa·s)) add point admittances ``jωρ Y N(x)N(x)ᵀ`` to ``Z``.
         """
-        from cre.fem.forward import point_arguments
-
         _check_frequencies(np.array([frequency]))
         b = np.asarray(rhs, dtype=complex)
         cols = b.reshape(self.n_dofs, -1) if b.ndim == 1 else b
         a = self.admittance_table(np.array([frequency]), admittance)[0]
         c = complex(self.fluid.wave_speed if sound_speed is None else sound_speed)
-        kw = point_arguments(self, points, point_admittance, 1)
+        kw = self.point_arguments(points, point_admittance, 1)
         if kw:
             kw["point_admittances"] = kw["point_admittances"][0]
         try:

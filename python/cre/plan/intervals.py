@@ -189,4 +189,4 @@ def _pressures(functional, frequency, a, c, gain) -> np.ndarray:
     p = model.solve(
         frequency, (1j * omega * rho) * functional.loads.T * gain, table, sound_speed=complex(c)
     )
-    return np.asarray(functional._pi @ p).T
+    return np.asarray(functional.sensor_matrix @ p).T

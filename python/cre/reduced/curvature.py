@@ -30,7 +30,7 @@ def reduced_hessian(
     Parameters
     ----------
     ops : ReducedOperators
-    out : dict
+    out : ReducedSolution
         What :func:`cre.reduced.pathc.solve_path_c` returned at this point.
     groups : sequence of tuple of int
         Patch indices of each material (sorted).
@@ -44,13 +44,13 @@ def reduced_hessian(
     ndarray, shape (2 M, 2 M)
         Rows and columns ordered ``Re a_0, Im a_0, Re a_1, …``.
     """
-    factor, chol = out["factor"], out["chol"]
-    x0, x, lam, y = out["x0"], out["x"], out["lam"], out["y"]
-    g_plain = out["g_plain"]
+    factor, chol = out.factor, out.chol
+    x0, x, lam, y = out.x0, out.x, out.lam, out.y
+    g_plain = out.g_plain
     g = np.conj(g_plain)
-    blg = out["blg"]
+    blg = out.blg
     nl, ns, nm = x.shape[1], g.shape[1], len(groups)
-    wr = out["omega"] * rho
+    wr = out.omega * rho
     masses = [ops.summed_boundary_mass(tuple(grp)) for grp in groups]
 
     # Z⁻¹E [x₀, x, Π_rᵀ-field] of every material in one solve.

@@ -18,11 +18,17 @@ import numpy as np
 from cre import _core
 from cre.fem.model import AcousticModel
 from cre.fem.sources import PatchVelocity, point_sources
-from cre.functional import CreFunctional, CreResult
+from cre.functional import CreFunctional, CrePath, CreResult
 from cre.reduced.basis import ReducedBasis
 from cre.reduced.blas import one_blas_thread
 from cre.reduced.curvature import reduced_hessian
-from cre.reduced.pathc import ReducedOperators, check_dense_solver, real_times, solve_path_c
+from cre.reduced.pathc import (
+    DenseSolver,
+    ReducedOperators,
+    check_dense_solver,
+    real_times,
+    solve_path_c,
+)
 
 
 class ReducedCreFunctional(CreFunctional):
@@ -57,7 +63,7 @@ class ReducedCreFunctional(CreFunctional):
         openings=(),
         *,
         basis: ReducedBasis,
-        dense_solver: str = "ldlt",
+        dense_solver: DenseSolver = "ldlt",
     ):
         super().__init__(
             model,
@@ -169,7 +175,7 @@ class ReducedCreFunctional(CreFunctional):
         fixed: Mapping[str, complex] | None = None,
         sound_speed: complex | None = None,
         load_gain: np.ndarray | None = None,
-        path: str = "C",
+        path: CrePath = "C",
         fields: bool = False,
         densities: bool = False,
         hessian: bool = False,
@@ -188,12 +194,12 @@ class ReducedCreFunctional(CreFunctional):
         """
         if path != "C":
             raise ValueError(f"the reduced CRE solves path 'C' only, got {path!r}")
-        meas = self._check_measured(frequency, measured)
-        meas, load_gain = self._levelled(frequency, meas, load_gain)
+        meas = self.checked_measured(frequency, measured)
+        meas, load_gain = self.levelled(frequency, meas, load_gain)
         weights = self.measurement_weights(frequency)
         fixed, points, y = self.opening_terms(frequency, fixed, points, point_admittance)
         a = self.admittance_vector(admittance, fixed)
-        self._check_patches(a)
+        self.check_patches(a)
         point_terms = None
         if points is not None and len(points):
             if not self.basis.covers_sensors(points):
@@ -219,12 +225,12 @@ class ReducedCreFunctional(CreFunctional):
             free,
             point_terms,
         )
-        out["meas"] = meas
-        out["point_terms"] = point_terms
-        out["material_forms"] = dict(zip(summed, out["forms"][1:], strict=True))
+        out.meas = meas
+        out.point_terms = point_terms
+        out.material_forms = dict(zip(summed, out.forms[1:], strict=True))
         res = self._result(out, fields, densities)
         if hessian:
-            groups = [tuple(g) for g in self._material_groups()]
+            groups = [tuple(g) for g in self.material_groups()]
             with one_blas_thread():
                 res.hessian = reduced_hessian(
                     self.operators, out, groups, self.model.fluid.density, self.beta
@@ -233,44 +239,44 @@ class ReducedCreFunctional(CreFunctional):
 
     def _result(self, out: dict, fields: bool, densities: bool) -> CreResult:
         b, names = self.basis, self.model.patch_names
-        x, lam, omega, c = out["x"], out["lam"], out["omega"], out["c"]
+        x, lam, omega, c = out.x, out.lam, out.omega, out.c
         rho = self.model.fluid.density
         ops = self.operators
-        wall = np.real(np.einsum("il,il->l", lam.conj(), out["bl_lam"]))
-        resid = ops.sensors @ x - out["meas"].T
-        weights = self.measurement_weights(out["frequency"])
+        wall = np.real(np.einsum("il,il->l", lam.conj(), out.bl_lam))
+        resid = ops.sensors @ x - out.meas.T
+        weights = self.measurement_weights(out.frequency)
         meas_part = self.beta * (weights @ (resid.real**2 + resid.imag**2))
         # ∂e²/∂a_p = −2ωρ λᴴ B_p x: one product of B_p with x per patch, made
         # only for the patches a caller asks for (a fit needs one or two of twelve);
         # a material's from the sum of its patches' B_p, which Z_r's terms share.
         grad_patch = PatchGradients(names, b, lam, x, omega * rho)
-        forms = out["material_forms"]
+        forms = out.material_forms
         grad_material = {
             name: form_gradient(forms[name], omega * rho)
             if name in forms
             else sum(grad_patch[p] for p in patches)
             for name, patches in self.materials.items()
         }
-        mass_form = out["forms"][0]
+        mass_form = out.forms[0]
         dz = 2 * omega**2 / c**3 * mass_form
-        lf = np.sum(lam.conj() * out["f_r"], axis=0)
+        lf = np.sum(lam.conj() * out.f_r, axis=0)
         grad_load = np.empty((len(lf), 2))  # [−2 Re(λᴴf), −2 Re(j λᴴf)] per load
         grad_load[:, 0], grad_load[:, 1] = -2 * lf.real, 2 * lf.imag
         res = CreResult(
-            frequency=out["frequency"],
+            frequency=out.frequency,
             e2=wall + meas_part,
             measurement_part=meas_part,
             wall_part=wall,
             # As the full path: no floor without real noise levels (W = I).
-            noise_floor=out["noise_floor"] if getattr(self, "noise_known", True) else np.nan,
+            noise_floor=out.noise_floor if getattr(self, "noise_known", True) else np.nan,
             grad_material=grad_material,
             grad_patch=grad_patch,
             grad_sound_speed=np.array([2 * dz.real, 2 * (1j * dz).real]),
             grad_load=grad_load,
-            gain=out["gain"],
+            gain=out.gain,
         )
-        if out.get("point_terms") is not None:
-            rows = out["point_terms"][0]
+        if out.point_terms is not None:
+            rows = out.point_terms[0]
             # ∂e²/∂Y_k = −2ωρ Σ_l conj(r_k λ_l)(r_k x_l), r_k = N(x_k)V.
             forms = np.sum(np.conj(rows @ lam) * (rows @ x), axis=1)
             res.grad_point = np.array([form_gradient(f, omega * rho) for f in forms])
@@ -300,7 +306,7 @@ class ReducedCreFunctional(CreFunctional):
         }
 
     # -- input checks ----------------------------------------------------------
-    def _check_patches(self, a: np.ndarray) -> None:
+    def check_patches(self, a: np.ndarray) -> None:
         names = self.model.patch_names
         missing = [names[m] for m in np.flatnonzero(a) if names[m] not in self.basis.patches]
         if missing:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 import scipy.linalg as sla
@@ -146,7 +147,9 @@ class ReducedOperators:
 
 #: The dense factorizations of ``Z_r``: "ldlt" (the default; falls back to
 #: "lu" where it would be less accurate) and "lu".
-DENSE_SOLVERS = ("ldlt", "lu")
+#: The factorizations of ``Z_r``: the core's LDLᵀ, or the pivoted LU where it is refused.
+DenseSolver = Literal["ldlt", "lu"]
+DENSE_SOLVERS: tuple[DenseSolver, ...] = get_args(DenseSolver)
 
 
 def check_dense_solver(solver: str) -> None:
@@ -183,7 +186,7 @@ def factor_system(
     a: np.ndarray,
     c: complex,
     density: float,
-    solver: str = "ldlt",
+    solver: DenseSolver = "ldlt",
 ):
     """A factorization of ``Z_r`` with a ``solve(b)`` method.
 
@@ -213,6 +216,66 @@ def real_times(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return ab[:, :k] + 1j * ab[:, k:]
 
 
+@dataclass
+class ReducedSolution:
+    """Path (C) at one frequency on a reduced basis (see :func:`solve_path_c`).
+
+    Attributes
+    ----------
+    x, lam : ndarray of complex, shape (r, n_loads)
+        The reduced pressure and multiplier; ``bl_lam = B_{L,r} lam``.
+    x0 : ndarray of complex, shape (r, n_loads)
+        The plain forward field (of the scaled loads).
+    g_plain : ndarray of complex, shape (r, n_sensors)
+        The non-conjugated adjoint solve ``Z_r⁻¹Π_rᵀ``; ``blg = B_{L,r} G_r``.
+    y : ndarray of complex, shape (n_sensors, n_loads)
+        The sensor weights of the multiplier (``lam = β G_r y``).
+    p0 : ndarray of complex, shape (n_sensors, n_loads)
+        The forward sensor pressures, Pa.
+    factor
+        The factorization of ``Z_r`` (a ``solve(b)`` method).
+    chol : tuple
+        The Cholesky factor of ``W⁻¹ + βS``, as :func:`scipy.linalg.cho_factor` gives it.
+    e2 : ndarray, shape (n_loads,)
+        ``e²`` per load; ``noise_floor`` its expectation for a right model.
+    gain : ndarray of complex, shape (n_loads,)
+        The factor applied to each load (the best one for the free gains, else 1).
+    forms : ndarray of complex
+        ``Σ_l λ_lᴴ B x_l`` for each matrix ``B`` of the call's ``forms``.
+    frequency, omega : float
+        Hz, rad/s.
+    c : complex
+        The sound speed, m/s.
+    f_r : ndarray of complex, shape (r, n_loads)
+        The reduced loads, scaled by ``gain``.
+    meas, point_terms, material_forms
+        Set by the reduced functional: the measurements as levelled, the point
+        admittances' rows and values, and the forms of each material.
+    """
+
+    x: np.ndarray
+    lam: np.ndarray
+    bl_lam: np.ndarray
+    x0: np.ndarray
+    g_plain: np.ndarray
+    y: np.ndarray
+    p0: np.ndarray
+    factor: object
+    chol: tuple
+    blg: np.ndarray
+    e2: np.ndarray
+    noise_floor: float
+    gain: np.ndarray
+    forms: np.ndarray
+    frequency: float = 0.0
+    omega: float = 0.0
+    c: complex = 0j
+    f_r: np.ndarray | None = None
+    meas: np.ndarray | None = None
+    point_terms: tuple | None = None
+    material_forms: dict = field(default_factory=dict)
+
+
 def solve_path_c(
     ops: ReducedOperators,
     frequency: float,
@@ -223,11 +286,11 @@ def solve_path_c(
     measured: np.ndarray,
     beta: float,
     weights: np.ndarray,
-    solver: str = "ldlt",
+    solver: DenseSolver = "ldlt",
     forms: Sequence[np.ndarray] = (),
     free_gain: Sequence[bool] | None = None,
     points=None,
-) -> dict:
+) -> ReducedSolution:
     """Reduced path (C) at one frequency (Hz), ``Z_r`` factorized by ``solver``
     (see :func:`factor_system`); ``points`` as in :meth:`ReducedOperators.terms`.
 
@@ -236,16 +299,9 @@ def solve_path_c(
     ``gain`` (1 for the other loads); ``f_r``, ``x0`` and ``p0`` are those of
     the scaled loads.
 
-    Returns a dict with the reduced pressure ``x`` and multiplier ``lam``
-    (r × n_loads) with ``bl_lam = B_{L,r} lam``, the plain forward field
-    ``x0``, the non-conjugated adjoint solve ``g_plain = Z_r⁻¹Π_rᵀ``, the
-    sensor weights ``y`` of the multiplier (``lam = β G_r y``, n_sensors ×
-    n_loads), the reduced loads ``f_r``, the forward sensor pressures ``p0``
-    (n_sensors × n_loads), ``e2`` per load, the noise floor, and ``forms``,
-    ``Σ_l λ_lᴴ B x_l`` for each symmetric ``B`` (r × r) of ``forms``; and for
-    :func:`cre.reduced.curvature.reduced_hessian` the factor of ``Z_r``, the
-    Cholesky factor of ``W⁻¹ + βS`` (as :func:`scipy.linalg.cho_factor` gives
-    it) and ``blg = B_{L,r} G_r``.
+    Returns a :class:`ReducedSolution`: the fields, ``e²`` and the noise
+    floor, the forms ``Σ_l λ_lᴴ B x_l`` of each symmetric ``B`` (r × r) of
+    ``forms``, and what :func:`cre.reduced.curvature.reduced_hessian` needs.
 
     With the LDLᵀ, everything runs in one call into the core
     (``_core.reduced_path_c``); where the LDLᵀ is refused, and with the LU,
@@ -288,7 +344,8 @@ def solve_path_c(
             )
     else:
         out["chol"] = (out.pop("chol_lower"), True)
-    out.update(frequency=frequency, omega=omega, c=c, f_r=f_r * out["gain"])
+        out = ReducedSolution(**out)
+    out.frequency, out.omega, out.c, out.f_r = frequency, omega, c, f_r * out.gain
     return out
 
 
@@ -316,7 +373,7 @@ def best_gain(
 
 def _solve_with_lu(
     ops, omega, a, c, density, f_r, measured, beta, weights, forms, free_gain=None, points=None
-) -> dict:
+) -> ReducedSolution:
     """:func:`solve_path_c` on the pivoted LU of ``Z_r``, step by step."""
     frequency = omega / (2 * np.pi)
     nl, ns, r = f_r.shape[1], ops.sensors.shape[0], len(ops.stiffness)
@@ -351,19 +408,19 @@ def _solve_with_lu(
     lam = beta * (g @ y)
     bl_lam = beta * (blg @ y)  # B_L Λ, without another pass over B_L
     x = factor.solve(f_r * gain + bl_lam)
-    return {
-        "x": x,
-        "lam": lam,
-        "bl_lam": bl_lam,
-        "x0": x0,
-        "g_plain": g_plain,
-        "y": y,
-        "p0": p0,
-        "factor": factor,
-        "chol": chol,
-        "blg": blg,
-        "e2": beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
-        "noise_floor": floor / nl,
-        "gain": gain,
-        "forms": np.array([np.sum(lam.conj() * real_times(b, x)) for b in forms], dtype=complex),
-    }
+    return ReducedSolution(
+        x=x,
+        lam=lam,
+        bl_lam=bl_lam,
+        x0=x0,
+        g_plain=g_plain,
+        y=y,
+        p0=p0,
+        factor=factor,
+        chol=chol,
+        blg=blg,
+        e2=beta * np.real(np.einsum("sl,sl->l", d.conj(), y)),
+        noise_floor=floor / nl,
+        gain=gain,
+        forms=np.array([np.sum(lam.conj() * real_times(b, x)) for b in forms], dtype=complex),
+    )

@@ -32,7 +32,7 @@ from cre.reduced.basis import extended, grown
 from cre.reduced.curvature import reduced_hessian
 from cre.reduced.functional import ReducedCreFunctional, admittance_gradient
 from cre.reduced.orthonormal import m_orthonormalize_blocks
-from cre.reduced.pathc import ReducedOperators, solve_path_c
+from cre.reduced.pathc import ReducedOperators, ReducedSolution, solve_path_c
 from cre.update.operating_point import OperatingPoint
 from cre.update.stage1 import admittance_uncertainty
 
@@ -197,7 +197,7 @@ class _ReducedState:
     admittance: np.ndarray
     sound_speed: complex
     gain: np.ndarray
-    solution: dict
+    solution: ReducedSolution
     relative_residual: np.ndarray | None = None
     #: Point admittances (the functional's holes): positions (n, dim), Y (n,).
     points: tuple[np.ndarray, np.ndarray] | None = None
@@ -211,10 +211,10 @@ class _ReducedState:
 
 def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gain):
     model = fn.model
-    meas, load_gain = fn._levelled(frequency, fn._check_measured(frequency, meas), load_gain)
+    meas, load_gain = fn.levelled(frequency, fn.checked_measured(frequency, meas), load_gain)
     fixed, positions, y = fn.opening_terms(frequency, fixed, None, None)
     a = fn.admittance_vector(admittance, fixed)
-    fn._check_patches(a)
+    fn.check_patches(a)
     c = complex(model.fluid.wave_speed if sound_speed is None else sound_speed)
     rho = model.fluid.density
     gain = np.ones(fn.n_loads) if load_gain is None else np.asarray(load_gain, complex)
@@ -236,7 +236,7 @@ def _reduced_state(fn, frequency, meas, admittance, fixed, sound_speed, load_gai
         points=terms,
     )
     # A free gain is fitted once, here: the certificate's other solves keep it.
-    return _ReducedState(frequency, meas, a, c, gain * out["gain"], out, points=points)
+    return _ReducedState(frequency, meas, a, c, gain * out.gain, out, points=points)
 
 
 def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
@@ -253,16 +253,16 @@ def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
     """
     model, basis = fn.model, fn.basis
     rho = model.fluid.density
-    pi_t = fn._pi.T.tocsr()
+    pi_t = fn.sensor_matrix.T.tocsr()
     pi_dense = pi_t.toarray() if all_adjoints else None
 
     def adjoint(st):
-        g, y = st.solution["g_plain"], st.solution["y"]
+        g, y = st.solution.g_plain, st.solution.y
         return (g, pi_dense) if all_adjoints else (g @ y.conj(), pi_t @ y.conj())
 
     adjoints = [adjoint(st) for st in states]
     coef = np.hstack(
-        [np.hstack([st.solution["x0"], g]) for st, (g, _) in zip(states, adjoints, strict=True)]
+        [np.hstack([st.solution.x0, g]) for st, (g, _) in zip(states, adjoints, strict=True)]
     )
     fields = basis.vectors @ coef.real + 1j * (basis.vectors @ coef.imag)
     k_fields, m_fields = basis.stiffness @ fields, basis.unit_mass @ fields
@@ -275,7 +275,7 @@ def _residuals(fn, states: list[_ReducedState], all_adjoints: bool = False):
     out = np.empty((n_dofs, 2 * sum(widths)))
     start = 0
     for st, (_, pi_rhs), width in zip(states, adjoints, widths, strict=True):
-        omega, a = st.solution["omega"], st.admittance
+        omega, a = st.solution.omega, st.admittance
         cols = slice(start, start + width)
         zf = k_fields[:, cols] - (omega / st.sound_speed) ** 2 * m_fields[:, cols]
         for m in np.flatnonzero(a):
@@ -349,14 +349,14 @@ def _estimate(fn, state: _ReducedState, ops: ReducedOperators) -> _Estimate:
         fn.dense_solver,
         points=state.point_terms(state.extended_rows),
     )
-    e2, e2p = out["e2"].sum(), out_p["e2"].sum()
-    dp = np.linalg.norm(out_p["p0"] - out["p0"], axis=0)
+    e2, e2p = out.e2.sum(), out_p.e2.sum()
+    dp = np.linalg.norm(out_p.p0 - out.p0, axis=0)
     rel = state.relative_residual
     shift = _minimizer_shift(fn, out, fn.operators, out_p, ops)
     return _Estimate(
         e2=e2,
         e2_error=abs(e2p - e2) / max(abs(e2p), 1e-300),
-        pressure_error=float(np.max(dp / np.maximum(np.linalg.norm(out_p["p0"], axis=0), 1e-300))),
+        pressure_error=float(np.max(dp / np.maximum(np.linalg.norm(out_p.p0, axis=0), 1e-300))),
         forward_residual=float(rel[:nl].max()),
         adjoint_residual=float(rel[nl:].max()),
         admittance_shift=shift,
@@ -372,7 +372,7 @@ def _minimizer_shift(fn, out, ops, out_p, ops_p) -> np.ndarray:
     difference of the gradients, not ``g₊`` alone, so that the estimate
     measures the basis and not the distance of the state from a minimum.
     """
-    groups = [tuple(g) for g in fn._material_groups()]
+    groups = [tuple(g) for g in fn.material_groups()]
     if any(m not in ops_p.boundary_mass for g in groups for m in g):
         return np.full(len(groups), np.nan + 0j)
     rho = fn.model.fluid.density
@@ -395,7 +395,7 @@ def _uncertainty_shift(fn, state: _ReducedState, ops_p: ReducedOperators, shift)
     admittance, and on the 2D cabin that change was as large as the basis'
     own (estimates within 0.35–2.8 of the measured change at ``a``).
     """
-    groups = [list(g) for g in fn._material_groups()]
+    groups = [list(g) for g in fn.material_groups()]
     if not np.all(np.isfinite(shift)):
         return np.full(len(groups), np.nan + 0j)
     rho = fn.model.fluid.density
@@ -425,16 +425,16 @@ def _uncertainty_shift(fn, state: _ReducedState, ops_p: ReducedOperators, shift)
 def _stage1_uncertainty(fn, ops: ReducedOperators, out: dict) -> np.ndarray:
     """Stage 1's uncertainties (m/(Pa·s), ``Re, Im`` per material in turn) from the
     Hessian of ``e²`` on ``ops`` at the solution ``out``, as stage 1 computes them."""
-    groups = [tuple(g) for g in fn._material_groups()]
+    groups = [tuple(g) for g in fn.material_groups()]
     hess = reduced_hessian(ops, out, groups, fn.model.fluid.density, fn.beta)
-    return admittance_uncertainty(hess, float(out["e2"].sum()), fn)
+    return admittance_uncertainty(hess, float(out.e2.sum()), fn)
 
 
 def _material_gradient(out, ops, groups, rho) -> np.ndarray:
     """``∂e²/∂(Re a, Im a)`` of every material, side by side."""
-    wr = out["omega"] * rho
+    wr = out.omega * rho
     return np.concatenate(
-        [admittance_gradient(ops.summed_boundary_mass(g), out["lam"], out["x"], wr) for g in groups]
+        [admittance_gradient(ops.summed_boundary_mass(g), out.lam, out.x, wr) for g in groups]
     )
 
 
@@ -484,7 +484,7 @@ def _projected(
                 },
                 less_reliable=grown(ops.less_reliable, bl, v, w, bl_rows),
                 unit_loads=np.vstack([ops.unit_loads, w.T @ loads]),
-                sensors=np.hstack([ops.sensors, np.asarray(fn._pi @ w)]),
+                sensors=np.hstack([ops.sensors, np.asarray(fn.sensor_matrix @ w)]),
             )
         )
     return out

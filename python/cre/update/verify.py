@@ -94,7 +94,7 @@ def verify(
         adm = point.admittance_at(f)
         red = functional.evaluate(f, meas[i], adm, **kw)
         full = CreFunctional.evaluate(functional, f, meas[i], adm, **kw)
-        pi = functional._pi
+        pi = functional.sensor_matrix
         pr, pf = pi @ red.pressure, pi @ full.pressure
         p_err = np.max(np.linalg.norm(pr - pf, axis=0) / np.linalg.norm(pf, axis=0))
         gr = np.concatenate([red.grad_material[k] for k in sorted(full.grad_material)])
