@@ -83,7 +83,7 @@ def test_timed_reduced_runs_the_core_path(r, monkeypatch):
     t = _timed_reduced(r, n_patches=5, n_sensors=8, n_loads=2)
     assert np.isfinite(t) and t > 0
     assert [n for n, _ in calls] == [r] * 3
-    assert all(out is not None and np.all(np.isfinite(out["e2"])) for _, out in calls)
+    assert all(out is not None and np.all(np.isfinite(out.e2)) for _, out in calls)
 
 
 def test_timed_reduced_caps_the_order(monkeypatch):

@@ -1,6 +1,6 @@
 """Type stubs of the compiled core (``rust/python/``)."""
 
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -191,6 +191,24 @@ def symmetric_factor(
     read); ``None`` if a pivot is zero or not finite. With ``buffers`` its
     storage is taken from them and given back when the factor is dropped."""
 
+class ReducedPathC:
+    """What :func:`reduced_path_c` returns (r × n_loads unless said)."""
+
+    x0: npt.NDArray[np.complex128]  # the plain forward field of the scaled loads
+    g_plain: npt.NDArray[np.complex128]  # Z_r⁻¹ Π_rᵀ, r × n_sensors
+    blg: npt.NDArray[np.complex128]  # B_{L,r} G_r, r × n_sensors
+    chol_lower: npt.NDArray[np.complex128]  # lower Cholesky factor of W⁻¹ + βS
+    p0: npt.NDArray[np.complex128]  # forward sensor pressures, n_sensors × n_loads
+    y: npt.NDArray[np.complex128]  # Λ = β G_r y, n_sensors × n_loads
+    lam: npt.NDArray[np.complex128]  # the multiplier Λ
+    bl_lam: npt.NDArray[np.complex128]  # B_{L,r} Λ
+    x: npt.NDArray[np.complex128]  # the pressure P
+    e2: npt.NDArray[np.float64]  # e² per load
+    noise_floor: float  # expected e² of a right model
+    gain: npt.NDArray[np.complex128]  # factor on each load (best for free gains, else 1)
+    forms: npt.NDArray[np.complex128]  # Σ_l λ_lᴴ B x_l per form matrix
+    factor: SymmetricFactor  # the LDLᵀ of Z_r
+
 def reduced_path_c(
     matrices: list[npt.NDArray[np.float64]],
     coefficients: npt.NDArray[np.complex128],
@@ -205,18 +223,14 @@ def reduced_path_c(
     frequency: float,
     free_gain: list[bool] | None = None,
     buffers: DenseBuffers | None = None,
-) -> dict[str, Any] | None:
+) -> ReducedPathC | None:
     """Path (C) on dense reduced operators in one call: ``Z_r = Σ c_t A_t``
     factorized (``LDLᵀ``), ``loads`` ``F_r`` (r × n_loads), ``sensors`` ``Π_r``
     (n_sensors × r), ``less_reliable`` ``B_{L,r}`` and the ``forms`` matrices
     symmetric r × r, ``measured`` (n_loads × n_sensors, Pa), ``weights`` the
     diagonal of ``W`` (1/Pa²); all C-contiguous. ``None`` when the ``LDLᵀ`` has a
-    zero pivot or a growth above ``growth_limit``; else a dict with ``x0``,
-    ``g_plain``, ``blg``, ``chol_lower``, ``p0``, ``y``, ``lam``, ``bl_lam``,
-    ``x``, ``e2``, ``noise_floor``, ``gain`` (the factor applied to each load:
-    the best one for the loads of ``free_gain``, else 1), ``forms``
-    (``Σ_l λ_lᴴ B x_l`` per matrix) and
-    ``factor`` (a :class:`SymmetricFactor`). Raises ``SingularSystemError``
+    zero pivot or a growth above ``growth_limit``; else its
+    :class:`ReducedPathC`. Raises ``SingularSystemError``
     (message, frequency in Hz) when ``Z_r`` or ``W⁻¹ + βS`` is singular."""
 
 def factor_shifted(disc: Discretization, sigma: float) -> ShiftedFactor: ...

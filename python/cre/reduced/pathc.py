@@ -314,11 +314,11 @@ def solve_path_c(
     measured = np.ascontiguousarray(measured, dtype=complex)
     weights = np.ascontiguousarray(weights, dtype=float)
     forms = [np.ascontiguousarray(b, dtype=float) for b in forms]
-    out = None
+    core = None
     free = None if free_gain is None or not any(free_gain) else [bool(g) for g in free_gain]
     if solver == "ldlt":
         try:
-            out = _core.reduced_path_c(
+            core = _core.reduced_path_c(
                 *ops.terms(omega, a, c, density, points),
                 f_r,
                 ops.sensors,
@@ -336,15 +336,29 @@ def solve_path_c(
             raise SingularSystemError(err.args[0], err.args[1]) from None
         except _core.CoreError as err:
             raise ValueError(str(err)) from None
-    if out is None:
+    if core is None:
         # Small dense products, which OpenBLAS's threads slow down (see cre.reduced.blas).
         with one_blas_thread():
             out = _solve_with_lu(
                 ops, omega, a, c, density, f_r, measured, beta, weights, forms, free, points
             )
     else:
-        out["chol"] = (out.pop("chol_lower"), True)
-        out = ReducedSolution(**out)
+        out = ReducedSolution(
+            x=core.x,
+            lam=core.lam,
+            bl_lam=core.bl_lam,
+            x0=core.x0,
+            g_plain=core.g_plain,
+            y=core.y,
+            p0=core.p0,
+            factor=core.factor,
+            chol=(core.chol_lower, True),
+            blg=core.blg,
+            e2=core.e2,
+            noise_floor=core.noise_floor,
+            gain=core.gain,
+            forms=core.forms,
+        )
     out.frequency, out.omega, out.c, out.f_r = frequency, omega, c, f_r * out.gain
     return out
 

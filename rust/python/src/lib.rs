@@ -46,6 +46,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add_function(wrap_pyfunction!(symmetric::complex_combination, m)?)?;
     m.add_class::<symmetric::SymmetricFactor>()?;
+    m.add_class::<path_c::ReducedPathC>()?;
     m.add_class::<symmetric::DenseBuffers>()?;
     m.add_function(wrap_pyfunction!(symmetric::symmetric_factor, m)?)?;
     m.add_function(wrap_pyfunction!(path_c::reduced_path_c, m)?)?;

@@ -2,9 +2,8 @@
 
 use cre_core::rom::path_c;
 use faer::{c64, MatRef};
-use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
 use crate::convert::{row_major, to_numpy};
 use crate::errors::OrPyErr;
@@ -14,8 +13,7 @@ use crate::symmetric::{combination_terms, DenseBuffers, SymmetricFactor};
 /// `cre_core::rom::path_c`). `loads` is r × n_loads, `sensors` n_sensors × r,
 /// `measured` n_loads × n_sensors; `less_reliable` and every form matrix are
 /// symmetric r × r; `free_gain` flags the loads whose best gain is fitted.
-/// Returns `None` when the `LDLᵀ` is refused, else a dict of the fields,
-/// `e2`, `noise_floor`, `gain`, `forms` and the factor.
+/// Returns `None` when the `LDLᵀ` is refused, else a `ReducedPathC`.
 #[pyfunction]
 #[pyo3(signature = (matrices, coefficients, loads, sensors, less_reliable, measured, weights,
                     beta, forms, growth_limit, frequency, free_gain = None,
@@ -36,7 +34,7 @@ pub fn reduced_path_c<'py>(
     frequency: f64,
     free_gain: Option<Vec<bool>>,
     buffers: Option<&DenseBuffers>,
-) -> PyResult<Option<Bound<'py, PyDict>>> {
+) -> PyResult<Option<ReducedPathC>> {
     let free_gain = free_gain.unwrap_or_default();
     let c = coefficients.as_slice()?;
     let (slices, _) = combination_terms("reduced_path_c", &matrices, c)?;
@@ -72,24 +70,55 @@ pub fn reduced_path_c<'py>(
     let Some(sol) = py.detach(|| path_c::solve(&pb)).py()? else {
         return Ok(None);
     };
-    let out = PyDict::new(py);
-    for (key, m) in [
-        ("x0", &sol.x0),
-        ("g_plain", &sol.g_plain),
-        ("blg", &sol.blg),
-        ("chol_lower", &sol.chol_lower),
-        ("p0", &sol.p0),
-        ("y", &sol.y),
-        ("lam", &sol.lam),
-        ("bl_lam", &sol.bl_lam),
-        ("x", &sol.x),
-    ] {
-        out.set_item(key, to_numpy(py, m))?;
-    }
-    out.set_item("e2", sol.e2.into_pyarray(py))?;
-    out.set_item("noise_floor", sol.noise_floor)?;
-    out.set_item("gain", sol.gain.into_pyarray(py))?;
-    out.set_item("forms", sol.forms.into_pyarray(py))?;
-    out.set_item("factor", SymmetricFactor { inner: sol.factor })?;
-    Ok(Some(out))
+    let array = |m: &faer::Mat<c64>| to_numpy(py, m).unbind();
+    Ok(Some(ReducedPathC {
+        x0: array(&sol.x0),
+        g_plain: array(&sol.g_plain),
+        blg: array(&sol.blg),
+        chol_lower: array(&sol.chol_lower),
+        p0: array(&sol.p0),
+        y: array(&sol.y),
+        lam: array(&sol.lam),
+        bl_lam: array(&sol.bl_lam),
+        x: array(&sol.x),
+        e2: sol.e2.into_pyarray(py).unbind(),
+        noise_floor: sol.noise_floor,
+        gain: sol.gain.into_pyarray(py).unbind(),
+        forms: sol.forms.into_pyarray(py).unbind(),
+        factor: Py::new(py, SymmetricFactor { inner: sol.factor })?,
+    }))
+}
+
+/// What one `reduced_path_c` returns: the reduced fields (r × n_loads unless
+/// said), the sensor quantities and the factor of `Z_r`.
+#[pyclass(module = "cre._core", frozen, get_all)]
+pub struct ReducedPathC {
+    /// The plain forward field of the scaled loads.
+    x0: Py<PyArray2<c64>>,
+    /// The non-conjugated adjoint solve `Z_r⁻¹ Π_rᵀ` (r × n_sensors).
+    g_plain: Py<PyArray2<c64>>,
+    /// `B_{L,r} G_r` (r × n_sensors).
+    blg: Py<PyArray2<c64>>,
+    /// The lower Cholesky factor of `W⁻¹ + βS` (n_sensors square).
+    chol_lower: Py<PyArray2<c64>>,
+    /// The forward sensor pressures (n_sensors × n_loads).
+    p0: Py<PyArray2<c64>>,
+    /// The sensor weights of the multiplier, `Λ = β G_r y` (n_sensors × n_loads).
+    y: Py<PyArray2<c64>>,
+    /// The multiplier `Λ`.
+    lam: Py<PyArray2<c64>>,
+    /// `B_{L,r} Λ`.
+    bl_lam: Py<PyArray2<c64>>,
+    /// The pressure `P`.
+    x: Py<PyArray2<c64>>,
+    /// `e²` per load.
+    e2: Py<PyArray1<f64>>,
+    /// The expected `e²` of a right model under the noise of `W⁻¹`.
+    noise_floor: f64,
+    /// The factor applied to each load (the best gain for `free_gain`, else 1).
+    gain: Py<PyArray1<c64>>,
+    /// `Σ_l λ_lᴴ B x_l` for each form matrix `B`.
+    forms: Py<PyArray1<c64>>,
+    /// The `LDLᵀ` of `Z_r`.
+    factor: Py<SymmetricFactor>,
 }
