@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from cre.admittance import BACKREST_THICKNESS, CUSHION_THICKNESS, SEAT_TOP_THICKNESS, seat_model
+from cre.commands.demo_story import SEAT_TRUTH, STUDY_TEMPLATE
 from cre.commands.plan import PlanOptions, plan
 from cre.fem.forward import frequency_response
 from cre.fem.geometry import cabin_3d, cabin_3d_microphones, driver_ear
@@ -39,49 +40,14 @@ from cre.io.measurements import Measurements
 
 #: Mesh sizes of the 3D cabin giving about 21k and 59k P2 unknowns.
 SIZES = (0.105, 0.072)
-SEAT_TRUTH = {
-    "top_porosity": 0.98,
-    "top_tortuosity": 1.16,
-    "top_flow_resistivity": 7282.0,
-    "top_shape_factor": 1.0,
-    "bottom_porosity": 0.98,
-    "bottom_tortuosity": 1.28,
-    "bottom_flow_resistivity": 9053.0,
-    "bottom_shape_factor": 1.0,
-}
 FREQS = np.arange(50.0, 351.0, 50.0)
 
-_STUDY = """\
-[mesh]
-file = "cabin.msh"
-order = 2
-
-[[excitation]]
-patch = "dashboard"
-normal_velocity = 1.0
-reference = "1"
-
-[[material]]
-name = "seat"
-patches = ["seat_cushion", "seat_backrest"]
-models = ["two-layer-wilson"]
-thickness = {{ seat_cushion = {cushion}, seat_backrest = {backrest} }}
-top_thickness = {top}
-parameters = {{ top_porosity = 1.0, top_tortuosity = 1.0, top_flow_resistivity = 10000.0, \
-top_shape_factor = 1.0, bottom_porosity = 1.0, bottom_tortuosity = 1.0, \
-bottom_flow_resistivity = 10000.0, bottom_shape_factor = 1.0 }}
-
-[measurements]
-sensors = "sensors.csv"
-frf = "frf.csv"
-
-[update]
-frequencies = {{ start = 50, stop = 350, step = 50 }}
-
+#: The planning's part of the study: a 10 cm grid, 10 cm from the walls and the seat.
+PLAN_TABLE = """
 [plan]
 spacing = 0.1
 clearance = 0.1
-exclude = [{{ patches = ["seat_cushion", "seat_backrest"], distance = 0.1 }}]
+exclude = [{ patches = ["seat_cushion", "seat_backrest"], distance = 0.1 }]
 noise = 0.01
 """
 
@@ -113,9 +79,14 @@ def write_study(folder: Path, mesh_size: float) -> int:
         source="synthetic, the paper's seat",
     )
     write_csv_pair(data, folder / "sensors.csv", folder / "frf.csv")
-    text = _STUDY.format(
-        cushion=CUSHION_THICKNESS, backrest=BACKREST_THICKNESS, top=SEAT_TOP_THICKNESS
+    text = STUDY_TEMPLATE.format(
+        order=2,
+        cushion=CUSHION_THICKNESS,
+        backrest=BACKREST_THICKNESS,
+        top=SEAT_TOP_THICKNESS,
+        step=float(FREQS[1] - FREQS[0]),
     )
+    text += PLAN_TABLE
     (folder / "study.toml").write_text(text, encoding="utf-8")
     return model.n_dofs
 

@@ -64,7 +64,9 @@ NOISE = 0.01
 #: (mesh size m, element order, updating step Hz) of the full and quick demo.
 STORY_SETTINGS = {False: (0.22, 1, 50.0), True: (0.3, 1, 100.0)}
 
-_STUDY = """\
+#: The demo's study file, to be formatted with the mesh order, the seat's
+#: thicknesses (m) and the updating step (Hz).
+STUDY_TEMPLATE = """\
 # The user's model of the demo cabin: the driver's seat as a two-layer foam
 # build-up at the paper's initial guess; everything else rigid.
 
@@ -135,7 +137,7 @@ def write_study(run: DemoRun) -> None:
         source="cre demo (synthetic, hidden headliner)",
     )
     write_csv_pair(data, folder / "sensors.csv", folder / "frf.csv")
-    text = _STUDY.format(
+    text = STUDY_TEMPLATE.format(
         order=order,
         cushion=CUSHION_THICKNESS,
         backrest=BACKREST_THICKNESS,
