@@ -175,7 +175,10 @@ def test_evaluation_breakdown_prints_every_layer_for_both_paths():
         cells = [c.strip() for c in row.split("|")[2:-1]]
         full, reduced, ratio = float(cells[0]), float(cells[2]), float(cells[4])
         assert full > 0 and reduced > 0
-        assert ratio == pytest.approx(reduced / full, rel=0.05, abs=0.01)
+        # Every cell is printed to 0.01 (ms, or the ratio): the ratio of the printed
+        # times may differ from the printed ratio by that rounding, propagated.
+        rounding = 0.005 + 0.005 * (1 / full + reduced / full**2)
+        assert abs(ratio - reduced / full) <= rounding
 
 
 def test_plan_time_prints_one_row_per_size_with_every_phase():

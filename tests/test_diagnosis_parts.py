@@ -221,6 +221,8 @@ def test_screening_puts_the_hidden_absorbers_wall_first(box_case):
     assert drops == sorted(drops, reverse=True)
     given = screen(pb, state, effects=[SoundSpeed()])
     assert [e.label for e in given.effects] == ["sound speed"] and not given.screens
+    # The same evaluation of the same state twice: equal but for the order of the
+    # core's threaded sums (a few ε).
     assert given.base.total == pytest.approx(found.base.total, rel=1e-12)
 
 

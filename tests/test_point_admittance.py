@@ -54,6 +54,8 @@ def test_forward_and_solve_are_the_matrix_with_the_rank_one_terms():
     ).values[0, 0]
     load = 1j * omega * rho * m.boundary_load("x0")
     ref_h = m.sensor_operator(SENSORS) @ spla.spsolve(z.tocsc(), load)
+    # Two factorizations of one small, well-conditioned system (κ ε ≈ 1e-12): they
+    # differ by rounding only, as the solve above.
     assert np.allclose(h, ref_h, rtol=1e-9, atol=0)
 
 
@@ -63,6 +65,8 @@ def test_the_three_paths_agree_with_holes(order):
     kw = dict(points=HOLES, point_admittance=Y)
     results = [fx.evaluate(150.0, MEAS, {"floor": 3e-4 + 1e-4j}, path=p, **kw) for p in "CBA"]
     for r in results[1:]:
+        # The three paths solve the same equations exactly: they differ by the
+        # rounding of their factorizations (κ ε on this small system), as in the core.
         assert r.total == pytest.approx(results[0].total, rel=1e-9)
         assert np.allclose(r.grad_point, results[0].grad_point, rtol=1e-7, atol=0)
     plain = fx.evaluate(150.0, MEAS, {"floor": 3e-4 + 1e-4j})
