@@ -38,40 +38,27 @@ from cre.reduced import pathc as _pathc
 from cre.update import certified_functional
 
 
-class _TimedCore:
-    """The model's core object with ``cre_evaluate`` timed; the rest passed through."""
+class _Timed:
+    """``inner`` with its method ``method`` timed (seconds and calls); the rest
+    passed through."""
 
-    def __init__(self, core):
-        self._inner, self.seconds, self.calls = core, 0.0, 0
-
-    def cre_evaluate(self, *args, **kwargs):
-        t0 = time.perf_counter()
-        try:
-            return self._inner.cre_evaluate(*args, **kwargs)
-        finally:
-            self.seconds += time.perf_counter() - t0
-            self.calls += 1
+    def __init__(self, inner, method: str):
+        self._inner, self._method, self.seconds, self.calls = inner, method, 0.0, 0
 
     def __getattr__(self, name):
-        return getattr(self._inner, name)
+        attr = getattr(self._inner, name)
+        if name != self._method:
+            return attr
 
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return attr(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t0
+                self.calls += 1
 
-class _TimedReducedCore:
-    """``cre.reduced.pathc``'s core module with ``reduced_path_c`` timed."""
-
-    def __init__(self):
-        self.seconds, self.calls = 0.0, 0
-
-    def reduced_path_c(self, *args, **kwargs):
-        t0 = time.perf_counter()
-        try:
-            return _core.reduced_path_c(*args, **kwargs)
-        finally:
-            self.seconds += time.perf_counter() - t0
-            self.calls += 1
-
-    def __getattr__(self, name):
-        return getattr(_core, name)
+        return timed
 
 
 def demo_problem(folder: Path):
@@ -132,7 +119,8 @@ def main(argv: list[str] | None = None) -> None:
     reduced, _ = certified_functional(*fargs, freqs, meas.frf, fixed=nominal, strict=False, **kw)
     # The timers go in only while their path is timed: the reduced basis needs the
     # model's own core object (its shifted factorization).
-    real_core, full_core, reduced_core = model._core, _TimedCore(model._core), _TimedReducedCore()
+    real_core = model._core
+    full_core, reduced_core = _Timed(real_core, "cre_evaluate"), _Timed(_core, "reduced_path_c")
     rows: dict[str, dict[str, list[float]]] = {"full": {}, "reduced": {}}
     for _ in range(args.repeats):  # alternating, so that the load hits both alike
         for name, fx, timer in (("full", full, full_core), ("reduced", reduced, reduced_core)):
