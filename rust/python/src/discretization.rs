@@ -8,6 +8,7 @@ use cre_core::fem::mesh::Mesh;
 use cre_core::fem::sensors;
 use cre_core::linalg::product::symmetric_product;
 use cre_core::linalg::solve::{Kind, Op};
+use cre_core::linalg::threads;
 use faer::c64;
 use numpy::ndarray::{Array2, Array3};
 use numpy::{
@@ -311,7 +312,9 @@ impl Discretization {
         let out = py
             .detach(|| {
                 let solver = model.solver()?;
-                forward::sweep(&model.ops, solver, pi, medium, &freqs, &a, &u, &terms, &y)
+                threads::sized(model.factor_work(), || {
+                    forward::sweep(&model.ops, solver, pi, medium, &freqs, &a, &u, &terms, &y)
+                })
             })
             .py()?;
         let (nf, nl, ns) = (out.len(), u.len(), pi.n_rows());
@@ -359,8 +362,11 @@ impl Discretization {
             let solver = model.solver().py()?;
             let omega = 2.0 * std::f64::consts::PI * frequency;
             let z = forward::system_values(&model.ops, omega, medium, &a, &terms, &y);
-            let factor = solver.factor(&z, frequency).py()?;
-            factor.solve_in_place(op, x, frequency).py()
+            threads::sized(model.factor_work(), || {
+                let factor = solver.factor(&z, frequency)?;
+                factor.solve_in_place(op, x, frequency)
+            })
+            .py()
         })
     }
 
@@ -429,41 +435,46 @@ impl Discretization {
         }
         let (eval, hess, dens) = py
             .detach(|| {
-                let pb = CreProblem {
-                    mesh: &model.mesh,
-                    ops: &model.ops,
-                    sensors: pi,
-                    medium,
-                    frequency,
-                    admittances: &a,
-                    points: &terms,
-                    point_admittances: &y,
-                    less_reliable: &less_reliable,
-                    loads: &u,
-                    measured: &meas,
-                    weights: &w,
-                    beta,
-                    free_gain: &free_gain,
-                };
-                let (eval, hess) = match path {
-                    "A" => (cre::enlarged::evaluate(&pb)?, Vec::new()),
-                    "B" => (cre::eliminated::evaluate(&pb)?, Vec::new()),
-                    _ => cre::sensor_space::evaluate_with_hessian(&pb, model.solver()?, &groups)?,
-                };
-                let dens: Vec<Vec<f64>> = if densities {
-                    (0..a.len())
-                        .map(|m| {
-                            if less_reliable[m] {
-                                cre::facet_densities(&model.mesh, &eval.multiplier, m)
-                            } else {
-                                Vec::new()
-                            }
-                        })
-                        .collect()
-                } else {
-                    Vec::new()
-                };
-                Ok((eval, hess, dens))
+                model.solver()?;
+                threads::sized(model.factor_work(), || {
+                    let pb = CreProblem {
+                        mesh: &model.mesh,
+                        ops: &model.ops,
+                        sensors: pi,
+                        medium,
+                        frequency,
+                        admittances: &a,
+                        points: &terms,
+                        point_admittances: &y,
+                        less_reliable: &less_reliable,
+                        loads: &u,
+                        measured: &meas,
+                        weights: &w,
+                        beta,
+                        free_gain: &free_gain,
+                    };
+                    let (eval, hess) = match path {
+                        "A" => (cre::enlarged::evaluate(&pb)?, Vec::new()),
+                        "B" => (cre::eliminated::evaluate(&pb)?, Vec::new()),
+                        _ => {
+                            cre::sensor_space::evaluate_with_hessian(&pb, model.solver()?, &groups)?
+                        }
+                    };
+                    let dens: Vec<Vec<f64>> = if densities {
+                        (0..a.len())
+                            .map(|m| {
+                                if less_reliable[m] {
+                                    cre::facet_densities(&model.mesh, &eval.multiplier, m)
+                                } else {
+                                    Vec::new()
+                                }
+                            })
+                            .collect()
+                    } else {
+                        Vec::new()
+                    };
+                    Ok((eval, hess, dens))
+                })
             })
             .py()?;
         let hessian = (!groups.is_empty()).then_some((2 * groups.len(), hess));

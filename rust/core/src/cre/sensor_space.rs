@@ -3,14 +3,16 @@
 //! `S = Gᴴ B_L G`, the CRE is `e² = β dᴴ (W⁻¹ + βS)⁻¹ d` with `d = P̃ − Π Z⁻¹ F`:
 //! a generalized least-squares misfit of the plain forward model.
 
+use faer::linalg::matmul::matmul;
 use faer::linalg::solvers::{DenseSolveCore, Llt, Solve};
-use faer::{c64, Col, Mat, MatRef, Side};
+use faer::{c64, Accum, Col, Mat, MatRef, Side};
 
 use super::curvature::{hessian, PathCFields};
 use super::{column, finish, CreEvaluation, CreProblem};
 use crate::error::{CreError, Result};
 use crate::fem::forward::{load_vectors, system_values};
 use crate::linalg::solve::{Op, SystemSolver};
+use crate::linalg::threads;
 
 pub fn evaluate(pb: &CreProblem, solver: &SystemSolver) -> Result<CreEvaluation> {
     evaluate_with_hessian(pb, solver, &[]).map(|(eval, _)| eval)
@@ -60,7 +62,17 @@ pub fn evaluate_with_hessian(
             bg[(i, s)] = out[i];
         }
     }
-    let s_mat = g.adjoint() * &bg;
+    // Not faer's `*`, which forks on its global parallelism even inside
+    // `threads::sequential`.
+    let mut s_mat = Mat::<c64>::zeros(ns, ns);
+    matmul(
+        s_mat.as_mut(),
+        Accum::Replace,
+        g.adjoint(),
+        bg.as_ref(),
+        c64::new(1.0, 0.0),
+        threads::parallelism(),
+    );
     let SensorSystem {
         chol,
         a_inv,

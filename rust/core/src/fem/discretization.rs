@@ -52,6 +52,16 @@ impl Discretization {
         Ok(self.solver.get_or_init(|| s))
     }
 
+    /// The size of one factorization of `Z`, in entries of its factor (of
+    /// the pattern before the analysis): what [`crate::linalg::threads::sized`]
+    /// weighs.
+    pub fn factor_work(&self) -> usize {
+        self.solver
+            .get()
+            .and_then(SystemSolver::ldlt_len)
+            .unwrap_or(self.ops.pattern.row_idx.len())
+    }
+
     /// Whether the symbolic analysis of `Z` has been made.
     pub fn is_analyzed(&self) -> bool {
         self.solver.get().is_some()

@@ -8,3 +8,4 @@ pub mod ordering;
 pub mod pattern;
 pub mod product;
 pub mod solve;
+pub mod threads;

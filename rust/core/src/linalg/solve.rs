@@ -256,28 +256,43 @@ pub fn check_residual(
     frequency: f64,
     tol: f64,
 ) -> Result<()> {
-    let n = col_ptr.len() - 1;
-    for col in 0..x.ncols() {
-        let xc = x.col(col);
-        if (0..n).any(|i| !(xc[i].re.is_finite() && xc[i].im.is_finite())) {
-            return Err(CreError::Singular {
-                frequency,
-                detail: "the solution is not finite (zero pivot)".into(),
-            });
+    let (n, k) = (col_ptr.len() - 1, x.ncols());
+    // All columns in one pass over the matrix, on row-major copies: the check
+    // runs after every solve, and a pass per column cost more than the solve
+    // of a block of them.
+    let mut xt = vec![c64::new(0.0, 0.0); n * k];
+    let mut r = vec![c64::new(0.0, 0.0); n * k];
+    for c in 0..k {
+        for i in 0..n {
+            let xi = x[(i, c)];
+            if !(xi.re.is_finite() && xi.im.is_finite()) {
+                return Err(CreError::Singular {
+                    frequency,
+                    detail: "the solution is not finite (zero pivot)".into(),
+                });
+            }
+            xt[i * k + c] = xi;
+            r[i * k + c] = -b[(i, c)];
         }
-        let mut r: Vec<c64> = (0..n).map(|i| -b[(i, col)]).collect();
-        for j in 0..n {
-            for k in col_ptr[j]..col_ptr[j + 1] {
-                let (i, z) = (row_idx[k], values[k]);
-                match op {
-                    Op::Plain => r[i] += z * xc[j],
-                    Op::Transpose => r[j] += z * xc[i],
-                    Op::Adjoint => r[j] += z.conj() * xc[i],
-                }
+    }
+    for j in 0..n {
+        let (lo, hi) = (col_ptr[j], col_ptr[j + 1]);
+        for (&i, &z) in row_idx[lo..hi].iter().zip(&values[lo..hi]) {
+            // Plain: r_i += z x_j; Transpose: r_j += z x_i; Adjoint: r_j += z̄ x_i.
+            let (to, from, z) = match op {
+                Op::Plain => (i, j, z),
+                Op::Transpose => (j, i, z),
+                Op::Adjoint => (j, i, z.conj()),
+            };
+            let (rt, xf) = (&mut r[to * k..to * k + k], &xt[from * k..from * k + k]);
+            for (rc, &xc) in rt.iter_mut().zip(xf) {
+                *rc += z * xc;
             }
         }
-        let rn = r.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-        let bn = (0..n).map(|i| b[(i, col)].norm_sqr()).sum::<f64>().sqrt();
+    }
+    for c in 0..k {
+        let rn = (0..n).map(|i| r[i * k + c].norm_sqr()).sum::<f64>().sqrt();
+        let bn = (0..n).map(|i| b[(i, c)].norm_sqr()).sum::<f64>().sqrt();
         if rn > tol * bn.max(f64::MIN_POSITIVE) {
             return Err(CreError::Singular {
                 frequency,
@@ -316,4 +331,71 @@ pub fn solve_triplets(
         frequency,
         RESIDUAL_TOL,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::Mat;
+
+    /// A non-symmetric 4 × 4 complex matrix: its CSC arrays and the dense copy.
+    fn matrix() -> (Vec<usize>, Vec<usize>, Vec<c64>, Mat<c64>) {
+        let dense = Mat::<c64>::from_fn(4, 4, |i, j| {
+            if (i + 2 * j) % 3 == 1 && i != j {
+                c64::new(0.0, 0.0)
+            } else {
+                c64::new(
+                    1.0 + i as f64 + 3.0 * (i == j) as u8 as f64,
+                    0.5 * j as f64 - 0.2 * i as f64,
+                )
+            }
+        });
+        let (mut col_ptr, mut row_idx, mut values) = (vec![0], Vec::new(), Vec::new());
+        for j in 0..4 {
+            for i in 0..4 {
+                if dense[(i, j)] != c64::new(0.0, 0.0) {
+                    row_idx.push(i);
+                    values.push(dense[(i, j)]);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        (col_ptr, row_idx, values, dense)
+    }
+
+    #[test]
+    fn the_residual_check_passes_every_exact_solve_and_names_a_wrong_column() {
+        let (cp, ri, v, dense) = matrix();
+        let b = Mat::<c64>::from_fn(4, 3, |i, j| {
+            c64::new(1.0 + (i * j) as f64, i as f64 - j as f64)
+        });
+        let lu = dense.partial_piv_lu();
+        for (op, x) in [
+            (Op::Plain, lu.solve(&b)),
+            (Op::Transpose, lu.solve_transpose(&b)),
+            (Op::Adjoint, lu.solve_adjoint(&b)),
+        ] {
+            assert!(check_residual(&cp, &ri, &v, op, x.as_ref(), b.as_ref(), 1.0, 1e-12).is_ok());
+            // One entry of the last column off by 1e-6 of the solution's size.
+            let mut wrong = x.clone();
+            wrong[(1, 2)] += c64::new(1e-6 * x.norm_l2(), 0.0);
+            let err = check_residual(&cp, &ri, &v, op, wrong.as_ref(), b.as_ref(), 1.0, 1e-9);
+            assert!(
+                format!("{:?}", err.unwrap_err()).contains("relative residual"),
+                "{op:?}"
+            );
+            // The transposed operation's solution is not the plain one's.
+            if op != Op::Plain {
+                let plain = lu.solve(&b);
+                assert!(
+                    check_residual(&cp, &ri, &v, op, plain.as_ref(), b.as_ref(), 1.0, 1e-9)
+                        .is_err()
+                );
+            }
+            let mut nan = x.clone();
+            nan[(3, 0)] = c64::new(f64::NAN, 0.0);
+            let err = check_residual(&cp, &ri, &v, op, nan.as_ref(), b.as_ref(), 1.0, 1e-9);
+            assert!(format!("{:?}", err.unwrap_err()).contains("not finite"));
+        }
+    }
 }

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 
 use crate::linalg::dense::combine_into;
 use crate::linalg::ldlt::dense::{factor_dense, factor_look_ahead};
+use crate::linalg::threads;
 
 /// Order from which the factorization uses the core's threads (the
 /// look-ahead kernel) when it has more than one: below it a second thread
@@ -115,7 +116,7 @@ impl DenseLdlt {
     }
 
     fn threaded(n: usize) -> bool {
-        n >= THREADED_FROM && faer::get_global_parallelism().degree() > 1
+        n >= THREADED_FROM && threads::is_parallel()
     }
 
     pub fn n(&self) -> usize {
@@ -135,7 +136,7 @@ impl DenseLdlt {
         // faer's threaded triangular solves were slower up to n = 1000 with
         // the few right-hand sides of an evaluation (measured with 1, 9, 25).
         let k = rhs.ncols();
-        if k > 1 && self.n >= SOLVE_THREADED_FROM && faer::get_global_parallelism().degree() > 1 {
+        if k > 1 && self.n >= SOLVE_THREADED_FROM && threads::is_parallel() {
             let (left, right) = rhs.as_mut().split_at_col_mut(k / 2);
             // In the pool (a no-op when called from it): see `factor`.
             rayon::scope(|_| rayon::join(|| self.solve_block(left), || self.solve_block(right)));

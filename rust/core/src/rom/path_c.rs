@@ -21,6 +21,7 @@ use faer::{c64, Col, Mat, MatRef, Par};
 use crate::cre::sensor_space::{best_gain, sensor_system, SensorSystem};
 use crate::error::{CreError, Result};
 use crate::linalg::dense::{real_times, symmetric_form, SplitColumns};
+use crate::linalg::threads;
 use std::sync::Arc;
 
 use crate::rom::dense_ldlt::{DenseLdlt, SpareBuffers};
@@ -96,7 +97,7 @@ pub struct DenseSolution {
 /// from outside the pool would hand its job over and wait for a worker.
 pub fn solve(pb: &DenseProblem<'_>) -> Result<Option<DenseSolution>> {
     check(pb)?;
-    let par = faer::get_global_parallelism();
+    let par = threads::parallelism();
     if par.degree() > 1 {
         rayon::scope(|_| solve_on(pb, par))
     } else {

@@ -17,6 +17,7 @@ use crate::error::{CreError, Result};
 use crate::fem::assemble::Operators;
 use crate::linalg::pattern::Pattern;
 use crate::linalg::product::narrow_product;
+use crate::linalg::threads;
 
 /// Relative residual above which a solve is declared failed. An SPD solve
 /// gives about 1e-13; a larger residual means a broken factorization.
@@ -62,7 +63,7 @@ impl ShiftedFactor {
             .try_reserve_exact(symbolic.len_val())
             .map_err(|_| CreError::Factorization("out of memory for K - sigma M0".into()))?;
         factor.resize(symbolic.len_val(), 0.0);
-        let par = faer::get_global_parallelism();
+        let par = threads::parallelism();
         let scratch = symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default());
         symbolic
             .factorize_numeric_llt::<f64>(
@@ -99,7 +100,7 @@ impl ShiftedFactor {
     pub fn solve_in_place(&self, mut rhs: MatMut<'_, f64>) -> Result<()> {
         let b = rhs.as_ref().to_owned();
         let k = rhs.ncols();
-        let par = faer::get_global_parallelism();
+        let par = threads::parallelism();
         // The columns are independent: two halves on two threads beat the
         // parallel products inside the many small supernodes (1.6× on 26
         // columns at 59k dofs).

@@ -5,6 +5,8 @@ use faer::linalg::matmul::matmul;
 use faer::{c64, Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
+use crate::linalg::threads;
+
 use super::dense::{factor_dense, times_pivots};
 use super::{LdltFactor, SymmetricSymbolic, ZeroPivot};
 
@@ -21,7 +23,7 @@ impl SymmetricSymbolic {
     /// another order on one thread than on several (rounding level).
     pub fn factor(&self, values: &[c64]) -> Result<LdltFactor<'_>, ZeroPivot> {
         let sn = self.supernodal();
-        let par = faer::get_global_parallelism();
+        let par = threads::parallelism();
         let mut l = vec![c64::new(0.0, 0.0); sn.len_val()];
         let mut d = vec![c64::new(0.0, 0.0); self.n];
         let ptr_val = sn.col_ptr_for_val();
@@ -42,13 +44,18 @@ impl SymmetricSymbolic {
             at_d = d1;
             jobs.push((lo, hi, mine, l0, dmine, d0));
         }
-        jobs.into_par_iter()
-            .try_for_each(|(lo, hi, ls, l0, ds, d0)| {
+        let subtree =
+            |(lo, hi, ls, l0, ds, d0): (usize, usize, &mut [c64], usize, &mut [c64], usize)| {
                 let mut scratch = Scratch::new(self.n);
                 (lo..=hi).try_for_each(|s| {
                     self.factor_supernode(s, values, ls, l0, ds, d0, &mut scratch, Par::Seq)
                 })
-            })?;
+            };
+        if par.degree() > 1 {
+            jobs.into_par_iter().try_for_each(subtree)?;
+        } else {
+            jobs.into_iter().try_for_each(subtree)?;
+        }
         let mut scratch = Scratch::new(self.n);
         for &s in &self.top {
             self.factor_supernode(s, values, &mut l, 0, &mut d, 0, &mut scratch, par)?;

@@ -9,10 +9,12 @@ use faer::{c64, Accum, Mat, MatMut, MatRef, Par};
 
 use super::LdltFactor;
 
+use crate::linalg::threads;
+
 impl LdltFactor<'_> {
     /// Solves `Z x = b` in place for every column of `rhs` (`Zᵀ = Z`).
     pub fn solve_in_place(&self, rhs: MatMut<'_, c64>) {
-        let par = faer::get_global_parallelism();
+        let par = threads::parallelism();
         let k = rhs.ncols();
         // The columns are independent: two halves on two threads beat parallel
         // products on the many small supernodes.
