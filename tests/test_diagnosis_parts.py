@@ -22,6 +22,7 @@ from cre.diagnosis.leak import (
 )
 from cre.diagnosis.leak_effect import Leak
 from cre.diagnosis.localize import localize
+from cre.diagnosis.position import SensorPosition, source_candidates
 from cre.diagnosis.render import export_vtu, wall_figure
 from cre.diagnosis.report_json import diagnosis_dict
 from cre.diagnosis.revisions import RevisionHistory
@@ -34,6 +35,7 @@ from cre.diagnosis.suggest import (
     suggest,
 )
 from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Panel, SpreadLeak
+from cre.fem.sources import NearSourceWarning, PointSource
 
 
 def test_leak_end_correction_and_radiation_match_the_flanged_piston():
@@ -110,6 +112,26 @@ def test_effect_gradient_matches_finite_differences(box_case, k):
     s, pb, state = box_case
     make, x = EFFECTS[k]
     assert_gradient_matches_central_differences(pb, state, make(s), np.array(x))
+
+
+@pytest.fixture(scope="module")
+def point_source_case():
+    """The box driven by a point source, with its measurements and nominal state."""
+    s = setup("box", 3, n_sensors=8, n_freqs=3)
+    s.loads = [(PointSource((0.2, 0.3, 0.25), 1e-4),)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NearSourceWarning)
+        measured, sigma = measure(s, s.nominal(), 0.02, 3)
+        pb = problem(s, measured, sigma)
+    return pb, pb.nominal_state(s.nominal())
+
+
+@pytest.mark.parametrize("which", ["sensor", "source"])
+def test_position_gradient_matches_finite_differences(point_source_case, which):
+    pb, state = point_source_case
+    effect = SensorPosition(pb, 2) if which == "sensor" else source_candidates(pb)[0]
+    offset = np.array([0.012, -0.007, 0.004])
+    assert_gradient_matches_central_differences(pb, state, effect, offset)
 
 
 #: Accuracy of one evaluation of the objective, in units of its value's ulp:

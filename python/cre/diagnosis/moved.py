@@ -83,6 +83,25 @@ def shape_gradient(model, points: np.ndarray) -> list[sp.csr_matrix]:
     return out
 
 
+#: How many points' shape gradients :func:`position_gradient` keeps: one
+#: optimizer step needs those of one state at every frequency.
+SHAPE_GRADIENTS_KEPT = 2
+
+
+def _kept_shape_gradient(problem, points: np.ndarray) -> list[sp.csr_matrix]:
+    """:func:`shape_gradient` at ``points``, kept in the problem's cache: the
+    gradient of one state is needed at each of its frequencies, and each
+    computation locates the points six times."""
+    key = ("shape gradient", np.ascontiguousarray(points, dtype=float).tobytes())
+    cache = problem.cache
+    if key not in cache:
+        kept = [k for k in cache if isinstance(k, tuple) and k[:1] == ("shape gradient",)]
+        for old in kept[: len(kept) - SHAPE_GRADIENTS_KEPT + 1]:
+            del cache[old]
+        cache[key] = shape_gradient(problem.model, points)
+    return cache[key]
+
+
 def position_gradient(problem, i: int, state, result, which: str) -> np.ndarray:
     """``∂e²/∂δ`` (n_points, dim) for the sensors or point sources of ``state`` at the
     ``i``-th frequency, from an evaluation made with ``fields=True``.
@@ -98,7 +117,7 @@ def position_gradient(problem, i: int, state, result, which: str) -> np.ndarray:
     level = fx.data_level.get(f, 1.0)
     p = result.pressure  # (n_dofs, n_loads), in the data's level
     if which == "sensor":
-        grads = shape_gradient(model, fx.sensors)
+        grads = _kept_shape_gradient(problem, fx.sensors)
         weights = fx.measurement_weights(f)
         resid = (fx.sensor_matrix @ p).T - problem.measured[i] / level  # (n_loads, n_sensors)
         out = np.zeros((fx.n_sensors, model.dim))
@@ -107,7 +126,7 @@ def position_gradient(problem, i: int, state, result, which: str) -> np.ndarray:
             out[:, k] = 2 * fx.beta * weights * np.real(np.sum(resid.conj() * dp, axis=0))
         return out
     positions = source_positions(fx)
-    grads = shape_gradient(model, positions) if len(positions) else []
+    grads = _kept_shape_gradient(problem, positions) if len(positions) else []
     lam = result.multiplier  # (n_dofs, n_loads)
     omega_rho = 2 * np.pi * f * model.fluid.density
     gain = np.asarray(state.load_gain[i], dtype=complex) * np.asarray(result.gain) / level
