@@ -10,6 +10,7 @@ import pytest
 import scipy.special as sps
 from helpers.diagnosis_cases import FLUID, measure, problem, setup
 
+from cre import _core
 from cre.admittance import ValidityRangeWarning, get_model
 from cre.diagnosis.compare import compare
 from cre.diagnosis.effects import BulkDamping, SoundSpeed, SourceGain
@@ -35,6 +36,8 @@ from cre.diagnosis.suggest import (
     suggest,
 )
 from cre.diagnosis.walls import Absorber, AdmittanceModelFor, Panel, SpreadLeak
+from cre.fem.geometry import cabin_3d
+from cre.fem.model import AcousticModel
 from cre.fem.sources import NearSourceWarning, PointSource
 
 
@@ -304,3 +307,26 @@ def test_study_diagnosis_on_a_reduced_basis_matches_the_full_order_one(tmp_path)
     # Certified at the nominal state: e² within the default 1 % at every frequency.
     e_full, e_red = full.evaluate(state).e2, red.evaluate(state_r).e2
     assert np.allclose(e_red, e_full, rtol=0.01)
+
+
+def test_frequencies_evaluated_on_threads_give_the_same_bits_as_one_after_the_other(box_case):
+    s, pb, state = box_case
+    before = _core.num_threads()
+    _core.set_num_threads(2)
+    try:
+        assert pb._frequency_threads(pb.functional) == 2
+        together = pb.evaluate(state, fields=True)
+    finally:
+        _core.set_num_threads(before)
+    for i, a in enumerate(together.results):
+        b = pb.evaluate_at(i, state, fields=True)
+        assert a.frequency == b.frequency and np.array_equal(a.e2, b.e2)
+        assert np.array_equal(a.pressure, b.pressure)
+        assert all(np.array_equal(a.grad_patch[p], b.grad_patch[p]) for p in a.grad_patch)
+
+
+def test_only_small_models_evaluate_their_frequencies_on_threads(box_case):
+    _, pb, _ = box_case
+    assert pb.model._core.calls_on_one_thread()
+    big = AcousticModel(cabin_3d(mesh_size=0.38), order=2, fluid=FLUID)  # 103k factor entries
+    assert not big._core.calls_on_one_thread()

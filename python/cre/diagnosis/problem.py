@@ -11,11 +11,15 @@ passed as ``fixed`` patch values, so any object with the interface of
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
+from cre import _core
 from cre.admittance.openings import opening_walls, point_openings
 from cre.diagnosis.moved import moved_functional
 from cre.functional import CreFunctional, CreResult
@@ -242,8 +246,18 @@ class Problem:
         functional: CreFunctional | None = None,
     ) -> CreResult:
         """The CRE of ``state`` at the ``i``-th frequency."""
-        fx = functional or self.functional_for(state)
         self.evaluations += 1
+        return self._evaluate_one(i, state, fields, densities, functional)
+
+    def _evaluate_one(
+        self,
+        i: int,
+        state: ModelState,
+        fields: bool = False,
+        densities: bool = False,
+        functional: CreFunctional | None = None,
+    ) -> CreResult:
+        fx = functional or self.functional_for(state)
         fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
         return fx.evaluate(
             self.freqs[i],
@@ -317,8 +331,39 @@ class Problem:
         return isinstance(self.functional, ReducedCreFunctional)
 
     def evaluate(self, state: ModelState, **kw) -> Evaluation:
-        """The CRE of ``state`` at every frequency."""
-        return Evaluation([self.evaluate_at(i, state, **kw) for i in range(len(self.freqs))])
+        """The CRE of ``state`` at every frequency.
+
+        On a small full-order model, whose core calls run on one thread each,
+        the frequencies are evaluated by as many threads as the core has (the
+        GIL is released inside each call); each evaluation is the same, so the
+        results are the same bits as one after the other.
+        """
+        fx = self.functional_for(state)  # here: it may fill the cache
+        n = len(self.freqs)
+        self.evaluations += n
+        threads = self._frequency_threads(fx)
+        if threads < 2:
+            return Evaluation([self._evaluate_one(i, state, functional=fx, **kw) for i in range(n)])
+        pool = _frequency_pool(os.getpid(), threads)
+        return Evaluation(
+            list(pool.map(lambda i: self._evaluate_one(i, state, functional=fx, **kw), range(n)))
+        )
+
+    def _frequency_threads(self, fx: CreFunctional) -> int:
+        """Threads for the frequencies of one evaluation (1: one after the other)."""
+        if len(self.freqs) < 2 or isinstance(fx, ReducedCreFunctional):
+            return 1
+        threads = _core.num_threads()
+        if threads < 2 or not fx.model._core.calls_on_one_thread():
+            return 1
+        return min(threads, len(self.freqs))
+
+
+@lru_cache(maxsize=2)
+def _frequency_pool(pid: int, threads: int) -> ThreadPoolExecutor:
+    """The threads of :meth:`Problem.evaluate`, per process (``pid``: a forked
+    worker does not inherit its parent's threads) and thread count."""
+    return ThreadPoolExecutor(max_workers=threads, thread_name_prefix="cre-frequencies")
 
 
 def _bytes(a) -> bytes | None:

@@ -85,6 +85,17 @@ impl Discretization {
         py.detach(|| Ok(self.inner.solver().py()?.ldlt_len()))
     }
 
+    /// Whether a solve or CRE evaluation on this model runs on the calling
+    /// thread alone (below `threads::SEQUENTIAL_BELOW` factor entries; runs the
+    /// symbolic analysis): several such calls may then run at once, one per
+    /// Python thread, as the GIL is released inside.
+    fn calls_on_one_thread(&self, py: Python<'_>) -> PyResult<bool> {
+        py.detach(|| {
+            self.inner.solver().py()?;
+            Ok(self.inner.factor_work() < threads::SEQUENTIAL_BELOW)
+        })
+    }
+
     /// Dof coordinates, shape (n_dofs, 3).
     fn dof_coordinates<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let c = &self.inner.mesh.coords;
