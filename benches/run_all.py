@@ -96,6 +96,14 @@ JOBS = (
         ("--mesh-size", "0.4", "--freqs", "4", "--sensors", "8"),
     ),
     Job(
+        "basis-choice",
+        "The diagnosis' choice between the full order and the reduced basis, against both "
+        "measured (2k to 60k P2 unknowns)",
+        "benches/basis_choice.py",
+        (),
+        ("--sizes", "0.7", "--full-limit", "60"),
+    ),
+    Job(
         "plan-time",
         "`cre plan` on the TRICARMO-like cabin: its time at 21k and 59k P2 unknowns",
         "benches/plan_time.py",

@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cre.update import PARAMETER_TOLERANCE
@@ -196,3 +197,24 @@ def test_plan_time_prints_one_row_per_size_with_every_phase():
     assert int(cells[1].replace(",", "")) > 1000 and int(cells[2]) > 4
     total, phases = float(cells[3]), [float(c) for c in cells[4:9]]
     assert all(t >= 0 for t in phases) and sum(phases) <= total
+
+
+def test_basis_choice_times_both_paths_and_the_choice_against_the_better():
+    script = Path(__file__).parent.parent / "benches" / "basis_choice.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--sizes", "0.7", "--full-limit", "60"],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stdout.splitlines()
+    rows = [line for line in lines if line.startswith("| ") and "---" not in line]
+    assert len(rows) == 2  # the heading and one size
+    cells = [c.strip() for c in rows[1].split("|")[1:-1]]
+    n, choice, full, reduced, ratio = int(cells[0]), cells[4], cells[5], float(cells[6]), cells[8]
+    assert n > 300 and choice in ("full", "reduced") and reduced > 0
+    # The full order ran (it is estimated under the limit here), so the ratio is measured.
+    chosen = float(full) if choice == "full" else reduced
+    assert np.isclose(float(ratio), chosen / min(float(full), reduced), rtol=0.01, atol=0.005)
+    assert cells[9] == "absorber on roof"
