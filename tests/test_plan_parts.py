@@ -8,6 +8,7 @@ from cre.fem.forward import frequency_response
 from cre.fem.geometry import box, cabin_3d, clearance_3d, rectangle
 from cre.fem.model import AcousticModel
 from cre.fem.sources import PointSource, load_cases
+from cre.plan import response
 from cre.plan.candidates import grid_candidates, read_positions
 from cre.plan.cavity import inside, wall_distance
 from cre.plan.information import Design, condition, criterion, gains
@@ -96,11 +97,18 @@ def box_case():
     return model, freqs, exc, pts, a0, state, unknowns
 
 
-def test_full_order_sensitivities_match_differences_of_the_forward_model(box_case):
+@pytest.mark.parametrize("one_factorization", [True, False])
+def test_full_order_sensitivities_match_differences_of_the_forward_model(
+    box_case, one_factorization, monkeypatch
+):
     model, freqs, exc, pts, a0, state, unknowns = box_case
     rho_c = model.fluid.impedance
     d = unknown_derivative(model.patch_names, freqs, unknowns, rho_c)
-    s = FullOrderResponse(model, load_cases(exc), pts).sample(freqs, state, d)
+    if not one_factorization:  # the points' fields cost more than a factorization
+        monkeypatch.setattr(response, "FACTORIZATION_IN_COLUMNS", -len(pts))
+    full = FullOrderResponse(model, load_cases(exc), pts)
+    assert full.one_factorization(4) == one_factorization
+    s = full.sample(freqs, state, d)
     ref = frequency_response(model, freqs, pts, exc, a0).values
     assert np.abs(s.pressure - ref).max() <= 1e-12 * np.abs(ref).max()
     # Central differences of the forward model in x = ρc·a: truncation O(h²) with

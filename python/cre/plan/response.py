@@ -162,11 +162,21 @@ class ReducedResponse:
         return Sampled(freqs, pressure, sens, error)
 
 
+#: Right-hand sides one factorization of ``Z`` is worth, in the choice between
+#: the two ways of :class:`FullOrderResponse` (see there).
+FACTORIZATION_IN_COLUMNS = 16
+
+
 class FullOrderResponse:
     """Pressures and sensitivities at many points on the full-order model (no ``S``).
 
-    Two factorizations per frequency: the forward fields, then every
-    parameter's sensitivity field in one multi-column solve.
+    Per frequency, either two factorizations (the forward fields, then every
+    parameter's sensitivity field in one multi-column solve), or, with few
+    points, one: ``Z`` is complex symmetric, so ``Π Z⁻¹ = (Z⁻¹Πᵀ)ᵀ`` and the
+    sensitivities at the points are ``−(Z⁻¹Πᵀ)ᵀ r`` for each right-hand side
+    ``r``, from the fields of the points solved beside the loads. The second
+    is taken when its columns (loads and points) are fewer than the first's
+    (loads and parameters) plus what one factorization costs in columns.
     """
 
     def __init__(self, model: AcousticModel, load_cases, points: np.ndarray):
@@ -180,6 +190,11 @@ class FullOrderResponse:
             self._b[m] = self.model.boundary_mass(self.model.patch_names[m])
         return self._b[m]
 
+    def one_factorization(self, n_parameters: int) -> bool:
+        """Whether :meth:`sample` solves for the points' fields beside the loads."""
+        n_l, n_points = len(self.loads), self.rows.shape[0]
+        return n_points <= n_l * n_parameters + FACTORIZATION_IN_COLUMNS
+
     def sample(
         self, freqs, state: ModelState, derivative: StateDerivative, model_error: bool = False
     ) -> Sampled:
@@ -189,16 +204,22 @@ class FullOrderResponse:
         freqs = np.asarray(freqs, dtype=float)
         names = model.patch_names
         k = _n_parameters(derivative)
-        n_l = len(self.loads)
-        pressure = np.empty((len(freqs), n_l, self.rows.shape[0]), dtype=complex)
-        sens = np.empty((len(freqs), n_l, self.rows.shape[0], k), dtype=complex)
+        n_l, n_points = len(self.loads), self.rows.shape[0]
+        one = self.one_factorization(k)
+        rows_t = self.rows.T.toarray() if one else None  # (n_dofs, n_points)
+        pressure = np.empty((len(freqs), n_l, n_points), dtype=complex)
+        sens = np.empty((len(freqs), n_l, n_points, k), dtype=complex)
         m0 = model.unit_mass()
         for i, f in enumerate(freqs):
             omega = 2 * np.pi * f
             c = complex(state.sound_speed[i])
             adm = dict(zip(names, state.admittance[i], strict=True))
             loads = (1j * omega * rho) * self.loads.T * state.load_gain[i]
-            p = model.solve(f, loads, adm, sound_speed=c)  # (n_dofs, n_l)
+            if one:
+                x = model.solve(f, np.hstack([loads, rows_t]), adm, sound_speed=c)
+                p, g = x[:, :n_l], x[:, n_l:]
+            else:
+                p = model.solve(f, loads, adm, sound_speed=c)  # (n_dofs, n_l)
             pressure[i] = (self.rows @ p).T
             rhs = np.zeros((model.n_dofs, n_l, k), dtype=complex)
             if derivative.admittance is not None:
@@ -209,12 +230,15 @@ class FullOrderResponse:
             if derivative.sound_speed is not None:
                 mp = (m0 @ p) * (2 * omega**2 / c**3)
                 rhs += mp[:, :, None] * derivative.sound_speed[i][None, None, :]
-            dp = -model.solve(f, rhs.reshape(model.n_dofs, -1), adm, sound_speed=c)
-            dp = dp.reshape(model.n_dofs, n_l, k)
+            if one:
+                sens[i] = -np.stack([g.T @ rhs[:, j, :] for j in range(n_l)])
+            else:
+                dp = -model.solve(f, rhs.reshape(model.n_dofs, -1), adm, sound_speed=c)
+                dp = dp.reshape(model.n_dofs, n_l, k)
+                sens[i] = np.stack([(self.rows @ dp[:, j, :]) for j in range(n_l)])
             if derivative.load_gain is not None:
-                rel = derivative.load_gain[i] / state.load_gain[i][:, None]
-                dp += p[:, :, None] * rel[None, :, :]
-            sens[i] = np.stack([(self.rows @ dp[:, j, :]) for j in range(n_l)])
+                rel = derivative.load_gain[i] / state.load_gain[i][:, None]  # (n_l, k)
+                sens[i] += pressure[i][:, :, None] * rel[:, None, :]
         return Sampled(freqs, pressure, sens, None)
 
 
