@@ -12,7 +12,9 @@ reduced basis of the same model (alternating, medians of ``--repeats``):
 - *functional*: ``evaluate`` of the functional, the core with the Python that
   prepares its arguments and builds the result;
 - *problem*: one pass of :meth:`cre.diagnosis.Problem.evaluate` over the
-  frequencies, divided by their number (the state's bookkeeping);
+  frequencies, divided by their number (the state's bookkeeping); on the full
+  order of a small model the frequencies run on the core's threads, so this
+  row can be below the one before;
 - *fit*: a candidate fit (an absorber on the roof, its starts included), its
   seconds over the evaluations the core made (the optimizer, the effect's
   state and the chain rule of the gradients).

@@ -163,8 +163,10 @@ class ReducedResponse:
 
 
 #: Right-hand sides one factorization of ``Z`` is worth, in the choice between
-#: the two ways of :class:`FullOrderResponse` (see there).
-FACTORIZATION_IN_COLUMNS = 16
+#: the two ways of :class:`FullOrderResponse` (see there). Measured on the 3D
+#: cabin (P2, 2 cores, a block of 65 columns against one): 52 at 21k unknowns,
+#: 88 at 59k; the smaller is taken, as the factorization's share grows with size.
+FACTORIZATION_IN_COLUMNS = 50
 
 
 class FullOrderResponse:
