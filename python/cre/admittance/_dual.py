@@ -39,38 +39,41 @@ class Dual:
             return NotImplemented
         return rule(*inputs)
 
+    # The operators call their rules directly: a ufunc call on an object with
+    # __array_ufunc__ goes through numpy's override dispatch first, which cost
+    # about as much as the arithmetic on the few frequencies of a fit.
     def __add__(self, other):
-        return np.add(self, other)
+        return _add(self, other)
 
     def __radd__(self, other):
-        return np.add(other, self)
+        return _add(other, self)
 
     def __sub__(self, other):
-        return np.subtract(self, other)
+        return _subtract(self, other)
 
     def __rsub__(self, other):
-        return np.subtract(other, self)
+        return _subtract(other, self)
 
     def __mul__(self, other):
-        return np.multiply(self, other)
+        return _multiply(self, other)
 
     def __rmul__(self, other):
-        return np.multiply(other, self)
+        return _multiply(other, self)
 
     def __truediv__(self, other):
-        return np.true_divide(self, other)
+        return _divide(self, other)
 
     def __rtruediv__(self, other):
-        return np.true_divide(other, self)
+        return _divide(other, self)
 
     def __pow__(self, other):
-        return np.power(self, other)
+        return _power(self, other)
 
     def __rpow__(self, other):
-        return np.power(other, self)
+        return _power(other, self)
 
     def __neg__(self):
-        return np.negative(self)
+        return _negative(self)
 
     def __pos__(self):
         return self
