@@ -10,21 +10,26 @@ import pytest
 from cre.update import PARAMETER_TOLERANCE
 from cre.update.certificate import E2_TOLERANCE, PRESSURE_TOLERANCE
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benches" / "forward_perf.py"
+BENCHES = Path(__file__).resolve().parents[1] / "benches"
 
 pytest.importorskip("skfem", reason="the benchmark compares against scikit-fem")
 
 
-def test_forward_perf_quick_prints_tables():
+def run_bench(script: str, *args: str, timeout: float) -> str:
+    """What ``benches/<script>`` with ``args`` prints; fails with the end of its errors."""
     done = subprocess.run(
-        [sys.executable, str(SCRIPT), "--quick"],
+        [sys.executable, str(BENCHES / script), *args],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=timeout,
         check=False,
     )
-    assert done.returncode == 0, done.stderr
-    out = done.stdout
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout
+
+
+def test_forward_perf_quick_prints_tables():
+    out = run_bench("forward_perf.py", "--quick", timeout=120)
     for title in (
         "### Assembly",
         "### Factorization + solve of Z",
@@ -40,16 +45,7 @@ def test_forward_perf_quick_prints_tables():
 
 
 def test_update_speedup_quick_compares_both_paths():
-    script = SCRIPT.parent / "update_speedup.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--quick"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr
-    out = done.stdout
+    out = run_bench("update_speedup.py", "--quick", timeout=300)
     rows = {
         line.split("|")[1].strip(): line.split("|")
         for line in out.splitlines()
@@ -67,18 +63,19 @@ def test_update_speedup_quick_compares_both_paths():
 
 
 def test_curvature_perf_runs_on_a_coarse_mesh_and_agrees_with_the_differences():
-    script = SCRIPT.parent / "curvature_perf.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--mesh-size", "0.3", "--rounds", "1", "--stage1-freqs", "1"],
-        capture_output=True,
-        text=True,
+    out = run_bench(
+        "curvature_perf.py",
+        "--mesh-size",
+        "0.3",
+        "--rounds",
+        "1",
+        "--stage1-freqs",
+        "1",
         timeout=300,
-        check=False,
     )
-    assert done.returncode == 0, done.stderr
     rows = [
         line.split("|")
-        for line in done.stdout.splitlines()
+        for line in out.splitlines()
         if line.startswith("| full order") or line.startswith("| reduced")
     ]
     assert len(rows) == 2
@@ -89,46 +86,21 @@ def test_curvature_perf_runs_on_a_coarse_mesh_and_agrees_with_the_differences():
 
 def test_product_perf_runs_on_a_coarse_mesh():
     # The script raises if the core's block product and scipy's differ.
-    script = SCRIPT.parent / "product_perf.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--sizes", "0.3", "--rounds", "2"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr
-    rows = [line for line in done.stdout.splitlines() if line.startswith("| 0.3 |")]
+    out = run_bench("product_perf.py", "--sizes", "0.3", "--rounds", "2", timeout=120)
+    rows = [line for line in out.splitlines() if line.startswith("| 0.3 |")]
     assert len(rows) == 1 and rows[0].count("×]") == 5
 
 
 def test_ordering_perf_runs_on_a_coarse_mesh():
-    script = SCRIPT.parent / "ordering_perf.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--sizes", "0.3", "--rounds", "1"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr
-    rows = [line.split("|") for line in done.stdout.splitlines() if line.startswith("| 0.3 |")]
+    out = run_bench("ordering_perf.py", "--sizes", "0.3", "--rounds", "1", timeout=120)
+    rows = [line.split("|") for line in out.splitlines() if line.startswith("| 0.3 |")]
     assert len(rows) == 1
     nd, amd = (int(v.replace(",", "")) for v in rows[0][5].split("[")[0].split("/"))
     assert 0 < nd < amd  # less fill, as tests/test_fill_ordering.py checks on the same mesh
 
 
 def test_reliability_quick_shows_no_internal_error_and_empty_diffs():
-    script = SCRIPT.parent / "reliability.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--quick"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr
-    out = done.stdout
+    out = run_bench("reliability.py", "--quick", timeout=600)
     malformed = out.split("### Malformed inputs")[1].split("###")[0]
     rows = [ln.split(" | ") for ln in malformed.splitlines() if ln.startswith("| ")][2:]
     assert rows and all(r[4] == "no" for r in rows)  # no internal error
@@ -140,7 +112,7 @@ def test_reliability_quick_shows_no_internal_error_and_empty_diffs():
 
 
 def test_run_all_writes_the_whole_page_with_the_machine_and_every_section(tmp_path):
-    sys.path.insert(0, str(SCRIPT.parent))
+    sys.path.insert(0, str(BENCHES))
     import run_all
 
     job, other = run_all.JOBS[0], run_all.JOBS[1]
@@ -162,15 +134,8 @@ def test_run_all_writes_the_whole_page_with_the_machine_and_every_section(tmp_pa
 
 
 def test_evaluation_breakdown_prints_every_layer_for_both_paths():
-    script = Path(__file__).parent.parent / "benches" / "evaluation_breakdown.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--repeats", "1"],
-        capture_output=True,
-        text=True,
-        timeout=1200,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    rows = [line for line in done.stdout.splitlines() if line.startswith("| ")]
+    out = run_bench("evaluation_breakdown.py", "--repeats", "1", timeout=1200)
+    rows = [line for line in out.splitlines() if line.startswith("| ")]
     assert [r.split("|")[1].strip() for r in rows[1:]] == ["core", "functional", "problem", "fit"]
     for row in rows[1:]:
         cells = [c.strip() for c in row.split("|")[2:-1]]
@@ -183,15 +148,10 @@ def test_evaluation_breakdown_prints_every_layer_for_both_paths():
 
 
 def test_plan_time_prints_one_row_per_size_with_every_phase():
-    script = Path(__file__).parent.parent / "benches" / "plan_time.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--sizes", "0.3", "--random", "2", "--microphones", "4"],
-        capture_output=True,
-        text=True,
-        timeout=1200,
+    out = run_bench(
+        "plan_time.py", "--sizes", "0.3", "--random", "2", "--microphones", "4", timeout=1200
     )
-    assert done.returncode == 0, done.stderr[-2000:]
-    rows = [line for line in done.stdout.splitlines() if line.startswith("| 0.3 ")]
+    rows = [line for line in out.splitlines() if line.startswith("| 0.3 ")]
     assert len(rows) == 1
     cells = [c.strip() for c in rows[0].split("|")[1:-1]]
     assert int(cells[1].replace(",", "")) > 1000 and int(cells[2]) > 4
@@ -200,21 +160,17 @@ def test_plan_time_prints_one_row_per_size_with_every_phase():
 
 
 def test_basis_choice_times_both_paths_and_the_choice_against_the_better():
-    script = Path(__file__).parent.parent / "benches" / "basis_choice.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--sizes", "0.7", "--full-limit", "60"],
-        capture_output=True,
-        text=True,
-        timeout=1200,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    lines = done.stdout.splitlines()
+    out = run_bench("basis_choice.py", "--sizes", "0.7", "--full-limit", "60", timeout=1200)
+    lines = out.splitlines()
     rows = [line for line in lines if line.startswith("| ") and "---" not in line]
     assert len(rows) == 2  # the heading and one size
     cells = [c.strip() for c in rows[1].split("|")[1:-1]]
     n, choice, full, reduced, ratio = int(cells[0]), cells[4], cells[5], float(cells[6]), cells[8]
     assert n > 300 and choice in ("full", "reduced") and reduced > 0
     # The full order ran (it is estimated under the limit here), so the ratio is measured.
+    # It is printed from the unrounded times; recomputed from the cells, which give
+    # each time to 3 significant digits (at most 0.5 % off each, so 1 % on their
+    # ratio) and the ratio to 2 decimals (0.005 off).
     chosen = float(full) if choice == "full" else reduced
     assert np.isclose(float(ratio), chosen / min(float(full), reduced), rtol=0.01, atol=0.005)
     assert cells[9] == "absorber on roof"

@@ -93,13 +93,9 @@ def _kept_shape_gradient(problem, points: np.ndarray) -> list[sp.csr_matrix]:
     gradient of one state is needed at each of its frequencies, and each
     computation locates the points six times."""
     key = ("shape gradient", np.ascontiguousarray(points, dtype=float).tobytes())
-    cache = problem.cache
-    if key not in cache:
-        kept = [k for k in cache if isinstance(k, tuple) and k[:1] == ("shape gradient",)]
-        for old in kept[: len(kept) - SHAPE_GRADIENTS_KEPT + 1]:
-            del cache[old]
-        cache[key] = shape_gradient(problem.model, points)
-    return cache[key]
+    return problem.recent(
+        key, lambda: shape_gradient(problem.model, points), keep=SHAPE_GRADIENTS_KEPT
+    )
 
 
 def position_gradient(problem, i: int, state, result, which: str) -> np.ndarray:

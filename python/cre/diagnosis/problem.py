@@ -237,6 +237,18 @@ class Problem:
                 **self.point_arguments(i, state),
             )
 
+    def _arguments(self, i: int, state: ModelState) -> dict:
+        """What an evaluation of ``state`` at the ``i``-th frequency is given."""
+        return dict(
+            frequency=self.freqs[i],
+            measured=self.measured[i],
+            admittance={},
+            fixed=dict(zip(self.patch_names, state.admittance[i], strict=True)),
+            sound_speed=state.sound_speed[i],
+            load_gain=state.load_gain[i],
+            **self.point_arguments(i, state),
+        )
+
     def evaluate_at(
         self,
         i: int,
@@ -247,29 +259,8 @@ class Problem:
     ) -> CreResult:
         """The CRE of ``state`` at the ``i``-th frequency."""
         self.evaluations += 1
-        return self._evaluate_one(i, state, fields, densities, functional)
-
-    def _evaluate_one(
-        self,
-        i: int,
-        state: ModelState,
-        fields: bool = False,
-        densities: bool = False,
-        functional: CreFunctional | None = None,
-    ) -> CreResult:
         fx = functional or self.functional_for(state)
-        fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
-        return fx.evaluate(
-            self.freqs[i],
-            self.measured[i],
-            {},
-            fixed=fixed,
-            sound_speed=state.sound_speed[i],
-            load_gain=state.load_gain[i],
-            fields=fields,
-            densities=densities,
-            **self.point_arguments(i, state),
-        )
+        return fx.evaluate(**self._arguments(i, state), fields=fields, densities=densities)
 
     def evaluate_full_at(self, i: int, state: ModelState) -> CreResult:
         """The full-order CRE of ``state`` at the ``i``-th frequency.
@@ -277,17 +268,7 @@ class Problem:
         For a reduced functional this is the check of its answer (one sparse
         factorization); for a full-order one it is :meth:`evaluate_at`.
         """
-        fixed = dict(zip(self.patch_names, state.admittance[i], strict=True))
-        return CreFunctional.evaluate(
-            self.functional_for(state),
-            self.freqs[i],
-            self.measured[i],
-            {},
-            fixed=fixed,
-            sound_speed=state.sound_speed[i],
-            load_gain=state.load_gain[i],
-            **self.point_arguments(i, state),
-        )
+        return CreFunctional.evaluate(self.functional_for(state), **self._arguments(i, state))
 
     def point_arguments(self, i: int, state: ModelState) -> dict:
         """The state's point admittances at the ``i``-th frequency, as evaluate takes them."""
@@ -316,13 +297,21 @@ class Problem:
             _bytes(state.source_offset),
             getattr(getattr(self.functional, "basis", None), "size", None),
         )
+        return self.recent(
+            key,
+            lambda: moved_functional(self.functional, state.sensor_offset, state.source_offset),
+            keep=4,
+        )
+
+    def recent(self, key: tuple, make: Callable[[], object], keep: int):
+        """``make()`` kept in :attr:`cache` under ``key``, with the last ``keep``
+        values whose key starts as this one does (older ones dropped)."""
         if key not in self.cache:
-            kept = [k for k in self.cache if isinstance(k, tuple) and k[:1] == ("moved",)]
-            for old in kept[:-3]:
+            kind = key[:1]
+            same = [k for k in self.cache if isinstance(k, tuple) and k[:1] == kind]
+            for old in same[: max(len(same) - keep + 1, 0)]:
                 del self.cache[old]
-            self.cache[key] = moved_functional(
-                self.functional, state.sensor_offset, state.source_offset
-            )
+            self.cache[key] = make()
         return self.cache[key]
 
     @property
@@ -342,12 +331,13 @@ class Problem:
         n = len(self.freqs)
         self.evaluations += n
         threads = self._frequency_threads(fx)
+
+        def one(i: int) -> CreResult:
+            return fx.evaluate(**self._arguments(i, state), **kw)
+
         if threads < 2:
-            return Evaluation([self._evaluate_one(i, state, functional=fx, **kw) for i in range(n)])
-        pool = _frequency_pool(os.getpid(), threads)
-        return Evaluation(
-            list(pool.map(lambda i: self._evaluate_one(i, state, functional=fx, **kw), range(n)))
-        )
+            return Evaluation([one(i) for i in range(n)])
+        return Evaluation(list(_frequency_pool(os.getpid(), threads).map(one, range(n))))
 
     def _frequency_threads(self, fx: CreFunctional) -> int:
         """Threads for the frequencies of one evaluation (1: one after the other)."""

@@ -56,8 +56,15 @@ pub fn sequential<R>(f: impl FnOnce() -> R) -> R {
 pub fn sized<R: Send>(work: usize, f: impl FnOnce() -> R + Send) -> R {
     if work < SEQUENTIAL_BELOW {
         sequential(f)
-    } else if is_parallel() {
-        // `scope` runs `f` on a worker (a no-op when already on one).
+    } else {
+        in_pool(f)
+    }
+}
+
+/// Runs `f` on a worker of the thread pool when the kernels may fork (a
+/// no-op when already on one), so that its splits are made from inside.
+pub fn in_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if is_parallel() {
         rayon::scope(|_| f())
     } else {
         f()

@@ -97,12 +97,7 @@ pub struct DenseSolution {
 /// from outside the pool would hand its job over and wait for a worker.
 pub fn solve(pb: &DenseProblem<'_>) -> Result<Option<DenseSolution>> {
     check(pb)?;
-    let par = threads::parallelism();
-    if par.degree() > 1 {
-        rayon::scope(|_| solve_on(pb, par))
-    } else {
-        solve_on(pb, Par::Seq)
-    }
+    threads::in_pool(|| solve_on(pb, threads::parallelism()))
 }
 
 fn check(pb: &DenseProblem<'_>) -> Result<()> {
