@@ -1,7 +1,7 @@
 """The factorization of Z against MKL PARDISO and SuperLU, and the machine's dense peak.
 
     python benches/pardiso_perf.py                     # 21k and 59k P2 unknowns, 3 rounds
-    python benches/pardiso_perf.py --sizes 0.052       # 146k (needs ~10 GB)
+    python benches/pardiso_perf.py --sizes 0.052       # 146k (2 GB for cre and PARDISO)
     python benches/pardiso_perf.py --quick             # a coarse mesh, one round
 
 ``Z`` of the 3D cabin (``cabin_3d``, P2) at 200 Hz with four absorbing walls
@@ -15,7 +15,9 @@ by:
   ``ctypes`` on the ``mkl`` wheel's ``libmkl_rt`` (analysis, factorization
   and solve timed apart);
 - SuperLU (``scipy.sparse.linalg.splu``) with the symmetric ordering
-  ``MMD_AT_PLUS_A`` (its default COLAMD is several times slower here).
+  ``MMD_AT_PLUS_A`` (its default COLAMD is several times slower here), on
+  meshes no finer than ``--superlu-down-to``: it takes two minutes at 21k
+  unknowns and grows much faster than the others.
 
 Each measurement runs in a fresh process, so its peak memory is its own, and
 the contenders alternate inside each round; medians are printed. Both cre
@@ -211,6 +213,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="a coarse mesh, one round")
     parser.add_argument("--timeout", type=float, default=3600)
+    parser.add_argument(
+        "--superlu-down-to",
+        type=float,
+        default=0.1,
+        help="finest mesh size (m) SuperLU is run on: it takes minutes from 21k unknowns on",
+    )
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
@@ -223,7 +231,8 @@ def main(argv: list[str] | None = None) -> None:
     for h in sizes:
         runs = {t: [] for t in TASKS}
         for _ in range(repeats):
-            for task in TASKS:  # alternating inside each round
+            for task in [t for t in TASKS if t != "superlu" or h >= args.superlu_down_to]:
+                # alternating inside each round
                 r = _worker(task, h, args.timeout)
                 if r is not None:
                     runs[task].append(r)
@@ -237,6 +246,7 @@ def main(argv: list[str] | None = None) -> None:
         "| cre rate (GFLOP/s, % of peak) | peak MiB cre / PARDISO / SuperLU |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
+    residuals = []
     for _h, runs in rows:
         med = {
             t: statistics.median([r["factor_solve"] for r in runs[t]]) if runs[t] else None
@@ -266,7 +276,9 @@ def main(argv: list[str] | None = None) -> None:
             f"{fmt(mem['superlu'], '.0f')} |"
         )
         worst = max((r["residual"] for t in TASKS for r in runs[t]), default=0.0)
-        print(f"<!-- largest relative residual ‖Zx − b‖/‖b‖ at {n} unknowns: {worst:.1e} -->")
+        residuals.append(f"{worst:.1e} at {n:,} unknowns")
+    # After the table: a line between its rows would end it.
+    print(f"<!-- largest relative residual ‖Zx − b‖/‖b‖: {'; '.join(residuals)} -->")
 
 
 if __name__ == "__main__":

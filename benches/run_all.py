@@ -54,7 +54,7 @@ JOBS = (
         "The factorization of Z against MKL PARDISO (complex symmetric) and SuperLU, and the "
         "machine's dense peak",
         "benches/pardiso_perf.py",
-        ("--sizes", "0.105"),
+        ("--sizes", "0.105,0.072,0.052"),
         ("--quick",),
     ),
     Job(

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cre.diagnosis.budget import fit_in_rounds
 from cre.diagnosis.effects import Effect
 from cre.diagnosis.fitting import objective
 from cre.diagnosis.free_wall import smooth_key
@@ -139,7 +140,10 @@ def screen_smooth(
     tasks = [FitTask(w, starts=[w.default()], max_iterations=max_iterations) for w in walls]
     out = []
     for p, wall, fit in zip(
-        patches, walls, (fits or serial_fits)(problem, state, tasks), strict=True
+        patches,
+        walls,
+        fit_in_rounds(fits or serial_fits, problem, state, tasks, first=10),
+        strict=True,
     ):
         if wall.base is None:
             a = wall.admittance(problem, wall.vector(fit.values))[0][:, 0]

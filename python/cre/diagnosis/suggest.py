@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cre.admittance import AdmittanceModel
+from cre.diagnosis.budget import fit_in_rounds
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
 from cre.diagnosis.fitting import Fit, add_uncertainty
 from cre.diagnosis.joint import MaterialsOnly, WithMaterials
@@ -40,7 +41,7 @@ from cre.diagnosis.ranking import Candidate, noise_quantile, rank
 from cre.diagnosis.screening import Screen, screen_effect, screen_smooth
 from cre.diagnosis.self_check import CHECK_TOLERANCE, CheckRound, checked, full_order_check
 from cre.diagnosis.settings import Resolution
-from cre.diagnosis.tasks import FitRunner, FitTask, run_tasks, serial_fits
+from cre.diagnosis.tasks import FitRunner, FitTask, serial_fits
 from cre.diagnosis.walls import AdmittanceModelFor, wall_candidates
 from cre.diagnosis.words import answer
 
@@ -311,7 +312,11 @@ def fit_candidates(
         finished.append(i)
         say(f"fitted {fit.effect.label}", len(finished), len(tasks) + len(null_task))
 
-    fits = run_tasks(runner, problem, state, tasks + null_task, done)
+    def refined(k: int, n: int, fit: Fit) -> None:
+        say(f"refined {fit.effect.label}", k, n)
+
+    always = [False] * len(tasks) + [True] * len(null_task)
+    fits = fit_in_rounds(runner, problem, state, tasks + null_task, always, done, refined)
     null = fits.pop() if null_task else None
     return Fitted(effects, fits, null, joint)
 
