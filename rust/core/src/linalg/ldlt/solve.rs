@@ -33,10 +33,12 @@ impl LdltFactor<'_> {
         let sy = self.symbolic;
         let sn = sy.supernodal();
         let k = rhs.ncols();
+        // Every loop over entries runs down the columns of `y` (column-major):
+        // across a row they would stride by n, one cache miss per entry.
         let mut y = Mat::<c64>::zeros(sy.n, k);
-        for r in 0..sy.n {
-            for c in 0..k {
-                y[(r, c)] = rhs[(sy.perm_fwd[r], c)];
+        for c in 0..k {
+            for (r, v) in y.col_as_slice_mut(c).iter_mut().enumerate() {
+                *v = rhs[(sy.perm_fwd[r], c)];
             }
         }
         let ptr_val = sn.col_ptr_for_val();
@@ -67,19 +69,19 @@ impl LdltFactor<'_> {
                     c64::new(1.0, 0.0),
                     par,
                 );
-                for (q, &row) in pattern.iter().enumerate() {
-                    for c in 0..k {
-                        let v = tmp[(q, c)];
-                        y[(row, c)] -= v;
+                for c in 0..k {
+                    let (t, yc) = (tmp.col_as_slice(c), y.col_as_slice_mut(c));
+                    for (&v, &row) in t.iter().zip(pattern) {
+                        yc[row] -= v;
                     }
                 }
             }
         }
         // D⁻¹
-        for r in 0..sy.n {
-            let inv = c64::new(1.0, 0.0) / self.d[r];
-            for c in 0..k {
-                y[(r, c)] *= inv;
+        let inv: Vec<c64> = self.d.iter().map(|&d| c64::new(1.0, 0.0) / d).collect();
+        for c in 0..k {
+            for (v, &s) in y.col_as_slice_mut(c).iter_mut().zip(&inv) {
+                *v *= s;
             }
         }
         // Lᵀ x = z
@@ -89,9 +91,10 @@ impl LdltFactor<'_> {
             let (top, bot) = ls.split_at_row(nc);
             if !pattern.is_empty() {
                 tmp.resize_with(pattern.len(), k, |_, _| c64::new(0.0, 0.0));
-                for (q, &row) in pattern.iter().enumerate() {
-                    for c in 0..k {
-                        tmp[(q, c)] = y[(row, c)];
+                for c in 0..k {
+                    let (yc, t) = (y.col_as_slice(c), tmp.col_as_slice_mut(c));
+                    for (v, &row) in t.iter_mut().zip(pattern) {
+                        *v = yc[row];
                     }
                 }
                 matmul(
@@ -109,9 +112,9 @@ impl LdltFactor<'_> {
                 par,
             );
         }
-        for r in 0..sy.n {
-            for c in 0..k {
-                rhs[(sy.perm_fwd[r], c)] = y[(r, c)];
+        for c in 0..k {
+            for (r, &v) in y.col_as_slice(c).iter().enumerate() {
+                rhs[(sy.perm_fwd[r], c)] = v;
             }
         }
     }
