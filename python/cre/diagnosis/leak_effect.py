@@ -79,38 +79,11 @@ class Leak(Effect):
         return out
 
     def locate(self, problem: Problem, state: ModelState) -> Leak:
-        """The leak at the place on its patch where a hole fits the data best.
-
-        A first scan over points about √(S/:data:`SCAN_POINTS`) apart on the
-        patch of area ``S``, then two on finer lattices of points within 1.5
-        and 0.6 of that spacing of the best point so far (see
-        :func:`cre.fem.patch_geometry.points_near`); each scan takes every
-        candidate at every area of :data:`SCAN_AREAS`.
-        """
+        """The leak at the place on its patch where a hole fits the data best
+        (:func:`locate_leaks`; found once per state, then kept)."""
         if self.position is not None:
             return self
-        model = problem.model
-        size = model.patch_area(self.target)
-        spacing = (size / SCAN_POINTS) ** (1.0 / max(model.dim - 1, 1))
-        points = grid_points(model.mesh, self.target, spacing)
-        best_x, best_e, best_area = None, np.inf, None
-        history = []
-        for stage, radius in enumerate((None, 1.5 * spacing, 0.6 * spacing)):
-            if radius is not None:
-                points = points_near(
-                    model.mesh, self.target, best_x, radius, REFINE_LEVELS[stage - 1]
-                )
-            e2 = scan_holes(problem, state, points, SCAN_AREAS, self.length)
-            k, j = np.unravel_index(int(np.argmin(e2)), e2.shape)
-            history.append((points, e2.min(axis=1)))
-            if e2[k, j] < best_e:
-                best_x, best_e, best_area = points[k], float(e2[k, j]), float(SCAN_AREAS[j])
-        self.scan = {
-            "points": [h[0] for h in history],
-            "e2": [h[1] for h in history],
-            "spacing": spacing,
-        }
-        return self.located(best_x, best_area)
+        return locate_leaks(problem, state, [self])[0]
 
     def hole_points(self, problem):
         if self.position is None:
@@ -173,3 +146,81 @@ class Leak(Effect):
             f"history.add(cre.diagnosis.Leak({self.target!r}, length={self.length:g}{where}), "
             f"{{'area': {values['area']:.6g}}})"
         )
+
+
+def locate_leaks(problem: Problem, state: ModelState, leaks: list[Leak]) -> list[Leak]:
+    """Each leak at the place on its patch where a hole fits the data best.
+
+    A first scan over points about √(S/:data:`SCAN_POINTS`) apart on each patch
+    of area ``S``, then two on finer lattices of points within 1.5 and 0.6 of
+    that spacing of each patch's best point so far (see
+    :func:`cre.fem.patch_geometry.points_near`); each scan takes every candidate
+    at every area of :data:`SCAN_AREAS`. The leaks are scanned side by side,
+    the points of all their patches in one solve per frequency and stage: the
+    factorization of the state is the same for all of them. A leak already
+    placed is returned as it is; a place found is kept for the same state.
+    """
+    out: list[Leak | None] = [leak if leak.position is not None else None for leak in leaks]
+    todo = []
+    for k, leak in enumerate(leaks):
+        if out[k] is None:
+            kept = problem.cache.get(_located_key(state, leak))
+            if kept is not None:
+                out[k] = kept[1]
+            else:
+                todo.append(k)
+    if todo:
+        model = problem.model
+        spacing = {
+            k: (model.patch_area(leaks[k].target) / SCAN_POINTS) ** (1.0 / max(model.dim - 1, 1))
+            for k in todo
+        }
+        points = {k: grid_points(model.mesh, leaks[k].target, spacing[k]) for k in todo}
+        best = {k: (None, np.inf, None) for k in todo}
+        history: dict[int, list] = {k: [] for k in todo}
+        for stage, radius in enumerate((None, 1.5, 0.6)):
+            if radius is not None:
+                points = {
+                    k: points_near(
+                        model.mesh,
+                        leaks[k].target,
+                        best[k][0],
+                        radius * spacing[k],
+                        REFINE_LEVELS[stage - 1],
+                    )
+                    for k in todo
+                }
+            lengths = np.concatenate([np.full(len(points[k]), leaks[k].length) for k in todo])
+            e2_all = scan_holes(
+                problem, state, np.vstack([points[k] for k in todo]), SCAN_AREAS, lengths
+            )
+            at = 0
+            for k in todo:
+                e2 = e2_all[at : at + len(points[k])]
+                at += len(points[k])
+                i, j = np.unravel_index(int(np.argmin(e2)), e2.shape)
+                history[k].append((points[k], e2.min(axis=1)))
+                if e2[i, j] < best[k][1]:
+                    best[k] = (points[k][i], float(e2[i, j]), float(SCAN_AREAS[j]))
+        for k in todo:
+            leak = leaks[k]
+            leak.scan = {
+                "points": [h[0] for h in history[k]],
+                "e2": [h[1] for h in history[k]],
+                "spacing": spacing[k],
+            }
+            out[k] = leak.located(best[k][0], best[k][2])
+            problem.cache[_located_key(state, leak)] = (state, out[k])
+    return out
+
+
+def _located_key(state: ModelState, leak: Leak) -> tuple:
+    # The state is kept with the entry, so its id is not reused while the entry lives.
+    return ("leak located", id(state), leak.target, leak.length)
+
+
+def unplaced_leaks(effects) -> list[Leak]:
+    """The leaks without a place among ``effects`` (also inside a candidate fitted
+    with the materials, :class:`cre.diagnosis.joint.WithMaterials`)."""
+    inner = (getattr(e, "effect", e) for e in effects)
+    return [e for e in inner if isinstance(e, Leak) and e.position is None]

@@ -58,8 +58,9 @@ def scan_holes(
         Candidate positions on the walls, m.
     areas : array_like, shape (n_areas,)
         Hole areas, m².
-    length : float
-        Wall thickness at the hole, m.
+    length : float or array_like, shape (n_points,)
+        Wall thickness at the hole, m (one per point: the points of several
+        patches are scanned in one solve).
 
     Returns
     -------
@@ -67,6 +68,7 @@ def scan_holes(
     """
     pts = np.atleast_2d(np.asarray(points, dtype=float))
     areas = np.atleast_1d(np.asarray(areas, dtype=float))
+    length = np.broadcast_to(np.asarray(length, dtype=float), (len(pts),))
     n = problem.model.n_dofs
     fx = problem.functional
     cols = fx.n_loads + fx.n_sensors
@@ -75,7 +77,7 @@ def scan_holes(
     for start in range(0, len(pts), per_block):
         block = slice(start, start + per_block)
         for i in range(len(problem.freqs)):
-            out[block] += _scan_frequency(problem, state, i, pts[block], areas, length)
+            out[block] += _scan_frequency(problem, state, i, pts[block], areas, length[block])
     return out
 
 
@@ -107,9 +109,11 @@ def _scan_frequency(problem, state, i, pts, areas, length) -> np.ndarray:
     nx0 = np.asarray(rows @ x0)  # (k, nl)
     w = (gp.conj().T @ bu).T  # (k, ns)
     beta_u = np.real(np.sum(u.conj() * bu, axis=0))  # (k,)
-    y = hole_admittance(np.array([f]), areas, length, model.fluid)  # (n_areas,)
-    alpha = 1j * omega * rho * state.density_ratio[i] * y
-    c = alpha[None, :] / (1.0 + alpha[None, :] * gamma[:, None])  # (k, a)
+    # (k, a): each point's wall thickness (one value per patch scanned).
+    thick = np.unique(length)
+    y = np.stack([hole_admittance(np.array([f]), areas, t, model.fluid) for t in thick])
+    alpha = 1j * omega * rho * state.density_ratio[i] * y[np.searchsorted(thick, length)]
+    c = alpha / (1.0 + alpha * gamma[:, None])  # (k, a)
     # p0' (k, a, ns, nl) and T' (k, a, ns, ns)
     p0n = p0[None, None] - c[..., None, None] * (q[:, None, :, None] * nx0[:, None, None, :])
     cw_q = c[..., None, None] * (w[:, None, :, None] * q[:, None, None, :])

@@ -34,6 +34,7 @@ from cre.diagnosis.budget import fit_in_rounds
 from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
 from cre.diagnosis.fitting import Fit, add_uncertainty
 from cre.diagnosis.joint import MaterialsOnly, WithMaterials
+from cre.diagnosis.leak_effect import locate_leaks, unplaced_leaks
 from cre.diagnosis.pairs import second_round
 from cre.diagnosis.position import screen_sensors, source_candidates
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
@@ -299,6 +300,7 @@ def fit_candidates(
     # Holes are placed here (their scans), not inside the fits: the basis of a
     # reduced problem gets their points once, before any fit, so that the fits
     # give the same numbers here and on workers (which cannot grow it).
+    locate_leaks(problem, state, unplaced_leaks(effects))  # side by side, one solve per stage
     effects = [e.locate(problem, state) for e in effects]
     problem.cover_points(
         np.vstack([np.zeros((0, problem.model.dim))] + [e.hole_points(problem) for e in effects])
