@@ -160,58 +160,54 @@ def locate_leaks(problem: Problem, state: ModelState, leaks: list[Leak]) -> list
     factorization of the state is the same for all of them. A leak already
     placed is returned as it is; a place found is kept for the same state.
     """
-    out: list[Leak | None] = [leak if leak.position is not None else None for leak in leaks]
+    out = list(leaks)
     todo = []
     for k, leak in enumerate(leaks):
-        if out[k] is None:
-            kept = problem.cache.get(_located_key(state, leak))
-            if kept is not None:
-                out[k] = kept[1]
-            else:
+        if leak.position is None:
+            entry = problem.cache.get(_located_key(state, leak))
+            if entry is None:
                 todo.append(k)
-    if todo:
-        model = problem.model
-        spacing = {
-            k: (model.patch_area(leaks[k].target) / SCAN_POINTS) ** (1.0 / max(model.dim - 1, 1))
-            for k in todo
-        }
-        points = {k: grid_points(model.mesh, leaks[k].target, spacing[k]) for k in todo}
-        best = {k: (None, np.inf, None) for k in todo}
-        history: dict[int, list] = {k: [] for k in todo}
-        for stage, radius in enumerate((None, 1.5, 0.6)):
-            if radius is not None:
-                points = {
-                    k: points_near(
-                        model.mesh,
-                        leaks[k].target,
-                        best[k][0],
-                        radius * spacing[k],
-                        REFINE_LEVELS[stage - 1],
-                    )
-                    for k in todo
-                }
-            lengths = np.concatenate([np.full(len(points[k]), leaks[k].length) for k in todo])
-            e2_all = scan_holes(
-                problem, state, np.vstack([points[k] for k in todo]), SCAN_AREAS, lengths
-            )
-            at = 0
-            for k in todo:
-                e2 = e2_all[at : at + len(points[k])]
-                at += len(points[k])
-                i, j = np.unravel_index(int(np.argmin(e2)), e2.shape)
-                history[k].append((points[k], e2.min(axis=1)))
-                if e2[i, j] < best[k][1]:
-                    best[k] = (points[k][i], float(e2[i, j]), float(SCAN_AREAS[j]))
-        for k in todo:
-            leak = leaks[k]
-            leak.scan = {
-                "points": [h[0] for h in history[k]],
-                "e2": [h[1] for h in history[k]],
-                "spacing": spacing[k],
-            }
-            out[k] = leak.located(best[k][0], best[k][2])
-            problem.cache[_located_key(state, leak)] = (state, out[k])
+            else:
+                out[k] = entry[1]
+    for k, located in zip(
+        todo, _scan_together(problem, state, [leaks[k] for k in todo]), strict=True
+    ):
+        out[k] = located
+        problem.cache[_located_key(state, leaks[k])] = (state, located)
     return out
+
+
+def _scan_together(problem: Problem, state: ModelState, leaks: list[Leak]) -> list[Leak]:
+    """The scans of :func:`locate_leaks`, all leaks in each stage's one solve."""
+    if not leaks:
+        return []
+    model = problem.model
+    spacing = [
+        (model.patch_area(leak.target) / SCAN_POINTS) ** (1.0 / max(model.dim - 1, 1))
+        for leak in leaks
+    ]
+    points = [
+        grid_points(model.mesh, leak.target, h) for leak, h in zip(leaks, spacing, strict=True)
+    ]
+    best = [(None, np.inf, None)] * len(leaks)  # (point, Σe², area)
+    history: list[list] = [[] for _ in leaks]
+    for stage, radius in enumerate((None, 1.5, 0.6)):
+        if radius is not None:
+            points = [
+                points_near(model.mesh, leak.target, b[0], radius * h, REFINE_LEVELS[stage - 1])
+                for leak, b, h in zip(leaks, best, spacing, strict=True)
+            ]
+        lengths = [np.full(len(x), leak.length) for leak, x in zip(leaks, points, strict=True)]
+        e2_all = scan_holes(problem, state, np.vstack(points), SCAN_AREAS, np.concatenate(lengths))
+        parts = np.split(e2_all, np.cumsum([len(x) for x in points])[:-1])
+        for k, (x, e2) in enumerate(zip(points, parts, strict=True)):
+            i, j = np.unravel_index(int(np.argmin(e2)), e2.shape)
+            history[k].append((x, e2.min(axis=1)))
+            if e2[i, j] < best[k][1]:
+                best[k] = (x[i], float(e2[i, j]), float(SCAN_AREAS[j]))
+    for leak, h, hist in zip(leaks, spacing, history, strict=True):
+        leak.scan = {"points": [x for x, _ in hist], "e2": [e for _, e in hist], "spacing": h}
+    return [leak.located(b[0], b[2]) for leak, b in zip(leaks, best, strict=True)]
 
 
 def _located_key(state: ModelState, leak: Leak) -> tuple:

@@ -25,6 +25,11 @@ from cre.diagnosis.problem import Evaluation, ModelState, Problem
 from cre.diagnosis.tasks import FitTask, serial_fits
 from cre.diagnosis.walls import SmoothWall
 
+#: First-round iterations of the smooth wall laws (:mod:`cre.diagnosis.budget`): six
+#: parameters from one start, where a candidate with the materials has about ten
+#: from two groups of starts.
+SCREEN_FIRST_ITERATIONS = 10
+
 
 @dataclass
 class Screen:
@@ -142,7 +147,7 @@ def screen_smooth(
     for p, wall, fit in zip(
         patches,
         walls,
-        fit_in_rounds(fits or serial_fits, problem, state, tasks, first=10),
+        fit_in_rounds(fits or serial_fits, problem, state, tasks, first=SCREEN_FIRST_ITERATIONS),
         strict=True,
     ):
         if wall.base is None:

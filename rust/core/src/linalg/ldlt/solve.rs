@@ -16,20 +16,22 @@ impl LdltFactor<'_> {
     pub fn solve_in_place(&self, rhs: MatMut<'_, c64>) {
         let par = threads::parallelism();
         let k = rhs.ncols();
+        let inv: Vec<c64> = self.d.iter().map(|&d| c64::new(1.0, 0.0) / d).collect();
         // The columns are independent: two halves on two threads beat parallel
         // products on the many small supernodes.
         if k > 1 && par.degree() > 1 {
             let (left, right) = rhs.split_at_col_mut(k / 2);
             rayon::join(
-                || self.solve_block(left, Par::Seq),
-                || self.solve_block(right, Par::Seq),
+                || self.solve_block(left, &inv, Par::Seq),
+                || self.solve_block(right, &inv, Par::Seq),
             );
         } else {
-            self.solve_block(rhs, par);
+            self.solve_block(rhs, &inv, par);
         }
     }
 
-    fn solve_block(&self, mut rhs: MatMut<'_, c64>, par: Par) {
+    /// The solve of a block of columns; `inv` holds `D⁻¹` (made once for both halves).
+    fn solve_block(&self, mut rhs: MatMut<'_, c64>, inv: &[c64], par: Par) {
         let sy = self.symbolic;
         let sn = sy.supernodal();
         let k = rhs.ncols();
@@ -78,9 +80,8 @@ impl LdltFactor<'_> {
             }
         }
         // D⁻¹
-        let inv: Vec<c64> = self.d.iter().map(|&d| c64::new(1.0, 0.0) / d).collect();
         for c in 0..k {
-            for (v, &s) in y.col_as_slice_mut(c).iter_mut().zip(&inv) {
+            for (v, &s) in y.col_as_slice_mut(c).iter_mut().zip(inv) {
                 *v *= s;
             }
         }
