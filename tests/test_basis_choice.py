@@ -14,10 +14,12 @@ from cre.diagnosis.basis_choice import (
     REDUCED_PYTHON_SHARE,
     TIMED_ORDER_MAX,
     CostEstimate,
+    _timed_full,
     _timed_reduced,
     choose,
     estimate,
 )
+from cre.diagnosis.problem import Problem
 from cre.fem.fluid import Fluid
 from cre.fem.geometry import box
 from cre.fem.model import AcousticModel
@@ -80,7 +82,7 @@ def test_timed_reduced_runs_the_core_path(r, monkeypatch):
         return out
 
     monkeypatch.setattr(_core, "reduced_path_c", spy)
-    t = _timed_reduced(r, n_patches=5, n_sensors=8, n_loads=2)
+    t = _timed_reduced(r, n_terms=3, n_sensors=8, n_loads=2)
     assert np.isfinite(t) and t > 0
     assert [n for n, _ in calls] == [r] * 3
     assert all(out is not None and np.all(np.isfinite(out.e2)) for _, out in calls)
@@ -98,6 +100,28 @@ def test_timed_reduced_caps_the_order(monkeypatch):
     monkeypatch.setattr(_core, "reduced_path_c", spy)
     ticks = iter(np.arange(0.0, 100.0, 0.5))  # every call "takes" 0.5 s
     monkeypatch.setattr("cre.diagnosis.basis_choice.time.perf_counter", lambda: next(ticks))
-    t = _timed_reduced(2 * TIMED_ORDER_MAX, n_patches=3, n_sensors=4, n_loads=1)
+    t = _timed_reduced(2 * TIMED_ORDER_MAX, n_terms=3, n_sensors=4, n_loads=1)
     assert orders == [TIMED_ORDER_MAX] * 3
     assert t == pytest.approx(0.5 * 8 * (1 + REDUCED_PYTHON_SHARE))
+
+
+def test_timed_full_is_a_pass_over_the_top_frequencies(monkeypatch):
+    """The full order is timed as the diagnosis runs it: a pass of the problem
+    (its frequencies side by side on a small model), over the band's top
+    frequencies, twice, per frequency evaluated."""
+    fx, _ = _functional("box")
+    freqs = np.linspace(50.0, 300.0, 10)
+    seen = []
+    real = Problem.evaluate
+
+    def spy(self, state, **kw):
+        seen.append(self.freqs.copy())
+        return real(self, state, **kw)
+
+    monkeypatch.setattr(Problem, "evaluate", spy)
+    t = _timed_full(fx, freqs)
+    k = min(len(freqs), 2 * _core.num_threads())
+    assert len(seen) == 2
+    for f in seen:
+        np.testing.assert_array_equal(f, freqs[-k:])
+    assert np.isfinite(t) and t > 0

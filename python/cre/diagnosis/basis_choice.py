@@ -21,26 +21,32 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from cre import _core
+from cre.diagnosis.problem import Problem
 from cre.reduced.shift import ShiftedSolver
 from cre.util.limits import solve_cost
 
 #: Passes over the frequencies of a diagnosis: screening (a smooth wall law per
-#: wall, the scans, the microphones) and the candidate fits (about 15 with
-#: materials re-fitted, each refined from two groups of starts). Measured
-#: 700-1600 on the blind box and the cabin.
-PASSES_FIXED = 500
-PASSES_PER_WALL = 60
+#: wall, the scans, the microphones) and the candidate fits in two rounds
+#: (:mod:`cre.diagnosis.budget`). Measured 485-533 on the cabin (12 walls, one
+#: material of one free parameter) on both paths. A material of many free
+#: parameters, re-fitted with every candidate, makes more (1,449 on the demo's
+#: two-layer seat, 8 parameters); as both paths make the same passes, that
+#: moves both estimates and hardly the choice.
+PASSES_FIXED = 200
+PASSES_PER_WALL = 25
 #: Passes of an update: stage 1 (L-BFGS per frequency, measured 9-35 evaluations),
 #: the forward check and the misfits.
 UPDATE_PASSES = 30
 #: A reduced evaluation, s: the dense LDLᵀ of ``Z_r`` and its solves (``r³``) and
-#: the Python around it. Measured 4.4 ms at r = 296 on 2 cores (the demo's basis:
-#: 3.0 ms in the core, the rest in the gradients and the result around it).
+#: the Python around it. Measured 4.2 ms at r = 315-405 on 2 cores (the cabin's
+#: diagnosis at 1,823 unknowns: 2.8 ms in the core, the rest in the gradients
+#: and the result around it).
 REDUCED_OVERHEAD = 1.4e-3
-REDUCED_AT_300 = 3.0e-3
+REDUCED_AT_300 = 2.4e-3
 #: The Python around the core's reduced path C (the result's gradients, the
 #: problem's bookkeeping), as a share of the core's time: measured 0.47 in the
-#: demo's diagnosis.
+#: demo's diagnosis and 0.50 in the cabin's.
 REDUCED_PYTHON_SHARE = 0.5
 #: The reduced evaluation is timed at most at this order; larger ones scale as ``r³``.
 TIMED_ORDER_MAX = 600
@@ -101,16 +107,23 @@ def mode_count(model, band_high: float, cutoff: float = 1.5) -> int:
     return int(measure * k**2 / (4 * np.pi) + 1)
 
 
-def _timed_full(functional, frequency: float) -> float:
-    """Seconds of one full-order CRE evaluation (the second of two: the first
-    includes the symbolic analysis)."""
-    meas = np.zeros((functional.n_loads, functional.n_sensors), dtype=complex)
+def _timed_full(functional, freqs: np.ndarray) -> float:
+    """Seconds of one full-order CRE evaluation within a pass over the
+    frequencies: a pass as the diagnosis makes it (on a small model its
+    frequencies run side by side, one per core), over the top few
+    frequencies, the second of two (the first includes the symbolic
+    analysis), divided by the frequencies it evaluated."""
+    k = min(len(freqs), 2 * max(_core.num_threads(), 1))
+    top = np.sort(freqs)[-k:]
+    meas = np.ones((k, functional.n_loads, functional.n_sensors), dtype=complex)
+    pb = Problem(functional, top, meas)
+    state = pb.nominal_state()
     times = []
     for _ in range(2):
         t0 = time.perf_counter()
-        functional.evaluate(frequency, meas, {}, fit_gain=False)
+        pb.evaluate(state)
         times.append(time.perf_counter() - t0)
-    return min(times)
+    return min(times) / k
 
 
 def _timed_solve(model) -> float:
@@ -125,13 +138,19 @@ def _timed_solve(model) -> float:
     return (time.perf_counter() - t0) / 16 + t_factor / 200
 
 
-def _timed_reduced(r: int, n_patches: int, n_sensors: int, n_loads: int) -> float:
+def _timed_reduced(r: int, n_terms: int, n_sensors: int, n_loads: int) -> float:
     """Seconds of one reduced CRE evaluation of order ``r``: the core's path C on
     dense operators of that order (well-conditioned synthetic ones, as the
     flops do not depend on the values), the best of three calls, with the
-    Python around it (:data:`REDUCED_PYTHON_SHARE`)."""
-    from cre import _core
+    Python around it (:data:`REDUCED_PYTHON_SHARE`).
 
+    ``n_terms`` operators make ``Z_r``: a real evaluation sums ``K_r − k²M_r``
+    as one and the walls of one admittance as one
+    (:meth:`cre.reduced.pathc.ReducedOperators.terms`), so a diagnosis has one
+    per material and one for the candidate's wall. Each
+    costs a pass over ``r²`` entries: at r = 315, 14 of them took 3.5 ms
+    where 3 took 2.5 ms.
+    """
     order = min(r, TIMED_ORDER_MAX)
     rng = np.random.default_rng(0)
 
@@ -139,7 +158,7 @@ def _timed_reduced(r: int, n_patches: int, n_sensors: int, n_loads: int) -> floa
         a = rng.standard_normal((order, order)) * (scale / order)
         return np.ascontiguousarray(a + a.T)
 
-    matrices = [np.eye(order) + symmetric(0.1)] + [symmetric(0.1) for _ in range(1 + n_patches)]
+    matrices = [np.eye(order) + symmetric(0.1)] + [symmetric(0.1) for _ in range(n_terms - 1)]
     coefficients = np.full(len(matrices), 0.1 + 0.05j)
     coefficients[0] = 1.0
     # B_L is a boundary mass: positive semi-definite, so that W⁻¹ + βS is definite.
@@ -148,7 +167,7 @@ def _timed_reduced(r: int, n_patches: int, n_sensors: int, n_loads: int) -> floa
     loads = np.ascontiguousarray(rng.standard_normal((order, n_loads)) + 0j)
     sensors = np.ascontiguousarray(rng.standard_normal((n_sensors, order)))
     measured = np.ascontiguousarray(rng.standard_normal((n_loads, n_sensors)) + 0j)
-    forms = matrices[1:3]
+    forms = [symmetric(0.1) for _ in range(2)]  # a candidate's two parameters
     times = []
     for _ in range(3):
         t0 = time.perf_counter()
@@ -212,9 +231,10 @@ def estimate(functional, freqs, kind: str = "diagnose", timed: bool | None = Non
     if r >= n:
         do_time = False  # no basis smaller than the model: nothing to time
     if do_time:
-        t_full = _timed_full(functional, float(freqs.max()))
+        t_full = _timed_full(functional, freqs)
         t_solve = _timed_solve(model)
-        t_red = _timed_reduced(r, n_patches, functional.n_sensors, functional.n_loads)
+        n_terms = 2 + len(functional.materials)
+        t_red = _timed_reduced(r, n_terms, functional.n_sensors, functional.n_loads)
         full, reduced = costs(t_full, t_solve)
     return CostEstimate(
         float(full), float(reduced), n, n_f, n_modes, r, float(t_full), float(t_red), bool(do_time)
