@@ -108,7 +108,7 @@ def test_timed_reduced_caps_the_order(monkeypatch):
 def test_timed_full_is_a_pass_over_the_top_frequencies(monkeypatch):
     """The full order is timed as the diagnosis runs it: a pass of the problem
     (its frequencies side by side on a small model), over the band's top
-    frequencies, twice, per frequency evaluated."""
+    frequencies, three times, per frequency evaluated."""
     fx, _ = _functional("box")
     freqs = np.linspace(50.0, 300.0, 10)
     seen = []
@@ -121,7 +121,7 @@ def test_timed_full_is_a_pass_over_the_top_frequencies(monkeypatch):
     monkeypatch.setattr(Problem, "evaluate", spy)
     t = _timed_full(fx, freqs)
     k = min(len(freqs), 2 * _core.num_threads())
-    assert len(seen) == 2
+    assert len(seen) == 3
     for f in seen:
         np.testing.assert_array_equal(f, freqs[-k:])
     assert np.isfinite(t) and t > 0

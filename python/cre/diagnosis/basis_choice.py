@@ -38,16 +38,24 @@ PASSES_PER_WALL = 25
 #: Passes of an update: stage 1 (L-BFGS per frequency, measured 9-35 evaluations),
 #: the forward check and the misfits.
 UPDATE_PASSES = 30
-#: A reduced evaluation, s: the dense LDLᵀ of ``Z_r`` and its solves (``r³``) and
-#: the Python around it. Measured 4.2 ms at r = 315-405 on 2 cores (the cabin's
-#: diagnosis at 1,823 unknowns: 2.8 ms in the core, the rest in the gradients
-#: and the result around it).
-REDUCED_OVERHEAD = 1.4e-3
-REDUCED_AT_300 = 2.4e-3
+#: A reduced evaluation in the core, s: the dense LDLᵀ of ``Z_r`` and its
+#: solves (``r³``). Measured 2.8 ms on average over the cabin's diagnosis at
+#: r = 315-405 (2 cores).
+REDUCED_AT_300 = 2.0e-3
 #: The Python around the core's reduced path C (the result's gradients, the
-#: problem's bookkeeping), as a share of the core's time: measured 0.47 in the
-#: demo's diagnosis and 0.50 in the cabin's.
-REDUCED_PYTHON_SHARE = 0.5
+#: problem's bookkeeping), as a share of the core's time: measured 0.15 on the
+#: demo (``benches/evaluation_breakdown.py``: the functional and problem layers).
+REDUCED_PYTHON_SHARE = 0.15
+#: The optimizer's side of one evaluation in a fit, s, on either path: measured
+#: 0.99 ms on the full order and 1.09 ms on the reduced basis (the same
+#: benchmark's fit layer).
+FIT_OVERHEAD = 1.0e-3
+#: Full-order evaluations a reduced diagnosis still makes, in units of one
+#: evaluation: the hole scans' solves, the full-order checks of the leading
+#: states, the located leaks. Measured 150-270 on the cabin at 9k-53k unknowns.
+REDUCED_FULL_EVALUATIONS = 200
+#: The same for an update: its full-order check at the weakest frequencies.
+UPDATE_FULL_EVALUATIONS = 6
 #: The reduced evaluation is timed at most at this order; larger ones scale as ``r³``.
 TIMED_ORDER_MAX = 600
 #: Building a basis, s: the Lanczos' dense work per mode, and solves per mode.
@@ -111,7 +119,7 @@ def _timed_full(functional, freqs: np.ndarray) -> float:
     """Seconds of one full-order CRE evaluation within a pass over the
     frequencies: a pass as the diagnosis makes it (on a small model its
     frequencies run side by side, one per core), over the top few
-    frequencies, the second of two (the first includes the symbolic
+    frequencies, the best of three (the first includes the symbolic
     analysis), divided by the frequencies it evaluated."""
     k = min(len(freqs), 2 * max(_core.num_threads(), 1))
     top = np.sort(freqs)[-k:]
@@ -119,7 +127,7 @@ def _timed_full(functional, freqs: np.ndarray) -> float:
     pb = Problem(functional, top, meas)
     state = pb.nominal_state()
     times = []
-    for _ in range(2):
+    for _ in range(3):
         t0 = time.perf_counter()
         pb.evaluate(state)
         times.append(time.perf_counter() - t0)
@@ -142,7 +150,8 @@ def _timed_reduced(r: int, n_terms: int, n_sensors: int, n_loads: int) -> float:
     """Seconds of one reduced CRE evaluation of order ``r``: the core's path C on
     dense operators of that order (well-conditioned synthetic ones, as the
     flops do not depend on the values), the best of three calls, with the
-    Python around it (:data:`REDUCED_PYTHON_SHARE`).
+    Python around it (:data:`REDUCED_PYTHON_SHARE`; the optimizer's share,
+    :data:`FIT_OVERHEAD`, is added by :func:`estimate`).
 
     ``n_terms`` operators make ``Z_r``: a real evaluation sums ``K_r − k²M_r``
     as one and the walls of one admittance as one
@@ -208,21 +217,21 @@ def estimate(functional, freqs, kind: str = "diagnose", timed: bool | None = Non
     n_patches = len(model.patch_names)
     n_modes = mode_count(model, float(freqs.max()))
     r = n_modes + SOLVES_PER_PATCH * n_patches + 4 * functional.n_sensors + 60
-    t_red = REDUCED_OVERHEAD + REDUCED_AT_300 * (r / 300.0) ** 3
+    t_red = REDUCED_AT_300 * (r / 300.0) ** 3 * (1 + REDUCED_PYTHON_SHARE) + FIT_OVERHEAD
     _, t_full = solve_cost(n, model.dim)
     t_full *= 1.5  # a CRE evaluation: the factorization and 1 + n_sensors solves
     t_solve = t_full / 30.0
 
     def costs(t_full, t_solve):
         if kind == "update":
-            passes = UPDATE_PASSES
+            passes, checks = UPDATE_PASSES, UPDATE_FULL_EVALUATIONS
         else:
             passes = PASSES_FIXED + PASSES_PER_WALL * n_patches
+            checks = REDUCED_FULL_EVALUATIONS
         solves = SOLVES_PER_MODE * n_modes + SOLVES_PER_PATCH * n_patches + ENRICH_SOLVES
         basis = BASIS_FIXED + BASIS_PER_MODE * n_modes + solves * t_solve
-        # Both paths make a few full-order evaluations: the reduced one in its checks.
-        full = passes * n_f * t_full
-        reduced = basis + passes * n_f * t_red + 6 * t_full
+        full = passes * n_f * (t_full + FIT_OVERHEAD)
+        reduced = basis + passes * n_f * t_red + checks * t_full
         return full, reduced
 
     full, reduced = costs(t_full, t_solve)
@@ -235,6 +244,7 @@ def estimate(functional, freqs, kind: str = "diagnose", timed: bool | None = Non
         t_solve = _timed_solve(model)
         n_terms = 2 + len(functional.materials)
         t_red = _timed_reduced(r, n_terms, functional.n_sensors, functional.n_loads)
+        t_red += FIT_OVERHEAD
         full, reduced = costs(t_full, t_solve)
     return CostEstimate(
         float(full), float(reduced), n, n_f, n_modes, r, float(t_full), float(t_red), bool(do_time)
