@@ -174,3 +174,21 @@ def test_basis_choice_times_both_paths_and_the_choice_against_the_better():
     chosen = float(full) if choice == "full" else reduced
     assert np.isclose(float(ratio), chosen / min(float(full), reduced), rtol=0.01, atol=0.005)
     assert cells[9] == "absorber on roof"
+
+
+def test_wide_band_prints_one_row_per_band_with_the_check():
+    out = run_bench("wide_band.py", "--mesh-size", "0.3", "--bands", "50:150,50:200", timeout=600)
+    rows = [line.split("|") for line in out.splitlines() if line.startswith("| 50-")]
+    assert [r[1].strip() for r in rows] == ["50-150", "50-200"]
+    for r in rows:
+        # The full-order check of the result is within the certificate's tolerance.
+        assert float(r[10].split(" at ")[0]) < E2_TOLERANCE
+        assert float(r[12]) > 0  # peak memory, MiB
+
+
+def test_workflow_time_runs_update_then_diagnose_into_its_folder():
+    out = run_bench("workflow_time.py", "--mesh-sizes", "0.2", "--cases", "absorber", timeout=900)
+    rows = [line.split("|") for line in out.splitlines() if line.startswith("| absorber")]
+    assert len(rows) == 1
+    assert float(rows[0][3]) > 0 and float(rows[0][5]) > 0
+    assert "absorber on y1_back" in rows[0][8]

@@ -330,3 +330,24 @@ def test_only_small_models_evaluate_their_frequencies_on_threads(box_case):
     assert pb.model._core.calls_on_one_thread()
     big = AcousticModel(cabin_3d(mesh_size=0.38), order=2, fluid=FLUID)  # 103k factor entries
     assert not big._core.calls_on_one_thread()
+
+
+def test_a_negligible_candidate_fitted_with_the_materials_is_described_with_them(box_case):
+    """"Nothing worth adding" names the negligible candidate with the materials
+    re-fitted beside it: its description needs their values as well as its own."""
+    from cre.diagnosis.fitting import Fit
+    from cre.diagnosis.joint import WithMaterials
+    from cre.diagnosis.ranking import Candidate
+    from cre.diagnosis.settings import Resolution
+    from cre.diagnosis.words import answer
+
+    s, pb, state = box_case
+    material = AdmittanceModelFor(s.material, {p: s.material_model for p in s.material_patches})
+    current = material.vector(s.material_values)
+    effect = WithMaterials(SoundSpeed(), [material], [current])
+    values = effect.values(np.concatenate([[0.01], current]))
+    fit = Fit(effect, values, {}, state, None, 0, 0.0, True)
+    negligible = Candidate(fit, 1.1, 0.01, 0.5, 0.0, evidence=20.0, size=0.02)
+    text = answer(1.2, [negligible], None, True, None, Resolution(), min_evidence=10.0)
+    assert "physically negligible" in text
+    assert f"materials re-fitted with it: {material.describe(material.values(current))}" in text

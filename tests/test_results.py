@@ -153,6 +153,31 @@ def test_an_interrupted_staging_folder_is_resumed_and_cleaned(tmp_path):
     assert not list(tmp_path.rglob("*.tmp"))
 
 
+def test_a_failed_run_beside_kept_results_leaves_no_staging_behind(tmp_path):
+    """A run that adds to a folder (``keep``, as ``cre diagnose`` beside an update)
+    starts with that folder's checkpoints; when it fails they are not its own, so
+    nothing is left to resume and the next run starts without being refused."""
+    final = tmp_path / "out"
+    with ResultsFolder(final, staged=True) as update:
+        update.save_checkpoint("f1", {"x": 1})
+        update.write_text("update.json", "{}")
+    with pytest.raises(RuntimeError):
+        with ResultsFolder(final, staged=True, keep=True) as folder:
+            folder.write_text("diagnosis.json", "{")
+            raise RuntimeError("the diagnosis failed")
+    assert not (tmp_path / ".out.staging").exists()
+    assert sorted(p.name for p in final.rglob("*")) == ["checkpoints", "f1.json", "update.json"]
+    with ResultsFolder(final, staged=True, keep=True) as again:
+        again.write_text("diagnosis.json", "{}")
+    assert (final / "diagnosis.json").read_text() == "{}"
+    # A checkpoint of the failed run's own is kept for --resume.
+    folder = ResultsFolder(final, staged=True, keep=True)
+    folder.save_checkpoint("f2", {"x": 2})
+    folder.close()
+    with pytest.raises(ResultsError, match="interrupted run left its checkpoints"):
+        ResultsFolder(final, staged=True, keep=True)
+
+
 def test_resume_needs_something_to_resume(tmp_path):
     with pytest.raises(ResultsError, match="nothing to resume in .*does not exist"):
         ResultsFolder(tmp_path / "missing", resume=True, staged=True)

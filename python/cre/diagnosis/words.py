@@ -39,7 +39,7 @@ def answer(
         top = candidates[0] if candidates else None
         if top is not None and top.evidence > min_evidence and top.negligible:
             return head + (
-                f" Nothing worth adding: {top.effect.describe(top.own_values)} is statistically "
+                f" Nothing worth adding: {top.effect.describe(top.fit.values)} is statistically "
                 "detectable but physically negligible (below the resolution of "
                 f"{resolution_text(top.effect.kind, resolution)}; "
                 f"→ {top.normalized:.3g} × floor)."

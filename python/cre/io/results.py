@@ -228,6 +228,8 @@ class ResultsFolder:
         self.staged = staged
         self._protected = {Path(p).resolve() for p in protected}
         self._lock = None
+        # Checkpoints carried over from the existing folder (``keep``): not this run's.
+        self._carried: frozenset[str] = frozenset()
         if self.final.exists() and not self.final.is_dir():
             raise ResultsError(f"results folder {self.final} is a file, not a folder")
         if staged:
@@ -287,6 +289,7 @@ class ResultsFolder:
                 shutil.copytree(final, staging, copy_function=_link_or_copy)
                 for left in staging.rglob(".*.tmp"):
                     left.unlink()
+                self._carried = frozenset(p.name for p in (staging / CHECKPOINTS).glob("*.json"))
             self._make(staging)
         self.path = staging
 
@@ -310,9 +313,12 @@ class ResultsFolder:
 
     def close(self, keep_staging: bool = True) -> None:
         """Release the lock without publishing; the staging folder is removed unless
-        ``keep_staging`` and it holds checkpoints (for ``--resume``)."""
+        ``keep_staging`` and it holds checkpoints of this run (for ``--resume``):
+        those carried over from the existing folder (``keep``) are still there."""
         if self.staged and self.path != self.final:
-            saved = any((self.path / CHECKPOINTS).glob("*.json"))
+            saved = any(
+                p.name not in self._carried for p in (self.path / CHECKPOINTS).glob("*.json")
+            )
             if not (keep_staging and saved):
                 shutil.rmtree(self.path, ignore_errors=True)
         if self._lock is not None:
