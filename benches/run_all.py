@@ -104,6 +104,21 @@ JOBS = (
         ("--sizes", "0.7", "--full-limit", "60"),
     ),
     Job(
+        "wide-band",
+        "The TRICARMO-like update over 50-500 Hz at 146k P2 unknowns, beside 50-350 Hz",
+        "benches/wide_band.py",
+        (),
+        ("--mesh-size", "0.3", "--bands", "50:150,50:200"),
+    ),
+    Job(
+        "workflow",
+        "`cre update`, then `cre diagnose` into its folder, on blind data at 3k and 10k "
+        "P2 unknowns",
+        "benches/workflow_time.py",
+        (),
+        ("--mesh-sizes", "0.2", "--cases", "absorber"),
+    ),
+    Job(
         "plan-time",
         "`cre plan` on the TRICARMO-like cabin: its time at 21k and 59k P2 unknowns",
         "benches/plan_time.py",
