@@ -14,7 +14,15 @@ import warnings
 
 import numpy as np
 import pytest
-from helpers.truth_cases import SENSORS, SOURCE, Truth, measure, with_walls, write_study
+from helpers.truth_cases import (
+    MESH_SIZE,
+    SENSORS,
+    SOURCE,
+    Truth,
+    measure,
+    with_walls,
+    write_study,
+)
 
 from cre.cli import main
 
@@ -89,9 +97,9 @@ def run(*argv):
     assert code == 0
 
 
-def update_then_diagnose(folder, truth, noise=0.02, seed=0):
+def update_then_diagnose(folder, truth, noise=0.02, seed=0, mesh_size=MESH_SIZE):
     """``cre update`` and ``cre diagnose`` into the same folder; diagnosis.json."""
-    study = write_study(folder, measure(truth, noise, seed))
+    study = write_study(folder, measure(truth, noise, seed), mesh_size=mesh_size)
     out = folder / "results"
     run("update", study.path, "-o", out)
     run("diagnose", study.path, "-o", out)
@@ -99,7 +107,8 @@ def update_then_diagnose(folder, truth, noise=0.02, seed=0):
 
 
 def summary(name, data) -> str:
-    best = data["candidates"][0] if data["candidates"] else None
+    index = data["suggested"] if data["suggested"] is not None else 0
+    best = data["candidates"][index] if data["candidates"] else None
     head = best["label"] if data["answer"]["found"] else "nothing worth adding"
     after = best["misfit_after"] if best else data["misfit"]["normalized"]
     checks = data["check_rounds"]
@@ -145,7 +154,7 @@ def check(name, data):
     else:
         assert data["misfit"]["normalized"] > 3.0
     assert data["answer"]["found"], data["summary"]
-    best = data["candidates"][0]
+    best = data["candidates"][data["suggested"]]
     assert best["effect"] == kind, data["summary"]
     if target is not None:
         assert best["target"] == target, data["summary"]
@@ -172,6 +181,17 @@ def test_blind_case_is_diagnosed(name, tmp_path):
     data = update_then_diagnose(tmp_path, CASES[name][0])
     print(summary(name, data))
     check(name, data)
+
+
+@pytest.mark.slow
+def test_a_model_finer_than_the_truth_still_names_the_absorber(tmp_path):
+    """cre's model at 8,407 unknowns, finer than the truth's 4,641: the truth's own
+    dispersion is then a sound speed a few hundredths of a kelvin off, which the
+    pair "absorber + sound speed" fits. That temperature is negligible, the
+    absorber is not: the answer is the absorber (it was "nothing worth adding")."""
+    data = update_then_diagnose(tmp_path, CASES["absorber"][0], mesh_size=0.08)
+    print(summary("absorber, finer model", data))
+    check("absorber", data)
 
 
 @pytest.mark.parametrize(

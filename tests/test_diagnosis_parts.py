@@ -333,7 +333,7 @@ def test_only_small_models_evaluate_their_frequencies_on_threads(box_case):
 
 
 def test_a_negligible_candidate_fitted_with_the_materials_is_described_with_them(box_case):
-    """"Nothing worth adding" names the negligible candidate with the materials
+    """ "Nothing worth adding" names the negligible candidate with the materials
     re-fitted beside it: its description needs their values as well as its own."""
     from cre.diagnosis.fitting import Fit
     from cre.diagnosis.joint import WithMaterials
@@ -351,3 +351,49 @@ def test_a_negligible_candidate_fitted_with_the_materials_is_described_with_them
     text = answer(1.2, [negligible], None, True, None, Resolution(), min_evidence=10.0)
     assert "physically negligible" in text
     assert f"materials re-fitted with it: {material.describe(material.values(current))}" in text
+
+
+def test_a_pair_with_a_negligible_part_answers_its_other_part(box_case):
+    """An absorber beside a temperature change of a few hundredths of a kelvin (what
+    absorbs a truth's own dispersion): the pair is negligible as a whole, yet its
+    absorber matters, and the answer is the absorber fitted alone, with the
+    confidence of both and the negligible part named."""
+    from cre.diagnosis.fitting import Fit
+    from cre.diagnosis.pairs import Combined, significant_part
+    from cre.diagnosis.ranking import Candidate
+    from cre.diagnosis.settings import Resolution
+    from cre.diagnosis.words import answer
+
+    s, pb, state = box_case
+    resolution = Resolution()
+    absorber = {"flow_resistivity": 9e3, "thickness": 0.04}
+    pair = Combined(Absorber("z1"), SoundSpeed())
+    both = pair.values(pair.join(absorber, {"temperature_change": 0.05}))
+
+    def candidate(effect, values, normalized, probability):
+        fit = Fit(effect, values, {}, state, None, 0, 0.0, True)
+        c = Candidate(fit, normalized, 0.99, 0.99, 0.0, probability, evidence=1e4)
+        c.size = effect.relative_size(pb, state, values, resolution)
+        return c
+
+    top = candidate(pair, both, 0.87, 0.7)
+    alone = candidate(Absorber("z1"), absorber, 1.3, 0.25)
+    assert top.negligible and not alone.negligible
+    part = significant_part(pb, state, top, resolution)
+    assert part is not None and part.label == "absorber on z1"
+    # Both parts negligible, or both mattering: no part stands for the pair.
+    small = candidate(
+        pair,
+        pair.values(
+            pair.join({"flow_resistivity": 9e3, "thickness": 1e-5}, {"temperature_change": 0.05})
+        ),
+        0.9,
+        0.5,
+    )
+    assert small.size < 1 and significant_part(pb, state, small, resolution) is None
+    big = candidate(pair, pair.values(pair.join(absorber, {"temperature_change": 3.0})), 0.9, 0.5)
+    assert not big.negligible and significant_part(pb, state, big, resolution) is None
+    text = answer(40.0, [top, alone], alone, True, None, resolution, min_evidence=10.0)
+    assert "Found: absorber on z1" in text
+    assert "probability 0.95 among" in text
+    assert "sound speed is physically negligible (below 0.5 K)" in text

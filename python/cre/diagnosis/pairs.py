@@ -114,8 +114,12 @@ class Combined(Effect):
         ]
 
     def relative_size(self, problem, state, values, resolution):
+        return min(self.part_sizes(problem, state, values, resolution))
+
+    def part_sizes(self, problem, state, values, resolution) -> tuple[float, float]:
+        """Each part's size in units of its resolution (``relative_size`` is the smaller)."""
         a, b = self.split(values)
-        return min(
+        return (
             self.first.relative_size(problem, state, a, resolution),
             self.second.relative_size(problem, state, b, resolution),
         )
@@ -135,6 +139,47 @@ class Combined(Effect):
     def api_call(self, values):
         a, b = self.split(values)
         return self.first.api_call(a) + "; " + self.second.api_call(b)
+
+
+def significant_part(problem, state, candidate, resolution):
+    """The part that matters of a pair whose other part is negligible, else None.
+
+    Such a pair explains the data no better, for any purpose, than its part that
+    matters alone: the other part's fitted size is below what anyone could act
+    on (a fraction of a kelvin, say, absorbing the truth's own dispersion)."""
+    inner = getattr(candidate.effect, "effect", candidate.effect)
+    if not isinstance(inner, Combined):
+        return None
+    sizes = inner.part_sizes(problem, state, candidate.own_values, resolution)
+    matters = [part for part, size in zip(inner.parts, sizes, strict=True) if size >= 1.0]
+    return matters[0] if len(matters) == 1 else None
+
+
+def parts_alone(problem, state, candidates, joint, runner, resolution, n_leading: int = 3):
+    """Fits of the part that matters of each leading pair whose other part is
+    negligible, where that part was not fitted alone (a pair of the scans of
+    temperature and wall, say, on a wall the first round did not reach).
+
+    Each starts from the pair's values of that part (and of the materials, with
+    ``joint``), so that the answer can be the part alone
+    (:func:`cre.diagnosis.suggest.explain`)."""
+    labels = {c.effect.label for c in candidates}
+    tasks = []
+    for c in candidates[:n_leading]:
+        part = significant_part(problem, state, c, resolution)
+        if part is None or part.label in labels:
+            continue
+        inner = getattr(c.effect, "effect", c.effect)
+        own = dict(zip(inner.parts, inner.split(c.own_values), strict=True))[part]
+        x = part.vector(own)
+        effect = part
+        if joint is not None:
+            effect = WithMaterials(part, *joint)
+            mats = [c.fit.values.get(p.name, p.default) for p in effect.parameters[len(x) :]]
+            x = np.concatenate([x, mats])
+        tasks.append(FitTask(effect, starts=[x], max_iterations=60))
+        labels.add(part.label)
+    return run_tasks(runner, problem, state, tasks) if tasks else []
 
 
 def temperature_with_wall(problem, state, patch: str, grid=None, iterations: int = 8):

@@ -35,7 +35,7 @@ from cre.diagnosis.effects import BulkDamping, Effect, SoundSpeed, SourceGain
 from cre.diagnosis.fitting import Fit, add_uncertainty
 from cre.diagnosis.joint import MaterialsOnly, WithMaterials
 from cre.diagnosis.leak_effect import locate_leaks, unplaced_leaks
-from cre.diagnosis.pairs import second_round
+from cre.diagnosis.pairs import parts_alone, second_round, significant_part
 from cre.diagnosis.position import screen_sensors, source_candidates
 from cre.diagnosis.problem import Evaluation, ModelState, Problem
 from cre.diagnosis.ranking import Candidate, noise_quantile, rank
@@ -354,6 +354,11 @@ def rank_candidates(
         )
         if extra:
             ranked.add(extra)
+        alone = parts_alone(
+            problem, state, ranked.candidates, fitted.joint, runner, ranked.resolution
+        )
+        if alone:
+            ranked.add(alone)
     return ranked
 
 
@@ -387,6 +392,12 @@ def explain(
     top = candidates[0] if candidates else None
     strong = top is not None and top.evidence > min_evidence
     best = top if strong and not top.negligible else None
+    if strong and best is None:
+        # A pair with one negligible part: the answer is its other part, fitted alone.
+        part = significant_part(problem, ranked.state, top, resolution)
+        alone = [c for c in candidates if part is not None and c.effect.label == part.label]
+        if alone and alone[0].evidence > min_evidence and not alone[0].negligible:
+            best = alone[0]
     normalized = ranked.base.total / ranked.unit
     quantile = noise_quantile(problem.n_data) if problem.noise_known else None
     text = answer(

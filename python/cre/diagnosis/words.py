@@ -33,7 +33,12 @@ def answer(
     resolution: Resolution,
     min_evidence: float,
 ) -> str:
-    """The answer: what was found and how sure, or why nothing is worth adding."""
+    """The answer: what was found and how sure, or why nothing is worth adding.
+
+    When ``best`` is not the first candidate, the first is a pair with a
+    negligible part (:func:`cre.diagnosis.pairs.significant_part`): both say
+    that ``best`` is there, so the confidence is their probabilities together.
+    """
     head = misfit_head(normalized, noise_known, quantile)
     if best is None:
         top = candidates[0] if candidates else None
@@ -58,7 +63,8 @@ def answer(
         f"(→ {c.normalized:.3g} × floor)"
         for c in candidates[:3]
     ]
-    sure = best.probability
+    top = candidates[0]
+    sure = best.probability + (top.probability if top is not best else 0.0)
     confidence = "almost certain" if sure > 0.99 else "likely" if sure > 0.8 else "uncertain"
     fitted = best.effect.describe(best.fit.values)
     within = (
@@ -66,6 +72,21 @@ def answer(
         if best.normalized < 2.0
         else " Something remains above the noise: diagnose again after adding it."
     )
+    if top is not best:
+        # The pair's other part: its label and kind, in the pair's order.
+        other = [
+            (label, kind)
+            for label, kind in zip(
+                top.effect.label.split(" + "), top.effect.kind.split("+"), strict=True
+            )
+            if label != best.effect.label
+        ]
+        label, kind = other[0] if other else (top.effect.label, top.effect.kind)
+        within += (
+            f" With {label} beside it the fit is a little closer (→ {top.normalized:.3g} × "
+            f"floor), but {label} is physically negligible (below "
+            f"{resolution_text(kind, resolution)})."
+        )
     return (
         f"{head} Found: {fitted}. "
         + "; ".join(parts)
