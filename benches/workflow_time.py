@@ -1,7 +1,7 @@
 """The documented workflow timed on blind data: ``cre update``, then ``cre diagnose`` into it.
 
     python benches/workflow_time.py                          # 3k and 10k P2 unknowns
-    python benches/workflow_time.py --mesh-sizes 0.08 --cases absorber,warm_air
+    python benches/workflow_time.py --mesh-sizes 0.075 --cases absorber,warm_air
 
 The data come from the independent truth of the hidden-effect tests
 (scikit-fem P2 on its own structured mesh of the ten-wall box, 2 % noise,
@@ -62,7 +62,7 @@ def main() -> None:
     from cre.study import load_study
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mesh-sizes", default="0.12,0.08", help="cre's element sizes, m")
+    ap.add_argument("--mesh-sizes", default="0.12,0.075", help="cre's element sizes, m")
     ap.add_argument("--cases", default=",".join(CASES))
     args = ap.parse_args()
     root = Path(tempfile.mkdtemp(prefix="workflow_time_"))
