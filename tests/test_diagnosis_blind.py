@@ -170,7 +170,7 @@ def check(name, data):
         assert data["check_rounds"][-1]["agrees"] and data["check_rounds"][-1]["worst"] < 0.01
 
 
-#: The cases of every run; the others (about an hour on two cores) run with ``-m slow``.
+#: The cases of every run; the others (about 5 minutes on two cores) run with ``-m slow``.
 EVERY_RUN = {"absorber"}
 
 
