@@ -107,8 +107,8 @@ JOBS = (
         "wide-band",
         "The TRICARMO-like update over 50-500 Hz at 146k P2 unknowns, beside 50-350 Hz",
         "benches/wide_band.py",
-        (),
-        ("--mesh-size", "0.3", "--bands", "50:150,50:200"),
+        ("--workers", "1,2"),
+        ("--mesh-size", "0.3", "--bands", "50:150,50:200", "--workers", "1,2"),
     ),
     Job(
         "workflow",

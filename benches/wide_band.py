@@ -18,6 +18,12 @@ of the true Wilson parameters lie in the 95 % intervals of the fit, and the
 process' peak resident memory
 (``VmHWM``; the synthetic measurements are made first, by full-order solves,
 and counted apart).
+
+With ``--workers 1,2`` the top band is also run as a user runs it, ``cre
+update`` on a study folder (mesh, CSV pair, study file), once per number of
+local worker processes: the command adds the forward check, the FRFs before
+and after the update at every frequency on the full order, which is what the
+workers share out (on the reduced basis stage 1 runs in one process).
 """
 
 from __future__ import annotations
@@ -82,10 +88,74 @@ def one(mesh_size: float, low: float, high: float) -> dict:
     }
 
 
+def cli(mesh_size: float, low: float, high: float, workers: list[int]) -> list[dict]:
+    """``cre update`` on a study of the band, once per number of workers."""
+    import resource
+    import tempfile
+
+    sys.path.insert(0, str(HERE))
+    import plan_time
+
+    plan_time.FREQS = np.arange(low, high + 1e-9, STEP)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        t0 = time.perf_counter()
+        n = plan_time.write_study(folder, mesh_size)
+        study = folder / "study.toml"
+        text = study.read_text().replace(
+            "start = 50, stop = 350", f"start = {low:g}, stop = {high:g}"
+        )
+        study.write_text(text, encoding="utf-8")
+        written = time.perf_counter() - t0
+        run = "import sys; from cre.cli import main; sys.exit(main(sys.argv[1:]))"
+        for w in workers:
+            out = folder / f"update_{w}"
+            t0 = time.perf_counter()
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-W",
+                    "ignore",
+                    "-c",
+                    run,
+                    "update",
+                    str(study),
+                    "-o",
+                    str(out),
+                    "--workers",
+                    str(w),
+                ],
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
+            wall = time.perf_counter() - t0
+            timing = json.loads((out / "update.json").read_text())["timing"]
+            rows.append(
+                {
+                    "workers": w,
+                    "n_dofs": n,
+                    "wall": wall,
+                    "stage1": timing["stage1_seconds"],
+                    "stage2": timing["stage2_seconds"],
+                    "forward": timing["forward_check_seconds"],
+                    "executor": timing["executor"],
+                    # The largest of the processes that have ended so far, MiB.
+                    "peak_mib": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
+                    "study_seconds": written,
+                }
+            )
+            print(f"cre update --workers {w}: {wall:.0f} s", flush=True)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mesh-size", type=float, default=0.052, help="element size, m (146k P2)")
     ap.add_argument("--bands", default="50:350,50:500", help="bands low:high, Hz")
+    ap.add_argument(
+        "--workers", default="", help="also run cre update on the top band with these workers"
+    )
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
@@ -123,6 +193,24 @@ def main() -> None:
         "\nThe basis' time is part of stage 1's. Peak memory includes the synthetic "
         "measurements' full-order solves, made first in the same process."
     )
+    if not args.workers:
+        return
+    low, high = (float(x) for x in args.bands.split(",")[-1].split(":"))
+    runs = cli(args.mesh_size, low, high, [int(w) for w in args.workers.split(",")])
+    print(
+        f"\n`cre update` on the study of {low:g}-{high:g} Hz ({runs[0]['n_dofs']} unknowns; "
+        f"writing it, with its measurements, took {runs[0]['study_seconds']:.0f} s):\n"
+    )
+    print(
+        "| workers | executor | stage 1 (s) | stage 2 (s) | forward check (s) | whole command (s) "
+        "| largest process so far (MiB) |"
+    )
+    print("|---:|---|---:|---:|---:|---:|---:|")
+    for r in runs:
+        print(
+            f"| {r['workers']} | {r['executor']} | {r['stage1']:.1f} | {r['stage2']:.1f} | "
+            f"{r['forward']:.1f} | {r['wall']:.1f} | {r['peak_mib']:.0f} |"
+        )
 
 
 if __name__ == "__main__":

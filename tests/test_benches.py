@@ -177,13 +177,25 @@ def test_basis_choice_times_both_paths_and_the_choice_against_the_better():
 
 
 def test_wide_band_prints_one_row_per_band_with_the_check():
-    out = run_bench("wide_band.py", "--mesh-size", "0.3", "--bands", "50:150,50:200", timeout=600)
+    out = run_bench(
+        "wide_band.py",
+        "--mesh-size",
+        "0.3",
+        "--bands",
+        "50:150,50:200",
+        "--workers",
+        "1,2",
+        timeout=600,
+    )
     rows = [line.split("|") for line in out.splitlines() if line.startswith("| 50-")]
     assert [r[1].strip() for r in rows] == ["50-150", "50-200"]
     for r in rows:
         # The full-order check of the result is within the certificate's tolerance.
         assert float(r[10].split(" at ")[0]) < E2_TOLERANCE
         assert float(r[12]) > 0  # peak memory, MiB
+    # cre update on the top band, serial and on two local processes.
+    runs = [line.split("|") for line in out.splitlines() if line.startswith(("| 1 |", "| 2 |"))]
+    assert [r[2].strip() for r in runs] == ["serial", "2 local processes, 1 thread(s) each"]
 
 
 def test_workflow_time_runs_update_then_diagnose_into_its_folder():
