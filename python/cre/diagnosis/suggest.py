@@ -394,7 +394,7 @@ def explain(
     best = top if strong and not top.negligible else None
     if strong and best is None:
         # A pair with one negligible part: the answer is its other part, fitted alone.
-        part = significant_part(problem, ranked.state, top, resolution)
+        part = significant_part(problem, ranked.state, top, ranked.resolution)
         alone = [c for c in candidates if part is not None and c.effect.label == part.label]
         if alone and alone[0].evidence > min_evidence and not alone[0].negligible:
             best = alone[0]
