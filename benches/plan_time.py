@@ -52,8 +52,9 @@ noise = 0.01
 """
 
 
-def write_study(folder: Path, mesh_size: float) -> int:
-    """The study at this mesh size in ``folder``; returns its number of unknowns."""
+def write_study(folder: Path, mesh_size: float, freqs: np.ndarray = FREQS) -> int:
+    """The study at this mesh size in ``folder``, measured and updated at ``freqs``
+    (Hz, evenly spaced); returns its number of unknowns."""
     mesh = cabin_3d(mesh_size=mesh_size)
     write_mesh(mesh, folder / "cabin.msh")
     model = AcousticModel(mesh, order=2)
@@ -65,12 +66,12 @@ def write_study(folder: Path, mesh_size: float) -> int:
     truth = {p: (lambda f, m=m: m.admittance(f, fluid, **SEAT_TRUTH)) for p, m in seats.items()}
     sensors = np.vstack([cabin_3d_microphones(11, seed=3), driver_ear()])
     names = [str(i + 1) for i in range(len(sensors))]
-    h = frequency_response(model, FREQS, sensors, {"dashboard": 1.0}, truth, names).values
+    h = frequency_response(model, freqs, sensors, {"dashboard": 1.0}, truth, names).values
     rng = np.random.default_rng(7)
     sigma = 0.01 * np.sqrt(np.mean(np.abs(h) ** 2, axis=(0, 1)))
     noise = rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)
     data = Measurements(
-        FREQS,
+        freqs,
         h + sigma * noise / np.sqrt(2),
         tuple(names),
         sensors,
@@ -84,7 +85,9 @@ def write_study(folder: Path, mesh_size: float) -> int:
         cushion=CUSHION_THICKNESS,
         backrest=BACKREST_THICKNESS,
         top=SEAT_TOP_THICKNESS,
-        step=float(FREQS[1] - FREQS[0]),
+        start=float(freqs[0]),
+        stop=float(freqs[-1]),
+        step=float(freqs[1] - freqs[0]),
     )
     text += PLAN_TABLE
     (folder / "study.toml").write_text(text, encoding="utf-8")

@@ -32,7 +32,8 @@ import numpy as np
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "tricarmo_3d.py"
 
 
-def _example():
+def tricarmo_example():
+    """``examples/tricarmo_3d.py`` as a module."""
     spec = importlib.util.spec_from_file_location("tricarmo_3d", EXAMPLE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -79,7 +80,7 @@ def main() -> None:
     )
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args()
-    example = _example()
+    example = tricarmo_example()
     kwargs = dict(example.QUICK) if args.quick else {"mesh_size": args.mesh_size}
     tolerances = [tuple(float(t) for t in group.split(":")) for group in args.tolerances.split(",")]
     bad = [t for t in tolerances if len(t) != 3]

@@ -29,7 +29,6 @@ workers share out (on the reduced basis stage 1 runs in one process).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import subprocess
 import sys
@@ -39,15 +38,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-EXAMPLE = HERE.parent / "examples" / "tricarmo_3d.py"
 STEP = 25.0
-
-
-def _example():
-    spec = importlib.util.spec_from_file_location("tricarmo_3d", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def one(mesh_size: float, low: float, high: float) -> dict:
@@ -56,9 +47,10 @@ def one(mesh_size: float, low: float, high: float) -> dict:
 
     sys.path.insert(0, str(HERE))
     from peak_memory import reset_peak, status_kib
+    from update_speedup import tricarmo_example
 
     warnings.simplefilter("ignore")
-    example = _example()
+    example = tricarmo_example()
     freqs = np.arange(low, high + 1e-9, STEP)
     reset_peak()
     t0 = time.perf_counter()
@@ -96,17 +88,12 @@ def cli(mesh_size: float, low: float, high: float, workers: list[int]) -> list[d
     sys.path.insert(0, str(HERE))
     import plan_time
 
-    plan_time.FREQS = np.arange(low, high + 1e-9, STEP)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         t0 = time.perf_counter()
-        n = plan_time.write_study(folder, mesh_size)
+        n = plan_time.write_study(folder, mesh_size, np.arange(low, high + 1e-9, STEP))
         study = folder / "study.toml"
-        text = study.read_text().replace(
-            "start = 50, stop = 350", f"start = {low:g}, stop = {high:g}"
-        )
-        study.write_text(text, encoding="utf-8")
         written = time.perf_counter() - t0
         run = "import sys; from cre.cli import main; sys.exit(main(sys.argv[1:]))"
         for w in workers:

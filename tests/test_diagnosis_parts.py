@@ -379,8 +379,8 @@ def test_a_pair_with_a_negligible_part_answers_its_other_part(box_case):
     top = candidate(pair, both, 0.87, 0.7)
     alone = candidate(Absorber("z1"), absorber, 1.3, 0.25)
     assert top.negligible and not alone.negligible
-    part = significant_part(pb, state, top, resolution)
-    assert part is not None and part.label == "absorber on z1"
+    part, values = significant_part(pb, state, top, resolution)
+    assert part.label == "absorber on z1" and values == absorber
     # Both parts negligible, or both mattering: no part stands for the pair.
     small = candidate(
         pair,

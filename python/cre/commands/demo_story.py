@@ -97,7 +97,7 @@ sensors = "sensors.csv"
 frf = "frf.csv"
 
 [update]
-frequencies = {{ start = 50, stop = 350, step = {step:g} }}
+frequencies = {{ start = {start:g}, stop = {stop:g}, step = {step:g} }}
 r = 0.5
 """
 
@@ -142,6 +142,8 @@ def write_study(run: DemoRun) -> None:
         cushion=CUSHION_THICKNESS,
         backrest=BACKREST_THICKNESS,
         top=SEAT_TOP_THICKNESS,
+        start=freqs[0],
+        stop=freqs[-1],
         step=step,
     )
     (folder / "study.toml").write_text(text, encoding="utf-8")

@@ -142,7 +142,8 @@ class Combined(Effect):
 
 
 def significant_part(problem, state, candidate, resolution):
-    """The part that matters of a pair whose other part is negligible, else None.
+    """The part that matters of a pair whose other part is negligible, with its
+    values; else None.
 
     Such a pair explains the data no better, for any purpose, than its part that
     matters alone: the other part's fitted size is below what anyone could act
@@ -150,9 +151,22 @@ def significant_part(problem, state, candidate, resolution):
     inner = getattr(candidate.effect, "effect", candidate.effect)
     if not isinstance(inner, Combined):
         return None
+    values = inner.split(candidate.own_values)
     sizes = inner.part_sizes(problem, state, candidate.own_values, resolution)
-    matters = [part for part, size in zip(inner.parts, sizes, strict=True) if size >= 1.0]
+    matters = [
+        (part, v) for part, v, size in zip(inner.parts, values, sizes, strict=True) if size >= 1.0
+    ]
     return matters[0] if len(matters) == 1 else None
+
+
+def _with_materials(effect: Effect, x: np.ndarray, joint, fitted: dict[str, float]):
+    """``effect`` and its start ``x``, with the materials re-fitted beside it when
+    ``joint`` is given, starting from their values in ``fitted`` (a fit's values)."""
+    if joint is None:
+        return effect, x
+    joined = WithMaterials(effect, *joint)
+    mats = [fitted.get(p.name, p.default) for p in joined.parameters[len(x) :]]
+    return joined, np.concatenate([x, mats])
 
 
 def parts_alone(problem, state, candidates, joint, runner, resolution, n_leading: int = 3):
@@ -166,17 +180,11 @@ def parts_alone(problem, state, candidates, joint, runner, resolution, n_leading
     labels = {c.effect.label for c in candidates}
     tasks = []
     for c in candidates[:n_leading]:
-        part = significant_part(problem, state, c, resolution)
-        if part is None or part.label in labels:
+        found = significant_part(problem, state, c, resolution)
+        if found is None or found[0].label in labels:
             continue
-        inner = getattr(c.effect, "effect", c.effect)
-        own = dict(zip(inner.parts, inner.split(c.own_values), strict=True))[part]
-        x = part.vector(own)
-        effect = part
-        if joint is not None:
-            effect = WithMaterials(part, *joint)
-            mats = [c.fit.values.get(p.name, p.default) for p in effect.parameters[len(x) :]]
-            x = np.concatenate([x, mats])
+        part, values = found
+        effect, x = _with_materials(part, part.vector(values), joint, c.fit.values)
         tasks.append(FitTask(effect, starts=[x], max_iterations=60))
         labels.add(part.label)
     return run_tasks(runner, problem, state, tasks) if tasks else []
@@ -310,11 +318,7 @@ def second_round(
         pair = Combined(inner, second.effect)
         own = c.own_values
         x = pair.join(own, second.values) if pair.first is inner else pair.join(second.values, own)
-        effect = pair
-        if joint is not None:
-            effect = WithMaterials(pair, *joint)
-            mats = [c.fit.values.get(p.name, p.default) for p in effect.parameters[len(x) :]]
-            x = np.concatenate([x, mats])
+        effect, x = _with_materials(pair, x, joint, c.fit.values)
         out += run_tasks(runner, problem, state, [FitTask(effect, starts=[x], max_iterations=60)])
     rigid = [
         w

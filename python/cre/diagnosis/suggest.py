@@ -394,10 +394,11 @@ def explain(
     best = top if strong and not top.negligible else None
     if strong and best is None:
         # A pair with one negligible part: the answer is its other part, fitted alone.
-        part = significant_part(problem, ranked.state, top, ranked.resolution)
-        alone = [c for c in candidates if part is not None and c.effect.label == part.label]
-        if alone and alone[0].evidence > min_evidence and not alone[0].negligible:
-            best = alone[0]
+        found = significant_part(problem, ranked.state, top, ranked.resolution)
+        label = found[0].label if found else None
+        alone = next((c for c in candidates if c.effect.label == label), None)
+        if alone is not None and alone.evidence > min_evidence and not alone.negligible:
+            best = alone
     normalized = ranked.base.total / ranked.unit
     quantile = noise_quantile(problem.n_data) if problem.noise_known else None
     text = answer(

@@ -73,19 +73,12 @@ def answer(
         else " Something remains above the noise: diagnose again after adding it."
     )
     if top is not best:
-        # The pair's other part: its label and kind, in the pair's order.
-        other = [
-            (label, kind)
-            for label, kind in zip(
-                top.effect.label.split(" + "), top.effect.kind.split("+"), strict=True
-            )
-            if label != best.effect.label
-        ]
-        label, kind = other[0] if other else (top.effect.label, top.effect.kind)
+        pair = getattr(top.effect, "effect", top.effect)  # without the materials
+        other = next(p for p in pair.parts if p.label != best.effect.label)
         within += (
-            f" With {label} beside it the fit is a little closer (→ {top.normalized:.3g} × "
-            f"floor), but {label} is physically negligible (below "
-            f"{resolution_text(kind, resolution)})."
+            f" With {other.label} beside it the fit is a little closer (→ "
+            f"{top.normalized:.3g} × floor), but {other.label} is physically negligible "
+            f"(below {resolution_text(other.kind, resolution)})."
         )
     return (
         f"{head} Found: {fitted}. "
