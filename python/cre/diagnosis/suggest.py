@@ -394,8 +394,8 @@ def explain(
     best = top if strong and not top.negligible else None
     if strong and best is None:
         # A pair with one negligible part: the answer is its other part, fitted alone.
-        found = significant_part(problem, ranked.state, top, ranked.resolution)
-        label = found[0].label if found else None
+        part = significant_part(problem, ranked.state, top, ranked.resolution)
+        label = part[0].label if part else None
         alone = next((c for c in candidates if c.effect.label == label), None)
         if alone is not None and alone.evidence > min_evidence and not alone.negligible:
             best = alone
